@@ -1,0 +1,21 @@
+# pkmx_core: the model, kinematics, dynamics and trajectories. Eigen only: no files, threads,
+# CGAL or HDF5 here.
+add_library(pkmx_core
+  core/model.cpp
+  core/kinematics.cpp
+  core/dynamics.cpp
+  core/dynamics_lagrange.cpp
+  core/trajectory.cpp
+  core/evaluate.cpp
+)
+target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_warnings pkmx_arch)
+
+# pkmx_job: the job model and its TOML parser.
+add_library(pkmx_job
+  job/parse.cpp
+)
+target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE PkgConfig::TOMLPLUSPLUS pkmx_warnings)
+
+add_subdirectory(cli)

@@ -1,0 +1,6 @@
+add_executable(pkmx
+  main.cpp
+  inspect.cpp
+)
+target_include_directories(pkmx PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job CLI11::CLI11 nlohmann_json::nlohmann_json pkmx_warnings)

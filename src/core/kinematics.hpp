@@ -1,0 +1,116 @@
+#pragma once
+/// @file kinematics.hpp
+/// Inverse and forward kinematics, Jacobians (paper Eq. 35), velocity and acceleration IK and
+/// singularity margins of the planar 3RRR with (possibly moved) base joints.
+///
+/// Conventions (all angles absolute, from the x axis, rad):
+///   theta_i  crank angle:  M_i = A_i + l1_i u(theta_i)
+///   alpha_i  coupler angle: B_i = M_i + l2_i u(alpha_i)
+///   mode sign of leg i = sign of z((M_i - A_i) x (B_i - M_i)) = sign of sin(alpha_i - theta_i)
+
+#include <array>
+#include <optional>
+#include <string>
+
+#include "core/model.hpp"
+#include "core/types.hpp"
+
+namespace pkmx {
+
+/// One leg solved for a given platform-joint position.
+struct LegSolution {
+  bool reachable = false;
+  /// How far |A_i B_i| lies outside [|l1 - l2|, l1 + l2], m (0 when reachable; > 0 when not).
+  double violation = 0.0;
+  Vec2 base_A = Vec2::Zero();
+  Vec2 elbow_M = Vec2::Zero();
+  Vec2 platform_B = Vec2::Zero();
+  double theta = 0.0;
+  double alpha = 0.0;
+  /// sin(alpha_i - theta_i): 0 when the leg is straight or folded (Type I), sign = mode sign.
+  double sin_gap = 0.0;
+};
+
+/// Solves one leg: base A, target platform joint B, mode sign (+1 or -1). Never NaN: an
+/// unreachable target gives reachable = false with its violation and the nearest crank angle.
+LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B, int sign);
+
+/// Inverse kinematics of the whole machine at pose p for one working mode.
+struct IkResult {
+  bool reachable = false;
+  int failed_leg = -1;           ///< first unreachable leg (0-based), -1 if all reach
+  double violation = 0.0;        ///< of failed_leg, m
+  WorkingMode mode;
+  std::array<LegSolution, 3> legs{};
+
+  /// "" when reachable, else e.g. "leg 2 out of reach by 0.0123 m (|A2B2| = 2.0123 m > l1 + l2 = 2 m)".
+  std::string reason() const;
+  Vec3 theta() const { return {legs[0].theta, legs[1].theta, legs[2].theta}; }
+  Vec3 alpha() const { return {legs[0].alpha, legs[1].alpha, legs[2].alpha}; }
+};
+
+IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode);
+
+/// Platform joint B_i = C + R(phi) cb_i.
+inline Vec2 platform_joint_world(const Leg& leg, const Pose& p) {
+  return Vec2(p.x(), p.y()) + rotate(p.z(), leg.platform_joint);
+}
+
+/// Jacobians of Eq. (35): J_p pdot = J_theta thetadot, and singularity measures.
+struct Jacobians {
+  Mat3 J_p = Mat3::Zero();       ///< row i = [n_i^T, n_i^T E R(phi) cb_i], n_i = B_i - M_i (m, m^2)
+  Vec3 J_theta = Vec3::Zero();   ///< diagonal: l1_i n_i^T E u(theta_i) = l1 l2 sin(alpha - theta) (m^2)
+  double det_Jp = 0.0;           ///< m^4
+  /// Type I margin in [0, 1]: min_i |sin(alpha_i - theta_i)| = min_i |J_theta_ii| / (l1_i l2_i).
+  /// 0 when a leg is straight or folded, 1 when every crank is perpendicular to its coupler.
+  double type1_margin = 0.0;
+  /// Type II margin in [0, 1]: |det N| / prod_i |N_i|, N_i = [u(alpha_i)^T, u(alpha_i)^T E R cb_i / L]
+  /// (rows of J_p made unit-free: divided by l2_i, phi column divided by the characteristic
+  /// length L). By Hadamard's inequality it lies in [0, 1]; 0 exactly at Type II singularities,
+  /// 1 when the three normalised constraint wrenches are mutually orthogonal.
+  double type2_margin = 0.0;
+  /// Inverse condition number of N (SVD), in [0, 1]; a second, more expensive Type II measure
+  /// reported by `pkmx inspect`, not used in batch runs.
+  double type2_inverse_condition = 0.0;
+
+  /// J = J_theta^-1 J_p (thetadot = J pdot). Only meaningful when type1_margin > 0.
+  Mat3 J() const { return J_theta.cwiseInverse().asDiagonal() * J_p; }
+};
+
+/// Jacobians and margins at a reachable IK solution.
+Jacobians jacobians(const Design& design, const Pose& p, const IkResult& ik, bool with_svd = false);
+
+/// Joint rates from platform velocity and acceleration (velocity and acceleration IK).
+struct JointRates {
+  Vec3 theta_dot = Vec3::Zero();
+  Vec3 alpha_dot = Vec3::Zero();
+  Vec3 theta_ddot = Vec3::Zero();
+  Vec3 alpha_ddot = Vec3::Zero();
+};
+
+/// Per-leg rates from the velocity and acceleration of its platform joint B (base at rest).
+/// Requires sin_gap != 0 (not Type I).
+struct LegRates {
+  double theta_dot, alpha_dot, theta_ddot, alpha_ddot;
+};
+LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B);
+
+/// Velocity and acceleration of platform joint B_i from (p, pdot, pddot).
+inline void platform_joint_motion(const Leg& leg, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                                  Vec2& v_B, Vec2& a_B) {
+  const Vec2 r = rotate(p.z(), leg.platform_joint);
+  v_B = Vec2(pdot.x(), pdot.y()) + pdot.z() * perp(r);
+  a_B = Vec2(pddot.x(), pddot.y()) + pddot.z() * perp(r) - pdot.z() * pdot.z() * r;
+}
+
+/// Requires a reachable IK with no leg exactly at a Type I singularity.
+JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                       const IkResult& ik);
+
+/// Forward kinematics: the pose with crank angles theta, by Newton's method on the loop equations
+/// |B_i(p) - M_i(theta_i)|^2 = l2_i^2 from a nearby pose (the assembly mode of the guess is kept).
+/// Returns nullopt when Newton does not converge (|residual| < tol) in max_iter steps.
+std::optional<Pose> forward_kinematics(const Design& design, const Vec3& theta, const Pose& guess,
+                                       double tol = 1e-13, int max_iter = 50);
+
+}  // namespace pkmx

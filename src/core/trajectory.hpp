@@ -1,0 +1,89 @@
+#pragma once
+/// @file trajectory.hpp
+/// Rest-to-rest platform trajectories: time scalings (profiles), straight lines and multi-segment
+/// waypoint paths between poses, and pose trajectories read from CSV. Sampled into
+/// structure-of-arrays form, the layout every evaluator consumes.
+
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/types.hpp"
+
+namespace pkmx {
+
+/// Normalised time scaling s(tau), tau in [0, 1]: s(0) = 0, s(1) = 1, s'(0) = s'(1) = 0.
+enum class Profile { quintic, cycloidal, trapezoidal };
+
+std::optional<Profile> parse_profile(std::string_view name);
+std::string_view to_string(Profile profile);
+
+class TimeScaling {
+ public:
+  /// ramp: for the trapezoidal-acceleration profile, the fraction of the motion spent in each of
+  /// the four linear jerk ramps (0 < ramp <= 0.25; 0.25 gives a triangular acceleration).
+  explicit TimeScaling(Profile profile, double ramp = 0.125);
+
+  double s(double tau) const;
+  double ds(double tau) const;   ///< ds/dtau
+  double dds(double tau) const;  ///< d2s/dtau2
+  /// max |d2s/dtau2| over [0, 1] (quintic: 10/sqrt(3); cycloidal: 2 pi).
+  double peak_dds() const;
+  Profile profile() const;
+
+ private:
+  Profile profile_;
+  double ramp_;
+  double peak_;  // trapezoidal: the plateau acceleration that makes s(1) = 1
+};
+
+/// Sampled trajectory, structure of arrays. Sample k at time t[k].
+struct SampledTrajectory {
+  std::string name;
+  std::vector<double> t;
+  std::vector<Pose> p;
+  std::vector<Vec3> pdot;
+  std::vector<Vec3> pddot;
+  std::size_t size() const { return t.size(); }
+  double duration() const { return t.empty() ? 0.0 : t.back(); }
+};
+
+/// How long one rest-to-rest segment lasts: a fixed duration, or the shortest duration that keeps
+/// max |(xdd, ydd)| <= peak_linear_acceleration and max |phidd| <= peak_angular_acceleration.
+struct SegmentTiming {
+  std::optional<double> duration;                   ///< s
+  std::optional<double> peak_linear_acceleration;   ///< m/s^2
+  std::optional<double> peak_angular_acceleration;  ///< rad/s^2
+};
+
+/// Duration of the segment start -> end under the timing rule (throws std::invalid_argument if
+/// neither a duration nor a peak is given, or the motion is zero with only peaks given).
+double segment_duration(const Pose& start, const Pose& end, const TimeScaling& scaling,
+                        const SegmentTiming& timing);
+
+/// Straight line p(t) = start + s(t/T) (end - start), sampled at t = k / rate for
+/// k = 0 .. floor(T rate), plus t = T if that is not already a sample.
+SampledTrajectory sample_line(const Pose& start, const Pose& end, const TimeScaling& scaling,
+                              const SegmentTiming& timing, double rate);
+
+/// Waypoint path: rest-to-rest straight segments w0 -> w1 -> ... , each timed by its own rule
+/// (one rule for all, or one per segment), one time base sampled at `rate` across the whole path
+/// (segment ends included as samples).
+SampledTrajectory sample_waypoints(const std::vector<Pose>& waypoints, const TimeScaling& scaling,
+                                   const std::vector<SegmentTiming>& timings, double rate);
+
+/// Error in a trajectory CSV file: names the file, the line and what was expected.
+class TrajectoryFileError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Pose trajectory from CSV with header "t,x,y,phi" (SI units), t strictly increasing.
+/// Velocities and accelerations by local quadratic least-squares fits over `window` samples
+/// (odd, >= 3; window = 3 is exact non-uniform central differencing), see jobs/README.md.
+SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int window = 5);
+
+}  // namespace pkmx

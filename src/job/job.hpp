@@ -1,0 +1,111 @@
+#pragma once
+/// @file job.hpp
+/// The job model: what a job file (TOML, see jobs/README.md) describes, fully validated.
+/// Parsing lives in job/parse.cpp; nothing else in pkmx reads TOML.
+
+#include <array>
+#include <filesystem>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "core/model.hpp"
+#include "core/trajectory.hpp"
+
+namespace pkmx {
+
+/// Bad input in a job file. what() is one line: "FILE: key 'KEY': expected EXPECTED[, got GOT]".
+class JobError : public std::runtime_error {
+ public:
+  JobError(const std::string& file, const std::string& key, const std::string& expected,
+           const std::string& got = "");
+  const std::string& file() const { return file_; }
+  const std::string& key() const { return key_; }
+
+ private:
+  std::string file_, key_;
+};
+
+/// How the platform joints were given: by circumradius and angles, or explicitly.
+struct PlatformGeometry {
+  std::optional<double> radius;             ///< m, equilateral form
+  std::array<double, 3> angles_deg{90.0, 210.0, 330.0};
+  std::array<Vec2, 3> joints{};             ///< cb_i as given or as derived from radius/angles
+};
+
+/// cb_i = radius (cos a_i, sin a_i).
+std::array<Vec2, 3> platform_joints_from_radius(double radius, const std::array<double, 3>& angles_deg);
+
+/// One [[trajectory]] entry.
+struct TrajectorySpec {
+  enum class Kind { line, waypoints, csv };
+  std::string name;
+  Kind kind = Kind::line;
+  Profile profile = Profile::quintic;
+  double ramp = 0.125;                 ///< trapezoidal profile only
+  std::vector<Pose> waypoints;         ///< line: {start, end}; waypoints: the list
+  std::vector<SegmentTiming> timings;  ///< one for all segments, or one per segment
+  double rate = 1000.0;                ///< Hz
+  std::filesystem::path csv;           ///< csv: absolute, resolved against the job file's folder
+  int window = 5;                      ///< csv: differentiation window (odd, >= 3)
+
+  /// Samples it (reads the CSV for Kind::csv).
+  SampledTrajectory sample() const;
+};
+
+/// A grid of values: expanded, in order. {min, max, step} expands to min + k step, k = 0..n,
+/// n = round((max - min) / step), with max reached to within 1e-9 step (else an error).
+using Grid = std::vector<double>;
+
+struct StudyLimits {
+  double min_type1_margin = 0.0;
+  double min_type2_margin = 0.0;
+  double max_torque = std::numeric_limits<double>::infinity();  ///< N m
+};
+
+/// One [[study]] entry.
+struct StudySpec {
+  std::string name;
+  std::vector<int> active;                 ///< 0-based linear axes that move
+  std::array<Grid, 3> offsets;             ///< per axis; inactive axes: {design offset}
+  std::vector<WorkingMode> modes;          ///< candidate modes; best feasible kept per point
+  std::vector<int> trajectories;           ///< indices into Job::trajectories
+  std::array<Grid, 3> crank_length;        ///< per leg (identical when shared)
+  std::array<Grid, 3> coupler_length;
+  bool crank_shared = true;                ///< one grid for all legs (values move together)
+  bool coupler_shared = true;
+  Grid platform_radius;                    ///< empty: the design's platform joints as given
+  StudyLimits limits;
+  std::optional<double> reference_max_torque;  ///< N m, printed beside the result (e.g. the paper's)
+};
+
+/// Optional outputs of a batch run.
+struct OutputSpec {
+  int best_k = 1;                   ///< designs per study whose series/fields are stored
+  bool torque_series = false;       ///< tau(t) of the best-k designs
+  bool singularity_fields = false;  ///< det J_p and margins on an (x, y) grid for best-k designs
+  std::vector<double> field_phi;    ///< rad, orientations of the singularity fields
+  int field_resolution = 101;       ///< grid points per axis
+  double field_half_width = 1.5;    ///< m, grid spans [-w, w]^2 around the origin
+};
+
+struct Job {
+  std::filesystem::path file;   ///< as given
+  std::string text;             ///< the file's text, stored in outputs
+  Design design;
+  PlatformGeometry platform;
+  std::vector<WorkingMode> modes;   ///< [design].mode: one, or all 8 for "all"
+  bool all_modes = false;
+  std::vector<TrajectorySpec> trajectories;
+  std::vector<StudySpec> studies;
+  OutputSpec output;
+};
+
+/// Reads and validates a whole job file; throws JobError (file, key, expected) on bad input.
+Job load_job(const std::filesystem::path& file);
+/// Same, from text (file is used in messages and to resolve relative CSV paths).
+Job parse_job(const std::string& text, const std::filesystem::path& file);
+
+}  // namespace pkmx

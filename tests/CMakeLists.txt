@@ -1,0 +1,32 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(pkmx_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main pkmx_warnings)
+  target_compile_definitions(${name} PRIVATE PKMX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+                                             PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynamics.cpp
+          core/test_reference.cpp)
+target_link_libraries(test_core PRIVATE pkmx_core nlohmann_json::nlohmann_json)
+
+pkmx_test(test_trajectory core/test_trajectory.cpp)
+target_link_libraries(test_trajectory PRIVATE pkmx_core)
+
+pkmx_test(test_lagrange core/test_lagrange.cpp)
+target_link_libraries(test_lagrange PRIVATE pkmx_core)
+
+pkmx_test(test_job job/test_parse.cpp)
+target_link_libraries(test_job PRIVATE pkmx_job)
+
+pkmx_test(test_storage storage/test_h5.cpp)
+target_link_libraries(test_storage PRIVATE pkmx_storage)
+
+if(PKMX_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(bench_core bench/bench_core.cpp)
+  target_link_libraries(bench_core PRIVATE pkmx_core benchmark::benchmark pkmx_warnings)
+endif()
