@@ -21,9 +21,10 @@ struct LegTaskTerms {
   Vec3 force = Vec3::Zero();    ///< F_i, N and N m (generalised force on (x, y, phi))
 };
 
-/// Virtual-work terms of one leg. Requires s.sin_gap != 0.
-LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, const Pose& p, const Vec3& pdot,
-                            const Vec3& pddot, const Vec2& gravity);
+/// Virtual-work terms of one leg at platform orientation phi, from its joint rates (leg_rates).
+/// Requires s.sin_gap != 0.
+LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, double phi, const LegRates& rates,
+                            const Vec2& gravity);
 
 /// Platform wrench F_platform = [m (a_C - g); I phidd].
 Vec3 platform_task_force(const Design& design, const Vec3& pddot);
@@ -46,6 +47,6 @@ Vec3 inverse_dynamics_lagrange(const Design& design, const Pose& p, const Vec3& 
 double kinetic_energy(const Design& design, const Pose& p, const Vec3& pdot, const IkResult& ik);
 
 /// Total potential energy of gravity (J), zero at the origin.
-double potential_energy(const Design& design, const IkResult& ik);
+double potential_energy(const Design& design, const Pose& p, const IkResult& ik);
 
 }  // namespace pkmx

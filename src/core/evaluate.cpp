@@ -1,0 +1,70 @@
+#include "core/evaluate.hpp"
+
+#include <cstdio>
+
+namespace pkmx {
+
+const char* to_string(PoseStatus status) {
+  switch (status) {
+    case PoseStatus::ok: return "ok";
+    case PoseStatus::unreachable: return "unreachable";
+    case PoseStatus::type1_singular: return "type1_singular";
+    case PoseStatus::type2_singular: return "type2_singular";
+  }
+  return "unknown";
+}
+
+std::string PoseEvaluation::reason() const {
+  char buf[160];
+  switch (status) {
+    case PoseStatus::ok: return "";
+    case PoseStatus::unreachable: return ik.reason();
+    case PoseStatus::type1_singular:
+      std::snprintf(buf, sizeof buf, "Type I singularity: a leg is straight or folded (type1_margin = %.3g)",
+                    jac.type1_margin);
+      return buf;
+    case PoseStatus::type2_singular:
+      std::snprintf(buf, sizeof buf, "Type II singularity: J_p is singular (type2_margin = %.3g)", jac.type2_margin);
+      return buf;
+  }
+  return "";
+}
+
+PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                             WorkingMode mode, bool with_svd) {
+  PoseEvaluation ev;
+  ev.ik = inverse_kinematics(design, p, mode);
+  if (!ev.ik.reachable) {
+    ev.status = PoseStatus::unreachable;
+    return ev;
+  }
+  ev.jac = jacobians(design, p, ev.ik, with_svd);
+  if (ev.jac.type1_margin <= kSingularMargin) {
+    ev.status = PoseStatus::type1_singular;
+    return ev;
+  }
+  if (ev.jac.type2_margin <= kSingularMargin) {
+    ev.status = PoseStatus::type2_singular;
+    return ev;
+  }
+  ev.status = PoseStatus::ok;
+  // The same steps as inverse_dynamics_virtual_work, keeping the joint rates and reusing the
+  // Jacobians already computed.
+  Vec3 F = platform_task_force(design, pddot);
+  for (int i = 0; i < 3; ++i) {
+    const Leg& leg = design.legs[static_cast<std::size_t>(i)];
+    const LegSolution& s = ev.ik.legs[static_cast<std::size_t>(i)];
+    Vec2 v_B, a_B;
+    platform_joint_motion(leg, p, pdot, pddot, v_B, a_B);
+    const LegRates r = leg_rates(leg, s, v_B, a_B);
+    ev.rates.theta_dot(i) = r.theta_dot;
+    ev.rates.alpha_dot(i) = r.alpha_dot;
+    ev.rates.theta_ddot(i) = r.theta_ddot;
+    ev.rates.alpha_ddot(i) = r.alpha_ddot;
+    F += leg_task_terms(leg, s, p.z(), r, design.gravity).force;
+  }
+  torques_from_task_force(ev.jac.J_p, ev.jac.J_theta, F, ev.tau);
+  return ev;
+}
+
+}  // namespace pkmx

@@ -22,6 +22,7 @@ struct LegSolution {
   bool reachable = false;
   /// How far |A_i B_i| lies outside [|l1 - l2|, l1 + l2], m (0 when reachable; > 0 when not).
   double violation = 0.0;
+  bool too_far = false;  ///< unreachable because |A_i B_i| > l1 + l2 (else < |l1 - l2|)
   Vec2 base_A = Vec2::Zero();
   Vec2 elbow_M = Vec2::Zero();
   Vec2 platform_B = Vec2::Zero();

@@ -2,7 +2,7 @@
 /// @file types.hpp
 /// Fixed-size Eigen aliases and small planar helpers used across pkmx. SI units throughout.
 
-#include <Eigen/Core>
+#include <Eigen/Dense>
 #include <cmath>
 
 namespace pkmx {

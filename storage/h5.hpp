@@ -1,0 +1,415 @@
+#pragma once
+/// @file h5.hpp
+/// A small RAII layer over the HDF5 C API (in the spirit of HighFive).
+///
+/// Ownership: every hid_t lives in a move-only handle that closes it with the matching
+/// H5*close, so no code path (exceptions included) leaks an HDF5 object.
+///
+/// Errors: every HDF5 C call goes through one checked wrapper that throws pkmx::h5::Error with
+/// "FILE: OBJECT-PATH: OPERATION failed: INNERMOST-HDF5-MESSAGE", e.g.
+/// "out.h5: /studies/3RRR/peak_torque: H5Dwrite failed: ...". HDF5's own printing of its error
+/// stack to stderr is switched off (per thread, before the first call a thread makes) because
+/// the exception carries the message and stderr noise from expected failures (probing) hides
+/// the real ones.
+///
+/// Threads: the Debian libhdf5 is built thread-safe, which means the library holds one global
+/// lock, so concurrent use from several threads is safe but serialised. With a non-thread-safe
+/// build, callers must serialise all use themselves. A single handle must not be used from two
+/// threads at once either way.
+///
+/// Strings (attributes and string datasets) are written as fixed-length, NUL-padded UTF-8
+/// strings (H5T_STR_NULLPAD, H5T_CSET_UTF8): h5py reads them as bytes (numpy 'S'), which
+/// .decode() turns into str, and fixed length keeps h5dump, MATLAB and pandas happy. Trailing
+/// NUL characters of a value are not preserved. Reading also accepts variable-length strings so
+/// that files annotated by Python tools can be read back.
+
+#include <hdf5.h>
+
+#include <concepts>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+namespace pkmx::h5 {
+
+/// Thrown by every failing operation of this layer. what() names the file, the object path and
+/// the operation, and ends with HDF5's innermost error message when there is one.
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Maps a C++ element type to its native HDF5 type. Only the specialisations below exist, so
+/// an unsupported type fails at compile time (see the Element concept).
+template <class T>
+struct NativeType;
+
+template <>
+struct NativeType<double> {
+  static hid_t id() { return H5T_NATIVE_DOUBLE; }
+};
+template <>
+struct NativeType<float> {
+  static hid_t id() { return H5T_NATIVE_FLOAT; }
+};
+template <>
+struct NativeType<std::int64_t> {
+  static hid_t id() { return H5T_NATIVE_INT64; }
+};
+template <>
+struct NativeType<std::int32_t> {
+  static hid_t id() { return H5T_NATIVE_INT32; }
+};
+template <>
+struct NativeType<std::uint8_t> {
+  static hid_t id() { return H5T_NATIVE_UINT8; }
+};
+template <>
+struct NativeType<std::int8_t> {
+  static hid_t id() { return H5T_NATIVE_INT8; }
+};
+
+/// Element types a dataset can hold: double, float, int64, int32, uint8, int8.
+template <class T>
+concept Element = requires {
+  { NativeType<T>::id() } -> std::same_as<hid_t>;
+};
+
+/// Value that rows never written read back as: NaN for floating types (so a missing result is
+/// distinguishable from a computed zero), 0 for integers.
+template <Element T>
+constexpr T fill_value() noexcept {
+  if constexpr (std::is_floating_point_v<T>) {
+    return std::numeric_limits<T>::quiet_NaN();
+  } else {
+    return T{0};
+  }
+}
+
+namespace detail {
+
+/// Move-only owner of one hid_t, closed with Close. The destructor ignores close errors because
+/// it cannot throw; code that must know (File::close, AtomicFile::commit) closes explicitly.
+template <herr_t (*Close)(hid_t)>
+class Handle {
+ public:
+  Handle() noexcept = default;
+  explicit Handle(hid_t id) noexcept : id_(id) {}
+  ~Handle() { reset(); }
+  Handle(Handle&& other) noexcept : id_(std::exchange(other.id_, H5I_INVALID_HID)) {}
+  Handle& operator=(Handle&& other) noexcept {
+    if (this != &other) {
+      reset();
+      id_ = std::exchange(other.id_, H5I_INVALID_HID);
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+
+  [[nodiscard]] hid_t get() const noexcept { return id_; }
+  explicit operator bool() const noexcept { return id_ >= 0; }
+  /// Gives up ownership without closing.
+  hid_t release() noexcept { return std::exchange(id_, H5I_INVALID_HID); }
+  void reset() noexcept {
+    if (id_ >= 0) {
+      Close(id_);
+    }
+    id_ = H5I_INVALID_HID;
+  }
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+};
+
+using FileHandle = Handle<&H5Fclose>;
+using GroupHandle = Handle<&H5Gclose>;
+using DatasetHandle = Handle<&H5Dclose>;
+using AttributeHandle = Handle<&H5Aclose>;
+using DataspaceHandle = Handle<&H5Sclose>;
+using DatatypeHandle = Handle<&H5Tclose>;
+using PropListHandle = Handle<&H5Pclose>;
+using ObjectHandle = Handle<&H5Oclose>;
+
+}  // namespace detail
+
+/// Attribute access shared by Group and Dataset (CRTP: Derived provides id(), file_name() and
+/// path()). Attributes are meant for small metadata: HDF5 keeps them in the object header,
+/// where one attribute must stay under 64 KiB.
+///
+/// Writing an attribute that already exists replaces it (type and shape may change).
+template <class Derived>
+class Annotated {
+ public:
+  /// True when the object has an attribute called name.
+  [[nodiscard]] bool has_attribute(std::string_view name) const;
+
+  /// Scalar fixed-length UTF-8 string.
+  void write_attribute(std::string_view name, std::string_view value);
+  /// Scalar native double.
+  void write_attribute(std::string_view name, double value);
+  /// Scalar native 64-bit integer.
+  void write_attribute(std::string_view name, std::int64_t value);
+  /// Any other integer type is stored as int64, so writing `3` or a std::size_t needs no cast.
+  /// Throws Error when the value does not fit in int64.
+  template <std::integral I>
+    requires(!std::same_as<I, bool> && !std::same_as<I, std::int64_t>)
+  void write_attribute(std::string_view name, I value) {
+    if (!std::in_range<std::int64_t>(value)) {
+      fail_int64_range(name);
+    }
+    write_attribute(name, static_cast<std::int64_t>(value));
+  }
+  /// 1-D array of doubles (may be empty).
+  void write_attribute(std::string_view name, const std::vector<double>& value);
+  /// 1-D array of 64-bit integers (may be empty).
+  void write_attribute(std::string_view name, const std::vector<std::int64_t>& value);
+  /// 1-D array of fixed-length UTF-8 strings, all padded to the longest (may be empty).
+  void write_attribute(std::string_view name, const std::vector<std::string>& value);
+
+  /// Reads an attribute as T, one of std::string, double, std::int64_t, std::vector<double>,
+  /// std::vector<std::int64_t>, std::vector<std::string>. Numbers are converted by HDF5 (an
+  /// integer attribute reads as double); a scalar T requires exactly one stored element, a
+  /// vector T accepts a scalar as one element. Throws Error when the attribute is missing or
+  /// holds the wrong kind (string vs number).
+  template <class T>
+  [[nodiscard]] T read_attribute(std::string_view name) const {
+    T value{};
+    read_attribute_into(name, value);
+    return value;
+  }
+
+  /// Attribute names in name order.
+  [[nodiscard]] std::vector<std::string> attribute_names() const;
+
+ private:
+  void read_attribute_into(std::string_view name, std::string& out) const;
+  void read_attribute_into(std::string_view name, double& out) const;
+  void read_attribute_into(std::string_view name, std::int64_t& out) const;
+  void read_attribute_into(std::string_view name, std::vector<double>& out) const;
+  void read_attribute_into(std::string_view name, std::vector<std::int64_t>& out) const;
+  void read_attribute_into(std::string_view name, std::vector<std::string>& out) const;
+  [[noreturn]] void fail_int64_range(std::string_view name) const;
+
+  const Derived& self() const noexcept { return static_cast<const Derived&>(*this); }
+};
+
+class Group;
+class File;
+
+/// An open dataset: a fixed-size array of dims() whose first dimension counts rows. Row-wise
+/// access always covers whole rows (all further dimensions), in row-major order.
+///
+/// Element conversion: T need not equal the stored type; HDF5 converts (reading a float
+/// dataset as double is exact, writing doubles into an int8 dataset rounds and clamps).
+class Dataset : public Annotated<Dataset> {
+ public:
+  /// Current extent, dims()[0] being the row count.
+  [[nodiscard]] std::vector<hsize_t> dims() const;
+  /// dims()[0].
+  [[nodiscard]] hsize_t rows() const;
+  /// Total number of elements (product of dims()).
+  [[nodiscard]] std::size_t size() const;
+
+  /// Writes rows [first_row, first_row + count) from count * (product of dims()[1..]) values
+  /// at data. count = 0 does nothing. Throws Error when the rows pass the end of the dataset.
+  template <Element T>
+  void write_rows(hsize_t first_row, hsize_t count, const T* data) {
+    write_rows_raw(first_row, count, NativeType<T>::id(), data);
+  }
+  /// Writes the whole dataset; values.size() must equal size().
+  template <Element T>
+  void write_all(const std::vector<T>& values) {
+    write_all_raw(values.size(), NativeType<T>::id(), values.data());
+  }
+  /// Reads the whole dataset (size() values, row-major).
+  template <Element T>
+  [[nodiscard]] std::vector<T> read_all() const {
+    std::vector<T> out(size());
+    read_all_raw(NativeType<T>::id(), out.data(), out.size());
+    return out;
+  }
+  /// Reads rows [first_row, first_row + count). Throws Error when they pass the end.
+  template <Element T>
+  [[nodiscard]] std::vector<T> read_rows(hsize_t first_row, hsize_t count) const {
+    std::vector<T> out(row_values(first_row, count));
+    read_rows_raw(first_row, count, NativeType<T>::id(), out.data());
+    return out;
+  }
+  /// Reads a string dataset (fixed- or variable-length) as one string per element.
+  [[nodiscard]] std::vector<std::string> read_strings() const;
+
+  /// The raw id, for C API calls this layer does not cover; ownership stays here.
+  [[nodiscard]] hid_t id() const noexcept { return handle_.get(); }
+  /// The file name used in error messages.
+  [[nodiscard]] const std::string& file_name() const noexcept { return file_; }
+  /// Absolute path of the dataset inside the file.
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
+ private:
+  friend class Group;
+  Dataset(detail::DatasetHandle handle, std::string file, std::string path);
+
+  void write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, const void* data);
+  void write_all_raw(std::size_t count, hid_t mem_type, const void* data);
+  void read_all_raw(hid_t mem_type, void* data, std::size_t count) const;
+  void read_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, void* data) const;
+  std::size_t row_values(hsize_t first_row, hsize_t count) const;
+
+  detail::DatasetHandle handle_;
+  std::string file_;
+  std::string path_;
+};
+
+/// An open group. Names passed to its members are relative to it (an absolute "/a/b" resolves
+/// from the file root, as in HDF5); intermediate groups are never created implicitly.
+class Group : public Annotated<Group> {
+ public:
+  /// Creates a child group that tracks and indexes link creation order, so children() lists
+  /// its members in the order they were made. Throws Error if name already exists.
+  Group create_group(std::string_view name);
+  /// Opens an existing child group.
+  [[nodiscard]] Group open_group(std::string_view name) const;
+  /// True when name (a link name or a relative path) resolves to an object. Missing
+  /// intermediate groups and dangling links give false rather than an error.
+  [[nodiscard]] bool exists(std::string_view name) const;
+  /// Names of the direct members: in creation order for groups made by this layer (or any group
+  /// tracking creation order, e.g. h5py's track_order=True), in name order otherwise.
+  [[nodiscard]] std::vector<std::string> children() const;
+
+  /// Creates a fixed-size dataset of T with extent dims (dims[0] = rows, rank 1 to 32).
+  ///
+  /// Layout: chunked with chunk {clamp(chunk_rows, 1, rows), dims[1], ...}, i.e. whole rows per
+  /// chunk, so a row block write touches few chunks; with deflate_level in 1..9 the chunks go
+  /// through the shuffle and deflate filters, 0 stores them uncompressed. A dataset with zero
+  /// elements (rows = 0 or any other dim 0) cannot be chunked (HDF5 requires non-zero chunk
+  /// dims no larger than fixed dims), so it is stored contiguous and unfiltered.
+  ///
+  /// Rows never written read back as fill_value<T>() (NaN for floating types, 0 otherwise);
+  /// with chunking, chunks never written take no space in the file.
+  template <Element T>
+  Dataset create_dataset(std::string_view name, const std::vector<hsize_t>& dims,
+                         hsize_t chunk_rows, int deflate_level = 4) {
+    const T fill = fill_value<T>();
+    return create_dataset_raw(name, dims, chunk_rows, deflate_level, NativeType<T>::id(), &fill);
+  }
+  /// Creates and writes a 1-D contiguous dataset of fixed-length UTF-8 strings, padded to the
+  /// longest, for small tables such as status names (may be empty).
+  Dataset create_string_dataset(std::string_view name, const std::vector<std::string>& values);
+  /// Opens an existing dataset.
+  [[nodiscard]] Dataset open_dataset(std::string_view name) const;
+
+  /// The raw id, for C API calls this layer does not cover; ownership stays here.
+  [[nodiscard]] hid_t id() const noexcept { return handle_.get(); }
+  /// The file name used in error messages.
+  [[nodiscard]] const std::string& file_name() const noexcept { return file_; }
+  /// Absolute path of the group inside the file ("/" for the root).
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
+ private:
+  friend class File;
+  Group(detail::GroupHandle handle, std::string file, std::string path);
+  Dataset create_dataset_raw(std::string_view name, const std::vector<hsize_t>& dims,
+                             hsize_t chunk_rows, int deflate_level, hid_t type,
+                             const void* fill);
+
+  detail::GroupHandle handle_;
+  std::string file_;
+  std::string path_;
+};
+
+extern template class Annotated<Group>;
+extern template class Annotated<Dataset>;
+
+/// An open HDF5 file. Groups and datasets obtained from it keep the underlying file open until
+/// they are destroyed too (HDF5's weak close), so they may outlive the File object.
+class File {
+ public:
+  /// Creates path, truncating an existing file. The root group tracks link creation order.
+  static File create(const std::filesystem::path& path);
+  /// Opens an existing file read-only.
+  static File open_read(const std::filesystem::path& path);
+  /// Opens an existing file for reading and writing.
+  static File open_rw(const std::filesystem::path& path);
+
+  /// The path the file was created or opened with.
+  [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
+  /// The root group "/".
+  [[nodiscard]] Group root() const;
+  /// Flushes all buffers of the file (and of files mounted in it) to the OS (H5F_SCOPE_GLOBAL).
+  /// This does not fsync; AtomicFile::commit does.
+  void flush();
+  /// Closes the file now, reporting failure (the destructor cannot). No-op when closed.
+  void close();
+  /// False after close() or when moved from.
+  [[nodiscard]] bool is_open() const noexcept { return static_cast<bool>(handle_); }
+  /// The raw id, for C API calls this layer does not cover; ownership stays here.
+  [[nodiscard]] hid_t id() const noexcept { return handle_.get(); }
+
+ private:
+  friend class AtomicFile;
+  File() = default;
+  File(detail::FileHandle handle, std::filesystem::path path);
+  static File create_with(const std::filesystem::path& path, H5F_close_degree_t degree);
+  static File open_with(const std::filesystem::path& path, unsigned flags);
+
+  detail::FileHandle handle_;
+  std::filesystem::path path_;
+  std::string name_;  // path_ as text, for error messages
+};
+
+/// Writes PATH all-or-nothing: the data goes to "PATH.partial", and commit() makes it PATH.
+///
+/// commit() closes the file, fsyncs it, renames PATH.partial to PATH (rename(2) replaces an
+/// existing PATH atomically) and fsyncs the directory so the rename itself is durable. Until
+/// commit() returns, an existing PATH is untouched; destroying the AtomicFile without commit
+/// (exception, early return) closes and removes PATH.partial. A crash or kill -9 at any point
+/// leaves at most a stale PATH.partial (truncated by the next AtomicFile for PATH), never a
+/// file at PATH that looks whole but is not.
+///
+/// Every Group and Dataset obtained from file() must be destroyed before commit(): the file is
+/// opened with HDF5's semi close degree, so commit() refuses (throws, nothing changes, retry
+/// allowed) rather than leave objects that would keep writing into PATH after the rename. They
+/// must not outlive the AtomicFile either. One writer per PATH at a time.
+class AtomicFile {
+ public:
+  /// Creates (truncating) PATH.partial.
+  explicit AtomicFile(std::filesystem::path path);
+  /// Discards PATH.partial unless committed; never throws.
+  ~AtomicFile();
+  AtomicFile(AtomicFile&& other) noexcept;
+  /// Discards this object's uncommitted file first.
+  AtomicFile& operator=(AtomicFile&& other) noexcept;
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  /// The file being written (its path() is PATH.partial). Closed after commit().
+  [[nodiscard]] File& file() noexcept { return file_; }
+  /// The final PATH.
+  [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
+  /// PATH.partial.
+  [[nodiscard]] const std::filesystem::path& partial_path() const noexcept { return partial_; }
+  /// Publishes the file at PATH (see the class comment). Throws Error on failure, after which
+  /// the destructor removes PATH.partial, except when objects are still open (then nothing has
+  /// happened and commit() may be retried). Throws when called twice.
+  void commit();
+  /// True once the rename has happened.
+  [[nodiscard]] bool committed() const noexcept { return committed_; }
+
+ private:
+  void discard() noexcept;
+
+  std::filesystem::path path_;
+  std::filesystem::path partial_;
+  File file_;
+  bool armed_ = false;      // this object owns PATH.partial and must remove it if not committed
+  bool committed_ = false;
+};
+
+}  // namespace pkmx::h5
