@@ -18,4 +18,14 @@ add_library(pkmx_job
 target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE PkgConfig::TOMLPLUSPLUS pkmx_warnings)
 
+
+# pkmx_engine: sweep enumeration, per-design evaluation, the oneTBB batch pipeline.
+add_library(pkmx_engine
+  engine/sweep.cpp
+  engine/evaluate.cpp
+  engine/explore.cpp
+)
+target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb PRIVATE pkmx_warnings pkmx_arch)
+
 add_subdirectory(cli)

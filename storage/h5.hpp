@@ -210,9 +210,9 @@ class File;
 /// dataset as double is exact, writing doubles into an int8 dataset rounds and clamps).
 class Dataset : public Annotated<Dataset> {
  public:
-  /// Current extent, dims()[0] being the row count.
+  /// Current extent, dims()[0] being the row count (empty for a scalar dataset made elsewhere).
   [[nodiscard]] std::vector<hsize_t> dims() const;
-  /// dims()[0].
+  /// dims()[0]. Throws Error for a scalar dataset, which has no rows (read_all still works).
   [[nodiscard]] hsize_t rows() const;
   /// Total number of elements (product of dims()).
   [[nodiscard]] std::size_t size() const;
@@ -316,8 +316,7 @@ class Group : public Annotated<Group> {
   friend class File;
   Group(detail::GroupHandle handle, std::string file, std::string path);
   Dataset create_dataset_raw(std::string_view name, const std::vector<hsize_t>& dims,
-                             hsize_t chunk_rows, int deflate_level, hid_t type,
-                             const void* fill);
+                             hsize_t chunk_rows, int deflate_level, hid_t type, const void* fill);
 
   detail::GroupHandle handle_;
   std::string file_;
@@ -408,7 +407,7 @@ class AtomicFile {
   std::filesystem::path path_;
   std::filesystem::path partial_;
   File file_;
-  bool armed_ = false;      // this object owns PATH.partial and must remove it if not committed
+  bool armed_ = false;  // this object owns PATH.partial and must remove it if not committed
   bool committed_ = false;
 };
 

@@ -13,6 +13,10 @@ pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynam
           core/test_reference.cpp)
 target_link_libraries(test_core PRIVATE pkmx_core nlohmann_json::nlohmann_json)
 
+pkmx_test(test_no_alloc core/test_no_alloc.cpp)
+target_link_libraries(test_no_alloc PRIVATE pkmx_core)
+target_include_directories(test_no_alloc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+
 pkmx_test(test_trajectory core/test_trajectory.cpp)
 target_link_libraries(test_trajectory PRIVATE pkmx_core)
 
@@ -29,4 +33,8 @@ if(PKMX_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_core bench/bench_core.cpp)
   target_link_libraries(bench_core PRIVATE pkmx_core benchmark::benchmark pkmx_warnings)
+  target_include_directories(bench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()
+
+pkmx_test(test_engine engine/test_engine.cpp)
+target_link_libraries(test_engine PRIVATE pkmx_engine)

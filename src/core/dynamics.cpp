@@ -2,14 +2,14 @@
 
 namespace pkmx {
 
-LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, double phi, const LegRates& rates,
+LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
                             const Vec2& gravity) {
   const double l1 = leg.crank_length;
   const double l2 = leg.coupler_length;
-  const Vec2 e_r = perp(rotate(phi, leg.platform_joint));
+  const Vec2 e_r = perp(arm);
 
-  const Vec2 u_theta = unit_at(s.theta);
-  const Vec2 u_alpha = unit_at(s.alpha);
+  const Vec2& u_theta = s.u_theta;
+  const Vec2& u_alpha = s.u_alpha;
   const Vec2 e_theta = perp(u_theta);
   const Vec2 e_alpha = perp(u_alpha);
 
@@ -66,9 +66,10 @@ Vec3 inverse_dynamics_virtual_work(const Design& design, const Pose& p, const Ve
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
+    const Vec2 arm = platform_arm(s, p);
     Vec2 v_B, a_B;
-    platform_joint_motion(leg, p, pdot, pddot, v_B, a_B);
-    const LegTaskTerms t = leg_task_terms(leg, s, p.z(), leg_rates(leg, s, v_B, a_B), design.gravity);
+    platform_joint_motion(arm, pdot, pddot, v_B, a_B);
+    const LegTaskTerms t = leg_task_terms(leg, s, arm, leg_rates(leg, s, v_B, a_B), design.gravity);
     F += t.force;
     J_p.row(i) = t.jp_row.transpose();
     J_theta(i) = t.j_theta;
@@ -87,8 +88,8 @@ double kinetic_energy(const Design& design, const Pose& p, const Vec3& pdot, con
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
     const double td = rates.theta_dot(i);
     const double ad = rates.alpha_dot(i);
-    const Vec2 v_coupler = leg.crank_length * td * perp(unit_at(s.theta)) +
-                           leg.coupler.com * leg.coupler_length * ad * perp(unit_at(s.alpha));
+    const Vec2 v_coupler = leg.crank_length * td * perp(s.u_theta) +
+                           leg.coupler.com * leg.coupler_length * ad * perp(s.u_alpha);
     T += 0.5 * leg.crank_inertia_about_base() * td * td + 0.5 * leg.coupler.mass * v_coupler.squaredNorm() +
          0.5 * leg.coupler.inertia * ad * ad;
   }
@@ -100,8 +101,8 @@ double potential_energy(const Design& design, const Pose& p, const IkResult& ik)
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
-    const Vec2 g_crank = s.base_A + leg.crank.com * leg.crank_length * unit_at(s.theta);
-    const Vec2 g_coupler = s.elbow_M + leg.coupler.com * leg.coupler_length * unit_at(s.alpha);
+    const Vec2 g_crank = s.base_A + leg.crank.com * leg.crank_length * s.u_theta;
+    const Vec2 g_coupler = s.elbow_M + leg.coupler.com * leg.coupler_length * s.u_alpha;
     V -= leg.crank.mass * design.gravity.dot(g_crank) + leg.coupler.mass * design.gravity.dot(g_coupler);
   }
   return V;

@@ -21,9 +21,9 @@ struct LegTaskTerms {
   Vec3 force = Vec3::Zero();    ///< F_i, N and N m (generalised force on (x, y, phi))
 };
 
-/// Virtual-work terms of one leg at platform orientation phi, from its joint rates (leg_rates).
-/// Requires s.sin_gap != 0.
-LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, double phi, const LegRates& rates,
+/// Virtual-work terms of one leg with platform arm r = R(phi) cb_i, from its joint rates
+/// (leg_rates). Requires s.sin_gap != 0.
+LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
                             const Vec2& gravity);
 
 /// Platform wrench F_platform = [m (a_C - g); I phidd].

@@ -92,7 +92,8 @@ Vec3 inverse_dynamics_lagrange(const Design& design, const Pose& p, const Vec3& 
   const Mat43 deta_dtheta = J_eta_q.leftCols<3>();
   const Mat4 deta_dpsi = J_eta_q.rightCols<4>();
   // Eq. 31: J_psi_theta = -(d eta/dpsi)^-1 d eta/dtheta (requires det(d eta/dpsi) != 0).
-  const Eigen::Matrix<double, 4, 3> J_psi_theta = -Eigen::FullPivLU<Mat4>(deta_dpsi).solve(deta_dtheta);
+  const Eigen::Matrix<double, 4, 3> J_psi_theta =
+      -Eigen::FullPivLU<Mat4>(deta_dpsi).solve(deta_dtheta);
   // Eq. 32: J_q_theta = [I3; J_psi_theta] (7x3).
   Mat73 J_q_theta;
   J_q_theta.topRows<3>().setIdentity();

@@ -54,14 +54,15 @@ PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pd
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ev.ik.legs[static_cast<std::size_t>(i)];
+    const Vec2 arm = platform_arm(s, p);
     Vec2 v_B, a_B;
-    platform_joint_motion(leg, p, pdot, pddot, v_B, a_B);
+    platform_joint_motion(arm, pdot, pddot, v_B, a_B);
     const LegRates r = leg_rates(leg, s, v_B, a_B);
     ev.rates.theta_dot(i) = r.theta_dot;
     ev.rates.alpha_dot(i) = r.alpha_dot;
     ev.rates.theta_ddot(i) = r.theta_ddot;
     ev.rates.alpha_ddot(i) = r.alpha_ddot;
-    F += leg_task_terms(leg, s, p.z(), r, design.gravity).force;
+    F += leg_task_terms(leg, s, arm, r, design.gravity).force;
   }
   torques_from_task_force(ev.jac.J_p, ev.jac.J_theta, F, ev.tau);
   return ev;

@@ -21,35 +21,41 @@ LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B
   // A tolerance of a few ulps of the leg's size keeps exactly stretched legs (dist = l1 + l2
   // computed with rounding) reachable; they are then Type I singular, which is what they are.
   const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
-  const double gamma = dist > 0.0 ? std::atan2(d.y(), d.x()) : 0.0;
-
   if (dist > r_max + tol || dist < r_min - tol) {
+    const double gamma = dist > 0.0 ? std::atan2(d.y(), d.x()) : 0.0;
     s.reachable = false;
     s.too_far = dist > r_max;
     s.violation = s.too_far ? dist - r_max : r_min - dist;
     s.theta = gamma;  // the nearest configuration: crank pointing at B (or away when too close)
-    s.elbow_M = base_A + l1 * unit_at(s.theta);
+    s.u_theta = unit_at(gamma);
+    s.u_alpha = s.u_theta;
+    s.elbow_M = base_A + l1 * s.u_theta;
     s.alpha = s.theta;
     s.sin_gap = 0.0;
     return s;
   }
   s.reachable = true;
-  double delta = 0.0;
+  // Law of cosines in triangle A M B (paper Eq. 8 in angle form): delta is the angle at A
+  // between AB and AM. Worked with its cosine and sine, no acos, so no trigonometric call but
+  // the two atan2 that report the angles.
+  double cos_delta = 0.0, sin_delta = 1.0;
+  Vec2 u_gamma = Vec2::UnitX();  // l1 = l2 and B on A: the crank may point anywhere; folded leg
   if (dist > 0.0) {
-    // Law of cosines in triangle A M B (paper Eq. 8 in angle form).
-    const double cos_delta = std::clamp((l1 * l1 + dist * dist - l2 * l2) / (2.0 * l1 * dist), -1.0, 1.0);
-    delta = std::acos(cos_delta);
-  } else {
-    delta = 0.5 * M_PI;  // l1 = l2 and B on A: the crank may point anywhere; the leg is folded
+    cos_delta = std::clamp((l1 * l1 + dist * dist - l2 * l2) / (2.0 * l1 * dist), -1.0, 1.0);
+    sin_delta = std::sqrt(std::max(0.0, 1.0 - cos_delta * cos_delta));
+    u_gamma = d / dist;
   }
   // z((M - A) x (B - M)) = z((M - A) x (B - A)) = l1 |AB| sin(gamma - theta): mode sign
-  // sigma needs theta = gamma - sigma delta.
-  s.theta = gamma - static_cast<double>(sign) * delta;
-  const Vec2 u_theta = unit_at(s.theta);
-  s.elbow_M = base_A + l1 * u_theta;
+  // sigma needs theta = gamma - sigma delta, i.e. u(theta) = R(-sigma delta) u(gamma).
+  const double sigma = static_cast<double>(sign);
+  s.u_theta = cos_delta * u_gamma - sigma * sin_delta * perp(u_gamma);
+  s.elbow_M = base_A + l1 * s.u_theta;
   const Vec2 coupler = platform_B - s.elbow_M;
-  s.alpha = dist > 0.0 ? std::atan2(coupler.y(), coupler.x()) : s.theta + M_PI;
-  s.sin_gap = cross2(u_theta, unit_at(s.alpha));
+  const double coupler_norm = coupler.norm();
+  s.u_alpha = coupler_norm > 0.0 ? Vec2(coupler / coupler_norm) : Vec2(-s.u_theta);
+  s.theta = std::atan2(s.u_theta.y(), s.u_theta.x());
+  s.alpha = std::atan2(s.u_alpha.y(), s.u_alpha.x());
+  s.sin_gap = cross2(s.u_theta, s.u_alpha);
   return s;
 }
 
@@ -73,10 +79,11 @@ IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mod
   IkResult ik;
   ik.mode = mode;
   ik.reachable = true;
+  const double c = std::cos(p.z()), sn = std::sin(p.z());
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
-    s = solve_leg(leg, leg.base(), platform_joint_world(leg, p), mode.sign(i));
+    s = solve_leg(leg, leg.base(), platform_joint_world(leg, p, c, sn), mode.sign(i));
     if (!s.reachable && ik.reachable) {
       ik.reachable = false;
       ik.failed_leg = i;
@@ -84,6 +91,12 @@ IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mod
     }
   }
   return ik;
+}
+
+std::array<IkResult, 8> inverse_kinematics_all(const Design& design, const Pose& p) {
+  std::array<IkResult, 8> out;
+  for (const WorkingMode mode : all_working_modes()) out[mode.bits] = inverse_kinematics(design, p, mode);
+  return out;
 }
 
 Jacobians jacobians(const Design& design, const Pose& p, const IkResult& ik, bool with_svd) {
@@ -96,10 +109,10 @@ Jacobians jacobians(const Design& design, const Pose& p, const IkResult& ik, boo
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
     const Vec2 n = s.platform_B - s.elbow_M;  // M_i B_i, Eq. (35)
-    const Vec2 e_r = perp(rotate(p.z(), leg.platform_joint));
+    const Vec2 e_r = perp(platform_arm(s, p));
     jac.J_p.row(i) << n.x(), n.y(), n.dot(e_r);
-    jac.J_theta(i) = leg.crank_length * n.dot(perp(unit_at(s.theta)));
-    const Vec2 u_alpha = unit_at(s.alpha);
+    jac.J_theta(i) = leg.crank_length * n.dot(perp(s.u_theta));
+    const Vec2& u_alpha = s.u_alpha;
     N.row(i) << u_alpha.x(), u_alpha.y(), u_alpha.dot(e_r) * inv_length;
     row_norms *= N.row(i).norm();
     type1 = std::min(type1, std::abs(s.sin_gap));
@@ -120,8 +133,8 @@ LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const 
   // eliminates one unknown each: (E u(theta)) . u(alpha) = sin(alpha - theta).
   const double l1 = leg.crank_length;
   const double l2 = leg.coupler_length;
-  const Vec2 u_theta = unit_at(s.theta);
-  const Vec2 u_alpha = unit_at(s.alpha);
+  const Vec2& u_theta = s.u_theta;
+  const Vec2& u_alpha = s.u_alpha;
   const double inv_gap = 1.0 / s.sin_gap;
   LegRates r{};
   r.theta_dot = v_B.dot(u_alpha) * inv_gap / l1;
@@ -137,9 +150,10 @@ JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, co
   JointRates rates;
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
+    const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
     Vec2 v_B, a_B;
-    platform_joint_motion(leg, p, pdot, pddot, v_B, a_B);
-    const LegRates r = leg_rates(leg, ik.legs[static_cast<std::size_t>(i)], v_B, a_B);
+    platform_joint_motion(platform_arm(s, p), pdot, pddot, v_B, a_B);
+    const LegRates r = leg_rates(leg, s, v_B, a_B);
     rates.theta_dot(i) = r.theta_dot;
     rates.alpha_dot(i) = r.alpha_dot;
     rates.theta_ddot(i) = r.theta_ddot;

@@ -28,6 +28,8 @@ struct LegSolution {
   Vec2 platform_B = Vec2::Zero();
   double theta = 0.0;
   double alpha = 0.0;
+  Vec2 u_theta = Vec2::UnitX();  ///< u(theta_i), kept so later steps need no trigonometry
+  Vec2 u_alpha = Vec2::UnitX();  ///< u(alpha_i)
   /// sin(alpha_i - theta_i): 0 when the leg is straight or folded (Type I), sign = mode sign.
   double sin_gap = 0.0;
 };
@@ -51,11 +53,20 @@ struct IkResult {
 };
 
 IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode);
+/// All 8 working modes at once, in code order (WorkingMode{k} at index k).
+std::array<IkResult, 8> inverse_kinematics_all(const Design& design, const Pose& p);
 
-/// Platform joint B_i = C + R(phi) cb_i.
-inline Vec2 platform_joint_world(const Leg& leg, const Pose& p) {
-  return Vec2(p.x(), p.y()) + rotate(p.z(), leg.platform_joint);
+/// Platform joint B_i = C + R(phi) cb_i (the one formula every route uses, so they agree bitwise).
+inline Vec2 platform_joint_world(const Leg& leg, const Pose& p, double cos_phi, double sin_phi) {
+  const Vec2& cb = leg.platform_joint;
+  return {p.x() + (cos_phi * cb.x() - sin_phi * cb.y()), p.y() + (sin_phi * cb.x() + cos_phi * cb.y())};
 }
+inline Vec2 platform_joint_world(const Leg& leg, const Pose& p) {
+  return platform_joint_world(leg, p, std::cos(p.z()), std::sin(p.z()));
+}
+
+/// The platform arm R(phi) cb_i of a solved leg (B_i - C), m.
+inline Vec2 platform_arm(const LegSolution& s, const Pose& p) { return s.platform_B - Vec2(p.x(), p.y()); }
 
 /// Jacobians of Eq. (35): J_p pdot = J_theta thetadot, and singularity measures.
 struct Jacobians {
@@ -96,10 +107,8 @@ struct LegRates {
 };
 LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B);
 
-/// Velocity and acceleration of platform joint B_i from (p, pdot, pddot).
-inline void platform_joint_motion(const Leg& leg, const Pose& p, const Vec3& pdot, const Vec3& pddot,
-                                  Vec2& v_B, Vec2& a_B) {
-  const Vec2 r = rotate(p.z(), leg.platform_joint);
+/// Velocity and acceleration of platform joint B_i from (pdot, pddot); arm r = R(phi) cb_i.
+inline void platform_joint_motion(const Vec2& r, const Vec3& pdot, const Vec3& pddot, Vec2& v_B, Vec2& a_B) {
   v_B = Vec2(pdot.x(), pdot.y()) + pdot.z() * perp(r);
   a_B = Vec2(pddot.x(), pddot.y()) + pddot.z() * perp(r) - pdot.z() * pdot.z() * r;
 }

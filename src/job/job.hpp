@@ -96,6 +96,10 @@ struct Job {
   std::string text;             ///< the file's text, stored in outputs
   Design design;
   PlatformGeometry platform;
+  /// Per leg: the link inertia was given as "bar" (m l^2 / 12), so it follows the length when a
+  /// study sweeps link lengths. Explicit inertia values stay as given.
+  std::array<bool, 3> crank_bar_inertia{true, true, true};
+  std::array<bool, 3> coupler_bar_inertia{true, true, true};
   std::vector<WorkingMode> modes;   ///< [design].mode: one, or all 8 for "all"
   bool all_modes = false;
   std::vector<TrajectorySpec> trajectories;

@@ -1,0 +1,981 @@
+/// @file parse.cpp
+/// The job-file parser: TOML text -> a fully validated Job. The schema is documented for users in
+/// jobs/README.md; keep the two in step.
+///
+/// Every check reports through JobError with the dotted key path of the offending value
+/// ("study[0].offsets[2].step"), so the reader classes below carry that path with each node.
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <initializer_list>
+#include <limits>
+#include <numbers>
+#include <optional>
+#include <span>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "job/job.hpp"
+
+namespace pkmx {
+
+namespace {
+
+// Slack for offsets that sit exactly on the end of the stroke after decimal rounding.
+constexpr double kStrokeTolerance = 1e-12;
+// Relative slack (in steps) for max to count as reached by min + n step.
+constexpr double kGridTolerance = 1e-9;
+// A grid beyond this is almost certainly a typo in step, and would exhaust memory long before
+// the batch engine got to it.
+constexpr std::size_t kMaxGridValues = 10'000'000;
+
+// ---- message text --------------------------------------------------------------------------------
+
+// what() must stay on one line whatever the file holds (quoted keys and strings may contain
+// newlines), so control characters become escapes.
+std::string one_line(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (const char c : text) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '\n') {
+      out += "\\n";
+    } else if (c == '\r') {
+      out += "\\r";
+    } else if (c == '\t') {
+      out += "\\t";
+    } else if (u < 0x20 || u == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", u);
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+
+// Shortest text that reads back as the same double, so messages show what the file said.
+std::string format_number(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  char buf[64];
+  const auto result = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, result.ptr);
+}
+
+// A TOML float keeps a visible fraction so "expected an integer, got 1.0" does not read "got 1".
+std::string format_float(double x) {
+  std::string text = format_number(x);
+  if (std::isfinite(x) && text.find_first_of(".e") == std::string::npos) text += ".0";
+  return text;
+}
+
+std::string in_quotes(std::string_view text) {
+  constexpr std::size_t kMax = 60;
+  if (text.size() <= kMax) return "\"" + std::string(text) + "\"";
+  return "\"" + std::string(text.substr(0, kMax)) + "...\"";
+}
+
+std::string format_pose(const Pose& p) {
+  return "[" + format_number(p.x()) + ", " + format_number(p.y()) + ", " + format_number(p.z()) + "]";
+}
+
+// What a node is, for the "got ..." part: scalars by value, containers by kind.
+std::string describe(const toml::node& node) {
+  switch (node.type()) {
+    case toml::node_type::integer: return std::to_string(node.as_integer()->get());
+    case toml::node_type::floating_point: return format_float(node.as_floating_point()->get());
+    case toml::node_type::boolean: return node.as_boolean()->get() ? "true" : "false";
+    case toml::node_type::string: return "the string " + in_quotes(node.as_string()->get());
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: {
+      const std::size_t n = node.as_array()->size();
+      if (n == 0) return "an empty array";
+      return "an array of " + std::to_string(n) + (n == 1 ? " element" : " elements");
+    }
+    case toml::node_type::date: return "a date";
+    case toml::node_type::time: return "a time";
+    case toml::node_type::date_time: return "a date-time";
+    default: return "nothing";
+  }
+}
+
+std::string join_path(const std::string& parent, std::string_view key) {
+  return parent.empty() ? std::string(key) : parent + "." + std::string(key);
+}
+
+std::string join_list(std::span<const std::string_view> items) {
+  std::string out;
+  for (const std::string_view item : items) {
+    if (!out.empty()) out += ", ";
+    out += item;
+  }
+  return out;
+}
+
+std::string job_error_message(const std::string& file, const std::string& key,
+                              const std::string& expected, const std::string& got) {
+  std::string message = one_line(file) + ": ";
+  // An empty key means the file as a whole (unreadable, not TOML).
+  if (!key.empty()) message += "key '" + one_line(key) + "': ";
+  if (expected.empty()) {
+    // Nothing in particular was expected: `got` is the whole statement ("cannot read file").
+    message += one_line(got);
+  } else {
+    message += "expected " + one_line(expected);
+    if (!got.empty()) message += ", got " + one_line(got);
+  }
+  return message;
+}
+
+// ---- number rules ----------------------------------------------------------------------------
+
+/// What a number must satisfy, with its description in the singular and plural for messages.
+struct NumberRule {
+  std::string_view one;   // "a positive number"
+  std::string_view many;  // "positive numbers"
+  bool (*ok)(double);
+};
+
+const NumberRule kAnyNumber{"a number", "numbers", [](double x) { return std::isfinite(x); }};
+const NumberRule kPositive{"a positive number", "positive numbers",
+                           [](double x) { return std::isfinite(x) && x > 0.0; }};
+const NumberRule kNonNegative{"a number >= 0", "numbers >= 0",
+                              [](double x) { return std::isfinite(x) && x >= 0.0; }};
+const NumberRule kFraction{"a number in [0, 1]", "numbers in [0, 1]",
+                           [](double x) { return x >= 0.0 && x <= 1.0; }};
+// A torque limit of inf is meaningful (no limit), so only NaN and non-positive values are out.
+const NumberRule kPositiveOrInf{"a positive number", "positive numbers", [](double x) { return x > 0.0; }};
+
+std::string per_leg_expected(const NumberRule& rule) {
+  return std::string(rule.one) + " or an array of 3 " + std::string(rule.many);
+}
+
+// ---- key-path-aware readers ------------------------------------------------------------------
+
+class Table;
+
+/// One TOML node together with its dotted key path, so any check can report where it failed.
+class Value {
+ public:
+  Value(const toml::node& node, std::string path, const std::string& file)
+      : node_(&node), path_(std::move(path)), file_(&file) {}
+
+  const std::string& path() const { return path_; }
+  const std::string& file() const { return *file_; }
+
+  [[noreturn]] void fail(std::string_view expected) const { fail(expected, describe(*node_)); }
+  [[noreturn]] void fail(std::string_view expected, std::string_view got) const {
+    throw JobError(*file_, path_, std::string(expected), std::string(got));
+  }
+
+  bool is_table() const { return node_->is_table(); }
+  bool is_array() const { return node_->is_array(); }
+  bool is_string() const { return node_->is_string(); }
+  bool is_number() const { return node_->is_integer() || node_->is_floating_point(); }
+
+  /// Integers count as numbers: "mass = 1" must not be an error.
+  std::optional<double> maybe_number() const {
+    if (const auto* i = node_->as_integer()) return static_cast<double>(i->get());
+    if (const auto* f = node_->as_floating_point()) return f->get();
+    return std::nullopt;
+  }
+
+  double number(const NumberRule& rule) const { return number(rule, rule.one); }
+  double number(const NumberRule& rule, std::string_view expected) const {
+    const auto x = maybe_number();
+    if (!x || !rule.ok(*x)) fail(expected);
+    return *x;
+  }
+
+  std::int64_t integer(std::int64_t min, std::int64_t max, std::string_view expected) const {
+    const auto* i = node_->as_integer();
+    if (i == nullptr || i->get() < min || i->get() > max) fail(expected);
+    return i->get();
+  }
+
+  std::string string(std::string_view expected) const {
+    const auto* s = node_->as_string();
+    if (s == nullptr) fail(expected);
+    return s->get();
+  }
+
+  bool boolean() const {
+    const auto* b = node_->as_boolean();
+    if (b == nullptr) fail("true or false");
+    return b->get();
+  }
+
+  std::vector<Value> array(std::string_view expected) const {
+    const auto* a = node_->as_array();
+    if (a == nullptr) fail(expected);
+    std::vector<Value> items;
+    items.reserve(a->size());
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      items.emplace_back(*a->get(i), path_ + "[" + std::to_string(i) + "]", *file_);
+    }
+    return items;
+  }
+
+  std::vector<Value> array_of(std::size_t n, std::string_view expected) const {
+    const auto* a = node_->as_array();
+    if (a == nullptr || a->size() != n) fail(expected);
+    return array(expected);
+  }
+
+  Table table(std::string_view expected, std::initializer_list<std::string_view> allowed) const;
+
+ private:
+  const toml::node* node_;
+  std::string path_;
+  const std::string* file_;
+};
+
+/// A TOML table whose keys have been checked against the allowed set on construction, so callers
+/// only ever look up keys they know.
+class Table {
+ public:
+  Table(const toml::table& table, std::string path, const std::string& file,
+        std::span<const std::string_view> allowed)
+      : table_(&table), path_(std::move(path)), file_(&file) {
+    for (const auto& [key, node] : table) {
+      if (std::find(allowed.begin(), allowed.end(), key.str()) == allowed.end()) {
+        throw JobError(file, join_path(path_, key.str()), "one of: " + join_list(allowed), "an unknown key");
+      }
+    }
+  }
+
+  const std::string& path() const { return path_; }
+
+  bool has(std::string_view key) const { return table_->contains(key); }
+
+  std::optional<Value> find(std::string_view key) const {
+    const toml::node* node = table_->get(key);
+    if (node == nullptr) return std::nullopt;
+    return Value(*node, join_path(path_, key), *file_);
+  }
+
+  Value require(std::string_view key, std::string_view expected) const {
+    if (auto value = find(key)) return *value;
+    throw JobError(*file_, join_path(path_, key), std::string(expected), "nothing (the key is required)");
+  }
+
+  /// For rules that involve several keys of this table.
+  [[noreturn]] void fail(std::string_view expected, std::string_view got) const {
+    throw JobError(*file_, path_, std::string(expected), std::string(got));
+  }
+
+ private:
+  const toml::table* table_;
+  std::string path_;
+  const std::string* file_;
+};
+
+Table Value::table(std::string_view expected, std::initializer_list<std::string_view> allowed) const {
+  const auto* t = node_->as_table();
+  if (t == nullptr) fail(expected);
+  return Table(*t, path_, *file_, std::span(allowed.begin(), allowed.size()));
+}
+
+// A key that only makes sense beside another setting.
+[[noreturn]] void only_with(const Value& value, std::string_view condition, std::string_view got) {
+  value.fail("to be given only " + std::string(condition), got);
+}
+
+// ---- composite values ------------------------------------------------------------------------
+
+/// A scalar for all three legs or an array of three, one per leg.
+std::array<double, 3> per_leg(const Value& value, const NumberRule& rule) {
+  const std::string expected = per_leg_expected(rule);
+  std::array<double, 3> out{};
+  if (value.is_array()) {
+    const auto items = value.array_of(3, expected);
+    for (std::size_t i = 0; i < 3; ++i) out[i] = items[i].number(rule);
+  } else {
+    out.fill(value.number(rule, expected));
+  }
+  return out;
+}
+
+std::array<double, 3> per_leg_or(const Table& table, std::string_view key, const NumberRule& rule,
+                                 double fallback) {
+  if (auto value = table.find(key)) return per_leg(*value, rule);
+  return {fallback, fallback, fallback};
+}
+
+std::array<double, 3> per_leg_required(const Table& table, std::string_view key, const NumberRule& rule) {
+  return per_leg(table.require(key, per_leg_expected(rule)), rule);
+}
+
+double number_or(const Table& table, std::string_view key, const NumberRule& rule, double fallback) {
+  if (auto value = table.find(key)) return value->number(rule);
+  return fallback;
+}
+
+constexpr std::string_view kPointExpected = "an [x, y] pair of numbers";
+constexpr std::string_view kPoints3Expected = "an array of 3 [x, y] points";
+constexpr std::string_view kPoseExpected = "an [x, y, phi] array of 3 numbers";
+
+Vec2 read_point(const Value& value) {
+  const auto items = value.array_of(2, kPointExpected);
+  return {items[0].number(kAnyNumber), items[1].number(kAnyNumber)};
+}
+
+std::array<Vec2, 3> read_points3(const Value& value) {
+  const auto items = value.array_of(3, kPoints3Expected);
+  return {read_point(items[0]), read_point(items[1]), read_point(items[2])};
+}
+
+Pose read_pose(const Value& value) {
+  const auto items = value.array_of(3, kPoseExpected);
+  return {items[0].number(kAnyNumber), items[1].number(kAnyNumber), items[2].number(kAnyNumber)};
+}
+
+std::string read_name(const Value& value) {
+  constexpr std::string_view expected = "a non-empty string";
+  const std::string name = value.string(expected);
+  if (name.empty()) value.fail(expected);
+  return name;
+}
+
+constexpr std::string_view kModeExpected = "\"all\" or 3 characters of + and - (e.g. \"+-+\")";
+
+std::vector<WorkingMode> every_mode() {
+  const auto all = all_working_modes();
+  return {all.begin(), all.end()};
+}
+
+// ---- grids -----------------------------------------------------------------------------------
+
+constexpr std::string_view kRangeExpected = "a {min, max, step} table";
+
+/// {min, max, step}: every value is min + k step computed afresh (no accumulated drift), and the
+/// last is max exactly so that a bound such as the end of a stroke is hit, not missed by an ulp.
+Grid expand_range(const Value& value) {
+  const Table table = value.table(kRangeExpected, {"min", "max", "step"});
+  const double min = table.require("min", kAnyNumber.one).number(kAnyNumber);
+  const Value max_value = table.require("max", kAnyNumber.one);
+  const double max = max_value.number(kAnyNumber);
+  const double step = table.require("step", kPositive.one).number(kPositive);
+  if (max < min) max_value.fail("a number >= min (" + format_number(min) + ")");
+
+  const double steps = (max - min) / step;
+  // Checked before rounding: llround of a huge value is undefined.
+  if (!(steps + 1.0 <= static_cast<double>(kMaxGridValues))) {
+    table.fail("at most " + std::to_string(kMaxGridValues) + " values", "(max - min) / step = " + format_number(steps));
+  }
+  const long long n = std::llround(steps);
+  if (std::abs(min + static_cast<double>(n) * step - max) > kGridTolerance * step) {
+    table.fail("max - min to be a whole number of steps", "(max - min) / step = " + format_number(steps));
+  }
+  Grid grid(static_cast<std::size_t>(n) + 1);
+  for (long long k = 0; k <= n; ++k) grid[static_cast<std::size_t>(k)] = min + static_cast<double>(k) * step;
+  grid.back() = max;
+  return grid;
+}
+
+/// A grid: a {min, max, step} table, an explicit non-empty array of numbers, or (where
+/// allow_number) one number.
+Grid read_grid(const Value& value, bool allow_number, std::string_view expected) {
+  if (value.is_table()) return expand_range(value);
+  if (value.is_array()) {
+    const auto items = value.array(expected);
+    if (items.empty()) value.fail(expected);
+    if (items.size() > kMaxGridValues) value.fail("at most " + std::to_string(kMaxGridValues) + " values");
+    Grid grid;
+    grid.reserve(items.size());
+    for (const Value& item : items) grid.push_back(item.number(kAnyNumber));
+    return grid;
+  }
+  if (allow_number && value.is_number()) return {value.number(kAnyNumber)};
+  value.fail(expected);
+}
+
+void require_positive(const Value& value, const Grid& grid, std::string_view what) {
+  for (const double x : grid) {
+    if (!(x > 0.0)) value.fail("positive " + std::string(what), format_number(x));
+  }
+}
+
+// ---- [design] --------------------------------------------------------------------------------
+
+/// Per-leg mass properties of the cranks or the couplers as written; inertia nullopt = "bar".
+struct LinkSpec {
+  std::array<double, 3> mass{};
+  std::array<double, 3> com{0.5, 0.5, 0.5};
+  std::array<std::optional<double>, 3> inertia{};
+  std::array<double, 3> rotor_inertia{};
+};
+
+constexpr std::string_view kInertiaOne = "\"bar\" or a number >= 0";
+constexpr std::string_view kInertiaExpected = "\"bar\" or a number >= 0, or an array of 3 of those";
+
+std::optional<double> read_inertia(const Value& value, std::string_view expected) {
+  if (value.is_string()) {
+    if (value.string(expected) != "bar") value.fail(expected);
+    return std::nullopt;
+  }
+  return value.number(kNonNegative, expected);
+}
+
+LinkSpec read_link(const Table& design, std::string_view key, bool has_rotor) {
+  LinkSpec spec;
+  const auto value = design.find(key);
+  if (!value) return spec;
+  const std::string expected = "a [design." + std::string(key) + "] table";
+  const Table table = has_rotor ? value->table(expected, {"mass", "com", "inertia", "rotor_inertia"})
+                                : value->table(expected, {"mass", "com", "inertia"});
+  spec.mass = per_leg_or(table, "mass", kNonNegative, 0.0);
+  spec.com = per_leg_or(table, "com", kFraction, 0.5);
+  if (const auto inertia = table.find("inertia")) {
+    if (inertia->is_array()) {
+      const auto items = inertia->array_of(3, kInertiaExpected);
+      for (std::size_t i = 0; i < 3; ++i) spec.inertia[i] = read_inertia(items[i], kInertiaOne);
+    } else {
+      spec.inertia.fill(read_inertia(*inertia, kInertiaExpected));
+    }
+  }
+  if (has_rotor) spec.rotor_inertia = per_leg_or(table, "rotor_inertia", kNonNegative, 0.0);
+  return spec;
+}
+
+LinkInertia link_inertia(const LinkSpec& spec, std::size_t leg, double length) {
+  // "bar" follows this leg's own length: legs may differ.
+  return {spec.mass[leg], spec.com[leg], spec.inertia[leg].value_or(bar_inertia(spec.mass[leg], length))};
+}
+
+PlatformGeometry read_platform(const Value& value, PlatformInertia& inertia) {
+  const Table table = value.table("a [design.platform] table", {"radius", "angles_deg", "joints", "mass", "inertia"});
+  const auto radius = table.find("radius");
+  const auto joints = table.find("joints");
+  const auto angles = table.find("angles_deg");
+  constexpr std::string_view exactly_one = "exactly one of radius or joints";
+  if (radius && joints) table.fail(exactly_one, "both");
+  if (!radius && !joints) table.fail(exactly_one, "neither");
+
+  PlatformGeometry geometry;
+  if (radius) {
+    geometry.radius = radius->number(kPositive);
+    if (angles) {
+      const auto items = angles->array_of(3, "an array of 3 angles in degrees");
+      for (std::size_t i = 0; i < 3; ++i) geometry.angles_deg[i] = items[i].number(kAnyNumber);
+    }
+    geometry.joints = platform_joints_from_radius(*geometry.radius, geometry.angles_deg);
+  } else {
+    if (angles) only_with(*angles, "with radius", "joints");
+    geometry.joints = read_points3(*joints);
+  }
+  inertia.mass = number_or(table, "mass", kNonNegative, 0.0);
+  inertia.inertia = number_or(table, "inertia", kNonNegative, 0.0);
+  return geometry;
+}
+
+void read_mode(const Table& design, Job& job) {
+  job.modes = {WorkingMode{}};
+  const auto value = design.find("mode");
+  if (!value) return;
+  const std::string text = value->string(kModeExpected);
+  if (text == "all") {
+    job.all_modes = true;
+    job.modes = every_mode();
+  } else if (const auto mode = WorkingMode::parse(text)) {
+    job.modes = {*mode};
+  } else {
+    value->fail(kModeExpected, in_quotes(text));
+  }
+}
+
+void read_design(const Value& value, Job& job) {
+  const Table table = value.table("a [design] table",
+                                  {"base", "rail", "offset", "stroke", "crank_length", "coupler_length", "mode",
+                                   "gravity", "characteristic_length", "platform", "crank", "coupler"});
+  Design& design = job.design;
+
+  // Sub-tables first: a [design] key written after [design.crank] lands in that table, and
+  // "unknown key design.crank.coupler_length" explains the slip better than "missing key".
+  job.platform = read_platform(table.require("platform", "a [design.platform] table"), design.platform);
+  const LinkSpec crank = read_link(table, "crank", true);
+  const LinkSpec coupler = read_link(table, "coupler", false);
+
+  const auto base = read_points3(table.require("base", kPoints3Expected));
+  const auto rail_items = table.require("rail", kPoints3Expected).array_of(3, kPoints3Expected);
+  const auto stroke = per_leg_or(table, "stroke", kNonNegative, 1.0);
+  const auto offset = per_leg_or(table, "offset", kAnyNumber, 0.0);
+  const auto crank_length = per_leg_required(table, "crank_length", kPositive);
+  const auto coupler_length = per_leg_required(table, "coupler_length", kPositive);
+
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (std::abs(offset[i]) > stroke[i] / 2.0 + kStrokeTolerance) {
+      // Only a written offset can be non-zero, so the key is there.
+      table.find("offset")->fail("|offset| <= stroke / 2 on every axis",
+                                 format_number(offset[i]) + " on axis " + std::to_string(i + 1) + " (stroke " +
+                                     format_number(stroke[i]) + ")");
+    }
+  }
+
+  for (std::size_t i = 0; i < 3; ++i) {
+    Leg& leg = design.legs[i];
+    const Vec2 rail = read_point(rail_items[i]);
+    if (!(rail.norm() > 0.0)) rail_items[i].fail("a non-zero direction");
+    leg.base0 = base[i];
+    leg.rail = rail / rail.norm();
+    leg.offset = offset[i];
+    leg.stroke = stroke[i];
+    leg.crank_length = crank_length[i];
+    leg.coupler_length = coupler_length[i];
+    leg.platform_joint = job.platform.joints[i];
+    leg.crank = link_inertia(crank, i, crank_length[i]);
+    leg.coupler = link_inertia(coupler, i, coupler_length[i]);
+    leg.rotor_inertia = crank.rotor_inertia[i];
+    job.crank_bar_inertia[i] = !crank.inertia[i].has_value();
+    job.coupler_bar_inertia[i] = !coupler.inertia[i].has_value();
+  }
+
+  read_mode(table, job);
+  if (const auto gravity = table.find("gravity")) design.gravity = read_point(*gravity);
+  if (const auto length = table.find("characteristic_length")) {
+    design.characteristic_length = length->number(kPositive);
+  } else {
+    // Joints all at the centre would make the Type II margin divide by zero; 1 m keeps it usable.
+    const double radius = platform_circumradius(design);
+    design.characteristic_length = radius > 0.0 ? radius : 1.0;
+  }
+}
+
+// ---- [[trajectory]] --------------------------------------------------------------------------
+
+constexpr std::string_view kProfileExpected = "\"quintic\", \"cycloidal\" or \"trapezoidal\"";
+
+std::vector<SegmentTiming> read_timings(const Table& table, std::size_t segments, bool per_segment) {
+  const auto duration = table.find("duration");
+  const auto linear = table.find("peak_linear_acceleration");
+  const auto angular = table.find("peak_angular_acceleration");
+  if (duration && (linear || angular)) {
+    duration->fail("either duration or peak accelerations",
+                   std::string("both duration and ") +
+                       (linear ? "peak_linear_acceleration" : "peak_angular_acceleration"));
+  }
+  if (!duration && !linear && !angular) {
+    table.fail("duration, peak_linear_acceleration or peak_angular_acceleration", "none of them");
+  }
+
+  if (duration) {
+    if (per_segment) {
+      const std::string expected = "a positive number or an array of " + std::to_string(segments) +
+                                   " positive numbers (one per segment)";
+      if (duration->is_array()) {
+        std::vector<SegmentTiming> timings;
+        for (const Value& item : duration->array_of(segments, expected)) {
+          timings.push_back({item.number(kPositive), std::nullopt, std::nullopt});
+        }
+        return timings;
+      }
+      return {{duration->number(kPositive, expected), std::nullopt, std::nullopt}};
+    }
+    return {{duration->number(kPositive), std::nullopt, std::nullopt}};
+  }
+  SegmentTiming timing;
+  if (linear) timing.peak_linear_acceleration = linear->number(kPositive);
+  if (angular) timing.peak_angular_acceleration = angular->number(kPositive);
+  return {timing};
+}
+
+// A peak bound alone cannot time a segment that does not move along a bounded axis (the
+// shortest duration would be zero); catch it here rather than when the batch samples it.
+void check_peaks_can_time(const Table& table, const TrajectorySpec& spec) {
+  for (std::size_t k = 0; k + 1 < spec.waypoints.size(); ++k) {
+    const SegmentTiming& timing = spec.timings.size() == 1 ? spec.timings[0] : spec.timings[k];
+    if (timing.duration) continue;
+    const Pose delta = spec.waypoints[k + 1] - spec.waypoints[k];
+    const bool moves_linear = timing.peak_linear_acceleration && std::hypot(delta.x(), delta.y()) > 0.0;
+    const bool moves_angular = timing.peak_angular_acceleration && delta.z() != 0.0;
+    if (moves_linear || moves_angular) continue;
+    const std::string axes = timing.peak_linear_acceleration && timing.peak_angular_acceleration ? "x, y or phi"
+                             : timing.peak_linear_acceleration                                 ? "x or y"
+                                                                                               : "phi";
+    table.fail("a duration, or peak accelerations for axes that each segment moves along",
+               "segment " + std::to_string(k + 1) + " from " + format_pose(spec.waypoints[k]) + " to " +
+                   format_pose(spec.waypoints[k + 1]) + ", which does not move in " + axes);
+  }
+}
+
+TrajectorySpec read_trajectory(const Value& value, const std::filesystem::path& job_dir) {
+  const Table table = value.table("a [[trajectory]] table",
+                                  {"name", "profile", "ramp", "start", "end", "waypoints", "csv", "window",
+                                   "duration", "peak_linear_acceleration", "peak_angular_acceleration",
+                                   "rate"});
+  TrajectorySpec spec;
+  spec.name = read_name(table.require("name", "a non-empty string"));
+
+  const bool line = table.has("start") || table.has("end");
+  const bool waypoints = table.has("waypoints");
+  const bool csv = table.has("csv");
+  constexpr std::string_view one_form = "exactly one of start/end, waypoints or csv";
+  if (!line && !waypoints && !csv) table.fail(one_form, "none of them");
+  if (int(line) + int(waypoints) + int(csv) > 1) {
+    table.fail(one_form, line && waypoints ? "start/end and waypoints" : line ? "start/end and csv" : "waypoints and csv");
+  }
+
+  if (csv) {
+    // The file carries its own times; timing and profile keys would be silently ignored.
+    for (const std::string_view key :
+         {"profile", "ramp", "duration", "peak_linear_acceleration", "peak_angular_acceleration", "rate"}) {
+      if (const auto stray = table.find(key)) only_with(*stray, "for start/end or waypoints trajectories", "a csv trajectory");
+    }
+    const Value path = table.require("csv", "a non-empty path");
+    const std::string text = read_name(path);
+    spec.kind = TrajectorySpec::Kind::csv;
+    spec.csv = std::filesystem::absolute(job_dir / text).lexically_normal();
+    if (const auto window = table.find("window")) {
+      constexpr std::string_view expected = "an odd integer >= 3";
+      spec.window = static_cast<int>(window->integer(3, std::numeric_limits<int>::max(), expected));
+      if (spec.window % 2 == 0) window->fail(expected);
+    }
+    return spec;
+  }
+
+  if (const auto window = table.find("window")) {
+    only_with(*window, "for csv trajectories", line ? "a start/end trajectory" : "a waypoints trajectory");
+  }
+  if (const auto profile = table.find("profile")) {
+    const std::string text = profile->string(kProfileExpected);
+    const auto parsed = parse_profile(text);
+    if (!parsed) profile->fail(kProfileExpected, in_quotes(text));
+    spec.profile = *parsed;
+  }
+  if (const auto ramp = table.find("ramp")) {
+    if (spec.profile != Profile::trapezoidal) {
+      only_with(*ramp, "with profile = \"trapezoidal\"", "profile = " + in_quotes(to_string(spec.profile)));
+    }
+    const double x = ramp->number(kPositive, "a number in (0, 0.25]");
+    if (x > 0.25) ramp->fail("a number in (0, 0.25]");
+    spec.ramp = x;
+  }
+
+  if (line) {
+    spec.kind = TrajectorySpec::Kind::line;
+    spec.waypoints = {read_pose(table.require("start", kPoseExpected)), read_pose(table.require("end", kPoseExpected))};
+  } else {
+    spec.kind = TrajectorySpec::Kind::waypoints;
+    constexpr std::string_view expected = "an array of at least 2 [x, y, phi] poses";
+    const Value list = table.require("waypoints", expected);
+    const auto items = list.array(expected);
+    if (items.size() < 2) list.fail(expected);
+    for (const Value& item : items) spec.waypoints.push_back(read_pose(item));
+  }
+  spec.timings = read_timings(table, spec.waypoints.size() - 1, waypoints);
+  check_peaks_can_time(table, spec);
+  spec.rate = number_or(table, "rate", kPositive, 1000.0);
+  return spec;
+}
+
+// Reported at the later entry's name; the table itself was validated when it was read.
+[[noreturn]] void duplicate_name(const Value& entry, std::string_view section, const std::string& name) {
+  throw JobError(entry.file(), join_path(entry.path(), "name"), "a name not used by another " + std::string(section),
+                 in_quotes(name));
+}
+
+std::vector<TrajectorySpec> read_trajectories(const Value& value, const std::filesystem::path& file) {
+  constexpr std::string_view expected = "at least one [[trajectory]] table";
+  const auto items = value.array(expected);
+  if (items.empty()) value.fail(expected);
+  std::vector<TrajectorySpec> specs;
+  for (const Value& item : items) {
+    TrajectorySpec spec = read_trajectory(item, file.parent_path());
+    for (const TrajectorySpec& other : specs) {
+      if (other.name == spec.name) duplicate_name(item, "[[trajectory]]", spec.name);
+    }
+    specs.push_back(std::move(spec));
+  }
+  return specs;
+}
+
+// ---- [[study]] -------------------------------------------------------------------------------
+
+std::vector<int> read_active(const Value& value) {
+  constexpr std::string_view expected = "an array of distinct axis numbers 1, 2 or 3";
+  const auto items = value.array(expected);
+  if (items.size() > 3) value.fail(expected);
+  std::vector<int> active;
+  for (const Value& item : items) {
+    const int axis = static_cast<int>(item.integer(1, 3, "an axis number 1, 2 or 3")) - 1;
+    if (std::find(active.begin(), active.end(), axis) != active.end()) {
+      item.fail("an axis not already listed");
+    }
+    active.push_back(axis);
+  }
+  return active;
+}
+
+void check_in_stroke(const Value& value, const Grid& grid, const Leg& leg, int axis) {
+  for (const double s : grid) {
+    if (std::abs(s) > leg.stroke / 2.0 + kStrokeTolerance) {
+      value.fail("offsets within the stroke of axis " + std::to_string(axis + 1) + " (|s| <= " +
+                     format_number(leg.stroke / 2.0) + ")",
+                 format_number(s));
+    }
+  }
+}
+
+std::array<Grid, 3> read_offsets(const Table& table, const std::vector<int>& active, const Design& design) {
+  std::array<Grid, 3> grids;
+  for (std::size_t axis = 0; axis < 3; ++axis) grids[axis] = {design.legs[axis].offset};
+  const std::string expected = "a {min, max, step} table or an array of " + std::to_string(active.size()) +
+                               " grids (one per active axis)";
+  if (active.empty()) {
+    if (const auto value = table.find("offsets")) only_with(*value, "with active axes", "active = []");
+    return grids;
+  }
+  const Value value = table.require("offsets", expected);
+  if (value.is_table()) {
+    const Grid grid = expand_range(value);
+    for (const int axis : active) {
+      check_in_stroke(value, grid, design.legs[static_cast<std::size_t>(axis)], axis);
+      grids[static_cast<std::size_t>(axis)] = grid;
+    }
+    return grids;
+  }
+  const auto items = value.array_of(active.size(), expected);
+  for (std::size_t j = 0; j < items.size(); ++j) {
+    const auto axis = static_cast<std::size_t>(active[j]);
+    // No bare numbers here: "offsets = [-0.1, 0.0, 0.1]" would read as one value per axis when a
+    // shared list was probably meant.
+    const Grid grid = read_grid(items[j], false, "a {min, max, step} table or an array of numbers");
+    check_in_stroke(items[j], grid, design.legs[axis], active[j]);
+    grids[axis] = grid;
+  }
+  return grids;
+}
+
+void read_lengths(const Table& table, std::string_view key, const std::array<double, 3>& design_values,
+                  std::array<Grid, 3>& grids, bool& shared) {
+  for (std::size_t i = 0; i < 3; ++i) grids[i] = {design_values[i]};
+  shared = false;
+  const auto value = table.find(key);
+  if (!value) return;
+  if (value->is_array()) {
+    const auto items = value->array_of(3, "a positive number, a {min, max, step} table or an array of 3 per-leg grids");
+    for (std::size_t i = 0; i < 3; ++i) {
+      grids[i] = read_grid(items[i], true, "a number, a {min, max, step} table or an array of numbers");
+      require_positive(items[i], grids[i], "lengths");
+    }
+    return;
+  }
+  const Grid grid = read_grid(*value, true, "a positive number, a {min, max, step} table or an array of 3 per-leg grids");
+  require_positive(*value, grid, "lengths");
+  grids = {grid, grid, grid};
+  shared = true;
+}
+
+std::vector<WorkingMode> read_modes(const Value& value) {
+  constexpr std::string_view expected = "\"all\", a mode string like \"+-+\" or a non-empty array of mode strings";
+  if (value.is_string()) {
+    const std::string text = value.string(expected);
+    if (text == "all") return every_mode();
+    if (const auto mode = WorkingMode::parse(text)) return {*mode};
+    value.fail(expected, in_quotes(text));
+  }
+  const auto items = value.array(expected);
+  if (items.empty()) value.fail(expected);
+  std::vector<WorkingMode> modes;
+  for (const Value& item : items) {
+    constexpr std::string_view one = "3 characters of + and - (e.g. \"+-+\")";
+    const std::string text = item.string(one);
+    const auto mode = WorkingMode::parse(text);
+    if (!mode) item.fail(one, in_quotes(text));
+    if (std::find(modes.begin(), modes.end(), *mode) != modes.end()) item.fail("a mode not already listed", in_quotes(text));
+    modes.push_back(*mode);
+  }
+  return modes;
+}
+
+std::vector<int> read_trajectory_refs(const Value& value, const std::vector<TrajectorySpec>& trajectories) {
+  constexpr std::string_view expected = "a non-empty array of [[trajectory]] names";
+  const auto items = value.array(expected);
+  if (items.empty()) value.fail(expected);
+  std::vector<std::string_view> names;
+  for (const TrajectorySpec& spec : trajectories) names.push_back(spec.name);
+  std::vector<int> refs;
+  for (const Value& item : items) {
+    const std::string name = item.string("a [[trajectory]] name");
+    const auto found = std::find(names.begin(), names.end(), name);
+    if (found == names.end()) item.fail("the name of a [[trajectory]] (one of: " + join_list(names) + ")", in_quotes(name));
+    const int index = static_cast<int>(found - names.begin());
+    if (std::find(refs.begin(), refs.end(), index) != refs.end()) item.fail("a trajectory not already listed", in_quotes(name));
+    refs.push_back(index);
+  }
+  return refs;
+}
+
+StudyLimits read_limits(const Value& value) {
+  const Table table = value.table("a [study.limits] table", {"min_type1_margin", "min_type2_margin", "max_torque"});
+  StudyLimits limits;
+  limits.min_type1_margin = number_or(table, "min_type1_margin", kFraction, limits.min_type1_margin);
+  limits.min_type2_margin = number_or(table, "min_type2_margin", kFraction, limits.min_type2_margin);
+  limits.max_torque = number_or(table, "max_torque", kPositiveOrInf, limits.max_torque);
+  return limits;
+}
+
+std::string read_study_name(const Value& value) {
+  // The name becomes a folder / group name in the outputs.
+  constexpr std::string_view expected = "a non-empty name without '/' that does not start with '.'";
+  const std::string name = value.string(expected);
+  if (name.empty() || name.find('/') != std::string::npos || name.front() == '.') value.fail(expected, in_quotes(name));
+  return name;
+}
+
+StudySpec read_study(const Value& value, const Job& job) {
+  const Table table = value.table("a [[study]] table",
+                                  {"name", "active", "offsets", "modes", "trajectories", "crank_length",
+                                   "coupler_length", "platform_radius", "reference_max_torque", "limits"});
+  StudySpec study;
+  study.name = read_study_name(table.require("name", "a non-empty string"));
+  study.active = read_active(table.require("active", "an array of distinct axis numbers 1, 2 or 3"));
+  study.offsets = read_offsets(table, study.active, job.design);
+
+  const auto modes = table.find("modes");
+  study.modes = modes ? read_modes(*modes) : job.modes;
+
+  if (const auto refs = table.find("trajectories")) {
+    study.trajectories = read_trajectory_refs(*refs, job.trajectories);
+  } else {
+    for (std::size_t i = 0; i < job.trajectories.size(); ++i) study.trajectories.push_back(static_cast<int>(i));
+  }
+
+  std::array<double, 3> crank{}, coupler{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    crank[i] = job.design.legs[i].crank_length;
+    coupler[i] = job.design.legs[i].coupler_length;
+  }
+  read_lengths(table, "crank_length", crank, study.crank_length, study.crank_shared);
+  read_lengths(table, "coupler_length", coupler, study.coupler_length, study.coupler_shared);
+
+  if (const auto radius = table.find("platform_radius")) {
+    if (!job.platform.radius) only_with(*radius, "when [design.platform] gives radius", "joints");
+    study.platform_radius = read_grid(*radius, true, "a positive number, a {min, max, step} table or an array of numbers");
+    require_positive(*radius, study.platform_radius, "radii");
+  }
+  if (const auto torque = table.find("reference_max_torque")) study.reference_max_torque = torque->number(kPositive);
+  if (const auto limits = table.find("limits")) study.limits = read_limits(*limits);
+  return study;
+}
+
+std::vector<StudySpec> read_studies(const Value& value, const Job& job) {
+  const auto items = value.array("an array of [[study]] tables");
+  std::vector<StudySpec> studies;
+  for (const Value& item : items) {
+    StudySpec study = read_study(item, job);
+    for (const StudySpec& other : studies) {
+      if (other.name == study.name) duplicate_name(item, "[[study]]", study.name);
+    }
+    studies.push_back(std::move(study));
+  }
+  return studies;
+}
+
+// ---- [output] --------------------------------------------------------------------------------
+
+OutputSpec read_output(const std::optional<Value>& value) {
+  OutputSpec output;
+  output.field_phi = {0.0};
+  if (!value) return output;
+  const Table table = value->table("an [output] table", {"best_k", "torque_series", "singularity_fields", "field_phi",
+                                                         "field_resolution", "field_half_width"});
+  constexpr auto kIntMax = std::numeric_limits<int>::max();
+  if (const auto k = table.find("best_k")) output.best_k = static_cast<int>(k->integer(1, kIntMax, "an integer >= 1"));
+  if (const auto flag = table.find("torque_series")) output.torque_series = flag->boolean();
+  if (const auto flag = table.find("singularity_fields")) output.singularity_fields = flag->boolean();
+  if (const auto phi = table.find("field_phi")) {
+    constexpr std::string_view expected = "a number or a non-empty array of numbers (rad)";
+    if (phi->is_array()) {
+      const auto items = phi->array(expected);
+      if (items.empty()) phi->fail(expected);
+      output.field_phi.clear();
+      for (const Value& item : items) output.field_phi.push_back(item.number(kAnyNumber));
+    } else {
+      output.field_phi = {phi->number(kAnyNumber, expected)};
+    }
+  }
+  if (const auto n = table.find("field_resolution")) {
+    output.field_resolution = static_cast<int>(n->integer(2, kIntMax, "an integer >= 2"));
+  }
+  output.field_half_width = number_or(table, "field_half_width", kPositive, output.field_half_width);
+  return output;
+}
+
+}  // namespace
+
+// ---- public API ------------------------------------------------------------------------------
+
+JobError::JobError(const std::string& file, const std::string& key, const std::string& expected,
+                   const std::string& got)
+    : std::runtime_error(job_error_message(file, key, expected, got)), file_(file), key_(key) {}
+
+std::array<Vec2, 3> platform_joints_from_radius(double radius, const std::array<double, 3>& angles_deg) {
+  std::array<Vec2, 3> joints;
+  for (std::size_t i = 0; i < 3; ++i) joints[i] = radius * unit_at(angles_deg[i] * std::numbers::pi / 180.0);
+  return joints;
+}
+
+SampledTrajectory TrajectorySpec::sample() const {
+  SampledTrajectory sampled;
+  switch (kind) {
+    case Kind::csv: sampled = load_csv_trajectory(csv, window); break;
+    case Kind::line:
+      sampled = sample_line(waypoints.at(0), waypoints.at(1), TimeScaling(profile, ramp), timings.at(0), rate);
+      break;
+    case Kind::waypoints: sampled = sample_waypoints(waypoints, TimeScaling(profile, ramp), timings, rate); break;
+  }
+  sampled.name = name;
+  return sampled;
+}
+
+Job parse_job(const std::string& text, const std::filesystem::path& file) {
+  const std::string name = file.string();
+  toml::table root;
+  try {
+    root = toml::parse(text, name);
+  } catch (const toml::parse_error& error) {
+    const auto& where = error.source().begin;
+    throw JobError(name, "", "valid TOML",
+                   "a syntax error at line " + std::to_string(where.line) + ", column " + std::to_string(where.column) +
+                       ": " + std::string(error.description()));
+  }
+
+  Job job;
+  job.file = file;
+  job.text = text;
+  constexpr std::string_view kTopLevel[] = {"design", "trajectory", "study", "output"};
+  const Table top(root, "", name, kTopLevel);
+  read_design(top.require("design", "a [design] table"), job);
+  job.trajectories = read_trajectories(top.require("trajectory", "at least one [[trajectory]] table"), file);
+  if (const auto studies = top.find("study")) job.studies = read_studies(*studies, job);
+  job.output = read_output(top.find("output"));
+  return job;
+}
+
+Job load_job(const std::filesystem::path& file) {
+  const std::string name = file.string();
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec)) throw JobError(name, "", "", "cannot read file (it is a directory)");
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    const bool missing = !std::filesystem::exists(file, ec);
+    throw JobError(name, "", "", missing ? "cannot read file (it does not exist)" : "cannot read file");
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw JobError(name, "", "", "cannot read file");
+  return parse_job(text.str(), file);
+}
+
+}  // namespace pkmx

@@ -37,9 +37,10 @@ Design test_design(const Vec2& gravity) {
   const std::array<double, 3> l2 = {1.02, 1.10, 0.93};
   const std::array<double, 3> cb_angle = {kPi / 2 + 0.05, -kPi / 6 - 0.04, 7 * kPi / 6 + 0.03};
   const std::array<double, 3> cb_radius = {0.20, 0.21, 0.19};
-  const std::array<LinkInertia, 3> cranks = {LinkInertia{1.30, 0.45, 0.11}, LinkInertia{1.10, 0.55, 0.09},
-                                             LinkInertia{1.45, 0.40, 0.13}};
-  const std::array<LinkInertia, 3> couplers = {LinkInertia{0.90, 0.50, 0.080}, LinkInertia{1.05, 0.42, 0.095},
+  const std::array<LinkInertia, 3> cranks = {
+      LinkInertia{1.30, 0.45, 0.11}, LinkInertia{1.10, 0.55, 0.09}, LinkInertia{1.45, 0.40, 0.13}};
+  const std::array<LinkInertia, 3> couplers = {LinkInertia{0.90, 0.50, 0.080},
+                                               LinkInertia{1.05, 0.42, 0.095},
                                                LinkInertia{0.80, 0.58, 0.060}};
   const std::array<double, 3> rotors = {0.020, 0.035, 0.015};
   for (int i = 0; i < 3; ++i) {
@@ -47,7 +48,8 @@ Design test_design(const Vec2& gravity) {
     leg.base0 = bases[static_cast<std::size_t>(i)];
     leg.crank_length = l1[static_cast<std::size_t>(i)];
     leg.coupler_length = l2[static_cast<std::size_t>(i)];
-    leg.platform_joint = cb_radius[static_cast<std::size_t>(i)] * unit_at(cb_angle[static_cast<std::size_t>(i)]);
+    leg.platform_joint =
+        cb_radius[static_cast<std::size_t>(i)] * unit_at(cb_angle[static_cast<std::size_t>(i)]);
     leg.crank = cranks[static_cast<std::size_t>(i)];
     leg.coupler = couplers[static_cast<std::size_t>(i)];
     leg.rotor_inertia = rotors[static_cast<std::size_t>(i)];
@@ -70,7 +72,8 @@ struct Config {
   double phi = 0.0;
 };
 
-/// Local IK: theta = atan2(B - A) - sign acos((l1^2 + d^2 - l2^2) / (2 l1 d)), alpha = atan2(B - M).
+/// Local IK: theta = atan2(B - A) - sign acos((l1^2 + d^2 - l2^2) / (2 l1 d)), alpha = atan2(B -
+/// M).
 Config solve(const Design& design, const Pose& p, WorkingMode mode) {
   Config c;
   c.ik.reachable = true;
@@ -113,8 +116,8 @@ double angle_diff(double a, double b) { return std::remainder(a - b, 2.0 * kPi);
 /// Stencil offsets and weights for the 5-point first and second derivatives.
 constexpr std::array<int, 4> kOff = {-2, -1, 1, 2};
 constexpr std::array<double, 4> kW1 = {1.0 / 12.0, -8.0 / 12.0, 8.0 / 12.0, -1.0 / 12.0};
+// (The centre weight of the second derivative, -30/12, multiplies f(t) - f(t) = 0 below.)
 constexpr std::array<double, 4> kW2 = {-1.0 / 12.0, 16.0 / 12.0, 16.0 / 12.0, -1.0 / 12.0};
-constexpr double kW2centre = -30.0 / 12.0;
 
 /// Body velocities (first derivative) or accelerations (second derivative) at t along a path.
 struct BodyRates {
@@ -127,12 +130,12 @@ struct BodyRates {
 };
 
 template <class Path>
-BodyRates body_rates(const Design& design, const Path& path, double t, double h, WorkingMode mode, int order) {
+BodyRates body_rates(const Design& design, const Path& path, double t, double h, WorkingMode mode,
+                     int order) {
   const Config c0 = solve(design, path(t), mode);
   BodyRates r;
   const double scale = order == 1 ? 1.0 / h : 1.0 / (h * h);
   const auto& w = order == 1 ? kW1 : kW2;
-  const double wc = order == 1 ? 0.0 : kW2centre;
   for (std::size_t j = 0; j < 4; ++j) {
     const Config cj = solve(design, path(t + kOff[j] * h), mode);
     for (std::size_t k = 0; k < 3; ++k) {
@@ -146,7 +149,6 @@ BodyRates body_rates(const Design& design, const Path& path, double t, double h,
     r.C += w[j] * (cj.C - c0.C);
     r.phi += w[j] * angle_diff(cj.phi, c0.phi);
   }
-  (void)wc;  // the centre weight multiplies (c0 - c0) = 0
   for (std::size_t k = 0; k < 3; ++k) {
     r.crank_com[k] *= scale;
     r.coupler_com[k] *= scale;
@@ -202,7 +204,8 @@ struct SineMotion {
   }
 };
 
-const std::array<WorkingMode, 3> kModes = {WorkingMode::from_signs(+1, +1, +1), WorkingMode::from_signs(+1, -1, +1),
+const std::array<WorkingMode, 3> kModes = {WorkingMode::from_signs(+1, +1, +1),
+                                           WorkingMode::from_signs(+1, -1, +1),
                                            WorkingMode::from_signs(-1, +1, -1)};
 
 // (1) No motion, no gravity: every term of Eq. 18 vanishes.
@@ -211,7 +214,8 @@ TEST(Lagrange, MotionlessWithoutGravityGivesZeroTorque) {
   for (const WorkingMode mode : kModes) {
     const Config c = solve(d, kP0, mode);
     const Vec3 tau = inverse_dynamics_lagrange(d, kP0, Vec3::Zero(), Vec3::Zero(), c.ik);
-    EXPECT_LT(tau.cwiseAbs().maxCoeff(), 1e-12) << "mode " << mode.to_string() << " tau " << tau.transpose();
+    EXPECT_LT(tau.cwiseAbs().maxCoeff(), 1e-12)
+        << "mode " << mode.to_string() << " tau " << tau.transpose();
   }
 }
 
@@ -287,7 +291,8 @@ TEST(Lagrange, DalembertVirtualWorkAtMovingState) {
   auto path = [&](double t) -> Pose { return kP0 + pdot * t + 0.5 * pddot * t * t; };
   constexpr double h = 1e-3;
   constexpr double e = 1e-5;
-  const std::array<Vec3, 3> dirs = {Vec3(1.0, 0.2, -0.1), Vec3(-0.3, 1.0, 0.4), Vec3(0.1, -0.2, 1.0)};
+  const std::array<Vec3, 3> dirs = {Vec3(1.0, 0.2, -0.1), Vec3(-0.3, 1.0, 0.4),
+                                    Vec3(0.1, -0.2, 1.0)};
   for (const WorkingMode mode : kModes) {
     const Config c = solve(d, kP0, mode);
     const Vec3 tau = inverse_dynamics_lagrange(d, kP0, pdot, pddot, c.ik);
@@ -315,7 +320,8 @@ TEST(Lagrange, DalembertVirtualWorkAtMovingState) {
         add(leg.coupler.inertia * acc.alpha(i) * dalpha);
       }
       const double lhs = tau.dot(dtheta);
-      EXPECT_NEAR(lhs, rhs, 1e-6 * scale) << "mode " << mode.to_string() << " dir " << dir.transpose();
+      EXPECT_NEAR(lhs, rhs, 1e-6 * scale)
+          << "mode " << mode.to_string() << " dir " << dir.transpose();
     }
   }
 }
@@ -331,7 +337,8 @@ TEST(Lagrange, PowerBalanceAtConstantPlatformVelocity) {
   const Config c = solve(d, kP0, mode);
   const Vec3 tau = inverse_dynamics_lagrange(d, kP0, v, Vec3::Zero(), c.ik);
   double dT = 0.0;
-  for (std::size_t j = 0; j < 4; ++j) dT += kW1[j] * kinetic(d, body_rates(d, path, kOff[j] * h, h, mode, 1));
+  for (std::size_t j = 0; j < 4; ++j)
+    dT += kW1[j] * kinetic(d, body_rates(d, path, kOff[j] * h, h, mode, 1));
   dT /= h;
   const double power = tau.dot(body_rates(d, path, 0.0, h, mode, 1).theta);
   ASSERT_GT(std::abs(dT), 1e-3);

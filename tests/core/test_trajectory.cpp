@@ -421,6 +421,13 @@ TEST(SampleWaypoints, OneTimingForAllAndErrors) {
   EXPECT_LT((tr.p[5] - wps[1]).norm(), 1e-15);
   EXPECT_LT((tr.p.back() - wps[2]).norm(), 1e-15);
 
+  // 0.7 + 0.1 - 0.7 falls short of 0.1: the last sample must still land on the last waypoint.
+  const std::vector<Pose> uneven{Pose(0, 0, 0), Pose(0.3, 0.1, 0.7), Pose(0.123, -0.456, 0.789)};
+  const auto tu = sample_waypoints(
+      uneven, ts, {{0.7, std::nullopt, std::nullopt}, {0.1, std::nullopt, std::nullopt}}, 1000.0);
+  EXPECT_EQ(tu.p.back(), uneven.back());
+  EXPECT_EQ(tu.pdot.back(), Vec3::Zero());
+
   const SegmentTiming one{1.0, std::nullopt, std::nullopt};
   EXPECT_THROW(sample_waypoints({Pose(0, 0, 0)}, ts, {one}, 10.0), std::invalid_argument);
   EXPECT_THROW(sample_waypoints({}, ts, {one}, 10.0), std::invalid_argument);

@@ -1,0 +1,95 @@
+#pragma once
+/// @file evaluate.hpp
+/// Evaluation of design points along a trajectory, two ways:
+///  - per pose (evaluate_design_direct): the core's full evaluation at every sample; works for
+///    any design, the reference;
+///  - separated (LegTables + evaluate_design_separated): each leg's kinematics and its share of
+///    the task-space inertial force depend only on that leg's base, lengths and mode, so they
+///    are computed once per leg, offset value and mode sign; a design point then costs only the
+///    3x3 assembly, two determinants and the solve per sample.
+/// Both give the same metrics (tested).
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/model.hpp"
+#include "core/trajectory.hpp"
+#include "engine/metrics.hpp"
+#include "job/job.hpp"
+
+namespace pkmx {
+
+/// Per-sample torques of a design in one mode (optional output of evaluate_design_direct).
+struct TorqueSeries {
+  std::vector<Vec3> tau;
+  std::vector<double> type1_margin, type2_margin, det_Jp;
+};
+
+/// Evaluates one mode of a design along a trajectory with the core per-pose evaluation.
+DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                                   const StudyLimits& limits, TorqueSeries* series = nullptr);
+
+/// Evaluates every candidate mode and keeps the best (see choose_better).
+DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
+                                     const std::vector<WorkingMode>& modes, const StudyLimits& limits);
+
+/// True when candidate a is better than b: feasible before infeasible; among feasible the lower
+/// peak torque; among infeasible the later status in DesignStatus order (torque_limit is the
+/// least bad), then the lower peak torque (NaN last). Ties keep b (the earlier candidate).
+bool better_candidate(const DesignMetrics& a, const DesignMetrics& b);
+
+/// One leg's precomputed terms at one sample.
+struct LegSample {
+  double jp[3];      ///< row of J_p
+  double j_theta;    ///< J_theta_ii
+  double force[3];   ///< task-space force F_i of the leg's crank and coupler
+  double n_hat[3];   ///< row of N (unit-free J_p row, see Jacobians::type2_margin), normalised
+};
+
+/// A leg at one offset value and mode sign, along the whole trajectory.
+struct LegTable {
+  std::vector<LegSample> samples;
+  std::int32_t first_unreachable = -1;  ///< first sample the leg cannot reach; -1 if none
+  std::int32_t first_singular = -1;     ///< first sample with |sin(alpha - theta)| <= kSingularMargin
+  std::int32_t first_below_type1 = -1;  ///< first sample with |sin(alpha - theta)| < the study's minimum
+  double min_type1_margin = 1.0;        ///< min |sin(alpha - theta)| over the samples
+};
+
+/// Leg tables of one outer combination (trajectory, platform, lengths): [leg][offset index][sign],
+/// sign index 0 for '-', 1 for '+'.
+class LegTables {
+ public:
+  /// Builds the tables for `design` (offsets taken from the grids) in parallel when called from a
+  /// oneTBB context; only the signs used by `modes` are built.
+  LegTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
+            const std::vector<WorkingMode>& modes, const StudyLimits& limits, bool parallel);
+
+  const LegTable& table(int leg, std::uint32_t offset_index, int sign) const {
+    return tables_[static_cast<std::size_t>(leg)][offset_index * 2 + (sign > 0 ? 1 : 0)];
+  }
+  std::size_t samples() const { return samples_; }
+  /// The platform's own task-space force [m (a_C - g); I phidd] at every sample.
+  const std::vector<Vec3>& platform_force() const { return platform_force_; }
+  std::size_t bytes() const;
+
+ private:
+  std::array<std::vector<LegTable>, 3> tables_;
+  std::vector<Vec3> platform_force_;
+  std::size_t samples_ = 0;
+};
+
+/// Builds one leg's table (the unit the parallel build distributes).
+LegTable build_leg_table(const Design& design, int leg, const SampledTrajectory& traj, int sign,
+                         const StudyLimits& limits);
+
+/// Evaluates one mode of a design point from leg tables. Allocation-free.
+DesignMetrics evaluate_mode_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
+                                      WorkingMode mode,
+                                      const StudyLimits& limits);
+
+/// Every candidate mode, best kept (better_candidate).
+DesignMetrics evaluate_design_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
+                                        const std::vector<WorkingMode>& modes, const StudyLimits& limits);
+
+}  // namespace pkmx

@@ -1,0 +1,190 @@
+#include "engine/explore.hpp"
+
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_pipeline.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <chrono>
+#include <cmath>
+#include <deque>
+
+#include "core/kinematics.hpp"
+
+namespace pkmx {
+
+std::vector<SampledTrajectory> sample_trajectories(const Job& job) {
+  std::vector<SampledTrajectory> out;
+  out.reserve(job.trajectories.size());
+  for (const TrajectorySpec& spec : job.trajectories) {
+    out.push_back(spec.sample());
+    out.back().name = spec.name;
+  }
+  return out;
+}
+
+std::vector<double> field_axis(const OutputSpec& out) {
+  std::vector<double> axis(static_cast<std::size_t>(out.field_resolution));
+  const double w = out.field_half_width;
+  for (int k = 0; k < out.field_resolution; ++k)
+    axis[static_cast<std::size_t>(k)] = -w + 2.0 * w * k / (out.field_resolution - 1);
+  return axis;
+}
+
+namespace {
+
+// Keeps the k best feasible designs seen so far (lower peak torque; ties: lower index, which
+// arrives first because blocks come in index order).
+class BestTracker {
+ public:
+  explicit BestTracker(std::size_t k) : k_(k) {}
+  void offer(const DesignPoint& p, const DesignMetrics& m) {
+    if (!m.feasible()) return;
+    if (best_.size() == k_ && !(m.peak_torque < best_.back().metrics.peak_torque)) return;
+    BestDesign b;
+    b.index = p.index;
+    b.point = p;
+    b.metrics = m;
+    auto it = best_.begin();
+    while (it != best_.end() && !(m.peak_torque < it->metrics.peak_torque)) ++it;
+    best_.insert(it, std::move(b));
+    if (best_.size() > k_) best_.pop_back();
+  }
+  std::vector<BestDesign>& best() { return best_; }
+
+ private:
+  std::size_t k_;
+  std::vector<BestDesign> best_;
+};
+
+struct Token {
+  ResultBlock block;
+  std::vector<std::shared_ptr<const LegTables>> tables;  // for outer indices first_outer, first_outer + 1, ...
+  std::uint64_t first_outer = 0;
+};
+
+void fill_fields(const Job& job, const Design& design, WorkingMode mode, BestDesign& best) {
+  const std::vector<double> axis = field_axis(job.output);
+  const std::size_t n = axis.size();
+  const std::size_t total = job.output.field_phi.size() * n * n;
+  best.field_det_Jp.assign(total, std::nan(""));
+  best.field_type1.assign(total, std::nan(""));
+  best.field_type2.assign(total, std::nan(""));
+  std::size_t at = 0;
+  for (const double phi : job.output.field_phi) {
+    for (std::size_t iy = 0; iy < n; ++iy) {
+      for (std::size_t ix = 0; ix < n; ++ix, ++at) {
+        const Pose p(axis[ix], axis[iy], phi);
+        const IkResult ik = inverse_kinematics(design, p, mode);
+        if (!ik.reachable) continue;
+        const Jacobians jac = jacobians(design, p, ik);
+        best.field_det_Jp[at] = jac.det_Jp;
+        best.field_type1[at] = jac.type1_margin;
+        best.field_type2[at] = jac.type2_margin;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  ExploreStats stats;
+  const std::vector<SampledTrajectory> trajectories = sample_trajectories(job);
+  std::vector<StudyPlan> plans;
+  std::uint64_t total = 0;
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
+    plans.emplace_back(job, s);
+    total += plans.back().count();
+  }
+  sink.begin(job, plans, trajectories);
+  const std::uint64_t block_size = std::max<std::uint64_t>(1, options.block_size);
+  const std::size_t tokens = 2 * static_cast<std::size_t>(oneapi::tbb::this_task_arena::max_concurrency()) + 2;
+  std::uint64_t done = 0;
+
+  for (const StudyPlan& plan : plans) {
+    const StudySpec& spec = plan.spec();
+    const std::uint64_t inner = plan.inner_count();
+    std::uint64_t next = 0;
+    // Tables of the outer combinations most recently built; blocks hold what they use.
+    std::deque<std::pair<std::uint64_t, std::shared_ptr<const LegTables>>> cache;
+    auto tables_for = [&](std::uint64_t outer) {
+      for (const auto& [o, t] : cache)
+        if (o == outer) return t;
+      const DesignPoint p = plan.decode_outer(outer);
+      const Design d = plan.design(p);
+      auto t = std::make_shared<const LegTables>(d, spec.offsets, trajectories[static_cast<std::size_t>(p.trajectory)],
+                                                 spec.modes, spec.limits, true);
+      cache.emplace_back(outer, t);
+      if (cache.size() > 4) cache.pop_front();
+      return t;
+    };
+    BestTracker best(static_cast<std::size_t>(job.output.best_k));
+    std::uint64_t feasible = 0;
+
+    oneapi::tbb::parallel_pipeline(
+        tokens,
+        oneapi::tbb::make_filter<void, std::shared_ptr<Token>>(
+            oneapi::tbb::filter_mode::serial_in_order,
+            [&](oneapi::tbb::flow_control& fc) -> std::shared_ptr<Token> {
+              if (next >= plan.count() || (options.stop && options.stop->load())) {
+                if (next < plan.count()) stats.stopped = true;
+                fc.stop();
+                return nullptr;
+              }
+              // Blocks are aligned to multiples of block_size so every write fills whole chunks.
+              auto token = std::make_shared<Token>();
+              const std::uint64_t end = std::min(plan.count(), (next / block_size + 1) * block_size);
+              token->block.study = plan.study_index();
+              token->block.begin = next;
+              token->first_outer = next / inner;
+              for (std::uint64_t o = token->first_outer; o <= (end - 1) / inner; ++o) token->tables.push_back(tables_for(o));
+              token->block.points.resize(end - next);
+              token->block.metrics.resize(end - next);
+              next = end;
+              return token;
+            }) &
+            oneapi::tbb::make_filter<std::shared_ptr<Token>, std::shared_ptr<Token>>(
+                oneapi::tbb::filter_mode::parallel,
+                [&](std::shared_ptr<Token> token) {
+                  ResultBlock& b = token->block;
+                  for (std::size_t j = 0; j < b.points.size(); ++j) {
+                    const DesignPoint p = plan.decode(b.begin + j);
+                    const LegTables& t = *token->tables[p.outer - token->first_outer];
+                    b.points[j] = p;
+                    b.metrics[j] = evaluate_design_separated(t, p.offset_index, spec.modes, spec.limits);
+                  }
+                  token->tables.clear();
+                  return token;
+                }) &
+            oneapi::tbb::make_filter<std::shared_ptr<Token>, void>(
+                oneapi::tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Token> token) {
+                  const ResultBlock& b = token->block;
+                  sink.write(b);
+                  for (std::size_t j = 0; j < b.points.size(); ++j) {
+                    best.offer(b.points[j], b.metrics[j]);
+                    if (b.metrics[j].feasible()) ++feasible;
+                    stats.mode_samples += spec.modes.size() *
+                                          trajectories[static_cast<std::size_t>(b.points[j].trajectory)].size();
+                  }
+                  stats.designs += b.points.size();
+                  done += b.points.size();
+                  if (options.progress) options.progress(done, total);
+                }));
+    if (stats.stopped) break;
+
+    for (BestDesign& b : best.best()) {
+      const Design d = plan.design(b.point);
+      const WorkingMode mode{b.metrics.mode};
+      const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
+      if (job.output.torque_series) evaluate_mode_direct(d, traj, mode, spec.limits, &b.series);
+      if (job.output.singularity_fields) fill_fields(job, d, mode, b);
+    }
+    sink.end_study(plan, best.best(), feasible);
+  }
+  if (!stats.stopped) sink.finish();
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return stats;
+}
+
+}  // namespace pkmx

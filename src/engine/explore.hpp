@@ -1,0 +1,72 @@
+#pragma once
+/// @file explore.hpp
+/// The batch engine: every design point of every study, evaluated in parallel blocks (oneTBB
+/// pipeline: serial block generator -> parallel evaluation -> serial, in-order sink), so memory
+/// stays bounded whatever the grid size and the output is identical for any thread count.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include "engine/evaluate.hpp"
+#include "engine/sweep.hpp"
+#include "job/job.hpp"
+
+namespace pkmx {
+
+/// A contiguous run of design points of one study, with their metrics.
+struct ResultBlock {
+  int study = 0;
+  std::uint64_t begin = 0;  ///< index of the first design point in the study
+  std::vector<DesignPoint> points;
+  std::vector<DesignMetrics> metrics;
+};
+
+/// Details stored for the best designs of a study (best first).
+struct BestDesign {
+  std::uint64_t index = 0;
+  DesignPoint point;
+  DesignMetrics metrics;
+  TorqueSeries series;  ///< per sample of trajectory point.trajectory, kept mode (empty if not asked)
+  /// Singularity fields on the output grid, [phi][iy][ix] (row-major), NaN where unreachable.
+  std::vector<double> field_det_Jp, field_type1, field_type2;
+};
+
+/// Receives results in index order from one thread at a time.
+class ResultSink {
+ public:
+  virtual ~ResultSink() = default;
+  virtual void begin(const Job& job, const std::vector<StudyPlan>& plans,
+                     const std::vector<SampledTrajectory>& trajectories) = 0;
+  virtual void write(const ResultBlock& block) = 0;
+  virtual void end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) = 0;
+  virtual void finish() = 0;
+};
+
+struct ExploreOptions {
+  std::uint64_t block_size = 4096;  ///< design points per block (and HDF5 chunk rows)
+  /// Called from the sink's thread after each block: (designs done, designs in total).
+  std::function<void(std::uint64_t, std::uint64_t)> progress;
+  /// Set to true from anywhere (a signal handler) to stop after the blocks in flight.
+  const std::atomic<bool>* stop = nullptr;
+};
+
+struct ExploreStats {
+  std::uint64_t designs = 0;       ///< design points evaluated
+  std::uint64_t mode_samples = 0;  ///< design points x modes x samples (pose evaluations)
+  double seconds = 0.0;
+  bool stopped = false;
+};
+
+/// Runs every study of the job. Thread count: the caller's oneTBB arena / global_control.
+ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& options = {});
+
+/// Samples every trajectory of the job (in job order).
+std::vector<SampledTrajectory> sample_trajectories(const Job& job);
+
+/// Grid coordinates of the singularity fields: res points from -w to w.
+std::vector<double> field_axis(const OutputSpec& out);
+
+}  // namespace pkmx

@@ -1,0 +1,245 @@
+#include <gtest/gtest.h>
+
+#include <oneapi/tbb/global_control.h>
+
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <set>
+
+#include "../core/test_designs.hpp"
+#include "core/evaluate.hpp"
+#include "engine/explore.hpp"
+
+namespace pkmx {
+namespace {
+
+// The paper-like machine with a short line trajectory and a study sweeping all three axes.
+Job small_job(int n_offsets = 5, bool all_modes = true) {
+  Job job;
+  job.file = "test.toml";
+  job.design = test::paper_like_design();
+  job.platform.angles_deg = {90, 210, 330};
+  job.crank_bar_inertia = {false, false, false};
+  job.coupler_bar_inertia = {false, false, false};
+  TrajectorySpec line;
+  line.name = "line";
+  line.waypoints = {Pose(-0.12, -0.08, 0.0), Pose(0.12, 0.1, 0.3)};
+  line.timings = {SegmentTiming{0.5, std::nullopt, std::nullopt}};
+  line.rate = 200;
+  job.trajectories.push_back(line);
+  StudySpec s;
+  s.name = "three";
+  s.active = {0, 1, 2};
+  for (int i = 0; i < 3; ++i) {
+    Grid g;
+    for (int k = 0; k < n_offsets; ++k) g.push_back(-0.4 + 0.8 * k / (n_offsets - 1));
+    s.offsets[static_cast<std::size_t>(i)] = g;
+    s.crank_length[static_cast<std::size_t>(i)] = {job.design.legs[static_cast<std::size_t>(i)].crank_length};
+    s.coupler_length[static_cast<std::size_t>(i)] = {job.design.legs[static_cast<std::size_t>(i)].coupler_length};
+  }
+  s.crank_shared = s.coupler_shared = false;
+  if (all_modes) {
+    const auto m = all_working_modes();
+    s.modes.assign(m.begin(), m.end());
+  } else {
+    s.modes = {WorkingMode{7}};
+  }
+  s.trajectories = {0};
+  s.limits.min_type1_margin = 0.02;
+  s.limits.min_type2_margin = 0.01;
+  s.limits.max_torque = 50.0;
+  job.studies.push_back(s);
+  job.output.best_k = 3;
+  job.output.torque_series = true;
+  return job;
+}
+
+// Collects everything in memory.
+class MemorySink : public ResultSink {
+ public:
+  void begin(const Job&, const std::vector<StudyPlan>&, const std::vector<SampledTrajectory>&) override {}
+  void write(const ResultBlock& b) override {
+    EXPECT_EQ(b.begin, next_[b.study]) << "blocks must arrive in index order";
+    next_[b.study] = b.begin + b.points.size();
+    for (std::size_t j = 0; j < b.points.size(); ++j) {
+      points.push_back(b.points[j]);
+      metrics.push_back(b.metrics[j]);
+    }
+  }
+  void end_study(const StudyPlan&, const std::vector<BestDesign>& b, std::uint64_t f) override {
+    best = b;
+    feasible = f;
+  }
+  void finish() override { finished = true; }
+  std::vector<DesignPoint> points;
+  std::vector<DesignMetrics> metrics;
+  std::vector<BestDesign> best;
+  std::uint64_t feasible = 0;
+  bool finished = false;
+  std::map<int, std::uint64_t> next_;
+};
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+void expect_identical(const DesignMetrics& a, const DesignMetrics& b, std::uint64_t i) {
+  EXPECT_EQ(a.status, b.status) << i;
+  EXPECT_EQ(a.mode, b.mode) << i;
+  EXPECT_EQ(a.fail_sample, b.fail_sample) << i;
+  EXPECT_EQ(a.peak_sample, b.peak_sample) << i;
+  EXPECT_TRUE(same_bits(a.peak_torque, b.peak_torque)) << i;
+  EXPECT_TRUE(same_bits(a.min_type2_margin, b.min_type2_margin)) << i;
+  for (int k = 0; k < 3; ++k) EXPECT_TRUE(same_bits(a.rms_torque[static_cast<std::size_t>(k)], b.rms_torque[static_cast<std::size_t>(k)]));
+}
+
+TEST(Sweep, EnumerationOrderIsMixedRadixWithOffsetThreeFastest) {
+  Job job = small_job(3);
+  job.studies[0].offsets[1] = {-0.1, 0.2};
+  job.studies[0].crank_length = {Grid{0.9, 1.0}, Grid{0.9, 1.0}, Grid{0.9, 1.0}};
+  job.studies[0].crank_shared = true;
+  const StudyPlan plan(job, 0);
+  EXPECT_EQ(plan.count(), 2u * 3u * 2u * 3u);
+  EXPECT_EQ(plan.inner_count(), 18u);
+  EXPECT_EQ(plan.outer_count(), 2u);
+  std::set<std::array<double, 4>> seen;
+  for (std::uint64_t i = 0; i < plan.count(); ++i) {
+    const DesignPoint p = plan.decode(i);
+    EXPECT_EQ(p.index, i);
+    const std::uint64_t k3 = i % 3, k2 = (i / 3) % 2, k1 = (i / 6) % 3, c = i / 18;
+    EXPECT_EQ(p.offset_index[2], k3);
+    EXPECT_EQ(p.offset_index[1], k2);
+    EXPECT_EQ(p.offset_index[0], k1);
+    EXPECT_EQ(p.offset[1], job.studies[0].offsets[1][k2]);
+    EXPECT_EQ(p.crank_length[0], c == 0 ? 0.9 : 1.0);
+    EXPECT_EQ(p.crank_length[2], p.crank_length[0]) << "a shared grid moves all legs together";
+    seen.insert({p.offset[0], p.offset[1], p.offset[2], p.crank_length[0]});
+  }
+  EXPECT_EQ(seen.size(), plan.count()) << "every point distinct";
+}
+
+TEST(Sweep, ShardRangesCoverWithoutOverlap) {
+  for (std::uint64_t count : {0u, 1u, 7u, 100u, 1331u}) {
+    for (std::uint64_t n : {1u, 2u, 3u, 8u, 13u, 2000u}) {
+      std::uint64_t expect = 0, largest = 0, smallest = count;
+      for (std::uint64_t k = 0; k < n; ++k) {
+        const IndexRange r = shard_range(count, k, n);
+        EXPECT_EQ(r.begin, expect);
+        expect = r.end;
+        largest = std::max(largest, r.size());
+        smallest = std::min(smallest, r.size());
+      }
+      EXPECT_EQ(expect, count);
+      EXPECT_LE(largest - smallest, 1u);
+    }
+  }
+}
+
+TEST(Evaluate, SeparatedRouteEqualsPerPoseRouteForEveryDesignAndMode) {
+  const Job job = small_job(4);
+  const StudyPlan plan(job, 0);
+  const SampledTrajectory traj = sample_trajectories(job)[0];
+  const StudySpec& spec = job.studies[0];
+  const LegTables tables(plan.design(plan.decode(0)), spec.offsets, traj, spec.modes, spec.limits, false);
+  std::map<DesignStatus, int> statuses;
+  for (std::uint64_t i = 0; i < plan.count(); ++i) {
+    const DesignPoint p = plan.decode(i);
+    const Design d = plan.design(p);
+    for (const WorkingMode m : spec.modes) {
+      const DesignMetrics a = evaluate_mode_direct(d, traj, m, spec.limits);
+      const DesignMetrics b = evaluate_mode_separated(tables, p.offset_index, m, spec.limits);
+      ++statuses[a.status];
+      ASSERT_EQ(a.status, b.status) << i << " " << m.to_string();
+      EXPECT_EQ(a.fail_sample, b.fail_sample) << i << " " << m.to_string();
+      EXPECT_EQ(std::isnan(a.peak_torque), std::isnan(b.peak_torque));
+      if (!std::isnan(a.peak_torque)) {
+        // Same formulas, same summation order: equal to the last bits, but allow rounding in the
+        // normalised Type II rows.
+        EXPECT_NEAR(a.peak_torque, b.peak_torque, 1e-12 * a.peak_torque) << i;
+        EXPECT_EQ(a.peak_sample, b.peak_sample);
+        for (std::size_t k = 0; k < 3; ++k) EXPECT_NEAR(a.rms_torque[k], b.rms_torque[k], 1e-12 * (1 + a.rms_torque[k]));
+        EXPECT_NEAR(a.min_type2_margin, b.min_type2_margin, 1e-12);
+      }
+      if (!std::isnan(a.min_type1_margin)) EXPECT_NEAR(a.min_type1_margin, b.min_type1_margin, 1e-12);
+    }
+  }
+  // The grid is chosen to exercise several outcomes, not only feasible designs.
+  EXPECT_GE(statuses.size(), 3u);
+}
+
+TEST(Evaluate, OneDesignStudyEqualsCoreEvaluationAtEverySample) {
+  const Job job = small_job(2, false);
+  const StudyPlan plan(job, 0);
+  const SampledTrajectory traj = sample_trajectories(job)[0];
+  const DesignPoint p = plan.decode(0);
+  const Design d = plan.design(p);
+  TorqueSeries series;
+  const DesignMetrics m = evaluate_mode_direct(d, traj, WorkingMode{7}, job.studies[0].limits, &series);
+  ASSERT_EQ(series.tau.size(), traj.size()) << to_string(m.status);
+  double peak = 0, sq0 = 0;
+  for (std::size_t k = 0; k < traj.size(); ++k) {
+    const PoseEvaluation ev = evaluate_pose(d, traj.p[k], traj.pdot[k], traj.pddot[k], WorkingMode{7});
+    ASSERT_TRUE(ev.ok());
+    EXPECT_EQ(series.tau[k], ev.tau);
+    peak = std::max(peak, ev.tau.cwiseAbs().maxCoeff());
+    sq0 += ev.tau(0) * ev.tau(0);
+  }
+  EXPECT_EQ(m.peak_torque, peak);
+  EXPECT_NEAR(m.rms_torque[0], std::sqrt(sq0 / traj.size()), 1e-15 * peak);
+}
+
+TEST(Explore, ResultsAreBitIdenticalForOneAndTwoThreads) {
+  const Job job = small_job(5);
+  MemorySink one, two;
+  ExploreOptions opt;
+  opt.block_size = 7;  // many blocks, spanning outer combinations
+  {
+    oneapi::tbb::global_control c(oneapi::tbb::global_control::max_allowed_parallelism, 1);
+    explore(job, one, opt);
+  }
+  {
+    oneapi::tbb::global_control c(oneapi::tbb::global_control::max_allowed_parallelism, 2);
+    explore(job, two, opt);
+  }
+  ASSERT_EQ(one.metrics.size(), 125u);
+  ASSERT_EQ(two.metrics.size(), 125u);
+  for (std::size_t i = 0; i < one.metrics.size(); ++i) expect_identical(one.metrics[i], two.metrics[i], i);
+  ASSERT_EQ(one.best.size(), two.best.size());
+  for (std::size_t i = 0; i < one.best.size(); ++i) EXPECT_EQ(one.best[i].index, two.best[i].index);
+  EXPECT_TRUE(one.finished);
+}
+
+TEST(Explore, BestDesignsAreTheLowestPeakFeasibleOnesWithSeries) {
+  const Job job = small_job(5);
+  MemorySink sink;
+  explore(job, sink);
+  std::vector<std::pair<double, std::uint64_t>> feasible;
+  for (std::size_t i = 0; i < sink.metrics.size(); ++i)
+    if (sink.metrics[i].feasible()) feasible.push_back({sink.metrics[i].peak_torque, i});
+  std::sort(feasible.begin(), feasible.end());
+  ASSERT_GE(feasible.size(), 3u);
+  EXPECT_EQ(sink.feasible, feasible.size());
+  ASSERT_EQ(sink.best.size(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(sink.best[k].index, feasible[k].second);
+    ASSERT_EQ(sink.best[k].series.tau.size(), sample_trajectories(job)[0].size());
+    double peak = 0;
+    for (const Vec3& t : sink.best[k].series.tau) peak = std::max(peak, t.cwiseAbs().maxCoeff());
+    EXPECT_EQ(peak, sink.best[k].metrics.peak_torque);
+  }
+}
+
+TEST(Explore, InfeasibleDesignsAreRowsWithReasons) {
+  Job job = small_job(3);
+  job.studies[0].limits.max_torque = 1e-3;  // nothing can move under 1 mN m
+  MemorySink sink;
+  explore(job, sink);
+  ASSERT_EQ(sink.metrics.size(), 27u);
+  for (const DesignMetrics& m : sink.metrics) {
+    EXPECT_FALSE(m.feasible());
+    EXPECT_GE(m.fail_sample, 0);
+  }
+  EXPECT_TRUE(sink.best.empty());
+}
+
+}  // namespace
+}  // namespace pkmx
