@@ -31,8 +31,8 @@ pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
 configure_file(src/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pkmx/version.hpp @ONLY)
 
-add_subdirectory(src)
 add_subdirectory(storage)
+add_subdirectory(src)
 
 if(PKMX_BUILD_TESTS)
   enable_testing()

@@ -1,6 +1,9 @@
 add_executable(pkmx
   main.cpp
   inspect.cpp
+  explore.cpp
+  summary.cpp
 )
 target_include_directories(pkmx PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job CLI11::CLI11 nlohmann_json::nlohmann_json pkmx_warnings)
+target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job pkmx_engine pkmx_results CLI11::CLI11
+                                   nlohmann_json::nlohmann_json pkmx_warnings)

@@ -1,1 +1,196 @@
-// placeholder replaced below
+// pkmx explore: every design point of every study, in parallel, into one HDF5 file.
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/info.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+
+#include "common.hpp"
+#include "engine/explore.hpp"
+#include "storage/results.hpp"
+
+namespace pkmx::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+std::atomic<int> g_signal{0};
+extern "C" void on_signal(int sig) {
+  g_signal.store(sig);
+  g_stop.store(true);
+}
+
+struct ExploreCliOptions {
+  std::string job;
+  std::string out;
+  int threads = 0;
+  bool dry_run = false;
+  bool quiet = false;
+  std::uint64_t block = 4096;
+  int deflate = 1;
+};
+
+std::string human_bytes(double b) {
+  const char* unit[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (b >= 1024 && u < 4) {
+    b /= 1024;
+    ++u;
+  }
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f %s", b, unit[u]);
+  return buf;
+}
+
+std::string human_seconds(double s) {
+  char buf[32];
+  if (s < 120) {
+    std::snprintf(buf, sizeof buf, "%.1f s", s);
+  } else if (s < 7200) {
+    std::snprintf(buf, sizeof buf, "%.1f min", s / 60);
+  } else {
+    std::snprintf(buf, sizeof buf, "%.1f h", s / 3600);
+  }
+  return buf;
+}
+
+// Progress on a terminal only: designs done, rate, ETA; redrawn at most 5 times a second.
+class ProgressBar {
+ public:
+  explicit ProgressBar(bool enabled) : enabled_(enabled), start_(std::chrono::steady_clock::now()) {}
+  void update(std::uint64_t done, std::uint64_t total) {
+    if (!enabled_) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (done < total && now - last_ < std::chrono::milliseconds(200)) return;
+    last_ = now;
+    const double t = std::chrono::duration<double>(now - start_).count();
+    const double rate = t > 0 ? done / t : 0.0;
+    const double frac = total ? static_cast<double>(done) / total : 1.0;
+    const int width = 30, fill = static_cast<int>(frac * width);
+    std::fprintf(stderr, "\r[%.*s%*s] %5.1f%%  %llu/%llu designs  %.3g/s  ETA %s   ", fill,
+                 "##############################", width - fill, "", 100 * frac, static_cast<unsigned long long>(done),
+                 static_cast<unsigned long long>(total), rate,
+                 rate > 0 ? human_seconds((total - done) / rate).c_str() : "?");
+    if (done >= total) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+ private:
+  bool enabled_;
+  std::chrono::steady_clock::time_point start_, last_{};
+};
+
+// Per design row: 13 scalars + 5 triples, about 8 bytes each before compression.
+constexpr double kBytesPerRow = 8.0 * (13 + 15);
+
+int dry_run(const Job& job) {
+  std::uint64_t total = 0, mode_samples = 0;
+  const auto trajs = sample_trajectories(job);
+  std::printf("%-24s %14s %10s %8s %14s\n", "study", "design points", "modes", "samples", "evaluations");
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
+    const StudyPlan plan(job, s);
+    std::uint64_t samples = 0;
+    for (const int t : plan.spec().trajectories) samples += trajs[static_cast<std::size_t>(t)].size();
+    const std::uint64_t per_traj = plan.count() / plan.spec().trajectories.size();
+    const std::uint64_t ev = per_traj * samples * plan.spec().modes.size();
+    std::printf("%-24s %14llu %10zu %8llu %14llu\n", plan.spec().name.c_str(), static_cast<unsigned long long>(plan.count()),
+                plan.spec().modes.size(), static_cast<unsigned long long>(samples / plan.spec().trajectories.size()),
+                static_cast<unsigned long long>(ev));
+    total += plan.count();
+    mode_samples += ev;
+  }
+  // Calibrate both costs on the largest study: building one outer combination's leg tables
+  // (per leg-sample) and evaluating up to 512 of its design points (per pose evaluation).
+  double leg_cost = 1e-7, eval_cost = 5e-8, leg_samples_total = 0;
+  int largest = -1;
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
+    const StudyPlan plan(job, s);
+    if (largest < 0 || plan.count() > StudyPlan(job, largest).count()) largest = s;
+    std::uint64_t samples = 0;
+    for (const int t : plan.spec().trajectories) samples += trajs[static_cast<std::size_t>(t)].size();
+    const std::uint64_t rows = plan.spec().offsets[0].size() + plan.spec().offsets[1].size() + plan.spec().offsets[2].size();
+    leg_samples_total += static_cast<double>(plan.outer_count() / plan.spec().trajectories.size()) * rows * 2 * samples;
+  }
+  if (largest >= 0 && total > 0) {
+    const StudyPlan plan(job, largest);
+    const DesignPoint p0 = plan.decode(0);
+    const SampledTrajectory& traj = trajs[static_cast<std::size_t>(p0.trajectory)];
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
+    const LegTables tables(plan.design(p0), plan.spec().offsets, traj, plan.spec().modes, plan.spec().limits, false);
+    const auto t1 = clock::now();
+    const std::uint64_t n = std::min<std::uint64_t>(512, plan.inner_count());
+    for (std::uint64_t i = 0; i < n; ++i)
+      (void)evaluate_design_separated(tables, plan.decode(i).offset_index, plan.spec().modes, plan.spec().limits);
+    const auto t2 = clock::now();
+    const std::size_t rows = plan.spec().offsets[0].size() + plan.spec().offsets[1].size() + plan.spec().offsets[2].size();
+    leg_cost = std::chrono::duration<double>(t1 - t0).count() / std::max<double>(1, rows * 2.0 * traj.size());
+    eval_cost = std::chrono::duration<double>(t2 - t1).count() /
+                std::max<double>(1, static_cast<double>(n) * plan.spec().modes.size() * traj.size());
+  }
+  const double seconds = leg_samples_total * leg_cost + static_cast<double>(mode_samples) * eval_cost;
+  const int cores = oneapi::tbb::info::default_concurrency();
+  std::printf("total: %llu design points, %llu pose evaluations\n", static_cast<unsigned long long>(total),
+              static_cast<unsigned long long>(mode_samples));
+  std::printf("estimate: %s on one core, %s on %d cores; output about %s before compression\n",
+              human_seconds(seconds).c_str(), human_seconds(seconds / cores).c_str(), cores,
+              human_bytes(total * kBytesPerRow).c_str());
+  return kExitOk;
+}
+
+int run_explore(const ExploreCliOptions& o) {
+  const Job job = load_job(o.job);
+  if (o.threads < 0) throw UsageError("--threads: expected a number >= 1 (0 = all cores), got " + std::to_string(o.threads));
+  const int threads = o.threads > 0 ? o.threads : oneapi::tbb::info::default_concurrency();
+  oneapi::tbb::global_control control(oneapi::tbb::global_control::max_allowed_parallelism,
+                                      static_cast<std::size_t>(threads));
+  if (o.dry_run) return dry_run(job);
+
+  const std::filesystem::path out =
+      o.out.empty() ? std::filesystem::path(job.file).filename().replace_extension(".h5") : std::filesystem::path(o.out);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
+  ExploreOptions options;
+  options.block_size = o.block;
+  options.stop = &g_stop;
+  options.progress = [&](std::uint64_t done, std::uint64_t total) { bar.update(done, total); };
+  ResultsWriter writer(out, o.block, o.deflate);
+  const ExploreStats stats = explore(job, writer, options);
+  if (stats.stopped) {
+    const int sig = g_signal.load();
+    std::fprintf(stderr, "\npkmx: interrupted by signal %d after %llu design points; no %s written\n", sig,
+                 static_cast<unsigned long long>(stats.designs), out.string().c_str());
+    return 128 + sig;
+  }
+  writer.commit();
+  if (!o.quiet) {
+    std::fprintf(stderr,
+                 "pkmx: %llu design points in %.3f s on %d thread%s: %.4g design points/s, %.4g pose evaluations/s\n",
+                 static_cast<unsigned long long>(stats.designs), stats.seconds, threads, threads == 1 ? "" : "s",
+                 stats.designs / std::max(stats.seconds, 1e-9), stats.mode_samples / std::max(stats.seconds, 1e-9));
+    std::fprintf(stderr, "pkmx: wrote %s\n", out.string().c_str());
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+Runner add_explore(CLI::App& app) {
+  auto o = std::make_shared<ExploreCliOptions>();
+  CLI::App* sub = app.add_subcommand("explore", "Evaluate every design point of every study into an HDF5 file");
+  sub->add_option("job", o->job, "Job file (TOML)")->required();
+  sub->add_option("-o,--output", o->out, "Output file (default: the job file's name with .h5, in the current folder)");
+  sub->add_option("--threads", o->threads, "Worker threads (default: all cores); results do not depend on it");
+  sub->add_flag("--dry-run", o->dry_run, "Print the design-point count and time and size estimates, evaluate nothing");
+  sub->add_flag("-q,--quiet", o->quiet, "No progress bar and no closing throughput line");
+  sub->add_option("--block", o->block, "Design points per block and HDF5 chunk (default 4096)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 24));
+  sub->add_option("--deflate", o->deflate, "Compression level 0..9 (default 1)")->check(CLI::Range(0, 9));
+  return [o] { return run_explore(*o); };
+}
+
+}  // namespace pkmx::cli

@@ -17,17 +17,17 @@ struct InspectOptions {
   bool json = false;
 };
 
-nlohmann::json vec_json(const Vec3& v) { return nlohmann::json::array({v(0), v(1), v(2)}); }
-nlohmann::json mat_json(const Mat3& m) {
-  nlohmann::json rows = nlohmann::json::array();
+nlohmann::ordered_json vec_json(const Vec3& v) { return nlohmann::ordered_json::array({v(0), v(1), v(2)}); }
+nlohmann::ordered_json mat_json(const Mat3& m) {
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
   for (int r = 0; r < 3; ++r) rows.push_back(vec_json(m.row(r).transpose()));
   return rows;
 }
 
-nlohmann::json to_json(const PoseEvaluation& ev) {
+nlohmann::ordered_json to_json(const PoseEvaluation& ev) {
   const bool reachable = ev.ik.reachable;
   const bool rates = ev.ok();
-  const nlohmann::json null;
+  const nlohmann::ordered_json null;
   return {
       {"reachable", reachable},
       {"reason", ev.reason()},
@@ -37,9 +37,9 @@ nlohmann::json to_json(const PoseEvaluation& ev) {
       {"Jp", reachable ? mat_json(ev.jac.J_p) : null},
       {"Jtheta", reachable ? vec_json(ev.jac.J_theta) : null},
       {"J", rates ? mat_json(ev.jac.J()) : null},
-      {"det_Jp", reachable ? nlohmann::json(ev.jac.det_Jp) : null},
-      {"type1_margin", reachable ? nlohmann::json(ev.jac.type1_margin) : null},
-      {"type2_margin", reachable ? nlohmann::json(ev.jac.type2_margin) : null},
+      {"det_Jp", reachable ? nlohmann::ordered_json(ev.jac.det_Jp) : null},
+      {"type1_margin", reachable ? nlohmann::ordered_json(ev.jac.type1_margin) : null},
+      {"type2_margin", reachable ? nlohmann::ordered_json(ev.jac.type2_margin) : null},
       {"tau", rates ? vec_json(ev.tau) : null},
   };
 }
@@ -103,7 +103,7 @@ int run_inspect(const InspectOptions& o) {
   }
   const Pose pose(p[0], p[1], p[2]);
   const Vec3 vel(v[0], v[1], v[2]), acc(a[0], a[1], a[2]);
-  nlohmann::json list = nlohmann::json::array();
+  nlohmann::ordered_json list = nlohmann::ordered_json::array();
   for (const WorkingMode mode : modes) {
     const PoseEvaluation ev = evaluate_pose(job.design, pose, vel, acc, mode, true);
     if (o.json) {

@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
     runners[app.get_subcommands({}).back()] = std::move(r);
   };
   add(add_inspect);
+  add(add_explore);
+  add(add_summary);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,340 @@
+#include "storage/results.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "pkmx/version.hpp"
+#include "storage/h5.hpp"
+
+namespace pkmx {
+namespace {
+
+enum class Kind { f64, i32, u8, i8 };
+
+// Every per-design dataset: one row per design point, in index order (docs/hdf5-layout.md).
+struct ColumnSpec {
+  const char* name;
+  Kind kind;
+  int width;  // 1, or 3 for per-leg / per-motor values (N x 3)
+  const char* units;
+  const char* description;
+};
+
+constexpr ColumnSpec kColumns[] = {
+    {"trajectory", Kind::i32, 1, "1", "index into /trajectories (attribute 'names' of /trajectories)"},
+    {"platform_radius", Kind::f64, 1, "m", "platform circumradius; NaN when the design's joints were used"},
+    {"crank_length", Kind::f64, 3, "m", "l1 per leg"},
+    {"coupler_length", Kind::f64, 3, "m", "l2 per leg"},
+    {"offsets", Kind::f64, 3, "m", "linear-axis offsets s_i"},
+    {"status", Kind::u8, 1, "1", "DesignStatus code, names in the file attribute 'status_names'"},
+    {"feasible", Kind::u8, 1, "1", "1 when status == 0"},
+    {"fail_sample", Kind::i32, 1, "1", "first sample where the status's condition holds; -1 if feasible"},
+    {"mode", Kind::u8, 1, "1", "kept working mode code, names in the file attribute 'mode_names'"},
+    {"feasible_modes", Kind::u8, 1, "1", "number of candidate modes that were feasible"},
+    {"peak_torque", Kind::f64, 1, "N m", "max |tau| over motors and samples (NaN if not evaluable)"},
+    {"peak_motor", Kind::i8, 1, "1", "motor (0-based) of the peak; -1 if not evaluable"},
+    {"peak_sample", Kind::i32, 1, "1", "sample of the peak; -1 if not evaluable"},
+    {"peak_torque_motor", Kind::f64, 3, "N m", "max |tau_i| per motor"},
+    {"rms_torque", Kind::f64, 3, "N m", "root mean square of tau_i over the samples"},
+    {"min_type1_margin", Kind::f64, 1, "1", "min over samples of min_i |sin(alpha_i - theta_i)|"},
+    {"min_type2_margin", Kind::f64, 1, "1", "min over samples of |det N| / prod |N_i|"},
+};
+
+const std::vector<std::string>& status_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (int s = 0; s < kDesignStatusCount; ++s) n.emplace_back(to_string(static_cast<DesignStatus>(s)));
+    return n;
+  }();
+  return names;
+}
+
+std::vector<std::string> mode_names() {
+  std::vector<std::string> n;
+  for (const WorkingMode m : all_working_modes()) n.push_back(m.to_string());
+  return n;
+}
+
+std::vector<std::int64_t> as_int64(const std::vector<int>& v, int add = 0) {
+  std::vector<std::int64_t> out;
+  for (const int x : v) out.push_back(x + add);
+  return out;
+}
+
+}  // namespace
+
+struct ResultsWriter::Impl {
+  h5::AtomicFile file;
+  std::uint64_t chunk_rows;
+  int deflate;
+  const Job* job = nullptr;
+  const std::vector<SampledTrajectory>* trajectories = nullptr;
+  std::optional<h5::Group> study;
+  std::map<std::string, h5::Dataset> columns;
+  std::vector<double> f64;
+  std::vector<std::int32_t> i32;
+  std::vector<std::uint8_t> u8;
+  std::vector<std::int8_t> i8;
+
+  Impl(std::filesystem::path out, std::uint64_t chunk, int level)
+      : file(std::move(out)), chunk_rows(chunk), deflate(level) {}
+
+  template <class T, class Get>
+  void put(const char* name, const ResultBlock& b, int width, std::vector<T>& buf, Get&& get) {
+    const std::size_t n = b.points.size();
+    buf.resize(n * static_cast<std::size_t>(width));
+    for (std::size_t j = 0; j < n; ++j) get(b.points[j], b.metrics[j], &buf[j * static_cast<std::size_t>(width)]);
+    columns.at(name).write_rows(b.begin, n, buf.data());
+  }
+};
+
+ResultsWriter::ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level)
+    : impl_(std::make_unique<Impl>(std::move(out), chunk_rows, deflate_level)) {}
+
+ResultsWriter::~ResultsWriter() {
+  // Handles must close before the AtomicFile removes (or renames) the partial file.
+  impl_->columns.clear();
+  impl_->study.reset();
+}
+
+void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
+                          const std::vector<SampledTrajectory>& trajectories) {
+  impl_->job = &job;
+  impl_->trajectories = &trajectories;
+  h5::Group root = impl_->file.file().root();
+  root.write_attribute("format", std::string_view(kResultsFormat));
+  root.write_attribute("format_version", kResultsFormatVersion);
+  root.write_attribute("pkmx_version", std::string_view(kVersion));
+  root.write_attribute("job_file", std::string_view(job.file.string()));
+  root.write_attribute("job_text", std::string_view(job.text));
+  root.write_attribute("units", std::string_view("SI: m, rad, s, kg, N m; margins are unit-free in [0, 1]"));
+  root.write_attribute("status_names", status_names());
+  root.write_attribute("mode_names", mode_names());
+  root.write_attribute("characteristic_length", job.design.characteristic_length);
+
+  h5::Group trajs = root.create_group("trajectories");
+  std::vector<std::string> names;
+  for (const SampledTrajectory& t : trajectories) {
+    names.push_back(t.name);
+    h5::Group g = trajs.create_group(t.name);
+    const hsize_t n = t.size();
+    auto write = [&](const char* name, const std::vector<Vec3>& v, const char* units) {
+      h5::Dataset ds = g.create_dataset<double>(name, {n, 3}, std::max<hsize_t>(1, n), impl_->deflate);
+      ds.write_rows(0, n, v.empty() ? nullptr : v.front().data());
+      ds.write_attribute("units", std::string_view(units));
+    };
+    h5::Dataset time = g.create_dataset<double>("t", {n}, std::max<hsize_t>(1, n), impl_->deflate);
+    time.write_all(t.t);
+    time.write_attribute("units", std::string_view("s"));
+    write("p", t.p, "m, m, rad");
+    write("pdot", t.pdot, "m/s, m/s, rad/s");
+    write("pddot", t.pddot, "m/s^2, m/s^2, rad/s^2");
+  }
+  trajs.write_attribute("names", names);
+  h5::Group studies = root.create_group("studies");
+  std::vector<std::string> study_names;
+  for (const StudyPlan& p : plans) study_names.push_back(p.spec().name);
+  studies.write_attribute("names", study_names);
+}
+
+void ResultsWriter::write(const ResultBlock& b) {
+  Impl& m = *impl_;
+  if (!m.study) {
+    // First block of a study: create its group and datasets.
+    const StudySpec& spec = m.job->studies[static_cast<std::size_t>(b.study)];
+    const StudyPlan plan(*m.job, b.study);
+    h5::Group g = m.file.file().root().open_group("studies").create_group(spec.name);
+    g.write_attribute("name", std::string_view(spec.name));
+    g.write_attribute("order", static_cast<std::int64_t>(b.study));
+    g.write_attribute("count", static_cast<std::int64_t>(plan.count()));
+    g.write_attribute("active", as_int64(spec.active, 1));
+    std::vector<std::string> modes;
+    for (const WorkingMode w : spec.modes) modes.push_back(w.to_string());
+    g.write_attribute("modes", modes);
+    std::vector<std::string> trajs;
+    for (const int t : spec.trajectories) trajs.push_back(m.job->trajectories[static_cast<std::size_t>(t)].name);
+    g.write_attribute("trajectories", trajs);
+    g.write_attribute("min_type1_margin", spec.limits.min_type1_margin);
+    g.write_attribute("min_type2_margin", spec.limits.min_type2_margin);
+    g.write_attribute("max_torque", spec.limits.max_torque);
+    if (spec.reference_max_torque) g.write_attribute("reference_max_torque", *spec.reference_max_torque);
+    std::vector<std::string> axis_names;
+    h5::Group axes = g.create_group("axes");
+    for (const SweepAxis& a : plan.axes()) {
+      axis_names.push_back(a.name);
+      h5::Dataset ds = axes.create_dataset<double>(a.name, {a.values.size()}, a.values.size(), 0);
+      ds.write_all(a.values);
+    }
+    g.write_attribute("axes", axis_names);
+    const hsize_t rows = plan.count();
+    const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(m.chunk_rows, rows));
+    for (const ColumnSpec& c : kColumns) {
+      std::vector<hsize_t> dims{rows};
+      if (c.width > 1) dims.push_back(static_cast<hsize_t>(c.width));
+      h5::Dataset ds = [&] {
+        switch (c.kind) {
+          case Kind::f64: return g.create_dataset<double>(c.name, dims, chunk, m.deflate);
+          case Kind::i32: return g.create_dataset<std::int32_t>(c.name, dims, chunk, m.deflate);
+          case Kind::u8: return g.create_dataset<std::uint8_t>(c.name, dims, chunk, m.deflate);
+          case Kind::i8: break;
+        }
+        return g.create_dataset<std::int8_t>(c.name, dims, chunk, m.deflate);
+      }();
+      ds.write_attribute("units", std::string_view(c.units));
+      ds.write_attribute("description", std::string_view(c.description));
+      m.columns.emplace(c.name, std::move(ds));
+    }
+    m.study.emplace(std::move(g));
+  }
+  using P = DesignPoint;
+  using M = DesignMetrics;
+  m.put("trajectory", b, 1, m.i32, [](const P& p, const M&, std::int32_t* o) { o[0] = p.trajectory; });
+  m.put("platform_radius", b, 1, m.f64, [](const P& p, const M&, double* o) { o[0] = p.platform_radius; });
+  m.put("crank_length", b, 3, m.f64, [](const P& p, const M&, double* o) { std::copy_n(p.crank_length.data(), 3, o); });
+  m.put("coupler_length", b, 3, m.f64,
+        [](const P& p, const M&, double* o) { std::copy_n(p.coupler_length.data(), 3, o); });
+  m.put("offsets", b, 3, m.f64, [](const P& p, const M&, double* o) { std::copy_n(p.offset.data(), 3, o); });
+  m.put("status", b, 1, m.u8, [](const P&, const M& x, std::uint8_t* o) { o[0] = static_cast<std::uint8_t>(x.status); });
+  m.put("feasible", b, 1, m.u8, [](const P&, const M& x, std::uint8_t* o) { o[0] = x.feasible() ? 1 : 0; });
+  m.put("fail_sample", b, 1, m.i32, [](const P&, const M& x, std::int32_t* o) { o[0] = x.fail_sample; });
+  m.put("mode", b, 1, m.u8, [](const P&, const M& x, std::uint8_t* o) { o[0] = x.mode; });
+  m.put("feasible_modes", b, 1, m.u8, [](const P&, const M& x, std::uint8_t* o) { o[0] = x.feasible_modes; });
+  m.put("peak_torque", b, 1, m.f64, [](const P&, const M& x, double* o) { o[0] = x.peak_torque; });
+  m.put("peak_motor", b, 1, m.i8, [](const P&, const M& x, std::int8_t* o) { o[0] = x.peak_motor; });
+  m.put("peak_sample", b, 1, m.i32, [](const P&, const M& x, std::int32_t* o) { o[0] = x.peak_sample; });
+  m.put("peak_torque_motor", b, 3, m.f64,
+        [](const P&, const M& x, double* o) { std::copy_n(x.peak_torque_motor.data(), 3, o); });
+  m.put("rms_torque", b, 3, m.f64, [](const P&, const M& x, double* o) { std::copy_n(x.rms_torque.data(), 3, o); });
+  m.put("min_type1_margin", b, 1, m.f64, [](const P&, const M& x, double* o) { o[0] = x.min_type1_margin; });
+  m.put("min_type2_margin", b, 1, m.f64, [](const P&, const M& x, double* o) { o[0] = x.min_type2_margin; });
+}
+
+void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) {
+  Impl& m = *impl_;
+  if (!m.study) {
+    // A study with no design points still gets its (empty) group.
+    ResultBlock empty;
+    empty.study = plan.study_index();
+    write(empty);
+  }
+  h5::Group& g = *m.study;
+  g.write_attribute("feasible_count", static_cast<std::int64_t>(feasible));
+  g.write_attribute("best_index", best.empty() ? std::int64_t{-1} : static_cast<std::int64_t>(best.front().index));
+  h5::Group bg = g.create_group("best");
+  const hsize_t k = best.size();
+  std::vector<std::int64_t> index;
+  for (const BestDesign& b : best) index.push_back(static_cast<std::int64_t>(b.index));
+  h5::Dataset ids = bg.create_dataset<std::int64_t>("index", {k}, std::max<hsize_t>(1, k), 0);
+  ids.write_all(index);
+  ids.write_attribute("description", std::string_view("row of the best designs, best first"));
+  const Job& job = *m.job;
+  if (job.output.torque_series && k > 0) {
+    std::size_t s_max = 0;
+    for (const BestDesign& b : best) s_max = std::max(s_max, b.series.tau.size());
+    std::vector<double> tau(k * s_max * 3, std::nan("")), t(k * s_max, std::nan(""));
+    std::vector<std::int32_t> count;
+    for (std::size_t r = 0; r < k; ++r) {
+      const BestDesign& b = best[r];
+      const SampledTrajectory& traj = (*m.trajectories)[static_cast<std::size_t>(b.point.trajectory)];
+      for (std::size_t s = 0; s < b.series.tau.size(); ++s) {
+        for (int c = 0; c < 3; ++c) tau[(r * s_max + s) * 3 + static_cast<std::size_t>(c)] = b.series.tau[s](c);
+        t[r * s_max + s] = traj.t[s];
+      }
+      count.push_back(static_cast<std::int32_t>(b.series.tau.size()));
+    }
+    h5::Dataset ds = bg.create_dataset<double>("tau", {k, s_max, 3}, 1, m.deflate);
+    ds.write_all(tau);
+    ds.write_attribute("units", std::string_view("N m"));
+    ds.write_attribute("description", std::string_view("motor torques per best design and sample, NaN-padded"));
+    h5::Dataset ts = bg.create_dataset<double>("t", {k, s_max}, 1, m.deflate);
+    ts.write_all(t);
+    ts.write_attribute("units", std::string_view("s"));
+    h5::Dataset cs = bg.create_dataset<std::int32_t>("samples", {k}, k, 0);
+    cs.write_all(count);
+  }
+  if (job.output.singularity_fields && k > 0) {
+    const std::vector<double> axis = field_axis(job.output);
+    const hsize_t n = axis.size(), nphi = job.output.field_phi.size();
+    h5::Dataset ax = bg.create_dataset<double>("field_x", {n}, n, 0);
+    ax.write_all(axis);
+    ax.write_attribute("units", std::string_view("m"));
+    h5::Dataset ay = bg.create_dataset<double>("field_y", {n}, n, 0);
+    ay.write_all(axis);
+    ay.write_attribute("units", std::string_view("m"));
+    h5::Dataset ap = bg.create_dataset<double>("field_phi", {nphi}, std::max<hsize_t>(1, nphi), 0);
+    ap.write_all(job.output.field_phi);
+    ap.write_attribute("units", std::string_view("rad"));
+    auto field = [&](const char* name, std::vector<double> BestDesign::*member, const char* units) {
+      std::vector<double> all;
+      for (const BestDesign& b : best) all.insert(all.end(), (b.*member).begin(), (b.*member).end());
+      h5::Dataset ds = bg.create_dataset<double>(name, {k, nphi, n, n}, 1, m.deflate);
+      ds.write_all(all);
+      ds.write_attribute("units", std::string_view(units));
+      ds.write_attribute("description", std::string_view("[best][phi][y][x] in the kept mode; NaN where unreachable"));
+    };
+    field("det_Jp", &BestDesign::field_det_Jp, "m^4");
+    field("type1_margin", &BestDesign::field_type1, "1");
+    field("type2_margin", &BestDesign::field_type2, "1");
+  }
+  m.columns.clear();
+  m.study.reset();
+}
+
+void ResultsWriter::finish() { impl_->file.file().flush(); }
+
+void ResultsWriter::commit() {
+  impl_->columns.clear();
+  impl_->study.reset();
+  impl_->file.commit();
+}
+
+std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
+  const h5::File file = h5::File::open_read(path);
+  const h5::Group root = file.root();
+  if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kResultsFormat) {
+    throw h5::Error(path.string() + ": not a pkmx explore file (attribute 'format' is not '" + kResultsFormat + "')");
+  }
+  const auto modes = root.read_attribute<std::vector<std::string>>("mode_names");
+  const auto traj_names = root.open_group("trajectories").read_attribute<std::vector<std::string>>("names");
+  const h5::Group studies = root.open_group("studies");
+  std::vector<StudySummary> out;
+  for (const std::string& name : studies.read_attribute<std::vector<std::string>>("names")) {
+    const h5::Group g = studies.open_group(name);
+    StudySummary s;
+    s.name = name;
+    if (g.has_attribute("reference_max_torque")) s.reference_max_torque = g.read_attribute<double>("reference_max_torque");
+    const auto status = g.open_dataset("status").read_all<std::uint8_t>();
+    const auto peak = g.open_dataset("peak_torque").read_all<double>();
+    s.total_count = status.size();
+    s.status_counts.assign(kDesignStatusCount, 0);
+    for (std::size_t i = 0; i < status.size(); ++i) {
+      if (status[i] < kDesignStatusCount) ++s.status_counts[status[i]];
+      if (status[i] != 0) continue;
+      ++s.feasible_count;
+      if (!s.best_index || peak[i] < peak[*s.best_index]) s.best_index = i;
+    }
+    if (s.best_index) {
+      const hsize_t i = *s.best_index;
+      auto row3 = [&](const char* ds) {
+        const auto v = g.open_dataset(ds).read_rows<double>(i, 1);
+        return std::array<double, 3>{v[0], v[1], v[2]};
+      };
+      auto one = [&](const char* ds) { return g.open_dataset(ds).read_rows<double>(i, 1)[0]; };
+      s.offsets = row3("offsets");
+      s.crank_length = row3("crank_length");
+      s.coupler_length = row3("coupler_length");
+      s.peak_torque_motor = row3("peak_torque_motor");
+      s.platform_radius = one("platform_radius");
+      s.max_torque = peak[i];
+      s.min_type1_margin = one("min_type1_margin");
+      s.min_type2_margin = one("min_type2_margin");
+      s.mode = modes.at(g.open_dataset("mode").read_rows<std::uint8_t>(i, 1)[0]);
+      s.trajectory = traj_names.at(static_cast<std::size_t>(g.open_dataset("trajectory").read_rows<std::int32_t>(i, 1)[0]));
+    }
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+}  // namespace pkmx

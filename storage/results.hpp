@@ -1,0 +1,63 @@
+#pragma once
+/// @file results.hpp
+/// The explore output file (layout: docs/hdf5-layout.md): a ResultSink that streams blocks into
+/// chunked, compressed HDF5 datasets through an AtomicFile (OUT.h5.partial renamed to OUT.h5 on
+/// success), and the reader behind `pkmx summary`.
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/explore.hpp"
+
+namespace pkmx {
+
+inline constexpr const char* kResultsFormat = "pkmx-explore";
+inline constexpr std::int64_t kResultsFormatVersion = 1;
+
+/// Writes one explore run. commit() makes OUT.h5 appear; destroying it uncommitted leaves none.
+class ResultsWriter : public ResultSink {
+ public:
+  /// deflate_level 0..9 (0: no compression).
+  ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level = 1);
+  ~ResultsWriter() override;
+
+  void begin(const Job& job, const std::vector<StudyPlan>& plans,
+             const std::vector<SampledTrajectory>& trajectories) override;
+  void write(const ResultBlock& block) override;
+  void end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) override;
+  void finish() override;
+  /// Closes, fsyncs and renames the partial file into place. Call after finish().
+  void commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The best feasible design of a study as read back from a results file.
+struct StudySummary {
+  std::string name;
+  std::uint64_t total_count = 0;
+  std::uint64_t feasible_count = 0;
+  std::optional<std::uint64_t> best_index;  ///< none when no design is feasible
+  std::array<double, 3> offsets{};
+  std::array<double, 3> crank_length{}, coupler_length{};
+  double platform_radius = 0.0;
+  std::string trajectory;
+  std::string mode;
+  double max_torque = 0.0;  ///< peak |tau| of the best design, N m
+  std::array<double, 3> peak_torque_motor{};
+  double min_type1_margin = 0.0, min_type2_margin = 0.0;
+  std::optional<double> reference_max_torque;
+  std::vector<std::uint64_t> status_counts;  ///< designs per DesignStatus code
+};
+
+/// Reads every study of a results file, in the job's order; the best design is recomputed from
+/// the per-design datasets (lowest peak torque among feasible rows, ties: lowest index).
+std::vector<StudySummary> read_summary(const std::filesystem::path& file);
+
+}  // namespace pkmx
