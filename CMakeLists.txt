@@ -32,6 +32,7 @@ pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 configure_file(src/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pkmx/version.hpp @ONLY)
 
 add_subdirectory(storage)
+add_subdirectory(geometry)
 add_subdirectory(src)
 
 if(PKMX_BUILD_TESTS)

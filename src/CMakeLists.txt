@@ -28,4 +28,5 @@ add_library(pkmx_engine
 target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb PRIVATE pkmx_warnings pkmx_arch)
 
+add_subdirectory(export)
 add_subdirectory(cli)

@@ -38,3 +38,6 @@ endif()
 
 pkmx_test(test_engine engine/test_engine.cpp)
 target_link_libraries(test_engine PRIVATE pkmx_engine)
+
+add_subdirectory(geometry)
+add_subdirectory(export)

@@ -3,7 +3,10 @@ add_executable(pkmx
   inspect.cpp
   explore.cpp
   summary.cpp
+  workspace.cpp
+  export.cpp
 )
+
 target_include_directories(pkmx PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job pkmx_engine pkmx_results CLI11::CLI11
+target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_geometry pkmx_export CLI11::CLI11
                                    nlohmann_json::nlohmann_json pkmx_warnings)

@@ -48,6 +48,8 @@ int main(int argc, char** argv) {
   add(add_inspect);
   add(add_explore);
   add(add_summary);
+  add(add_workspace);
+  add(add_export);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

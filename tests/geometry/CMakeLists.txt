@@ -1,0 +1,1 @@
+# Tests of pkmx_geometry.
