@@ -76,9 +76,9 @@ Vec3 inverse_dynamics_lagrange(const Design& design, const Pose& p, const Vec3& 
 
   // Generalised coordinates q = (theta_1..3, alpha_1..3, phi) from the IK angles.
   const ChainToCentre K[3] = {
-      ChainToCentre(design.legs[0], 0, ik.legs[0].theta, ik.legs[0].alpha, phi),
-      ChainToCentre(design.legs[1], 1, ik.legs[1].theta, ik.legs[1].alpha, phi),
-      ChainToCentre(design.legs[2], 2, ik.legs[2].theta, ik.legs[2].alpha, phi),
+      ChainToCentre(design.legs[0], 0, ik.legs[0].theta(), ik.legs[0].alpha(), phi),
+      ChainToCentre(design.legs[1], 1, ik.legs[1].theta(), ik.legs[1].alpha(), phi),
+      ChainToCentre(design.legs[2], 2, ik.legs[2].theta(), ik.legs[2].alpha(), phi),
   };
   // Leg 2 (index 1) is the reference chain: C(q) = K_2(q).
   const ChainToCentre& ref = K[1];

@@ -26,18 +26,16 @@ LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B
     s.reachable = false;
     s.too_far = dist > r_max;
     s.violation = s.too_far ? dist - r_max : r_min - dist;
-    s.theta = gamma;  // the nearest configuration: crank pointing at B (or away when too close)
+    // The nearest configuration: crank and coupler pointing at B.
     s.u_theta = unit_at(gamma);
     s.u_alpha = s.u_theta;
     s.elbow_M = base_A + l1 * s.u_theta;
-    s.alpha = s.theta;
     s.sin_gap = 0.0;
     return s;
   }
   s.reachable = true;
   // Law of cosines in triangle A M B (paper Eq. 8 in angle form): delta is the angle at A
-  // between AB and AM. Worked with its cosine and sine, no acos, so no trigonometric call but
-  // the two atan2 that report the angles.
+  // between AB and AM. Worked with its cosine and sine: no trigonometric call at all.
   double cos_delta = 0.0, sin_delta = 1.0;
   Vec2 u_gamma = Vec2::UnitX();  // l1 = l2 and B on A: the crank may point anywhere; folded leg
   if (dist > 0.0) {
@@ -53,8 +51,6 @@ LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B
   const Vec2 coupler = platform_B - s.elbow_M;
   const double coupler_norm = coupler.norm();
   s.u_alpha = coupler_norm > 0.0 ? Vec2(coupler / coupler_norm) : Vec2(-s.u_theta);
-  s.theta = std::atan2(s.u_theta.y(), s.u_theta.x());
-  s.alpha = std::atan2(s.u_alpha.y(), s.u_alpha.x());
   s.sin_gap = cross2(s.u_theta, s.u_alpha);
   return s;
 }

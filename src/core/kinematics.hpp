@@ -26,10 +26,12 @@ struct LegSolution {
   Vec2 base_A = Vec2::Zero();
   Vec2 elbow_M = Vec2::Zero();
   Vec2 platform_B = Vec2::Zero();
-  double theta = 0.0;
-  double alpha = 0.0;
-  Vec2 u_theta = Vec2::UnitX();  ///< u(theta_i), kept so later steps need no trigonometry
-  Vec2 u_alpha = Vec2::UnitX();  ///< u(alpha_i)
+  Vec2 u_theta = Vec2::UnitX();  ///< u(theta_i): the crank direction
+  Vec2 u_alpha = Vec2::UnitX();  ///< u(alpha_i): the coupler direction
+  /// theta_i in (-pi, pi]. Computed on demand: the evaluation itself needs only u_theta.
+  double theta() const { return std::atan2(u_theta.y(), u_theta.x()); }
+  /// alpha_i in (-pi, pi].
+  double alpha() const { return std::atan2(u_alpha.y(), u_alpha.x()); }
   /// sin(alpha_i - theta_i): 0 when the leg is straight or folded (Type I), sign = mode sign.
   double sin_gap = 0.0;
 };
@@ -48,8 +50,8 @@ struct IkResult {
 
   /// "" when reachable, else e.g. "leg 2 out of reach by 0.0123 m (|A2B2| = 2.0123 m > l1 + l2 = 2 m)".
   std::string reason() const;
-  Vec3 theta() const { return {legs[0].theta, legs[1].theta, legs[2].theta}; }
-  Vec3 alpha() const { return {legs[0].alpha, legs[1].alpha, legs[2].alpha}; }
+  Vec3 theta() const { return {legs[0].theta(), legs[1].theta(), legs[2].theta()}; }
+  Vec3 alpha() const { return {legs[0].alpha(), legs[1].alpha(), legs[2].alpha()}; }
 };
 
 IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode);

@@ -30,7 +30,7 @@ void BM_InverseKinematics(benchmark::State& state) {
   pkmx::Pose p = pkmx::test::central_pose();
   for (auto _ : state) {
     const pkmx::IkResult ik = pkmx::inverse_kinematics(d, p, pkmx::WorkingMode{5});
-    benchmark::DoNotOptimize(ik.legs[0].theta);
+    benchmark::DoNotOptimize(ik.legs[0].u_theta);
     p.x() = -p.x();
   }
   state.SetItemsProcessed(state.iterations());

@@ -42,7 +42,7 @@ TEST(InverseKinematics, SatisfiesLoopClosureAndModeDefinitionInEveryMode) {
         EXPECT_LT((s.platform_B - platform_joint_world(leg, p)).norm(), 1e-15);
         const double z = cross2(s.elbow_M - s.base_A, s.platform_B - s.elbow_M);
         EXPECT_EQ(z > 0 ? 1 : -1, mode.sign(i)) << mode.to_string() << " leg " << i;
-        EXPECT_NEAR(std::atan2(std::sin(s.alpha), std::cos(s.alpha)),
+        EXPECT_NEAR(s.alpha(),
                     std::atan2((s.platform_B - s.elbow_M).y(), (s.platform_B - s.elbow_M).x()), 1e-12);
       }
     }
@@ -100,7 +100,7 @@ TEST(Jacobians, RowsOfJpAndJthetaFollowEquation35) {
     const Leg& leg = d.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
     // J_theta_ii = l1 l2 sin(alpha - theta)
-    EXPECT_NEAR(jac.J_theta(i), leg.crank_length * leg.coupler_length * std::sin(s.alpha - s.theta), 1e-12);
+    EXPECT_NEAR(jac.J_theta(i), leg.crank_length * leg.coupler_length * std::sin(s.alpha() - s.theta()), 1e-12);
   }
   EXPECT_NEAR(jac.det_Jp, jac.J_p.determinant(), 1e-15);
   EXPECT_GT(jac.type2_margin, 0.0);
@@ -158,7 +158,7 @@ TEST(InverseKinematics, UnreachablePoseIsFlaggedWithLegAndAmount) {
   EXPECT_NE(ev.reason().find("leg " + std::to_string(ev.ik.failed_leg + 1)), std::string::npos) << ev.reason();
   EXPECT_TRUE(ev.tau.allFinite());
   for (const LegSolution& s : ev.ik.legs) {
-    EXPECT_TRUE(std::isfinite(s.theta) && std::isfinite(s.alpha));
+    EXPECT_TRUE(std::isfinite(s.theta()) && std::isfinite(s.alpha()));
   }
 }
 

@@ -99,8 +99,8 @@ Config solve(const Design& design, const Pose& p, WorkingMode mode) {
     s.base_A = A;
     s.elbow_M = M;
     s.platform_B = B;
-    s.theta = theta;
-    s.alpha = alpha;
+    s.u_theta = unit_at(theta);
+    s.u_alpha = unit_at(alpha);
     s.sin_gap = std::sin(alpha - theta);
     c.theta(i) = theta;
     c.alpha(i) = alpha;
