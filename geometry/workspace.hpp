@@ -97,7 +97,9 @@ struct Box {
 
 /// A region bounded by circular arcs, held exactly (CGAL general polygon set over circle-segment
 /// traits with an exact kernel), with its plain-double description computed once. Immutable and
-/// cheap to copy (the exact set is shared); safe to read from several threads.
+/// cheap to copy: copies share the exact set. The plain data may be read from any thread; the
+/// exact queries (locate, intersected, united) of one object and its copies belong to one thread
+/// at a time (CGAL's handles are shared), while distinct objects are independent.
 ///
 /// All regions are regularised (the closure of their interior): a tangency point or a
 /// zero-width sliver where two rings only touch has no area and is not part of the set.
