@@ -1,0 +1,309 @@
+// The one CGAL translation unit of pkmx_geometry: rings as circular-arc polygons, exact Boolean
+// operations, exact point location, and the conversion of the exact boundary to plain arcs.
+#include "geometry/workspace.hpp"
+
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
+#include <CGAL/General_polygon_set_2.h>
+#include <CGAL/Gps_circle_segment_traits_2.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iterator>
+#include <numbers>
+#include <utility>
+
+namespace pkmx::geometry {
+namespace {
+
+// The kernel choice, in one place (STYLE.md): exact predicates and exact constructions, so the
+// circle-circle intersection points (numbers a + b sqrt(c)) and every orientation test are exact.
+using Kernel = CGAL::Exact_predicates_exact_constructions_kernel;
+using FT = Kernel::FT;
+using KernelPoint = Kernel::Point_2;
+using Circle = Kernel::Circle_2;
+using Traits = CGAL::Gps_circle_segment_traits_2<Kernel>;
+using PolygonSet = CGAL::General_polygon_set_2<Traits>;
+using Polygon = Traits::Polygon_2;
+using PolygonWithHoles = Traits::Polygon_with_holes_2;
+using XCurve = Traits::X_monotone_curve_2;
+using ExactPoint = Traits::Point_2;
+using CoordNT = ExactPoint::CoordNT;
+
+/// A lazy exact number to the nearest double or within an ulp of it. CGAL::to_double of a lazy
+/// number only guarantees a relative precision of 1e-5 (Lazy_exact_nt's default); its interval
+/// is usually far tighter, and where it is not the exact value is computed.
+double accurate_double(const FT& v) {
+  const std::pair<double, double> iv = CGAL::to_interval(v);
+  if (iv.first == iv.second) return iv.first;
+  const double mid = 0.5 * (iv.first + iv.second);
+  if (iv.second - iv.first <= 4.0 * std::numeric_limits<double>::epsilon() * std::abs(mid)) return mid;
+  return CGAL::to_double(v.exact());
+}
+
+/// One-root number a0 + a1 sqrt(root) to double: each part converted accurately, then combined
+/// in double (error a few ulps of |a0| + |a1 sqrt(root)|, see docs/workspace.md).
+double accurate_double(const CoordNT& v) {
+  const double a0 = accurate_double(v.a0());
+  if (!v.is_extended()) return a0;
+  return a0 + accurate_double(v.a1()) * std::sqrt(accurate_double(v.root()));
+}
+
+Vec2 to_vec(const ExactPoint& p) { return {accurate_double(p.x()), accurate_double(p.y())}; }
+
+/// A whole circle as a polygon of its two x-monotone halves, traversed counter-clockwise (an
+/// outer boundary) or clockwise (a hole). The radius r is a double, so r^2 and the leftmost and
+/// rightmost points (cx -+ r, cy) are exact rationals.
+Polygon circle_polygon(const Vec2& centre, double r, CGAL::Orientation orientation) {
+  const FT cx(centre.x()), cy(centre.y()), fr(r);
+  const Circle circle(KernelPoint(cx, cy), fr * fr, orientation);
+  const ExactPoint left(CoordNT(cx - fr), CoordNT(cy));
+  const ExactPoint right(CoordNT(cx + fr), CoordNT(cy));
+  Polygon pgn;
+  // Counter-clockwise: the lower half runs left to right, then the upper half back; clockwise
+  // the upper half first.
+  pgn.push_back(XCurve(circle, left, right, orientation));
+  pgn.push_back(XCurve(circle, right, left, orientation));
+  return pgn;
+}
+
+/// The ring as a polygon with at most one hole; nullopt when it has no interior.
+std::optional<PolygonWithHoles> ring_polygon(const Ring& ring) {
+  if (!(ring.r_outer > 0.0) || !(ring.r_outer > ring.r_inner) || !ring.centre.allFinite()) return std::nullopt;
+  const Polygon outer = circle_polygon(ring.centre, ring.r_outer, CGAL::COUNTERCLOCKWISE);
+  if (ring.r_inner > 0.0) {
+    const Polygon hole = circle_polygon(ring.centre, ring.r_inner, CGAL::CLOCKWISE);
+    return PolygonWithHoles(outer, &hole, &hole + 1);
+  }
+  return PolygonWithHoles(outer);
+}
+
+/// One x-monotone boundary piece in doubles: its circle, end points and signed sweep.
+struct Piece {
+  Vec2 centre;
+  double r2 = 0.0;  // squared radius, to compare circles
+  double r = 0.0;
+  Vec2 p0, p1;
+  double sweep = 0.0;  // rad, signed
+};
+
+Piece to_piece(const XCurve& cv) {
+  Piece piece;
+  const Circle circle = cv.supporting_circle();
+  piece.centre = {accurate_double(circle.center().x()), accurate_double(circle.center().y())};
+  piece.r2 = accurate_double(circle.squared_radius());
+  piece.r = std::sqrt(piece.r2);
+  piece.p0 = to_vec(cv.source());
+  piece.p1 = to_vec(cv.target());
+  // An x-monotone arc spans at most pi, so the unsigned angle between its end points is
+  // atan2(|cross|, dot) (near pi the cross product's sign is noise, its magnitude is not).
+  const Vec2 a0 = piece.p0 - piece.centre;
+  const Vec2 a1 = piece.p1 - piece.centre;
+  const double angle = std::atan2(std::abs(cross2(a0, a1)), a0.dot(a1));
+  piece.sweep = cv.orientation() == CGAL::COUNTERCLOCKWISE ? angle : -angle;
+  return piece;
+}
+
+bool same_circle(const Piece& a, const Arc& b, double b_r2) {
+  return a.centre.x() == b.cx && a.centre.y() == b.cy && a.r2 == b_r2;
+}
+
+/// Signed area of the region left of the curve, m^2: chord (shoelace) term about `ref` plus the
+/// circular-segment term (docs/workspace.md). The shoelace sum is translation invariant over a
+/// closed loop; taking coordinates relative to a point near the region keeps it accurate far
+/// from the origin.
+double piece_area(const Piece& piece, const Vec2& ref) {
+  const double chord = 0.5 * cross2(piece.p0 - ref, piece.p1 - ref);
+  const double segment = 0.5 * piece.r2 * (piece.sweep - std::sin(piece.sweep));
+  return chord + segment;
+}
+
+void include_arc(Box& box, const Arc& arc) {
+  const auto add = [&](double x, double y) {
+    box.x_min = std::min(box.x_min, x);
+    box.x_max = std::max(box.x_max, x);
+    box.y_min = std::min(box.y_min, y);
+    box.y_max = std::max(box.y_max, y);
+  };
+  add(arc.x0, arc.y0);
+  add(arc.x1, arc.y1);
+  constexpr double two_pi = 2.0 * std::numbers::pi;
+  const double sweep = arc.sweep();
+  for (int k = 0; k < 4; ++k) {
+    const double theta = 0.5 * std::numbers::pi * k;
+    // Angle travelled from start to theta in the arc's direction, in [0, 2 pi).
+    double travelled = sweep >= 0.0 ? theta - arc.start : arc.start - theta;
+    travelled = std::fmod(travelled, two_pi);
+    if (travelled < 0.0) travelled += two_pi;
+    if (travelled <= std::abs(sweep)) add(arc.cx + arc.r * std::cos(theta), arc.cy + arc.r * std::sin(theta));
+  }
+}
+
+/// The loop's pieces as merged arcs and its signed area.
+Loop to_loop(const Polygon& pgn, const Vec2& ref) {
+  Loop loop;
+  std::vector<double> r2s;  // squared radius of each arc, to compare circles exactly as doubles
+  for (auto it = pgn.curves_begin(); it != pgn.curves_end(); ++it) {
+    const Piece piece = to_piece(*it);
+    loop.signed_area += piece_area(piece, ref);
+    if (!loop.arcs.empty() && same_circle(piece, loop.arcs.back(), r2s.back()) &&
+        (piece.sweep >= 0.0) == (loop.arcs.back().sweep() >= 0.0)) {
+      Arc& arc = loop.arcs.back();
+      arc.end += piece.sweep;
+      arc.x1 = piece.p1.x();
+      arc.y1 = piece.p1.y();
+      continue;
+    }
+    Arc arc;
+    arc.cx = piece.centre.x();
+    arc.cy = piece.centre.y();
+    arc.r = piece.r;
+    arc.start = std::atan2(piece.p0.y() - arc.cy, piece.p0.x() - arc.cx);
+    arc.end = arc.start + piece.sweep;
+    arc.x0 = piece.p0.x();
+    arc.y0 = piece.p0.y();
+    arc.x1 = piece.p1.x();
+    arc.y1 = piece.p1.y();
+    loop.arcs.push_back(arc);
+    r2s.push_back(piece.r2);
+  }
+  // The loop's first piece may continue its last one (a circle split where the polygon starts).
+  if (loop.arcs.size() > 1) {
+    const Arc& last = loop.arcs.back();
+    Arc& first = loop.arcs.front();
+    Piece probe;
+    probe.centre = {first.cx, first.cy};
+    probe.r2 = r2s.front();
+    if (same_circle(probe, last, r2s.back()) && (first.sweep() >= 0.0) == (last.sweep() >= 0.0)) {
+      const double sweep = first.sweep() + last.sweep();
+      first.start = last.start;
+      first.end = first.start + sweep;
+      first.x0 = last.x0;
+      first.y0 = last.y0;
+      loop.arcs.pop_back();
+    }
+  }
+  return loop;
+}
+
+}  // namespace
+
+struct Workspace::Exact {
+  PolygonSet set;
+};
+
+Workspace::Workspace() = default;
+
+Workspace::Workspace(std::shared_ptr<const Exact> exact) : exact_(std::move(exact)) {
+  if (!exact_ || exact_->set.is_empty()) {
+    exact_.reset();
+    return;
+  }
+  std::vector<PolygonWithHoles> pieces;
+  pieces.reserve(exact_->set.number_of_polygons_with_holes());
+  exact_->set.polygons_with_holes(std::back_inserter(pieces));
+  // A reference point inside the region's extent, for the shoelace sums.
+  Vec2 ref = Vec2::Zero();
+  {
+    const auto it = pieces.front().outer_boundary().curves_begin();
+    ref = to_vec(it->source());
+  }
+  for (const PolygonWithHoles& pwh : pieces) {
+    Component c;
+    c.outer = to_loop(pwh.outer_boundary(), ref);
+    for (auto h = pwh.holes_begin(); h != pwh.holes_end(); ++h) c.holes.push_back(to_loop(*h, ref));
+    c.area = c.outer.signed_area;
+    for (const Loop& hole : c.holes) c.area += hole.signed_area;
+    for (const Arc& arc : c.outer.arcs) include_arc(box_, arc);
+    area_ += c.area;
+    components_.push_back(std::move(c));
+  }
+}
+
+Workspace Workspace::intersection_of(std::span<const Ring> rings) {
+  if (rings.empty()) return Workspace();
+  std::vector<PolygonWithHoles> polygons;
+  polygons.reserve(rings.size());
+  for (const Ring& ring : rings) {
+    std::optional<PolygonWithHoles> pwh = ring_polygon(ring);
+    if (!pwh) return Workspace();
+    polygons.push_back(std::move(*pwh));
+  }
+  auto exact = std::make_shared<Exact>();
+  exact->set = PolygonSet(polygons.front());
+  for (std::size_t i = 1; i < polygons.size() && !exact->set.is_empty(); ++i) exact->set.intersection(polygons[i]);
+  return Workspace(std::move(exact));
+}
+
+int Workspace::hole_count() const {
+  int n = 0;
+  for (const Component& c : components_) n += static_cast<int>(c.holes.size());
+  return n;
+}
+
+std::size_t Workspace::arc_count() const {
+  std::size_t n = 0;
+  for (const Component& c : components_) {
+    n += c.outer.arcs.size();
+    for (const Loop& hole : c.holes) n += hole.arcs.size();
+  }
+  return n;
+}
+
+std::vector<Arc> Workspace::arcs() const {
+  std::vector<Arc> out;
+  out.reserve(arc_count());
+  for (const Component& c : components_) {
+    out.insert(out.end(), c.outer.arcs.begin(), c.outer.arcs.end());
+    for (const Loop& hole : c.holes) out.insert(out.end(), hole.arcs.begin(), hole.arcs.end());
+  }
+  return out;
+}
+
+Location Workspace::locate(const Vec2& p) const {
+  if (!exact_) return Location::outside;
+  const ExactPoint q(CoordNT(FT(p.x())), CoordNT(FT(p.y())));
+  switch (exact_->set.oriented_side(q)) {
+    case CGAL::ON_POSITIVE_SIDE:
+      return Location::inside;
+    case CGAL::ON_ORIENTED_BOUNDARY:
+      return Location::boundary;
+    default:
+      return Location::outside;
+  }
+}
+
+std::vector<std::vector<Vec2>> Workspace::polylines(double max_step) const {
+  std::vector<std::vector<Vec2>> out;
+  const auto add_loop = [&](const Loop& loop) {
+    std::vector<Vec2> line;
+    // Each arc without its end point (the next arc's start), then the loop closed.
+    for (const Arc& arc : loop.arcs) {
+      const std::vector<Vec2> pts = arc.sample(max_step);
+      line.insert(line.end(), pts.begin(), pts.end() - 1);
+    }
+    if (!line.empty()) line.push_back(line.front());
+    out.push_back(std::move(line));
+  };
+  for (const Component& c : components_) {
+    add_loop(c.outer);
+    for (const Loop& hole : c.holes) add_loop(hole);
+  }
+  return out;
+}
+
+Workspace Workspace::intersected(const Workspace& other) const {
+  if (!exact_ || !other.exact_) return Workspace();
+  auto exact = std::make_shared<Exact>(*exact_);
+  exact->set.intersection(other.exact_->set);
+  return Workspace(std::move(exact));
+}
+
+Workspace Workspace::united(const Workspace& other) const {
+  if (!exact_) return other;
+  if (!other.exact_) return *this;
+  auto exact = std::make_shared<Exact>(*exact_);
+  exact->set.join(other.exact_->set);
+  return Workspace(std::move(exact));
+}
+
+}  // namespace pkmx::geometry
