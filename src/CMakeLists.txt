@@ -14,6 +14,7 @@ target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_warnings pkmx_
 # pkmx_job: the job model and its TOML parser.
 add_library(pkmx_job
   job/parse.cpp
+  job/hash.cpp
 )
 target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE PkgConfig::TOMLPLUSPLUS pkmx_warnings)

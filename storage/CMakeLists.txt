@@ -8,6 +8,8 @@ target_link_libraries(pkmx_storage PUBLIC HDF5::HDF5 PRIVATE pkmx_warnings)
 # pkmx_results: the explore output layout (docs/hdf5-layout.md) on top of the HDF5 layer.
 add_library(pkmx_results
   results.cpp
+  checkpoint.cpp
+  merge.cpp
 )
 target_include_directories(pkmx_results PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(pkmx_results PUBLIC pkmx_engine pkmx_storage PRIVATE pkmx_warnings)

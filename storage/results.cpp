@@ -77,20 +77,26 @@ struct ResultsWriter::Impl {
   std::vector<std::uint8_t> u8;
   std::vector<std::int8_t> i8;
 
-  Impl(std::filesystem::path out, std::uint64_t chunk, int level)
-      : file(std::move(out)), chunk_rows(chunk), deflate(level) {}
+  std::vector<IndexRange> ranges;
+  std::string shard;
+
+  Impl(std::filesystem::path out, std::uint64_t chunk, int level, std::vector<IndexRange> r, std::string k)
+      : file(std::move(out)), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
+
+  IndexRange range(int index) const { return ranges.at(static_cast<std::size_t>(index)); }
 
   template <class T, class Get>
   void put(const char* name, const ResultBlock& b, int width, std::vector<T>& buf, Get&& get) {
     const std::size_t n = b.points.size();
     buf.resize(n * static_cast<std::size_t>(width));
     for (std::size_t j = 0; j < n; ++j) get(b.points[j], b.metrics[j], &buf[j * static_cast<std::size_t>(width)]);
-    columns.at(name).write_rows(b.begin, n, buf.data());
+    columns.at(name).write_rows(b.begin - range(b.study).begin, n, buf.data());
   }
 };
 
-ResultsWriter::ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level)
-    : impl_(std::make_unique<Impl>(std::move(out), chunk_rows, deflate_level)) {}
+ResultsWriter::ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level,
+                             std::vector<IndexRange> ranges, std::string shard)
+    : impl_(std::make_unique<Impl>(std::move(out), chunk_rows, deflate_level, std::move(ranges), std::move(shard))) {}
 
 ResultsWriter::~ResultsWriter() {
   // Handles must close before the AtomicFile removes (or renames) the partial file.
@@ -102,12 +108,15 @@ void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
                           const std::vector<SampledTrajectory>& trajectories) {
   impl_->job = &job;
   impl_->trajectories = &trajectories;
+  for (std::size_t s = impl_->ranges.size(); s < plans.size(); ++s) impl_->ranges.push_back({0, plans[s].count()});
   h5::Group root = impl_->file.file().root();
   root.write_attribute("format", std::string_view(kResultsFormat));
   root.write_attribute("format_version", kResultsFormatVersion);
   root.write_attribute("pkmx_version", std::string_view(kVersion));
   root.write_attribute("job_file", std::string_view(job.file.string()));
   root.write_attribute("job_text", std::string_view(job.text));
+  root.write_attribute("job_hash", std::string_view(job_hash(job.text)));
+  if (!impl_->shard.empty()) root.write_attribute("shard", std::string_view(impl_->shard));
   root.write_attribute("units", std::string_view("SI: m, rad, s, kg, N m; margins are unit-free in [0, 1]"));
   root.write_attribute("status_names", status_names());
   root.write_attribute("mode_names", mode_names());
@@ -148,6 +157,9 @@ void ResultsWriter::write(const ResultBlock& b) {
     g.write_attribute("name", std::string_view(spec.name));
     g.write_attribute("order", static_cast<std::int64_t>(b.study));
     g.write_attribute("count", static_cast<std::int64_t>(plan.count()));
+    const IndexRange range = m.range(b.study);
+    g.write_attribute("index_begin", static_cast<std::int64_t>(range.begin));
+    g.write_attribute("index_end", static_cast<std::int64_t>(range.end));
     g.write_attribute("active", as_int64(spec.active, 1));
     std::vector<std::string> modes;
     for (const WorkingMode w : spec.modes) modes.push_back(w.to_string());
@@ -167,7 +179,7 @@ void ResultsWriter::write(const ResultBlock& b) {
       ds.write_all(a.values);
     }
     g.write_attribute("axes", axis_names);
-    const hsize_t rows = plan.count();
+    const hsize_t rows = range.size();
     const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(m.chunk_rows, rows));
     for (const ColumnSpec& c : kColumns) {
       std::vector<hsize_t> dims{rows};
@@ -216,6 +228,7 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     // A study with no design points still gets its (empty) group.
     ResultBlock empty;
     empty.study = plan.study_index();
+    empty.begin = m.range(empty.study).begin;
     write(empty);
   }
   h5::Group& g = *m.study;
@@ -304,6 +317,7 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
     StudySummary s;
     s.name = name;
     if (g.has_attribute("reference_max_torque")) s.reference_max_torque = g.read_attribute<double>("reference_max_torque");
+    const auto first = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("index_begin"));
     const auto status = g.open_dataset("status").read_all<std::uint8_t>();
     const auto peak = g.open_dataset("peak_torque").read_all<double>();
     s.total_count = status.size();
@@ -316,6 +330,7 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
     }
     if (s.best_index) {
       const hsize_t i = *s.best_index;
+      *s.best_index += first;
       auto row3 = [&](const char* ds) {
         const auto v = g.open_dataset(ds).read_rows<double>(i, 1);
         return std::array<double, 3>{v[0], v[1], v[2]};

@@ -21,8 +21,10 @@ inline constexpr std::int64_t kResultsFormatVersion = 1;
 /// Writes one explore run. commit() makes OUT.h5 appear; destroying it uncommitted leaves none.
 class ResultsWriter : public ResultSink {
  public:
-  /// deflate_level 0..9 (0: no compression).
-  ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level = 1);
+  /// deflate_level 0..9 (0: no compression). ranges: per study the rows this file holds
+  /// (a shard); empty = every design point. shard: "K/N" for a shard file, "" otherwise.
+  ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows, int deflate_level = 1,
+                std::vector<IndexRange> ranges = {}, std::string shard = "");
   ~ResultsWriter() override;
 
   void begin(const Job& job, const std::vector<StudyPlan>& plans,

@@ -3,6 +3,7 @@ add_executable(pkmx
   inspect.cpp
   explore.cpp
   summary.cpp
+  merge.cpp
   workspace.cpp
   export.cpp
 )

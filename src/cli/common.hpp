@@ -29,6 +29,7 @@ using Runner = std::function<int()>;
 Runner add_inspect(CLI::App& app);
 Runner add_explore(CLI::App& app);
 Runner add_summary(CLI::App& app);
+Runner add_merge(CLI::App& app);
 Runner add_workspace(CLI::App& app);
 Runner add_export(CLI::App& app);
 

@@ -7,10 +7,13 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <optional>
 
 #include "common.hpp"
 #include "engine/explore.hpp"
+#include "storage/checkpoint.hpp"
 #include "storage/results.hpp"
 
 namespace pkmx::cli {
@@ -31,6 +34,98 @@ struct ExploreCliOptions {
   bool quiet = false;
   std::uint64_t block = 4096;
   int deflate = 1;
+  std::string shard;
+  bool resume = false;
+};
+
+struct ShardSpec {
+  std::uint64_t k = 0, n = 1;  // 0-based k
+  bool active = false;
+};
+
+std::uint64_t env_number(const char* name) {
+  const char* v = std::getenv(name);
+  if (!v || !*v) return ~std::uint64_t{0};
+  char* end = nullptr;
+  const unsigned long long x = std::strtoull(v, &end, 10);
+  if (*end != '\0') throw UsageError(std::string("--shard slurm: expected ") + name + " to be a number, got '" + v + "'");
+  return x;
+}
+
+ShardSpec parse_shard(const std::string& text) {
+  ShardSpec s;
+  if (text.empty()) return s;
+  s.active = true;
+  if (text == "slurm") {
+    const std::uint64_t id = env_number("SLURM_ARRAY_TASK_ID");
+    if (id == ~std::uint64_t{0}) {
+      throw UsageError("--shard slurm: expected SLURM_ARRAY_TASK_ID in the environment (run inside a Slurm job array, "
+                       "sbatch --array=1-N), got none");
+    }
+    std::uint64_t min = env_number("SLURM_ARRAY_TASK_MIN"), count = env_number("SLURM_ARRAY_TASK_COUNT");
+    const std::uint64_t max = env_number("SLURM_ARRAY_TASK_MAX");
+    if (min == ~std::uint64_t{0}) min = 0;
+    if (count == ~std::uint64_t{0}) {
+      if (max == ~std::uint64_t{0}) {
+        throw UsageError("--shard slurm: expected SLURM_ARRAY_TASK_COUNT or SLURM_ARRAY_TASK_MAX in the environment, got neither");
+      }
+      count = max - min + 1;
+    }
+    if (id < min || id - min >= count) {
+      throw UsageError("--shard slurm: SLURM_ARRAY_TASK_ID " + std::to_string(id) + " is outside the array of " +
+                       std::to_string(count) + " tasks from " + std::to_string(min));
+    }
+    s.k = id - min;
+    s.n = count;
+    return s;
+  }
+  unsigned long long k = 0, n = 0;
+  char tail = 0;
+  if (std::sscanf(text.c_str(), "%llu/%llu%c", &k, &n, &tail) != 2 || n == 0 || k < 1 || k > n) {
+    throw UsageError("--shard: expected K/N with 1 <= K <= N (e.g. 2/8), or slurm, got '" + text + "'");
+  }
+  s.k = k - 1;
+  s.n = n;
+  return s;
+}
+
+// Forwards to the results file and logs every newly evaluated block to the checkpoint, which is
+// opened on the first new block (so a resumed run first truncates the torn tail, if any).
+class CheckpointingSink : public ResultSink {
+ public:
+  CheckpointingSink(ResultsWriter& writer, std::filesystem::path path, CheckpointHeader header,
+                    const CheckpointReader* resumed)
+      : writer_(writer), path_(std::move(path)), header_(std::move(header)), resumed_(resumed) {}
+  void begin(const Job& job, const std::vector<StudyPlan>& plans, const std::vector<SampledTrajectory>& t) override {
+    writer_.begin(job, plans, t);
+  }
+  void write(const ResultBlock& b) override {
+    writer_.write(b);
+    if (b.restored) return;
+    if (!log_) {
+      log_.emplace(path_, header_,
+                   resumed_ ? std::optional<std::uint64_t>(resumed_->valid_bytes()) : std::nullopt);
+    }
+    log_->append(b);
+  }
+  void end_study(const StudyPlan& p, const std::vector<BestDesign>& best, std::uint64_t feasible) override {
+    writer_.end_study(p, best, feasible);
+  }
+  void finish() override { writer_.finish(); }
+  void sync() {
+    if (log_) log_->sync();
+  }
+  void remove() {
+    if (!log_) log_.emplace(path_, header_, std::nullopt);
+    log_->remove();
+  }
+
+ private:
+  ResultsWriter& writer_;
+  std::filesystem::path path_;
+  CheckpointHeader header_;
+  const CheckpointReader* resumed_;
+  std::optional<CheckpointWriter> log_;
 };
 
 std::string human_bytes(double b) {
@@ -149,24 +244,60 @@ int run_explore(const ExploreCliOptions& o) {
                                       static_cast<std::size_t>(threads));
   if (o.dry_run) return dry_run(job);
 
-  const std::filesystem::path out =
-      o.out.empty() ? std::filesystem::path(job.file).filename().replace_extension(".h5") : std::filesystem::path(o.out);
+  const ShardSpec shard = parse_shard(o.shard);
+  std::filesystem::path out;
+  if (shard.active) {
+    const std::filesystem::path dir = o.out.empty() ? std::filesystem::path(".") : std::filesystem::path(o.out);
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (!std::filesystem::is_directory(dir)) {
+      throw UsageError("-o: expected a folder for the shard files with --shard, got '" + dir.string() + "'");
+    }
+    out = dir / ("shard-" + std::to_string(shard.k + 1) + "-of-" + std::to_string(shard.n) + ".h5");
+  } else {
+    out = o.out.empty() ? std::filesystem::path(job.file).filename().replace_extension(".h5") : std::filesystem::path(o.out);
+  }
+  const std::filesystem::path ckpt = out.string() + ".ckpt";
+  CheckpointHeader header{job_hash(job.text), shard.k, shard.n, o.block};
+
+  std::optional<CheckpointReader> resumed;
+  if (o.resume && std::filesystem::exists(ckpt)) {
+    resumed.emplace(ckpt);
+    const CheckpointHeader& h = resumed->header();
+    if (h.job_hash != header.job_hash || h.shard_k != shard.k || h.shard_n != shard.n) {
+      throw UsageError("--resume: " + ckpt.string() + " belongs to another job or shard (" + h.job_hash + ", shard " +
+                       std::to_string(h.shard_k + 1) + "/" + std::to_string(h.shard_n) + "); remove it to start afresh");
+    }
+    header.block_size = h.block_size;  // resumed blocks keep their alignment
+  } else if (o.resume && std::filesystem::exists(out)) {
+    if (!o.quiet) std::fprintf(stderr, "pkmx: %s is already complete\n", out.string().c_str());
+    return kExitOk;
+  }
+
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
   ExploreOptions options;
-  options.block_size = o.block;
+  options.block_size = header.block_size;
   options.stop = &g_stop;
   options.progress = [&](std::uint64_t done, std::uint64_t total) { bar.update(done, total); };
-  ResultsWriter writer(out, o.block, o.deflate);
-  const ExploreStats stats = explore(job, writer, options);
+  if (shard.active) options.ranges = shard_ranges(job, shard.k, shard.n);
+  if (resumed) options.restore = [&](int study, ResultBlock& b) { return resumed->next(study, b); };
+  const std::string shard_text = shard.active ? std::to_string(shard.k + 1) + "/" + std::to_string(shard.n) : "";
+  ResultsWriter writer(out, header.block_size, o.deflate, options.ranges, shard_text);
+  CheckpointingSink sink(writer, ckpt, header, resumed ? &*resumed : nullptr);
+  const ExploreStats stats = explore(job, sink, options);
   if (stats.stopped) {
+    sink.sync();
     const int sig = g_signal.load();
-    std::fprintf(stderr, "\npkmx: interrupted by signal %d after %llu design points; no %s written\n", sig,
-                 static_cast<unsigned long long>(stats.designs), out.string().c_str());
+    std::fprintf(stderr,
+                 "\npkmx: interrupted by signal %d after %llu design points; no %s written; progress kept in %s "
+                 "(rerun with --resume)\n",
+                 sig, static_cast<unsigned long long>(stats.designs), out.string().c_str(), ckpt.string().c_str());
     return 128 + sig;
   }
   writer.commit();
+  sink.remove();
   if (!o.quiet) {
     std::fprintf(stderr,
                  "pkmx: %llu design points in %.3f s on %d thread%s: %.4g design points/s, %.4g pose evaluations/s\n",
@@ -190,6 +321,11 @@ Runner add_explore(CLI::App& app) {
   sub->add_option("--block", o->block, "Design points per block and HDF5 chunk (default 4096)")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 24));
   sub->add_option("--deflate", o->deflate, "Compression level 0..9 (default 1)")->check(CLI::Range(0, 9));
+  sub->add_option("--shard", o->shard,
+                  "Evaluate shard K of N (K/N, 1 <= K <= N) of every study into -o DIR/shard-K-of-N.h5; 'slurm' "
+                  "takes K and N from SLURM_ARRAY_TASK_ID/_MIN/_COUNT");
+  sub->add_flag("--resume", o->resume,
+                "Continue from OUT.ckpt left by a killed or interrupted run (a no-op when OUT is complete)");
   return [o] { return run_explore(*o); };
 }
 

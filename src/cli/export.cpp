@@ -1,11 +1,162 @@
-// pkmx export: being written (see its issue); registers the subcommand so the CLI builds meanwhile.
+// pkmx export: a chosen design to the files that program the machine (docs/machine-config.md),
+// verified before writing; unsafe exports are refused with exit code 3.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
 #include "common.hpp"
+#include "export/export.hpp"
 
 namespace pkmx::cli {
+namespace {
+
+struct ExportCliOptions {
+  std::string results;
+  std::string best, index;
+  std::string out;
+  double rate = 0.0;
+  std::string format = "all";
+  std::string max_torque, max_speed, max_accel, stroke;
+  double min_margin = -1.0, axis_speed = 0.0;
+  std::string check;
+};
+
+// "V" or "V1,V2,V3": one value per motor (or axis), each > min (>= min when inclusive).
+std::array<double, 3> per_motor(const std::string& option, const std::string& text, bool inclusive) {
+  std::array<double, 3> v{};
+  if (text.find(',') != std::string::npos) {
+    v = parse_triple(option, text);
+  } else {
+    std::size_t used = 0;
+    double x = 0.0;
+    try {
+      x = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (text.empty() || used != text.size() || !std::isfinite(x)) {
+      throw UsageError(option + ": expected a number or three comma-separated numbers, got '" + text + "'");
+    }
+    v.fill(x);
+  }
+  for (const double x : v) {
+    if (inclusive ? x < 0.0 : x <= 0.0) {
+      throw UsageError(option + ": expected " + (inclusive ? "numbers >= 0" : "positive numbers") + ", got '" + text + "'");
+    }
+  }
+  return v;
+}
+
+void print_verification(const Verification& v) {
+  std::printf("verification: FK max error %.3g m, %.3g rad; rebuilt platform rates max relative error %.3g/%.3g; "
+              "inverse dynamics max torque error %.3g N m (%.3g relative); continuity %.3g of its allowance\n",
+              v.fk_position_error, v.fk_orientation_error, v.velocity_error, v.acceleration_error, v.torque_error,
+              v.torque_error_relative, v.continuity_ratio);
+}
+
+void print_expected(const ExpectedMetrics& e) {
+  std::printf("expected: peak torque %.6g N m (motor %d at t = %.6g s); peak speed %.4g/%.4g/%.4g rad/s; "
+              "peak acceleration %.4g/%.4g/%.4g rad/s^2; min margins %.4g (Type I), %.4g (Type II)\n",
+              e.peak_torque, e.peak_torque_motor + 1, e.peak_torque_time, e.peak_speed[0], e.peak_speed[1],
+              e.peak_speed[2], e.peak_acceleration[0], e.peak_acceleration[1], e.peak_acceleration[2],
+              e.min_type1_margin, e.min_type2_margin);
+}
+
+int run_check(const ExportCliOptions& o) {
+  const CheckReport r = check_export(o.check);
+  std::printf("pkmx: %s: ok, %zu samples, %zu files with matching SHA-256\n", o.check.c_str(), r.samples, r.files.size());
+  print_verification(r.verification);
+  print_expected(r.expected);
+  return kExitOk;
+}
+
+int run_export(const ExportCliOptions& o, const CLI::App& sub) {
+  const bool any_export_option = !o.results.empty() || !o.best.empty() || !o.index.empty() || !o.out.empty() ||
+                                 sub.count("--rate") || sub.count("--format") || !o.max_torque.empty() ||
+                                 !o.max_speed.empty() || !o.max_accel.empty() || !o.stroke.empty() ||
+                                 sub.count("--min-margin") || sub.count("--axis-speed");
+  if (!o.check.empty()) {
+    if (any_export_option) throw UsageError("--check: expected no other argument or option (pkmx export --check DIR)");
+    return run_check(o);
+  }
+  if (o.results.empty()) throw UsageError("expected the explore output OUT.h5 (or --check DIR)");
+  if (o.best.empty() == o.index.empty()) throw UsageError("expected exactly one of --best STUDY and --index STUDY:I");
+  if (o.out.empty()) throw UsageError("-o: expected the output folder DIR");
+  ExportRequest req;
+  req.results = o.results;
+  req.out_dir = o.out;
+  if (!o.best.empty()) {
+    req.study = o.best;
+  } else {
+    const std::size_t colon = o.index.rfind(':');
+    const std::string digits = colon == std::string::npos ? "" : o.index.substr(colon + 1);
+    if (colon == std::string::npos || colon == 0 || digits.empty() ||
+        digits.find_first_not_of("0123456789") != std::string::npos || digits.size() > 19) {
+      throw UsageError("--index: expected STUDY:I with I a row number (0-based), got '" + o.index + "'");
+    }
+    req.study = o.index.substr(0, colon);
+    req.index = std::stoull(digits);
+  }
+  if (sub.count("--rate")) {
+    if (!(std::isfinite(o.rate) && o.rate > 0.0)) throw UsageError("--rate: expected a positive number of Hz");
+    req.rate = o.rate;
+  }
+  const auto format = parse_export_format(o.format);
+  if (!format) throw UsageError("--format: expected all, neutral or ros2, got '" + o.format + "'");
+  req.format = *format;
+  if (!o.max_torque.empty()) req.limits.max_torque = per_motor("--max-torque", o.max_torque, false);
+  if (!o.max_speed.empty()) req.limits.max_speed = per_motor("--max-speed", o.max_speed, false);
+  if (!o.max_accel.empty()) req.limits.max_acceleration = per_motor("--max-accel", o.max_accel, false);
+  if (!o.stroke.empty()) req.limits.stroke = per_motor("--stroke", o.stroke, true);
+  if (sub.count("--min-margin")) {
+    if (!(o.min_margin >= 0.0 && o.min_margin <= 1.0)) throw UsageError("--min-margin: expected a number in [0, 1]");
+    req.limits.min_margin = o.min_margin;
+  }
+  if (sub.count("--axis-speed")) {
+    if (!(std::isfinite(o.axis_speed) && o.axis_speed > 0.0)) throw UsageError("--axis-speed: expected a positive number");
+    req.limits.axis_speed = o.axis_speed;
+  }
+  const ExportReport r = export_design(req);
+  for (const std::string& w : r.warnings) std::fprintf(stderr, "pkmx: warning: %s\n", w.c_str());
+  std::printf("pkmx: exported design '%s':%llu (%zu samples) to %s\n", r.study.c_str(),
+              static_cast<unsigned long long>(r.index), r.samples, r.dir.string().c_str());
+  print_verification(r.verification);
+  print_expected(r.expected);
+  return kExitOk;
+}
+
+}  // namespace
 
 Runner add_export(CLI::App& app) {
-  app.add_subcommand("export", "(not yet available)");
-  return [] { throw std::runtime_error("pkmx export is not available in this build"); return kExitFailure; };
+  auto o = std::make_shared<ExportCliOptions>();
+  CLI::App* sub = app.add_subcommand(
+      "export", "Write the machine configuration of one design (machine.json, trajectory.csv, ROS 2 goals), verified; "
+                "exit code 3 when the export is refused as unsafe");
+  sub->add_option("results", o->results, "Output of pkmx explore (.h5)");
+  sub->add_option("--best", o->best, "Export the best feasible design of STUDY (lowest peak torque)");
+  sub->add_option("--index", o->index, "Export row I (0-based) of STUDY, written STUDY:I");
+  sub->add_option("-o,--output", o->out, "Output folder DIR (must not exist); written atomically");
+  sub->add_option("--rate", o->rate, "Controller rate in Hz (default: the trajectory's own samples)");
+  sub->add_option("--format", o->format, "Files to write: all (default), neutral (machine.json + CSV) or ros2");
+  sub->add_option("--max-torque", o->max_torque, "Motor torque limit, N m (one value, or three per motor); wins over [machine]");
+  sub->add_option("--max-speed", o->max_speed, "Motor speed limit, rad/s (one or three values)");
+  sub->add_option("--max-accel", o->max_accel, "Motor acceleration limit, rad/s^2 (one or three values)");
+  sub->add_option("--min-margin", o->min_margin, "Smallest allowed Type I and Type II margin, in [0, 1] "
+                                                 "(default: the study's limits)");
+  sub->add_option("--stroke", o->stroke, "Travel of the real linear axes, m (one or three values; default: the design's)");
+  sub->add_option("--axis-speed", o->axis_speed, "Speed the linear-axis goal is timed for, m/s (default 0.05)");
+  sub->add_option("--check", o->check, "Re-read the export in DIR and re-run its verification (nothing else given)");
+  return [o, sub] {
+    try {
+      return run_export(*o, *sub);
+    } catch (const ExportRefused& e) {
+      std::fprintf(stderr, "pkmx: refused: %s\n", e.what());
+      return kExitRefused;
+    } catch (const ExportInputError& e) {
+      std::fprintf(stderr, "pkmx: error: %s\n", e.what());
+      return kExitBadInput;
+    }
+  };
 }
 
 }  // namespace pkmx::cli

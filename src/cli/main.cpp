@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   add(add_inspect);
   add(add_explore);
   add(add_summary);
+  add(add_merge);
   add(add_workspace);
   add(add_export);
   try {

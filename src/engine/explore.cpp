@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <stdexcept>
 
 #include "core/kinematics.hpp"
 
@@ -28,6 +29,12 @@ std::vector<double> field_axis(const OutputSpec& out) {
   for (int k = 0; k < out.field_resolution; ++k)
     axis[static_cast<std::size_t>(k)] = -w + 2.0 * w * k / (out.field_resolution - 1);
   return axis;
+}
+
+std::vector<IndexRange> shard_ranges(const Job& job, std::uint64_t k, std::uint64_t n) {
+  std::vector<IndexRange> out;
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) out.push_back(shard_range(StudyPlan(job, s).count(), k, n));
+  return out;
 }
 
 namespace {
@@ -92,10 +99,12 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
   ExploreStats stats;
   const std::vector<SampledTrajectory> trajectories = sample_trajectories(job);
   std::vector<StudyPlan> plans;
+  std::vector<IndexRange> ranges = options.ranges;
   std::uint64_t total = 0;
   for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
     plans.emplace_back(job, s);
-    total += plans.back().count();
+    if (ranges.size() <= static_cast<std::size_t>(s)) ranges.push_back({0, plans.back().count()});
+    total += ranges[static_cast<std::size_t>(s)].size();
   }
   sink.begin(job, plans, trajectories);
   const std::uint64_t block_size = std::max<std::uint64_t>(1, options.block_size);
@@ -105,7 +114,8 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
   for (const StudyPlan& plan : plans) {
     const StudySpec& spec = plan.spec();
     const std::uint64_t inner = plan.inner_count();
-    std::uint64_t next = 0;
+    const IndexRange range = ranges[static_cast<std::size_t>(plan.study_index())];
+    std::uint64_t next = range.begin;
     // Tables of the outer combinations most recently built; blocks hold what they use.
     std::deque<std::pair<std::uint64_t, std::shared_ptr<const LegTables>>> cache;
     auto tables_for = [&](std::uint64_t outer) {
@@ -121,20 +131,45 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     };
     BestTracker best(static_cast<std::size_t>(job.output.best_k));
     std::uint64_t feasible = 0;
+    // The sink's side of a finished block: identical for evaluated and restored blocks.
+    auto deliver = [&](const ResultBlock& b) {
+      sink.write(b);
+      for (std::size_t j = 0; j < b.points.size(); ++j) {
+        best.offer(b.points[j], b.metrics[j]);
+        if (b.metrics[j].feasible()) ++feasible;
+      }
+      done += b.points.size();
+      if (options.progress) options.progress(done, total);
+    };
+    if (options.restore) {
+      ResultBlock b;
+      while (options.restore(plan.study_index(), b)) {
+        if (b.begin != next || b.begin + b.metrics.size() > range.end) {
+          throw std::runtime_error("checkpoint block out of order for study '" + spec.name + "'");
+        }
+        b.study = plan.study_index();
+        b.restored = true;
+        b.points.resize(b.metrics.size());
+        for (std::size_t j = 0; j < b.points.size(); ++j) b.points[j] = plan.decode(b.begin + j);
+        deliver(b);
+        next = b.begin + b.points.size();
+        b = ResultBlock{};
+      }
+    }
 
     oneapi::tbb::parallel_pipeline(
         tokens,
         oneapi::tbb::make_filter<void, std::shared_ptr<Token>>(
             oneapi::tbb::filter_mode::serial_in_order,
             [&](oneapi::tbb::flow_control& fc) -> std::shared_ptr<Token> {
-              if (next >= plan.count() || (options.stop && options.stop->load())) {
-                if (next < plan.count()) stats.stopped = true;
+              if (next >= range.end || (options.stop && options.stop->load())) {
+                if (next < range.end) stats.stopped = true;
                 fc.stop();
                 return nullptr;
               }
               // Blocks are aligned to multiples of block_size so every write fills whole chunks.
               auto token = std::make_shared<Token>();
-              const std::uint64_t end = std::min(plan.count(), (next / block_size + 1) * block_size);
+              const std::uint64_t end = std::min(range.end, (next / block_size + 1) * block_size);
               token->block.study = plan.study_index();
               token->block.begin = next;
               token->first_outer = next / inner;
@@ -160,16 +195,10 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
             oneapi::tbb::make_filter<std::shared_ptr<Token>, void>(
                 oneapi::tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Token> token) {
                   const ResultBlock& b = token->block;
-                  sink.write(b);
-                  for (std::size_t j = 0; j < b.points.size(); ++j) {
-                    best.offer(b.points[j], b.metrics[j]);
-                    if (b.metrics[j].feasible()) ++feasible;
-                    stats.mode_samples += spec.modes.size() *
-                                          trajectories[static_cast<std::size_t>(b.points[j].trajectory)].size();
-                  }
+                  for (const DesignPoint& p : b.points)
+                    stats.mode_samples += spec.modes.size() * trajectories[static_cast<std::size_t>(p.trajectory)].size();
                   stats.designs += b.points.size();
-                  done += b.points.size();
-                  if (options.progress) options.progress(done, total);
+                  deliver(b);
                 }));
     if (stats.stopped) break;
 

@@ -19,6 +19,7 @@ namespace pkmx {
 /// A contiguous run of design points of one study, with their metrics.
 struct ResultBlock {
   int study = 0;
+  bool restored = false;    ///< replayed from a checkpoint, not evaluated in this run
   std::uint64_t begin = 0;  ///< index of the first design point in the study
   std::vector<DesignPoint> points;
   std::vector<DesignMetrics> metrics;
@@ -51,6 +52,13 @@ struct ExploreOptions {
   std::function<void(std::uint64_t, std::uint64_t)> progress;
   /// Set to true from anywhere (a signal handler) to stop after the blocks in flight.
   const std::atomic<bool>* stop = nullptr;
+  /// Per study, the index range to evaluate (a shard); empty: every design point.
+  std::vector<IndexRange> ranges;
+  /// Resume: yields, in index order, the blocks of study S already done in an earlier run
+  /// (metrics filled, points may be left empty: they are decoded here); false when none is left
+  /// for that study. Restored blocks must start at the study range's beginning and be aligned to
+  /// block_size like the engine's own.
+  std::function<bool(int study, ResultBlock& block)> restore;
 };
 
 struct ExploreStats {
@@ -59,6 +67,9 @@ struct ExploreStats {
   double seconds = 0.0;
   bool stopped = false;
 };
+
+/// The index range of each study for shard k (0-based) of n.
+std::vector<IndexRange> shard_ranges(const Job& job, std::uint64_t k, std::uint64_t n);
 
 /// Runs every study of the job. Thread count: the caller's oneTBB arena / global_control.
 ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& options = {});

@@ -1,2 +1,20 @@
-# pkmx_export: the machine-config emitter. Placeholder target until its sources land.
-add_library(pkmx_export INTERFACE)
+# pkmx_machine: the optional [machine] section of a job file (docs/machine-config.md). toml++ only,
+# so that the job parser (pkmx_job) can validate the section without a dependency cycle.
+add_library(pkmx_machine
+  machine_limits.cpp
+)
+target_include_directories(pkmx_machine PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(pkmx_machine PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_warnings)
+
+# pkmx_export: the machine-config emitter behind `pkmx export` (export/export.hpp).
+add_library(pkmx_export
+  sha256.cpp
+  joint_trajectory.cpp
+  files.cpp
+  export.cpp
+  check.cpp
+)
+target_include_directories(pkmx_export PUBLIC ${PROJECT_SOURCE_DIR}/src PRIVATE ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(pkmx_export
+  PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_machine nlohmann_json::nlohmann_json
+  PRIVATE pkmx_warnings pkmx_arch)

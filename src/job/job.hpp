@@ -107,6 +107,9 @@ struct Job {
   OutputSpec output;
 };
 
+/// Identity of a job text ("fnv1a64:<16 hex digits>"): shards and checkpoints of one job carry it.
+std::string job_hash(const std::string& text);
+
 /// Reads and validates a whole job file; throws JobError (file, key, expected) on bad input.
 Job load_job(const std::filesystem::path& file);
 /// Same, from text (file is used in messages and to resolve relative CSV paths).

@@ -104,6 +104,149 @@ class Explore(Base):
         self.assertRegex(r.stderr, r"design points/s, .* pose evaluations/s")
 
 
+def h5diff(a, b):
+    return subprocess.run(["h5diff", "-r", a, b], capture_output=True, text=True)
+
+
+class Shards(Base):
+    def test_merge_of_shards_equals_single_run(self):
+        single = self.explore(SMALL, "single.h5", "--block", "16")
+        for n in (1, 3, 7):
+            d = self.path(f"shards{n}")
+            for k in range(1, n + 1):
+                r = run("explore", SMALL, "--shard", f"{k}/{n}", "-o", d, "--quiet", "--block", "16")
+                self.assertEqual(r.returncode, 0, r.stderr)
+            files = sorted(os.path.join(d, f) for f in os.listdir(d))
+            self.assertEqual(len(files), n)
+            merged = self.path(f"merged{n}.h5")
+            r = run("merge", *files, "-o", merged)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            diff = h5diff(single, merged)
+            self.assertEqual(diff.returncode, 0, f"{n} shards: " + diff.stdout[-3000:])
+
+    def test_merge_refuses_missing_duplicate_and_foreign_shards(self):
+        d = self.path("s")
+        for k in (1, 2, 3):
+            self.assertEqual(run("explore", SMALL, "--shard", f"{k}/3", "-o", d, "--quiet").returncode, 0)
+        f = [os.path.join(d, f"shard-{k}-of-3.h5") for k in (1, 2, 3)]
+        r = run("merge", f[0], f[2], "-o", self.path("m.h5"))
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("missing", r.stderr)
+        self.assertFalse(os.path.exists(self.path("m.h5")))
+        r = run("merge", f[0], f[1], f[1], f[2], "-o", self.path("m.h5"))
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("more than one shard", r.stderr)
+        other = self.path("other.toml")
+        with open(other, "w") as out:
+            out.write(read(SMALL).replace("rate = 200", "rate = 100", 1))
+        self.assertEqual(run("explore", other, "--shard", "2/3", "-o", self.path("o"), "--quiet").returncode, 0)
+        r = run("merge", f[0], os.path.join(self.path("o"), "shard-2-of-3.h5"), f[2], "-o", self.path("m.h5"))
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("another job", r.stderr)
+        self.assertFalse(os.path.exists(self.path("m.h5")))
+
+    def test_more_shards_than_points(self):
+        job = self.path("one.toml")
+        with open(job, "w") as out:
+            out.write(read(SMALL).split("[[study]]\nname = \"3(P)RRR\"")[0].replace('"back"', '"back"'))
+        single = self.explore(job, "single.h5")
+        d = self.path("many")
+        for k in range(1, 6):
+            self.assertEqual(run("explore", job, "--shard", f"{k}/5", "-o", d, "--quiet").returncode, 0)
+        merged = self.path("m.h5")
+        r = run("merge", *sorted(os.path.join(d, x) for x in os.listdir(d)), "-o", merged)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(h5diff(single, merged).returncode, 0)
+
+    def test_slurm_shard_needs_the_environment(self):
+        env = {k: v for k, v in os.environ.items() if not k.startswith("SLURM_")}
+        r = run("explore", SMALL, "--shard", "slurm", "-o", self.path("d"), env=env)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("SLURM_ARRAY_TASK_ID", r.stderr)
+        env.update(SLURM_ARRAY_TASK_ID="5", SLURM_ARRAY_TASK_MIN="4", SLURM_ARRAY_TASK_COUNT="3")
+        r = run("explore", SMALL, "--shard", "slurm", "-o", self.path("d"), "--quiet", env=env)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(os.path.exists(os.path.join(self.path("d"), "shard-2-of-3.h5")))
+
+
+class Resume(Base):
+    def medium_job(self):
+        text = read(SMALL).replace("step = 0.25", "step = 0.1")
+        job = self.path("medium.toml")
+        with open(job, "w") as f:
+            f.write(text)
+        return job
+
+    def kill_at_progress(self, args, ckpt, fraction, rows):
+        """Starts pkmx, SIGKILLs it once its checkpoint holds `fraction` of the rows (84 bytes
+        each), whatever the machine's speed. Returns False if it finished first."""
+        p = subprocess.Popen([PKMX, *args])
+        target = 64 + fraction * rows * 84
+        while p.poll() is None:
+            if os.path.exists(ckpt) and os.path.getsize(ckpt) >= target:
+                p.kill()
+                p.wait()
+                return True
+            time.sleep(0.002)
+        return False
+
+    def test_sigkill_at_many_moments_then_resume_is_identical(self):
+        job = self.medium_job()
+        reference = self.explore(job, "ref.h5", "--block", "32")
+        with h5py.File(reference) as f:
+            rows = sum(int(f["studies"][n].attrs["count"]) for n in f["studies"])
+        out = self.path("out.h5")
+        ckpt = out + ".ckpt"
+        fresh = ["explore", job, "-o", out, "--quiet", "--block", "32"]
+        for i, frac in enumerate([0.02, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9]):
+            with self.subTest(kill_at=frac):
+                for f in (out, ckpt, out + ".partial"):
+                    if os.path.exists(f):
+                        os.remove(f)
+                self.assertTrue(self.kill_at_progress(fresh, ckpt, frac, rows), "finished before the kill")
+                self.assertFalse(os.path.exists(out))
+                if i % 2:  # a resumed run killed again: the next resume continues the last
+                    self.kill_at_progress(fresh[:-2] + ["--resume"], ckpt, min(0.95, frac + 0.05), rows)
+                r = run("explore", job, "-o", out, "--quiet", "--resume")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertFalse(os.path.exists(ckpt))
+                diff = h5diff(reference, out)
+                self.assertEqual(diff.returncode, 0, diff.stdout[-2000:])
+        r = run("explore", job, "-o", out, "--resume")
+        self.assertEqual(r.returncode, 0)
+        self.assertIn("already complete", r.stderr)
+
+    def test_torn_checkpoint_tail_is_ignored(self):
+        job = self.medium_job()
+        reference = self.explore(job, "ref.h5", "--block", "64")
+        out = self.path("out.h5")
+        p = subprocess.Popen([PKMX, "explore", job, "-o", out, "--quiet", "--block", "64"])
+        while not (os.path.exists(out + ".ckpt") and os.path.getsize(out + ".ckpt") > 10000) and p.poll() is None:
+            time.sleep(0.002)
+        p.send_signal(signal.SIGINT)
+        self.assertEqual(p.wait(), 130)
+        ckpt = out + ".ckpt"
+        size = os.path.getsize(ckpt)
+        self.assertGreater(size, 100)
+        with open(ckpt, "ab") as f:
+            f.write(b"BLK1" + b"\x00" * 37)  # a torn record
+        r = run("explore", job, "-o", out, "--quiet", "--resume")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(h5diff(reference, out).returncode, 0)
+
+    def test_resume_refuses_another_jobs_checkpoint(self):
+        job = self.medium_job()
+        out = self.path("out.h5")
+        p = subprocess.Popen([PKMX, "explore", job, "-o", out, "--quiet", "--block", "64"])
+        while not (os.path.exists(out + ".ckpt") and os.path.getsize(out + ".ckpt") > 1000) and p.poll() is None:
+            time.sleep(0.002)
+        p.send_signal(signal.SIGTERM)
+        self.assertEqual(p.wait(), 143)
+        r = run("explore", SMALL, "-o", out, "--resume")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("another job", r.stderr)
+
+
 class Interrupted(Base):
     def big_job(self):
         text = read(SMALL).replace("step = 0.25", "step = 0.005").replace("rate = 200", "rate = 1000")
@@ -132,6 +275,7 @@ class Interrupted(Base):
         self.assertEqual(p.returncode, 128 + signal.SIGTERM, err)
         self.assertFalse(os.path.exists(out))
         self.assertFalse(os.path.exists(out + ".partial"))
+        self.assertTrue(os.path.exists(out + ".ckpt"), "the checkpoint is kept for --resume")
         self.assertIn("interrupted", err)
 
 

@@ -1,0 +1,39 @@
+// pkmx merge: shard files of one job into the file a single run writes.
+#include <cstdio>
+
+#include "common.hpp"
+#include "storage/merge.hpp"
+
+namespace pkmx::cli {
+namespace {
+
+struct MergeOptions {
+  std::vector<std::string> shards;
+  std::string out;
+  bool quiet = false;
+};
+
+int run_merge(const MergeOptions& o) {
+  std::vector<std::filesystem::path> paths(o.shards.begin(), o.shards.end());
+  try {
+    merge_shards(paths, o.out);
+  } catch (const MergeError& e) {
+    std::fprintf(stderr, "pkmx: error: %s\n", e.what());
+    return kExitBadInput;
+  }
+  if (!o.quiet) std::fprintf(stderr, "pkmx: merged %zu shards into %s\n", paths.size(), o.out.c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+Runner add_merge(CLI::App& app) {
+  auto o = std::make_shared<MergeOptions>();
+  CLI::App* sub = app.add_subcommand("merge", "Merge the shard files of one job (pkmx explore --shard) into one file");
+  sub->add_option("shards", o->shards, "Shard files (DIR/shard-*-of-N.h5)")->required()->check(CLI::ExistingFile);
+  sub->add_option("-o,--output", o->out, "Merged output file")->required();
+  sub->add_flag("-q,--quiet", o->quiet, "No closing line");
+  return [o] { return run_merge(*o); };
+}
+
+}  // namespace pkmx::cli

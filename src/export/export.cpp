@@ -1,0 +1,443 @@
+// export_design: from one row of an explore output to a verified machine configuration.
+#include "export/export.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "core/evaluate.hpp"
+#include "engine/evaluate.hpp"
+#include "engine/sweep.hpp"
+#include "export/files.hpp"
+#include "export/sha256.hpp"
+#include "pkmx/version.hpp"
+#include "storage/h5.hpp"
+#include "storage/results.hpp"
+
+namespace pkmx {
+namespace {
+
+namespace fs = std::filesystem;
+using exporter::Json;
+
+std::string num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+const char* kind_name(TrajectorySpec::Kind kind) {
+  switch (kind) {
+    case TrajectorySpec::Kind::line: return "line";
+    case TrajectorySpec::Kind::waypoints: return "waypoints";
+    case TrajectorySpec::Kind::csv: return "csv";
+  }
+  return "line";
+}
+
+/// The temporary folder an export is written into, beside DIR; renamed to DIR by commit(),
+/// removed with everything in it otherwise.
+class Staging {
+ public:
+  explicit Staging(fs::path final_dir) : final_(std::move(final_dir)) {
+    const fs::path parent = final_.parent_path().empty() ? fs::path(".") : final_.parent_path();
+    std::random_device seed;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      std::string name = ".";
+      name += final_.filename().string();
+      name += ".partial-" + std::to_string(::getpid()) + "-" + std::to_string(seed() % 1000000);
+      const fs::path candidate = parent / name;
+      std::error_code ec;
+      if (fs::create_directory(candidate, ec)) {
+        path_ = candidate;
+        return;
+      }
+      if (ec) throw std::runtime_error(candidate.string() + ": cannot create folder: " + ec.message());
+    }
+    throw std::runtime_error(parent.string() + ": cannot create a temporary folder");
+  }
+  ~Staging() {
+    if (!committed_ && !path_.empty()) {
+      std::error_code ec;
+      fs::remove_all(path_, ec);
+    }
+  }
+  Staging(const Staging&) = delete;
+  Staging& operator=(const Staging&) = delete;
+
+  const fs::path& path() const { return path_; }
+
+  void commit() {
+    if (fs::exists(path_ / "ros2")) exporter::fsync_path(path_ / "ros2");
+    exporter::fsync_path(path_);
+    std::error_code ec;
+    // rename(2) replaces an empty folder at DIR and fails on a non-empty one, so an export that
+    // appeared meanwhile is never overwritten.
+    fs::rename(path_, final_, ec);
+    if (ec) throw std::runtime_error("cannot rename " + path_.string() + " to " + final_.string() + ": " + ec.message());
+    committed_ = true;
+    exporter::fsync_path(final_.parent_path().empty() ? fs::path(".") : final_.parent_path());
+  }
+
+ private:
+  fs::path final_, path_;
+  bool committed_ = false;
+};
+
+fs::path normalised_out_dir(const fs::path& dir) {
+  if (dir.empty()) throw ExportInputError("-o: expected an output folder");
+  fs::path out = dir;
+  if (out.filename().empty()) out = out.parent_path();  // "DIR/"
+  const fs::path parent = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(parent, ec)) throw ExportInputError(out.string() + ": the parent folder " + parent.string() + " does not exist");
+  if (fs::exists(out, ec)) {
+    if (!fs::is_directory(out, ec) || !fs::is_empty(out, ec)) {
+      throw ExportInputError(out.string() + ": already exists; remove it or choose another folder (an export never overwrites)");
+    }
+  }
+  return out;
+}
+
+// One row of a study, as stored.
+struct StoredRow {
+  std::uint8_t status = 0, mode = 0;
+  std::int32_t trajectory = 0, fail_sample = -1;
+  double peak_torque = 0, min_type1_margin = 0, min_type2_margin = 0, platform_radius = 0;
+  std::array<double, 3> offsets{}, crank_length{}, coupler_length{};
+};
+
+StoredRow read_row(const h5::Group& g, std::uint64_t row) {
+  StoredRow r;
+  auto one_f = [&](const char* name) { return g.open_dataset(name).read_rows<double>(row, 1).at(0); };
+  auto three = [&](const char* name) {
+    const auto v = g.open_dataset(name).read_rows<double>(row, 1);
+    return std::array<double, 3>{v.at(0), v.at(1), v.at(2)};
+  };
+  r.status = g.open_dataset("status").read_rows<std::uint8_t>(row, 1).at(0);
+  r.mode = g.open_dataset("mode").read_rows<std::uint8_t>(row, 1).at(0);
+  r.trajectory = g.open_dataset("trajectory").read_rows<std::int32_t>(row, 1).at(0);
+  r.fail_sample = g.open_dataset("fail_sample").read_rows<std::int32_t>(row, 1).at(0);
+  r.peak_torque = one_f("peak_torque");
+  r.min_type1_margin = one_f("min_type1_margin");
+  r.min_type2_margin = one_f("min_type2_margin");
+  r.platform_radius = one_f("platform_radius");
+  r.offsets = three("offsets");
+  r.crank_length = three("crank_length");
+  r.coupler_length = three("coupler_length");
+  return r;
+}
+
+SampledTrajectory read_stored_trajectory(const h5::Group& root, const std::string& name) {
+  const h5::Group g = root.open_group("trajectories").open_group(name);
+  SampledTrajectory t;
+  t.name = name;
+  t.t = g.open_dataset("t").read_all<double>();
+  auto rows = [&](const char* ds) {
+    const auto v = g.open_dataset(ds).read_all<double>();
+    std::vector<Vec3> out;
+    for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], v[k + 1], v[k + 2]);
+    return out;
+  };
+  t.p = rows("p");
+  t.pdot = rows("pdot");
+  t.pddot = rows("pddot");
+  if (t.p.size() != t.t.size() || t.pdot.size() != t.t.size() || t.pddot.size() != t.t.size()) {
+    throw std::runtime_error("/trajectories/" + name + ": datasets of different lengths");
+  }
+  return t;
+}
+
+bool same(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
+
+Json arr3(const std::array<double, 3>& a) { return Json::array({a[0], a[1], a[2]}); }
+Json vec3(const Vec3& v) { return Json::array({v(0), v(1), v(2)}); }
+Json opt3(const std::optional<std::array<double, 3>>& a) { return a ? arr3(*a) : Json(); }
+Json names3(const std::array<std::string, 3>& a) { return Json::array({a[0], a[1], a[2]}); }
+
+}  // namespace
+
+ExportReport export_design(const ExportRequest& req) {
+  const fs::path out_dir = normalised_out_dir(req.out_dir);
+  if (req.rate && !(std::isfinite(*req.rate) && *req.rate > 0.0)) {
+    throw ExportInputError("--rate: expected a positive number of Hz, got " + num(*req.rate));
+  }
+
+  // ---- the results file and the stored job ------------------------------------------------
+  std::optional<h5::File> file;
+  try {
+    file.emplace(h5::File::open_read(req.results));
+  } catch (const h5::Error& e) {
+    throw ExportInputError(req.results.string() + ": cannot open as HDF5 (" + e.what() + ")");
+  }
+  const h5::Group root = file->root();
+  if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kResultsFormat) {
+    throw ExportInputError(req.results.string() + ": not a pkmx explore output (attribute 'format' is not '" +
+                           std::string(kResultsFormat) + "')");
+  }
+  const std::string job_text = root.read_attribute<std::string>("job_text");
+  const std::string job_file = root.read_attribute<std::string>("job_file");
+  const std::string results_version =
+      root.has_attribute("pkmx_version") ? root.read_attribute<std::string>("pkmx_version") : "";
+  const Job job = parse_job(job_text, job_file);
+  std::optional<MachineLimits> job_limits;
+  try {
+    job_limits = machine_limits_from_job_text(job_text, job_file);
+  } catch (const MachineConfigError& e) {
+    throw ExportInputError(job_file + " (stored in " + req.results.string() + "): " + e.what());
+  }
+
+  // ---- the design point -------------------------------------------------------------------
+  const auto names = root.open_group("studies").read_attribute<std::vector<std::string>>("names");
+  int study_index = -1;
+  for (std::size_t s = 0; s < job.studies.size(); ++s)
+    if (job.studies[s].name == req.study) study_index = static_cast<int>(s);
+  if (study_index < 0 || std::find(names.begin(), names.end(), req.study) == names.end()) {
+    std::string list;
+    for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
+    throw ExportRefused("unknown design: no study '" + req.study + "' in " + req.results.string() + " (studies: " + list + ")");
+  }
+  const h5::Group g = root.open_group("studies").open_group(req.study);
+  const std::uint64_t rows = g.open_dataset("status").rows();
+  std::uint64_t row = 0;
+  if (req.index) {
+    row = *req.index;
+    if (row >= rows) {
+      throw ExportRefused("unknown design: study '" + req.study + "' has rows 0.." + std::to_string(rows ? rows - 1 : 0) +
+                          ", got index " + std::to_string(row));
+    }
+  } else {
+    const std::vector<StudySummary> summary = read_summary(req.results);
+    const auto it = std::find_if(summary.begin(), summary.end(), [&](const StudySummary& s) { return s.name == req.study; });
+    if (it == summary.end() || !it->best_index) {
+      throw ExportRefused("infeasible design: study '" + req.study + "' has no feasible design (0 of " +
+                          std::to_string(rows) + ")");
+    }
+    row = *it->best_index;
+  }
+  const StoredRow stored = read_row(g, row);
+  const std::string design_name = "'" + req.study + "':" + std::to_string(row);
+  const StudyPlan plan(job, study_index);
+  const StudySpec& spec = plan.spec();
+  if (stored.status != 0) {
+    const auto status_names = root.read_attribute<std::vector<std::string>>("status_names");
+    const std::string status = stored.status < status_names.size() ? status_names[stored.status] : std::to_string(stored.status);
+    std::string where;
+    if (stored.fail_sample >= 0 && stored.trajectory >= 0 &&
+        static_cast<std::size_t>(stored.trajectory) < job.trajectories.size()) {
+      const SampledTrajectory t = read_stored_trajectory(root, job.trajectories[static_cast<std::size_t>(stored.trajectory)].name);
+      if (static_cast<std::size_t>(stored.fail_sample) < t.size()) {
+        where = ", first at t = " + num(t.t[static_cast<std::size_t>(stored.fail_sample)]) + " s (sample " +
+                std::to_string(stored.fail_sample) + ")";
+      }
+    }
+    throw ExportRefused("infeasible design: " + design_name + " has status " + status + where +
+                        (std::isnan(stored.peak_torque) ? "" : ", peak torque " + num(stored.peak_torque) + " N m"));
+  }
+  if (stored.mode > 7) throw ExportRefused("unknown design: " + design_name + " has working-mode code " + std::to_string(stored.mode));
+  const DesignPoint point = plan.decode(row);
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!same(point.offset[i], stored.offsets[i]) || !same(point.crank_length[i], stored.crank_length[i]) ||
+        !same(point.coupler_length[i], stored.coupler_length[i])) {
+      throw ExportRefused("unknown design: row " + design_name + " of the results file does not match its own job");
+    }
+  }
+  if (point.trajectory != stored.trajectory || !same(point.platform_radius, stored.platform_radius)) {
+    throw ExportRefused("unknown design: row " + design_name + " of the results file does not match its own job");
+  }
+  const Design design = plan.design(point);
+  const WorkingMode mode{stored.mode};
+  const TrajectorySpec& traj_spec = job.trajectories.at(static_cast<std::size_t>(point.trajectory));
+
+  // ---- the stored metrics must be what this build computes --------------------------------
+  const SampledTrajectory native = read_stored_trajectory(root, traj_spec.name);
+  const DesignMetrics again = evaluate_mode_direct(design, native, mode, spec.limits);
+  const double torque_slack = 1e-9 * std::max(1.0, std::abs(stored.peak_torque));
+  if (!again.feasible() || !(std::abs(again.peak_torque - stored.peak_torque) <= torque_slack) ||
+      !(std::abs(again.min_type1_margin - stored.min_type1_margin) <= 1e-9) ||
+      !(std::abs(again.min_type2_margin - stored.min_type2_margin) <= 1e-9)) {
+    throw ExportRefused("unknown design: recomputing " + design_name + " gives status " + to_string(again.status) +
+                        ", peak torque " + num(again.peak_torque) + " N m, margins " + num(again.min_type1_margin) +
+                        "/" + num(again.min_type2_margin) + "; the file stores peak torque " +
+                        num(stored.peak_torque) + " N m, margins " + num(stored.min_type1_margin) + "/" +
+                        num(stored.min_type2_margin) + " (written by pkmx " + results_version + ")");
+  }
+
+  // ---- the emitted trajectory -------------------------------------------------------------
+  SampledTrajectory path = native;
+  if (req.rate) {
+    if (traj_spec.kind == TrajectorySpec::Kind::csv) {
+      throw ExportInputError("--rate: trajectory '" + traj_spec.name +
+                             "' is read from a CSV file and cannot be resampled; leave --rate out to use its own samples");
+    }
+    TrajectorySpec resampled = traj_spec;
+    resampled.rate = *req.rate;
+    path = resampled.sample();
+  }
+  PathMeasures measures;
+  const JointTrajectory joints = joint_trajectory(design, path, mode, &measures);
+  const ResolvedLimits limits = resolve_limits(job_limits, req.limits, spec.limits, design);
+  check_limits(design, joints, measures, limits);
+  const Verification verification = verify_joint_trajectory(design, mode, path, joints);
+  const ExpectedMetrics expected = expected_metrics(joints, measures);
+
+  ExportReport report;
+  report.dir = out_dir;
+  report.study = req.study;
+  report.index = row;
+  report.samples = joints.size();
+  report.verification = verification;
+  report.expected = expected;
+  report.limits = limits;
+  for (const auto& [name, source] : limits.sources) {
+    if (source != "not given") continue;
+    const char* flag = name == "max_torque" ? "--max-torque" : name == "max_speed" ? "--max-speed" : "--max-accel";
+    report.warnings.push_back(name + " not given (" + flag + " or [machine]." + name + "): not checked");
+  }
+
+  // ---- write, re-read, publish ------------------------------------------------------------
+  Staging staging(out_dir);
+  const fs::path dir = staging.path();
+  Json files = Json::array();
+  auto emit = [&](const std::string& rel, const std::string& role, const std::string& content) {
+    exporter::write_file(dir / rel, content);
+    const std::string hash = sha256_hex(content);
+    files.push_back({{"path", rel}, {"role", role}, {"sha256", hash}});
+    return hash;
+  };
+  const bool neutral = req.format != ExportFormat::ros2, ros2 = req.format != ExportFormat::neutral;
+  std::string traj_hash;
+  if (neutral) traj_hash = emit("trajectory.csv", "joint_trajectory", exporter::joint_csv(joints));
+  const std::string path_hash = emit("platform_path.csv", "platform_path", exporter::path_csv(path));
+  std::array<double, 3> offsets{};
+  double axes_duration = 0.1;
+  for (std::size_t i = 0; i < 3; ++i) {
+    offsets[i] = design.legs[i].offset;
+    // Worst case: the axis starts at the far end of its travel.
+    axes_duration = std::max(axes_duration, (std::abs(offsets[i]) + 0.5 * limits.stroke[i]) / limits.axis_speed);
+  }
+  axes_duration = std::ceil(axes_duration * 10.0 - 1e-9) / 10.0;
+  Json ros2_json;
+  if (ros2) {
+    fs::create_directory(dir / "ros2");
+    const std::string source = "pkmx " + std::string(kVersion) + " export of design " + design_name + " from " +
+                               req.results.filename().string() + " (see docs/machine-config.md)";
+    const std::string motion_hash = emit(
+        "ros2/motion_goal.yaml", "ros2_motion_goal",
+        exporter::motion_goal_yaml(joints, limits.motor_joints,
+                                   "control_msgs/action/FollowJointTrajectory goal: the rotary motors along the motion.\n" +
+                                       source + "\nSend it after ros2/axes_goal.yaml, with the motors at the first point."));
+    const std::string axes_hash = emit(
+        "ros2/axes_goal.yaml", "ros2_axes_goal",
+        exporter::axes_goal_yaml(offsets, limits.axis_joints, axes_duration,
+                                 "control_msgs/action/FollowJointTrajectory goal: the linear axes to their offsets "
+                                 "(m, 0 = rail centre).\n" + source));
+    ros2_json = {
+        {"action", "control_msgs/action/FollowJointTrajectory"},
+        {"motor_joints", names3(limits.motor_joints)},
+        {"axis_joints", names3(limits.axis_joints)},
+        {"axes_goal", {{"file", "ros2/axes_goal.yaml"}, {"sha256", axes_hash}, {"duration", axes_duration}}},
+        {"motion_goal", {{"file", "ros2/motion_goal.yaml"}, {"sha256", motion_hash}}},
+    };
+  }
+
+  Json axes = Json::array();
+  for (std::size_t i = 0; i < 3; ++i) {
+    const Leg& leg = design.legs[i];
+    axes.push_back({
+        {"joint", limits.axis_joints[i]},
+        {"offset", leg.offset},
+        {"position", leg.offset + 0.5 * limits.stroke[i]},
+        {"stroke", limits.stroke[i]},
+        {"base_point", Json::array({leg.base().x(), leg.base().y()})},
+    });
+  }
+  Json sources = Json::object();
+  for (const auto& [name, source] : limits.sources) sources[name] = source;
+  const VerifyTolerances tol;
+  const Json config = {
+      {"format", kMachineConfigFormat},
+      {"format_version", kMachineConfigVersion},
+      {"pkmx_version", kVersion},
+      {"units", "SI: m, rad, s, kg, N m; angles from the x axis, counter-clockwise; margins unit-free in [0, 1]"},
+      {"source",
+       {{"results_file", req.results.string()},
+        {"results_pkmx_version", results_version},
+        {"job_file", job_file},
+        {"job_sha256", sha256_hex(job_text)},
+        {"study", req.study},
+        {"index", row},
+        {"selection", req.index ? "index" : "best"}}},
+      {"design", exporter::design_json(design, std::isnan(point.platform_radius) ? job.platform.radius.value_or(NAN)
+                                                                                : point.platform_radius)},
+      {"working_mode", {{"code", mode.bits}, {"name", mode.to_string()}}},
+      {"assembly_mode",
+       {{"det_Jp_sign", verification.assembly_sign},
+        {"start_pose", vec3(path.p.front())},
+        {"start_theta", vec3(joints.theta.front())}}},
+      {"axes", axes},
+      {"limits",
+       {{"max_torque", opt3(limits.max_torque)},
+        {"max_speed", opt3(limits.max_speed)},
+        {"max_acceleration", opt3(limits.max_acceleration)},
+        {"min_type1_margin", limits.min_type1_margin},
+        {"min_type2_margin", limits.min_type2_margin},
+        {"stroke", arr3(limits.stroke)},
+        {"axis_speed", limits.axis_speed},
+        {"sources", sources}}},
+      {"expected",
+       {{"peak_torque", expected.peak_torque},
+        {"peak_torque_motor", expected.peak_torque_motor + 1},
+        {"peak_torque_time", expected.peak_torque_time},
+        {"peak_torque_per_motor", arr3(expected.peak_torque_per_motor)},
+        {"rms_torque", arr3(expected.rms_torque)},
+        {"peak_speed", arr3(expected.peak_speed)},
+        {"peak_acceleration", arr3(expected.peak_acceleration)},
+        {"min_type1_margin", expected.min_type1_margin},
+        {"min_type2_margin", expected.min_type2_margin}}},
+      {"results_row",
+       {{"status", "feasible"},
+        {"samples", native.size()},
+        {"peak_torque", stored.peak_torque},
+        {"min_type1_margin", stored.min_type1_margin},
+        {"min_type2_margin", stored.min_type2_margin}}},
+      {"trajectory",
+       {{"name", traj_spec.name},
+        {"kind", kind_name(traj_spec.kind)},
+        {"rate", req.rate ? Json(*req.rate) : traj_spec.kind == TrajectorySpec::Kind::csv ? Json() : Json(traj_spec.rate)},
+        {"resampled", req.rate.has_value()},
+        {"samples", joints.size()},
+        {"duration", path.duration()},
+        {"file", neutral ? Json("trajectory.csv") : Json()},
+        {"sha256", neutral ? Json(traj_hash) : Json()}}},
+      {"platform_path", {{"file", "platform_path.csv"}, {"sha256", path_hash}}},
+      {"ros2", ros2_json},
+      {"verification",
+       {{"fk_max_position_error", verification.fk_position_error},
+        {"fk_max_orientation_error", verification.fk_orientation_error},
+        {"velocity_max_error_relative", verification.velocity_error},
+        {"acceleration_max_error_relative", verification.acceleration_error},
+        {"id_max_torque_error", verification.torque_error},
+        {"id_max_torque_error_relative", verification.torque_error_relative},
+        {"continuity_max_ratio", verification.continuity_ratio},
+        {"tolerances",
+         {{"fk_position", tol.fk_position},
+          {"fk_orientation", tol.fk_orientation},
+          {"rates_relative", tol.rates_relative},
+          {"torque_relative", tol.torque_relative}}}}},
+      {"files", files},
+  };
+  exporter::write_file(dir / "machine.json", config.dump(2) + "\n");
+  try {
+    (void)check_export(dir);
+  } catch (const ExportRefused& e) {
+    throw ExportRefused(std::string("the written export fails its own check: ") + e.what());
+  }
+  staging.commit();
+  return report;
+}
+
+}  // namespace pkmx

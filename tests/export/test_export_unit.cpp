@@ -1,0 +1,428 @@
+/// @file test_export_unit.cpp
+/// Unit tests of the machine-config emitter: SHA-256 against FIPS 180-2, angle unwrapping,
+/// number formatting, the [machine] section, the joint trajectory and its verification, the
+/// limit refusals, and one export written and checked through the library (the CLI and the
+/// independent Python round trip are in test_export.py).
+#include <gtest/gtest.h>
+
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+#include <random>
+
+#include "core/kinematics.hpp"
+#include "engine/explore.hpp"
+#include "engine/sweep.hpp"
+#include "export/export.hpp"
+#include "export/files.hpp"
+#include "export/machine_limits.hpp"
+#include "export/sha256.hpp"
+#include "job/job.hpp"
+#include "storage/results.hpp"
+
+namespace pkmx {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = std::numbers::pi;
+const std::string kJob = std::string(PKMX_SOURCE_DIR) + "/tests/export/small_job.toml";
+
+// ---- SHA-256 ----------------------------------------------------------------------------------
+
+// FIPS 180-2, Appendix B.1 to B.3.
+TEST(Sha256, Fips180_2Vectors) {
+  EXPECT_EQ(sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(sha256_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  const std::string million(1000000, 'a');
+  EXPECT_EQ(sha256_hex(million), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+TEST(Sha256, MillionAInOddChunks) {
+  Sha256 h;
+  const std::string chunk(997, 'a');
+  std::size_t left = 1000000;
+  while (left > 0) {
+    const std::size_t n = std::min(left, chunk.size());
+    h.update(chunk.data(), n);
+    left -= n;
+  }
+  EXPECT_EQ(h.hex_digest(), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+// Padding boundaries (55/56 bytes: the length still fits in the block or not; 64: a whole block).
+// Reference digests from Python's hashlib.
+TEST(Sha256, PaddingBoundaries) {
+  EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  const std::pair<std::size_t, const char*> cases[] = {
+      {55, "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318"},
+      {56, "b35439a4ac6f0948b6d6f9e3c6af0f5f590ce20f1bde7090ef7970686ec6738a"},
+      {63, "7d3e74a05d7db15bce4ad9ec0658ea98e3f06eeecf16b4c6fff2da457ddc2f34"},
+      {64, "ffe054fe7ae0cb6dc65c3af9b61d5209f439851db43d0ba5997337df154668eb"},
+      {65, "635361c48bb9eab14198e76ea8ab7f1a41685d6ad62aa9146d301d4f17eb0ae0"},
+      {119, "31eba51c313a5c08226adf18d4a359cfdfd8d2e816b13f4af952f7ea6584dcfb"},
+      {120, "2f3d335432c70b580af0e8e1b3674a7c020d683aa5f73aaaedfdc55af904c21c"},
+  };
+  for (const auto& [n, hex] : cases) {
+    EXPECT_EQ(sha256_hex(std::string(n, 'a')), hex) << n;
+    Sha256 h;  // byte by byte
+    for (std::size_t i = 0; i < n; ++i) h.update("a", 1);
+    EXPECT_EQ(h.hex_digest(), hex) << n;
+  }
+}
+
+TEST(Sha256, FileMatchesString) {
+  const fs::path f = fs::temp_directory_path() / ("pkmx_sha_" + std::to_string(::getpid()));
+  exporter::write_file(f, "abc");
+  EXPECT_EQ(sha256_file_hex(f), sha256_hex("abc"));
+  fs::remove(f);
+  EXPECT_THROW(sha256_file_hex(f), std::runtime_error);
+}
+
+// ---- small helpers ----------------------------------------------------------------------------
+
+TEST(Unwrap, NearestBranch) {
+  EXPECT_NEAR(unwrap_near(-3.1, 3.1), -3.1 + 2 * kPi, 1e-15);
+  EXPECT_NEAR(unwrap_near(3.1, -3.1), 3.1 - 2 * kPi, 1e-15);
+  EXPECT_EQ(unwrap_near(0.5, 0.4), 0.5);
+  EXPECT_NEAR(unwrap_near(0.1, 20.0), 0.1 + 6 * kPi, 1e-14);
+  // A crank turning steadily through +-pi three times stays continuous.
+  double prev = 0.0, unwrapped = 0.0;
+  for (int k = 0; k <= 3000; ++k) {
+    const double truth = 0.01 * k;
+    const double raw = std::atan2(std::sin(truth), std::cos(truth));
+    unwrapped = k == 0 ? raw : unwrap_near(raw, prev);
+    EXPECT_NEAR(unwrapped, truth, 1e-12) << k;
+    prev = unwrapped;
+  }
+}
+
+TEST(FormatFloat, YamlFloatsThatRoundTrip) {
+  EXPECT_EQ(format_float(0.0), "0.0");
+  EXPECT_EQ(format_float(-0.0), "0.0");
+  EXPECT_EQ(format_float(1.5), "1.5");
+  EXPECT_EQ(format_float(2.0), "2.0");
+  EXPECT_EQ(format_float(1e-5), "1.0e-05");
+  EXPECT_EQ(format_float(-2.5e20), "-2.5e+20");
+  EXPECT_THROW(format_float(std::nan("")), std::invalid_argument);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> mantissa(-1.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-30, 30);
+  for (int i = 0; i < 10000; ++i) {
+    const double v = std::ldexp(mantissa(rng), exponent(rng));
+    const std::string s = format_float(v);
+    double back = 0.0;
+    std::from_chars(s.data(), s.data() + s.size(), back);
+    ASSERT_EQ(back, v) << s;
+    ASSERT_NE(s.find('.'), std::string::npos) << s;
+  }
+}
+
+TEST(RosDuration, RoundsToNanoseconds) {
+  EXPECT_EQ(exporter::ros_duration(1.25).sec, 1);
+  EXPECT_EQ(exporter::ros_duration(1.25).nanosec, 250000000);
+  EXPECT_EQ(exporter::ros_duration(0.999999999999).sec, 1);
+  EXPECT_EQ(exporter::ros_duration(0.999999999999).nanosec, 0);
+}
+
+// ---- [machine] --------------------------------------------------------------------------------
+
+MachineLimits parse(const std::string& text) { return parse_machine_limits(*toml::parse(text)["machine"].as_table()); }
+
+std::string error_key(const std::string& text) {
+  try {
+    parse(text);
+  } catch (const MachineConfigError& e) {
+    return e.key();
+  }
+  return "(no error)";
+}
+
+TEST(MachineLimits, Parses) {
+  const MachineLimits m = parse(R"([machine]
+max_torque = 5
+max_speed = [3.0, 3.5, 4.0]
+max_acceleration = 40.0
+min_margin = 0.1
+stroke = [0.8, 1, 1]
+axis_speed = 0.02
+motor_joints = ["m1", "m2", "m3"]
+axis_joints = ["s1", "s2", "s3"]
+)");
+  EXPECT_EQ(*m.max_torque, (std::array<double, 3>{5, 5, 5}));
+  EXPECT_EQ(*m.max_speed, (std::array<double, 3>{3.0, 3.5, 4.0}));
+  EXPECT_EQ((*m.max_acceleration)[2], 40.0);
+  EXPECT_EQ(*m.min_margin, 0.1);
+  EXPECT_EQ((*m.stroke)[0], 0.8);
+  EXPECT_EQ(*m.axis_speed, 0.02);
+  EXPECT_EQ((*m.motor_joints)[1], "m2");
+  EXPECT_EQ((*m.axis_joints)[2], "s3");
+  const MachineLimits empty = parse("[machine]\n");
+  EXPECT_FALSE(empty.max_torque || empty.max_speed || empty.min_margin || empty.stroke || empty.motor_joints);
+}
+
+TEST(MachineLimits, RejectsBadValuesWithTheirKey) {
+  EXPECT_EQ(error_key("[machine]\ncolour = 1\n"), "machine.colour");
+  EXPECT_EQ(error_key("[machine]\nmax_torque = -1\n"), "machine.max_torque");
+  EXPECT_EQ(error_key("[machine]\nmax_torque = 0\n"), "machine.max_torque");
+  EXPECT_EQ(error_key("[machine]\nmax_torque = inf\n"), "machine.max_torque");
+  EXPECT_EQ(error_key("[machine]\nmax_torque = [1, -2, 3]\n"), "machine.max_torque[1]");
+  EXPECT_EQ(error_key("[machine]\nmax_speed = [1, 2]\n"), "machine.max_speed");
+  EXPECT_EQ(error_key("[machine]\nmax_speed = \"fast\"\n"), "machine.max_speed");
+  EXPECT_EQ(error_key("[machine]\nmin_margin = 1.5\n"), "machine.min_margin");
+  EXPECT_EQ(error_key("[machine]\nstroke = -0.1\n"), "machine.stroke");
+  EXPECT_EQ(error_key("[machine]\naxis_speed = 0\n"), "machine.axis_speed");
+  EXPECT_EQ(error_key("[machine]\nmotor_joints = [\"a\", \"a\", \"b\"]\n"), "machine.motor_joints[1]");
+  EXPECT_EQ(error_key("[machine]\naxis_joints = [\"a\", \"\", \"b\"]\n"), "machine.axis_joints[1]");
+  try {
+    parse("[machine]\nmax_torque = -1\n");
+  } catch (const MachineConfigError& e) {
+    EXPECT_EQ(e.expected(), "a positive number or an array of 3 of them");
+    EXPECT_EQ(e.got(), "-1");
+    EXPECT_STREQ(e.what(), "key 'machine.max_torque': expected a positive number or an array of 3 of them, got -1");
+  }
+}
+
+TEST(MachineLimits, FromJobTextAndOverride) {
+  EXPECT_FALSE(machine_limits_from_job_text("[design]\nx = 1\n", "job.toml"));
+  const auto m = machine_limits_from_job_text("[design]\n[machine]\nmax_torque = 4\nmin_margin = 0.2\n", "job.toml");
+  ASSERT_TRUE(m);
+  MachineLimits cli;
+  cli.max_torque = std::array<double, 3>{2, 2, 2};
+  const MachineLimits merged = m->overridden_by(cli);
+  EXPECT_EQ((*merged.max_torque)[0], 2.0);
+  EXPECT_EQ(*merged.min_margin, 0.2);
+  EXPECT_THROW(machine_limits_from_job_text("machine = 3\n", "job.toml"), MachineConfigError);
+  EXPECT_THROW(machine_limits_from_job_text("[machine\n", "job.toml"), MachineConfigError);
+}
+
+// ---- joint trajectory, verification, limits ----------------------------------------------------
+
+struct Fixture : ::testing::Test {
+  Job job = load_job(kJob);
+  StudyPlan plan{job, 0};
+  // Row 4 of study axis1: offset 0.5 on axis 1, best mode "-++" (code 6), feasible.
+  Design design = plan.design(plan.decode(4));
+  WorkingMode mode{6};
+  SampledTrajectory path = job.trajectories[0].sample();
+  PathMeasures measures;
+  JointTrajectory joints = joint_trajectory(design, path, mode, &measures);
+
+  ResolvedLimits limits() const { return resolve_limits(std::nullopt, MachineLimits{}, job.studies[0].limits, design); }
+  std::string refusal(const ResolvedLimits& l) const {
+    try {
+      check_limits(design, joints, measures, l);
+    } catch (const ExportRefused& e) {
+      return e.what();
+    }
+    return "(not refused)";
+  }
+};
+
+TEST_F(Fixture, VerifiesToMachinePrecision) {
+  ASSERT_EQ(joints.size(), 201u);
+  const Verification v = verify_joint_trajectory(design, mode, path, joints);
+  EXPECT_LT(v.fk_position_error, 1e-12);
+  EXPECT_LT(v.fk_orientation_error, 1e-12);
+  EXPECT_LT(v.velocity_error, 1e-12);
+  EXPECT_LT(v.acceleration_error, 1e-11);
+  EXPECT_LT(v.torque_error_relative, 1e-11);
+  EXPECT_LT(v.continuity_ratio, 1e-4);
+  EXPECT_EQ(v.assembly_sign, -1);
+}
+
+TEST_F(Fixture, DetectsJumpsAndSlips) {
+  for (const double jump : {0.3, 0.05, 2 * kPi}) {
+    JointTrajectory bad = joints;
+    for (std::size_t k = 120; k < bad.size(); ++k) bad.theta[k](1) += jump;  // a step at sample 120
+    try {
+      (void)verify_joint_trajectory(design, mode, path, bad);
+      ADD_FAILURE() << "jump " << jump << " not detected";
+    } catch (const ExportRefused& e) {
+      // 2 pi passes FK (same crank direction) and is caught by continuity; others fail FK first.
+      EXPECT_NE(std::string(e.what()).find("t = 0.6 s"), std::string::npos) << e.what();
+    }
+  }
+  JointTrajectory bad = joints;
+  bad.tau[50](2) *= 1.001;
+  EXPECT_THROW((void)verify_joint_trajectory(design, mode, path, bad), ExportRefused);
+  bad = joints;
+  bad.theta_dot[50](0) += 1e-3;
+  EXPECT_THROW((void)verify_joint_trajectory(design, mode, path, bad), ExportRefused);
+}
+
+// The same machine turned by beta about the origin: every crank angle shifts by beta, the torques
+// stay. With beta chosen so that crank 2 passes through +-pi mid-motion, the raw IK angle wraps;
+// the export's stays continuous and verifies.
+TEST_F(Fixture, UnwrapsThroughPi) {
+  const double theta2_mid = joints.theta[100](1);
+  const double beta = kPi - theta2_mid;
+  Design turned = design;
+  for (Leg& leg : turned.legs) {
+    leg.base0 = rotate(beta, leg.base0);
+    leg.rail = rotate(beta, leg.rail);
+    leg.platform_joint = rotate(beta, leg.platform_joint);
+  }
+  SampledTrajectory p = path;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    auto turn = [&](Vec3& v) {
+      const Vec2 xy = rotate(beta, Vec2(v.x(), v.y()));
+      v.x() = xy.x();
+      v.y() = xy.y();
+    };
+    turn(p.p[k]);
+    turn(p.pdot[k]);
+    turn(p.pddot[k]);
+  }
+  const JointTrajectory j = joint_trajectory(turned, p, mode);
+  bool wrapped = false;
+  for (std::size_t k = 1; k < j.size(); ++k) {
+    const Vec3 raw0 = inverse_kinematics(turned, p.p[k - 1], mode).theta();
+    const Vec3 raw1 = inverse_kinematics(turned, p.p[k], mode).theta();
+    wrapped |= std::abs(raw1(1) - raw0(1)) > kPi;
+    EXPECT_LT((j.theta[k] - j.theta[k - 1]).cwiseAbs().maxCoeff(), 0.05) << k;
+    EXPECT_NEAR(j.theta[k](1), joints.theta[k](1) + beta, 1e-9) << k;
+    EXPECT_LT((j.tau[k] - joints.tau[k]).cwiseAbs().maxCoeff(), 1e-9) << k;
+  }
+  EXPECT_TRUE(wrapped) << "the test path should make the raw IK angle wrap";
+  (void)verify_joint_trajectory(turned, mode, p, j);
+}
+
+TEST_F(Fixture, ResolvesLimits) {
+  const ResolvedLimits l = limits();
+  EXPECT_FALSE(l.max_torque);
+  EXPECT_EQ(l.min_type1_margin, 0.05);
+  EXPECT_EQ(l.stroke[0], 1.0);
+  EXPECT_EQ(l.axis_speed, kDefaultAxisSpeed);
+  MachineLimits from_job, cli;
+  from_job.max_torque = std::array<double, 3>{4, 4, 4};
+  from_job.min_margin = 0.1;
+  cli.max_torque = std::array<double, 3>{3, 3, 3};
+  const ResolvedLimits r = resolve_limits(from_job, cli, job.studies[0].limits, design);
+  EXPECT_EQ((*r.max_torque)[0], 3.0);
+  EXPECT_EQ(r.min_type2_margin, 0.1);
+  EXPECT_EQ(r.sources[0], (std::pair<std::string, std::string>{"max_torque", "command line"}));
+  EXPECT_EQ(r.sources[3], (std::pair<std::string, std::string>{"min_type1_margin", "job"}));
+  EXPECT_EQ(refusal(r), "(not refused)");
+}
+
+TEST_F(Fixture, RefusesEachLimit) {
+  const ExpectedMetrics e = expected_metrics(joints, measures);
+  EXPECT_NEAR(e.peak_torque, 2.623995504128152, 1e-9);
+  ResolvedLimits l = limits();
+  l.max_torque = std::array<double, 3>{5, 2, 5};
+  EXPECT_NE(refusal(l).find("max_torque: motor 2 torque"), std::string::npos) << refusal(l);
+  EXPECT_NE(refusal(l).find("exceeds the limit 2 N m; peak 2.624 N m at t = 0.21 s"), std::string::npos) << refusal(l);
+  l = limits();
+  l.max_speed = std::array<double, 3>{10, 10, 1.2};
+  EXPECT_NE(refusal(l).find("max_speed: motor 3 speed"), std::string::npos) << refusal(l);
+  l = limits();
+  l.max_acceleration = std::array<double, 3>{1, 10, 10};
+  EXPECT_NE(refusal(l).find("max_acceleration: motor 1"), std::string::npos) << refusal(l);
+  l = limits();
+  l.min_type1_margin = 0.8;
+  EXPECT_NE(refusal(l).find("min_type1_margin: Type I margin 0.792"), std::string::npos) << refusal(l);
+  l = limits();
+  l.min_type2_margin = 0.5;
+  EXPECT_NE(refusal(l).find("min_type2_margin"), std::string::npos) << refusal(l);
+  EXPECT_NE(refusal(l).find("lowest 0.453"), std::string::npos) << refusal(l);
+  l = limits();
+  l.stroke = {0.99, 1, 1};
+  EXPECT_NE(refusal(l).find("stroke: axis 1 offset 0.5 m"), std::string::npos) << refusal(l);
+  l.stroke = {1.0, 1, 1};  // exactly at the end of the stroke is allowed
+  EXPECT_EQ(refusal(l), "(not refused)");
+}
+
+TEST_F(Fixture, RefusesAnUnreachablePath) {
+  SampledTrajectory far = path;
+  far.p[30].x() += 5.0;
+  try {
+    (void)joint_trajectory(design, far, mode);
+    ADD_FAILURE() << "not refused";
+  } catch (const ExportRefused& e) {
+    EXPECT_NE(std::string(e.what()).find("out of reach"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("t = 0.15 s (sample 30)"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(Fixture, CsvAndYamlRoundTrip) {
+  const fs::path dir = fs::temp_directory_path() / ("pkmx_files_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  exporter::write_file(dir / "j.csv", exporter::joint_csv(joints));
+  exporter::write_file(dir / "p.csv", exporter::path_csv(path));
+  exporter::write_file(dir / "g.yaml", exporter::motion_goal_yaml(joints, {"a", "b", "c"}, "two\nlines"));
+  const JointTrajectory j = exporter::read_joint_csv(dir / "j.csv");
+  const SampledTrajectory p = exporter::read_path_csv(dir / "p.csv");
+  const exporter::Goal g = exporter::read_goal_yaml(dir / "g.yaml");
+  ASSERT_EQ(j.size(), joints.size());
+  ASSERT_EQ(g.points.size(), joints.size());
+  EXPECT_EQ(g.joint_names, (std::vector<std::string>{"a", "b", "c"}));
+  for (std::size_t k = 0; k < j.size(); ++k) {
+    EXPECT_EQ(j.t[k], joints.t[k]);
+    EXPECT_EQ(j.theta[k], joints.theta[k]);  // bitwise: shortest round-trip text
+    EXPECT_EQ(j.tau[k], joints.tau[k]);
+    EXPECT_EQ(p.pddot[k], path.pddot[k]);
+    EXPECT_EQ(g.points[k].effort[2], joints.tau[k](2));
+  }
+  const std::string text = exporter::read_file(dir / "j.csv");
+  exporter::write_file(dir / "j.csv", text.substr(0, text.size() - 5));  // cut mid-line
+  EXPECT_THROW(exporter::read_joint_csv(dir / "j.csv"), ExportRefused);
+  fs::remove_all(dir);
+}
+
+// ---- through the library: explore, export, check -------------------------------------------------
+
+struct EndToEnd : ::testing::Test {
+  fs::path dir = fs::temp_directory_path() / ("pkmx_export_" + std::to_string(::getpid()));
+  fs::path results = dir / "out.h5";
+  void SetUp() override {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const Job job = load_job(kJob);
+    ResultsWriter writer(results, 64);
+    explore(job, writer);
+    writer.commit();
+  }
+  void TearDown() override { fs::remove_all(dir); }
+  std::size_t entries() const { return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), {})); }
+};
+
+TEST_F(EndToEnd, ExportsAndChecks) {
+  ExportRequest req;
+  req.results = results;
+  req.study = "axis1";
+  req.out_dir = dir / "cfg";
+  req.limits.max_torque = std::array<double, 3>{5, 5, 5};
+  const ExportReport r = export_design(req);
+  EXPECT_EQ(r.index, 4u);
+  EXPECT_EQ(r.samples, 201u);
+  EXPECT_EQ(r.warnings.size(), 2u);  // speed and acceleration not given
+  EXPECT_TRUE(fs::exists(dir / "cfg" / "ros2" / "motion_goal.yaml"));
+  const CheckReport c = check_export(dir / "cfg");
+  EXPECT_EQ(c.files.size(), 4u);
+  EXPECT_EQ(c.expected.peak_torque, r.expected.peak_torque);
+  EXPECT_EQ(entries(), 2u);  // out.h5 and cfg, no temporary folder
+}
+
+TEST_F(EndToEnd, RefusalLeavesNothing) {
+  ExportRequest req;
+  req.results = results;
+  req.study = "axis1";
+  req.out_dir = dir / "cfg";
+  req.limits.max_torque = std::array<double, 3>{1, 1, 1};
+  EXPECT_THROW(export_design(req), ExportRefused);
+  req.limits = {};
+  req.index = 1;  // torque_limit in the study
+  EXPECT_THROW(export_design(req), ExportRefused);
+  req.index = 99;
+  EXPECT_THROW(export_design(req), ExportRefused);
+  req.index.reset();
+  req.study = "recorded";
+  req.rate = 100.0;
+  EXPECT_THROW(export_design(req), ExportInputError);
+  EXPECT_EQ(entries(), 1u);
+}
+
+}  // namespace
+}  // namespace pkmx
