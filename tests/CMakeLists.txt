@@ -34,6 +34,8 @@ if(PKMX_BUILD_BENCHMARKS)
   add_executable(bench_core bench/bench_core.cpp)
   target_link_libraries(bench_core PRIVATE pkmx_core benchmark::benchmark pkmx_warnings)
   target_include_directories(bench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  add_executable(bench_engine bench/bench_engine.cpp)
+  target_link_libraries(bench_engine PRIVATE pkmx_engine benchmark::benchmark pkmx_warnings)
 endif()
 
 pkmx_test(test_engine engine/test_engine.cpp)
