@@ -177,6 +177,10 @@ void ResultsWriter::write(const ResultBlock& b) {
       axis_names.push_back(a.name);
       h5::Dataset ds = axes.create_dataset<double>(a.name, {a.values.size()}, a.values.size(), 0);
       ds.write_all(a.values);
+      const bool index_axis = a.name == "trajectory";
+      ds.write_attribute("units", std::string_view(index_axis ? "1" : "m"));
+      ds.write_attribute("description", std::string_view(index_axis ? "trajectory indices (whole numbers)"
+                                                                    : "values of this enumeration axis"));
     }
     g.write_attribute("axes", axis_names);
     const hsize_t rows = range.size();
@@ -240,7 +244,8 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
   for (const BestDesign& b : best) index.push_back(static_cast<std::int64_t>(b.index));
   h5::Dataset ids = bg.create_dataset<std::int64_t>("index", {k}, std::max<hsize_t>(1, k), 0);
   ids.write_all(index);
-  ids.write_attribute("description", std::string_view("row of the best designs, best first"));
+  ids.write_attribute("units", std::string_view("1"));
+  ids.write_attribute("description", std::string_view("design-point indices of the best designs, best first"));
   const Job& job = *m.job;
   if (job.output.torque_series && k > 0) {
     std::size_t s_max = 0;
@@ -263,8 +268,11 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     h5::Dataset ts = bg.create_dataset<double>("t", {k, s_max}, 1, m.deflate);
     ts.write_all(t);
     ts.write_attribute("units", std::string_view("s"));
+    ts.write_attribute("description", std::string_view("sample times per best design, NaN-padded"));
     h5::Dataset cs = bg.create_dataset<std::int32_t>("samples", {k}, k, 0);
     cs.write_all(count);
+    cs.write_attribute("units", std::string_view("1"));
+    cs.write_attribute("description", std::string_view("number of valid samples in each row of tau and t"));
   }
   if (job.output.singularity_fields && k > 0) {
     const std::vector<double> axis = field_axis(job.output);

@@ -43,6 +43,8 @@ target_link_libraries(test_engine PRIVATE pkmx_engine)
 
 add_subdirectory(geometry)
 add_subdirectory(export)
+add_subdirectory(plots)
+add_subdirectory(slurm)
 
 # End-to-end tests of the command line (Debian's python3 with python3-h5py).
 add_test(NAME cli COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})

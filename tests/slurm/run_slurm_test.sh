@@ -13,7 +13,9 @@
 #   3. makes task 2 of another run fail: the merge job must be cancelled, not left waiting;
 #      then submits the same run again with the real pkmx: the finished shards are kept, the
 #      failed one is computed, the merge runs and equals the single run;
-#   4. requeues a finished task (scontrol requeue): it must complete again, its shard unchanged.
+#   4. requeues a finished task (scontrol requeue): it must complete again, its shard unchanged;
+#   5. requeues a task of a larger job while it runs (as preemption does): it must stop on
+#      SIGTERM with a checkpoint, run again, resume, and the merge must equal the single run.
 # Stops every daemon it started, by the PIDs it recorded, and removes its folder, whatever
 # happens. Exit 0 = pass, 1 = fail, 77 = skipped (Slurm cannot be had on this machine).
 set -uo pipefail
@@ -32,6 +34,10 @@ command -v python3 >/dev/null 2>&1 || skip "python3 not found (used to pick free
 
 started=$(date +%s)
 elapsed() { echo $(($(date +%s) - started)); }
+# Everything, the install included, ends well inside CTest's 900 s: past the deadline every
+# wait gives up, and the cleanup (at most ~40 s) still runs.
+deadline=$((started + 800))
+budget_left() { local l=$((deadline - $(date +%s))); [ "$l" -gt 1 ] && echo "$l" || echo 1; }
 
 # Run hermetically even inside a Slurm job or with SBATCH_* defaults in the environment.
 while IFS= read -r v; do unset "$v" 2>/dev/null; done < <(env | sed -n 's/^\(\(SLURM\|SBATCH\|SALLOC\|SRUN\|SQUEUE\|SINFO\)_[A-Za-z0-9_]*\)=.*/\1/p')
@@ -45,8 +51,8 @@ if [ -n "$(missing_tools)" ]; then
   say "installing Debian's Slurm (slurmctld slurmd slurm-client munge)"
   export DEBIAN_FRONTEND=noninteractive
   pkgs=(slurmctld slurmd slurm-client munge)
-  if ! apt-get install -y -qq --no-install-recommends "${pkgs[@]}" </dev/null >/tmp/pkmx-slurm-apt.$$ 2>&1; then
-    { apt-get update -qq && apt-get install -y -qq --no-install-recommends "${pkgs[@]}"; } </dev/null >>/tmp/pkmx-slurm-apt.$$ 2>&1 ||
+  if ! timeout 240 apt-get install -y -qq --no-install-recommends "${pkgs[@]}" </dev/null >/tmp/pkmx-slurm-apt.$$ 2>&1; then
+    { timeout 240 apt-get update -qq && timeout 240 apt-get install -y -qq --no-install-recommends "${pkgs[@]}"; } </dev/null >>/tmp/pkmx-slurm-apt.$$ 2>&1 ||
       { tail -n 5 /tmp/pkmx-slurm-apt.$$; rm -f /tmp/pkmx-slurm-apt.$$; skip "apt-get could not install Slurm"; }
   fi
   rm -f /tmp/pkmx-slurm-apt.$$
@@ -60,6 +66,7 @@ slurm_version=$(slurmctld -V 2>/dev/null | head -n 1)
 tmp=$(mktemp -d /tmp/pkmx-slurm.XXXXXX) || { say "FAIL: mktemp"; exit 1; }
 chmod 755 "$tmp"
 pids=()       # every daemon this script started, recorded from $! as it starts
+ctld_pid=""
 cleaned=0
 cleanup() {
   local rc=$? pid i
@@ -69,7 +76,7 @@ cleanup() {
   if [ ${#pids[@]} -gt 0 ]; then
     # Cancel what is still queued or running on this private cluster (only its own jobs exist
     # there), so no job step outlives the daemons.
-    if [ -n "${SLURM_CONF:-}" ] && kill -0 "${pids[0]}" 2>/dev/null; then
+    if [ -n "${ctld_pid:-}" ] && kill -0 "$ctld_pid" 2>/dev/null; then
       timeout 10 scancel --quiet --user=root >/dev/null 2>&1
       for i in $(seq 1 15); do
         [ -z "$(timeout 5 squeue -h -o %i 2>/dev/null)" ] && break
@@ -185,6 +192,7 @@ EOF
 export SLURM_CONF="$conf"
 say "$slurm_version, auth/$auth, $cpus CPUs, ports $ctld_port/$slurmd_port, in $tmp"
 
+daemons_started=$(date +%s)
 slurmctld -D -f "$conf" </dev/null >"$tmp/log/slurmctld.out" 2>&1 &
 pids+=($!)
 ctld_pid=$!
@@ -201,7 +209,7 @@ for i in $(seq 1 120); do   # 60 s
   sleep 0.5
 done
 [ "$state" = idle ] || fail "the node did not become idle within 60 s (state: '${state:-no answer}')"
-say "cluster up after $(elapsed) s"
+say "cluster up $(($(date +%s) - daemons_started)) s after starting the daemons"
 
 # ---- helpers ----------------------------------------------------------------------------------
 job_field() { # job_field ID FIELD: FIELD of `scontrol show job -o ID`, one line per (array) job
@@ -217,6 +225,7 @@ wait_done() { # wait_done ID SECONDS: until every job of ID is in a final state;
     for s in $(job_field "$id" JobState); do terminal "$s" || all=0; done
     if [ "$all" = 1 ] && [ -n "$states" ]; then echo "$states"; return 0; fi
     if [ $(($(date +%s) - t0)) -ge "$limit" ]; then echo "${states:-no record}"; return 1; fi
+    if [ "$(date +%s)" -ge "$deadline" ]; then echo "${states:-no record}; the test's time is up"; return 1; fi
     kill -0 "$ctld_pid" 2>/dev/null && kill -0 "$slurmd_pid" 2>/dev/null || { echo "a daemon exited"; return 1; }
     sleep 1
   done
@@ -249,15 +258,15 @@ cp "$SRC/tests/cli/small.toml" "$job" || fail "no $SRC/tests/cli/small.toml"
 tasks=3
 
 # ---- 1. the submit script without a cluster ---------------------------------------------------
-out=$("$SUBMIT" "$tmp/no-such-job.toml" --tasks $tasks --pkmx "$PKMX" 2>&1) && fail "submit accepted a missing job file"
+out=$(timeout 60 bash "$SUBMIT" "$tmp/no-such-job.toml" --tasks $tasks --pkmx "$PKMX" 2>&1) && fail "submit accepted a missing job file"
 [ "$(printf '%s\n' "$out" | wc -l)" -eq 1 ] && grep -q 'job file not found' <<<"$out" ||
   fail "submit with a missing job file should say so in one line, said: $out"
-out=$(SBATCH="$tmp/bin/no-sbatch" "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/x/x.h5" 2>&1) &&
+out=$(SBATCH="$tmp/bin/no-sbatch" timeout 60 bash "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/x/x.h5" 2>&1) &&
   fail "submit succeeded without sbatch"
 [ "$(printf '%s\n' "$out" | wc -l)" -eq 1 ] && grep -q 'sbatch not found' <<<"$out" ||
   fail "submit without sbatch should say so in one line, said: $out"
 [ ! -e "$tmp/runs/x" ] || fail "a refused submit left files behind"
-printed=$(SBATCH="$tmp/bin/no-sbatch" "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/p/p.h5" --print) ||
+printed=$(SBATCH="$tmp/bin/no-sbatch" timeout 60 bash "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/p/p.h5" --print) ||
   fail "submit --print failed"
 for want in "#SBATCH --array=1-$tasks" "#SBATCH --requeue" "#SBATCH --open-mode=append" \
   "HDF5_USE_FILE_LOCKING=FALSE" "explore $job --shard slurm -o $tmp/runs/p/p.h5.shards/ --resume --quiet" \
@@ -268,9 +277,9 @@ done
 say "1. submit: refusals and --print ok"
 
 # ---- 2. a 3-task array plus merge, against a single-process run -------------------------------
-"$PKMX" explore "$job" -o "$tmp/single.h5" --quiet >"$tmp/log/single.log" 2>&1 || fail "single-process pkmx explore failed: $(tail -n 3 "$tmp/log/single.log")"
+timeout "$(budget_left)" "$PKMX" explore "$job" -o "$tmp/single.h5" --quiet >"$tmp/log/single.log" 2>&1 || fail "single-process pkmx explore failed: $(tail -n 3 "$tmp/log/single.log")"
 t0=$(date +%s)
-out=$("$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/a/result.h5" 2>&1) || fail "submit failed: $out"
+out=$(timeout 60 bash "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/a/result.h5" 2>&1) || fail "submit failed: $out"
 printf '%s\n' "$out" | sed 's/^/    /'
 submit_ids "$out" || fail "cannot read the job ids from submit's output"
 states=$(wait_done "$merge_id" 240) || fail "merge job $merge_id not finished within 240 s ($states)"
@@ -294,7 +303,7 @@ exec $(printf '%q' "$PKMX") "\$@"
 EOF
 chmod +x "$flaky"
 t0=$(date +%s)
-out=$("$SUBMIT" "$job" --tasks $tasks --pkmx "$flaky" -o "$tmp/runs/b/result.h5" 2>&1) || fail "submit failed: $out"
+out=$(timeout 60 bash "$SUBMIT" "$job" --tasks $tasks --pkmx "$flaky" -o "$tmp/runs/b/result.h5" 2>&1) || fail "submit failed: $out"
 submit_ids "$out" || fail "cannot read the job ids from submit's output"
 states=$(wait_done "$array_id" 120) || fail "array job $array_id not finished within 120 s ($states)"
 [ "$(job_field "${array_id}_2" JobState)" = FAILED ] || fail "task 2 should have failed: $states"
@@ -308,7 +317,7 @@ done
 say "3a. task 2 failed, merge job $merge_id cancelled ($(job_field "$merge_id" Reason)) after $(($(date +%s) - t0)) s"
 shard1_before=$(stat -c '%Y %s %i' "$tmp/runs/b/result.h5.shards/shard-1-of-$tasks.h5")
 t0=$(date +%s)
-out=$("$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/b/result.h5" 2>&1) || fail "resubmit failed: $out"
+out=$(timeout 60 bash "$SUBMIT" "$job" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/b/result.h5" 2>&1) || fail "resubmit failed: $out"
 submit_ids "$out" || fail "cannot read the job ids from submit's output"
 states=$(wait_done "$merge_id" 240) || fail "merge job $merge_id not finished within 240 s ($states)"
 all_state "$array_id" COMPLETED || fail "resubmitted array job $array_id: $(wait_done "$array_id" 1)"
@@ -339,20 +348,21 @@ big="$tmp/big.toml"
 sed 's/^offsets = { min = -0.5, max = 0.5, step = 0.25 }$/offsets = { min = -0.5, max = 0.5, step = 0.025 }/' "$job" >"$big"
 cmp -s "$job" "$big" && fail "cannot refine the offset grid of tests/cli/small.toml (its offsets line changed?)"
 t0=$(date +%s)
-"$PKMX" explore "$big" -o "$tmp/big-single.h5" --quiet >"$tmp/log/big-single.log" 2>&1 ||
+timeout "$(budget_left)" "$PKMX" explore "$big" -o "$tmp/big-single.h5" --quiet >"$tmp/log/big-single.log" 2>&1 ||
   fail "single-process pkmx explore of the finer job failed: $(tail -n 3 "$tmp/log/big-single.log")"
 single_s=$(($(date +%s) - t0))
 t0=$(date +%s)
-out=$("$SUBMIT" "$big" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/c/result.h5" 2>&1) || fail "submit failed: $out"
+out=$(timeout 60 bash "$SUBMIT" "$big" --tasks $tasks --pkmx "$PKMX" -o "$tmp/runs/c/result.h5" 2>&1) || fail "submit failed: $out"
 submit_ids "$out" || fail "cannot read the job ids from submit's output"
 shards="$tmp/runs/c/result.h5.shards"
 ckpt="$shards/shard-1-of-$tasks.h5.ckpt"
 st=""
 ckpt_size() { stat -c %s "$ckpt" 2>/dev/null || echo 0; }
-for i in $(seq 1 600); do   # 120 s: until task 1 runs and has checkpointed a block (> 64 KiB)
+for _ in $(seq 1 600); do   # 120 s: until task 1 runs and has checkpointed a block (> 64 KiB)
   st=$(job_field "${array_id}_1" JobState)
   [ "$st" = RUNNING ] && [ "$(ckpt_size)" -gt 65536 ] && break
   terminal "$st" && fail "task ${array_id}_1 ended ($st) before it could be requeued mid-run"
+  [ "$(date +%s)" -lt "$deadline" ] || fail "the test's time is up while waiting for task ${array_id}_1 to run"
   sleep 0.2
 done
 [ "$st" = RUNNING ] && [ "$(ckpt_size)" -gt 65536 ] || fail "task ${array_id}_1 never ran with a checkpoint within 120 s ($st)"
