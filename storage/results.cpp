@@ -122,6 +122,31 @@ void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
   root.write_attribute("mode_names", mode_names());
   root.write_attribute("characteristic_length", job.design.characteristic_length);
 
+  // The base design, so post-processing needs no TOML parser for the geometry.
+  h5::Group design = root.create_group("design");
+  auto per_leg = [&](const char* name, int width, const char* units, auto&& get) {
+    std::vector<double> v;
+    for (const Leg& leg : job.design.legs) get(leg, v);
+    std::vector<hsize_t> dims{3};
+    if (width > 1) dims.push_back(static_cast<hsize_t>(width));
+    h5::Dataset ds = design.create_dataset<double>(name, dims, 3, 0);
+    ds.write_all(v);
+    ds.write_attribute("units", std::string_view(units));
+  };
+  per_leg("base", 2, "m", [](const Leg& l, std::vector<double>& v) { v.insert(v.end(), {l.base0.x(), l.base0.y()}); });
+  per_leg("rail", 2, "1", [](const Leg& l, std::vector<double>& v) { v.insert(v.end(), {l.rail.x(), l.rail.y()}); });
+  per_leg("offset", 1, "m", [](const Leg& l, std::vector<double>& v) { v.push_back(l.offset); });
+  per_leg("stroke", 1, "m", [](const Leg& l, std::vector<double>& v) { v.push_back(l.stroke); });
+  per_leg("crank_length", 1, "m", [](const Leg& l, std::vector<double>& v) { v.push_back(l.crank_length); });
+  per_leg("coupler_length", 1, "m", [](const Leg& l, std::vector<double>& v) { v.push_back(l.coupler_length); });
+  per_leg("platform_joints", 2, "m", [](const Leg& l, std::vector<double>& v) {
+    v.insert(v.end(), {l.platform_joint.x(), l.platform_joint.y()});
+  });
+  design.write_attribute("platform_mass", job.design.platform.mass);
+  design.write_attribute("platform_inertia", job.design.platform.inertia);
+  design.write_attribute("platform_angles_deg", std::vector<double>(job.platform.angles_deg.begin(), job.platform.angles_deg.end()));
+  design.write_attribute("gravity", std::vector<double>{job.design.gravity.x(), job.design.gravity.y()});
+
   h5::Group trajs = root.create_group("trajectories");
   std::vector<std::string> names;
   for (const SampledTrajectory& t : trajectories) {
