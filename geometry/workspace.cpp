@@ -2,22 +2,30 @@
 // operations, exact point location, and the conversion of the exact boundary to plain arcs.
 #include "geometry/workspace.hpp"
 
-#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/General_polygon_set_2.h>
+#include <CGAL/Gmpq.h>
 #include <CGAL/Gps_circle_segment_traits_2.h>
+#include <CGAL/Simple_cartesian.h>
 
 #include <algorithm>
 #include <cmath>
 #include <iterator>
+#include <limits>
 #include <numbers>
+#include <optional>
 #include <utility>
 
 namespace pkmx::geometry {
 namespace {
 
-// The kernel choice, in one place (STYLE.md): exact predicates and exact constructions, so the
-// circle-circle intersection points (numbers a + b sqrt(c)) and every orientation test are exact.
-using Kernel = CGAL::Exact_predicates_exact_constructions_kernel;
+// The kernel choice, in one place (STYLE.md): exact rational arithmetic (GMP), so the circles'
+// centres and squared radii are exact, the circle-circle intersection points are exact one-root
+// numbers a + b sqrt(c), and every predicate is decided exactly. A plain (non-lazy) rational
+// kernel rather than CGAL::Exact_predicates_exact_constructions_kernel: the arrangement sweep
+// forces the lazy kernel's exact values almost everywhere, and each forcing pays a
+// thread-safe std::call_once; measured on the three-ring workspace, the plain kernel is about
+// three times faster (docs/workspace.md). Swapping the kernel back is this one line.
+using Kernel = CGAL::Simple_cartesian<CGAL::Gmpq>;
 using FT = Kernel::FT;
 using KernelPoint = Kernel::Point_2;
 using Circle = Kernel::Circle_2;
@@ -29,16 +37,8 @@ using XCurve = Traits::X_monotone_curve_2;
 using ExactPoint = Traits::Point_2;
 using CoordNT = ExactPoint::CoordNT;
 
-/// A lazy exact number to the nearest double or within an ulp of it. CGAL::to_double of a lazy
-/// number only guarantees a relative precision of 1e-5 (Lazy_exact_nt's default); its interval
-/// is usually far tighter, and where it is not the exact value is computed.
-double accurate_double(const FT& v) {
-  const std::pair<double, double> iv = CGAL::to_interval(v);
-  if (iv.first == iv.second) return iv.first;
-  const double mid = 0.5 * (iv.first + iv.second);
-  if (iv.second - iv.first <= 4.0 * std::numeric_limits<double>::epsilon() * std::abs(mid)) return mid;
-  return CGAL::to_double(v.exact());
-}
+/// An exact rational to double: within one ulp (GMP's mpq_get_d truncates).
+double accurate_double(const FT& v) { return CGAL::to_double(v); }
 
 /// One-root number a0 + a1 sqrt(root) to double: each part converted accurately, then combined
 /// in double (error a few ulps of |a0| + |a1 sqrt(root)|, see docs/workspace.md).
@@ -68,7 +68,10 @@ Polygon circle_polygon(const Vec2& centre, double r, CGAL::Orientation orientati
 
 /// The ring as a polygon with at most one hole; nullopt when it has no interior.
 std::optional<PolygonWithHoles> ring_polygon(const Ring& ring) {
-  if (!(ring.r_outer > 0.0) || !(ring.r_outer > ring.r_inner) || !ring.centre.allFinite()) return std::nullopt;
+  if (!(ring.r_outer > 0.0) || !(ring.r_outer > ring.r_inner) || !std::isfinite(ring.r_outer) ||
+      !ring.centre.allFinite()) {
+    return std::nullopt;
+  }
   const Polygon outer = circle_polygon(ring.centre, ring.r_outer, CGAL::COUNTERCLOCKWISE);
   if (ring.r_inner > 0.0) {
     const Polygon hole = circle_polygon(ring.centre, ring.r_inner, CGAL::CLOCKWISE);
@@ -87,6 +90,7 @@ struct Piece {
 };
 
 Piece to_piece(const XCurve& cv) {
+  CGAL_assertion(cv.is_circular());  // rings have no straight edges
   Piece piece;
   const Circle circle = cv.supporting_circle();
   piece.centre = {accurate_double(circle.center().x()), accurate_double(circle.center().y())};
@@ -103,8 +107,10 @@ Piece to_piece(const XCurve& cv) {
   return piece;
 }
 
-bool same_circle(const Piece& a, const Arc& b, double b_r2) {
-  return a.centre.x() == b.cx && a.centre.y() == b.cy && a.r2 == b_r2;
+/// Same supporting circle and the same direction of travel. Centres are input doubles, so they
+/// compare exactly; squared radii are compared as converted (equal exact values convert equally).
+bool continues(double cx, double cy, double r2, double sweep, const Arc& arc, double arc_r2) {
+  return cx == arc.cx && cy == arc.cy && r2 == arc_r2 && (sweep >= 0.0) == (arc.sweep() >= 0.0);
 }
 
 /// Signed area of the region left of the curve, m^2: chord (shoelace) term about `ref` plus the
@@ -145,8 +151,8 @@ Loop to_loop(const Polygon& pgn, const Vec2& ref) {
   for (auto it = pgn.curves_begin(); it != pgn.curves_end(); ++it) {
     const Piece piece = to_piece(*it);
     loop.signed_area += piece_area(piece, ref);
-    if (!loop.arcs.empty() && same_circle(piece, loop.arcs.back(), r2s.back()) &&
-        (piece.sweep >= 0.0) == (loop.arcs.back().sweep() >= 0.0)) {
+    if (!loop.arcs.empty() &&
+        continues(piece.centre.x(), piece.centre.y(), piece.r2, piece.sweep, loop.arcs.back(), r2s.back())) {
       Arc& arc = loop.arcs.back();
       arc.end += piece.sweep;
       arc.x1 = piece.p1.x();
@@ -170,10 +176,7 @@ Loop to_loop(const Polygon& pgn, const Vec2& ref) {
   if (loop.arcs.size() > 1) {
     const Arc& last = loop.arcs.back();
     Arc& first = loop.arcs.front();
-    Piece probe;
-    probe.centre = {first.cx, first.cy};
-    probe.r2 = r2s.front();
-    if (same_circle(probe, last, r2s.back()) && (first.sweep() >= 0.0) == (last.sweep() >= 0.0)) {
+    if (continues(first.cx, first.cy, r2s.front(), first.sweep(), last, r2s.back())) {
       const double sweep = first.sweep() + last.sweep();
       first.start = last.start;
       first.end = first.start + sweep;
@@ -260,7 +263,7 @@ std::vector<Arc> Workspace::arcs() const {
 }
 
 Location Workspace::locate(const Vec2& p) const {
-  if (!exact_) return Location::outside;
+  if (!exact_ || !p.allFinite()) return Location::outside;
   const ExactPoint q(CoordNT(FT(p.x())), CoordNT(FT(p.y())));
   switch (exact_->set.oriented_side(q)) {
     case CGAL::ON_POSITIVE_SIDE:

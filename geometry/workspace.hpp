@@ -108,8 +108,9 @@ class Workspace {
   /// The empty region.
   Workspace();
 
-  /// The intersection of the rings (empty rings, r_outer <= r_inner or r_outer <= 0, make it
-  /// empty). Centres and radii are taken as exact doubles; the squared radii are squared exactly.
+  /// The intersection of the rings. A ring with r_outer <= r_inner, r_outer <= 0 or a
+  /// non-finite value has no interior and makes the result empty; r_inner <= 0 is a disk.
+  /// Centres and radii are taken as exact doubles; the squared radii are squared exactly.
   static Workspace intersection_of(std::span<const Ring> rings);
 
   double area() const { return area_; }  ///< m^2, see docs/workspace.md for its accuracy

@@ -17,7 +17,7 @@ add_library(pkmx_job
   job/hash.cpp
 )
 target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE PkgConfig::TOMLPLUSPLUS pkmx_warnings)
+target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE pkmx_machine PkgConfig::TOMLPLUSPLUS pkmx_warnings)
 
 
 # pkmx_engine: sweep enumeration, per-design evaluation, the oneTBB batch pipeline.

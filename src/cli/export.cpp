@@ -134,7 +134,7 @@ Runner add_export(CLI::App& app) {
                 "exit code 3 when the export is refused as unsafe");
   sub->add_option("results", o->results, "Output of pkmx explore (.h5)");
   sub->add_option("--best", o->best, "Export the best feasible design of STUDY (lowest peak torque)");
-  sub->add_option("--index", o->index, "Export row I (0-based) of STUDY, written STUDY:I");
+  sub->add_option("--index", o->index, "Export design point I (0-based) of STUDY, written STUDY:I");
   sub->add_option("-o,--output", o->out, "Output folder DIR (must not exist); written atomically");
   sub->add_option("--rate", o->rate, "Controller rate in Hz (default: the trajectory's own samples)");
   sub->add_option("--format", o->format, "Files to write: all (default), neutral (machine.json + CSV) or ros2");

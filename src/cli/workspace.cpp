@@ -229,6 +229,18 @@ void write_svg(const std::string& file, const Report& r) {
     grow(leg.base0 - 0.5 * leg.stroke * leg.rail);
   }
   for (const Pose& p : r.trajectory.p) grow({p.x(), p.y()});
+  // The legs at the start pose, in the chosen mode.
+  std::optional<IkResult> legs;
+  if (!r.trajectory.p.empty()) {
+    IkResult ik = inverse_kinematics(d, r.trajectory.p.front(), r.mode);
+    if (ik.reachable) legs = ik;
+  }
+  if (legs) {
+    for (const LegSolution& leg : legs->legs) {
+      grow(leg.elbow_M);
+      grow(leg.platform_B);
+    }
+  }
   const double pad = 0.08 * std::max(box.x_max - box.x_min, box.y_max - box.y_min);
   box.x_min -= pad;
   box.x_max += pad;
@@ -273,13 +285,27 @@ void write_svg(const std::string& file, const Report& r) {
     }
     out << "</g>\n";
   }
-  // Rails and base joints.
+  // Rails: A0_i -+ stroke / 2 along u_i.
   for (const Leg& leg : d.legs) {
     const Vec2 a = leg.base0 - 0.5 * leg.stroke * leg.rail, b = leg.base0 + 0.5 * leg.stroke * leg.rail;
     out << "<line x1=\"" << fmt(f.X(a.x())) << "\" y1=\"" << fmt(f.Y(a.y())) << "\" x2=\"" << fmt(f.X(b.x()))
         << "\" y2=\"" << fmt(f.Y(b.y())) << "\" stroke=\"#636363\" stroke-width=\"5\" stroke-linecap=\"round\"/>\n";
   }
-  // The trajectory.
+  // The legs at the start pose: A_i M_i B_i, and the platform.
+  if (legs) {
+    for (const LegSolution& leg : legs->legs) {
+      out << "<polyline fill=\"none\" stroke=\"#252525\" stroke-width=\"3\" stroke-linejoin=\"round\" points=\""
+          << fmt(f.X(leg.base_A.x())) << ',' << fmt(f.Y(leg.base_A.y())) << ' ' << fmt(f.X(leg.elbow_M.x())) << ','
+          << fmt(f.Y(leg.elbow_M.y())) << ' ' << fmt(f.X(leg.platform_B.x())) << ',' << fmt(f.Y(leg.platform_B.y()))
+          << "\"/>\n";
+      out << "<circle cx=\"" << fmt(f.X(leg.elbow_M.x())) << "\" cy=\"" << fmt(f.Y(leg.elbow_M.y()))
+          << "\" r=\"4\" fill=\"white\" stroke=\"#252525\" stroke-width=\"2\"/>\n";
+    }
+    out << "<polygon fill=\"#fdae6b\" fill-opacity=\"0.8\" stroke=\"#252525\" stroke-width=\"2\" points=\"";
+    for (const LegSolution& leg : legs->legs) out << fmt(f.X(leg.platform_B.x())) << ',' << fmt(f.Y(leg.platform_B.y())) << ' ';
+    out << "\"/>\n";
+  }
+  // The trajectory, over the platform.
   if (!r.trajectory.p.empty()) {
     out << "<polyline fill=\"none\" stroke=\"#d62728\" stroke-width=\"2.5\" points=\"";
     const std::size_t n = r.trajectory.p.size();
@@ -289,24 +315,7 @@ void write_svg(const std::string& file, const Report& r) {
     }
     out << fmt(f.X(r.trajectory.p.back().x())) << ',' << fmt(f.Y(r.trajectory.p.back().y())) << "\"/>\n";
   }
-  // The legs at the start pose, in the chosen mode.
-  if (!r.trajectory.p.empty()) {
-    const Pose& start = r.trajectory.p.front();
-    const IkResult ik = inverse_kinematics(d, start, r.mode);
-    if (ik.reachable) {
-      for (const LegSolution& leg : ik.legs) {
-        out << "<polyline fill=\"none\" stroke=\"#252525\" stroke-width=\"3\" stroke-linejoin=\"round\" points=\""
-            << fmt(f.X(leg.base_A.x())) << ',' << fmt(f.Y(leg.base_A.y())) << ' ' << fmt(f.X(leg.elbow_M.x())) << ','
-            << fmt(f.Y(leg.elbow_M.y())) << ' ' << fmt(f.X(leg.platform_B.x())) << ',' << fmt(f.Y(leg.platform_B.y()))
-            << "\"/>\n";
-        out << "<circle cx=\"" << fmt(f.X(leg.elbow_M.x())) << "\" cy=\"" << fmt(f.Y(leg.elbow_M.y()))
-            << "\" r=\"4\" fill=\"white\" stroke=\"#252525\" stroke-width=\"2\"/>\n";
-      }
-      out << "<polygon fill=\"#fdae6b\" fill-opacity=\"0.8\" stroke=\"#252525\" stroke-width=\"2\" points=\"";
-      for (const LegSolution& leg : ik.legs) out << fmt(f.X(leg.platform_B.x())) << ',' << fmt(f.Y(leg.platform_B.y())) << ' ';
-      out << "\"/>\n";
-    }
-  }
+  // The base joints A_i at their offsets.
   for (const Leg& leg : d.legs) {
     const Vec2 a = leg.base();
     out << "<circle cx=\"" << fmt(f.X(a.x())) << "\" cy=\"" << fmt(f.Y(a.y()))

@@ -21,7 +21,8 @@ LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B
   // A tolerance of a few ulps of the leg's size keeps exactly stretched legs (dist = l1 + l2
   // computed with rounding) reachable; they are then Type I singular, which is what they are.
   const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
-  if (dist > r_max + tol || dist < r_min - tol) {
+  // Written so that a NaN distance (a NaN pose) is unreachable, not silently reachable.
+  if (!(dist <= r_max + tol && dist >= r_min - tol)) {
     const double gamma = dist > 0.0 ? std::atan2(d.y(), d.x()) : 0.0;
     s.reachable = false;
     s.too_far = dist > r_max;

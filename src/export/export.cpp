@@ -202,12 +202,25 @@ ExportReport export_design(const ExportRequest& req) {
   }
   const h5::Group g = root.open_group("studies").open_group(req.study);
   const std::uint64_t rows = g.open_dataset("status").rows();
-  std::uint64_t row = 0;
+  const StudyPlan plan(job, study_index);
+  const StudySpec& spec = plan.spec();
+  // Row r of the file is design point index_begin + r (a shard file holds a contiguous range).
+  auto attribute = [&](const char* name, std::uint64_t fallback) {
+    return g.has_attribute(name) ? static_cast<std::uint64_t>(g.read_attribute<std::int64_t>(name)) : fallback;
+  };
+  const std::uint64_t begin = attribute("index_begin", 0), end = attribute("index_end", begin + rows);
+  if (end - begin != rows || end > plan.count() || begin > end) {
+    throw ExportRefused("unknown design: study '" + req.study + "' holds " + std::to_string(rows) +
+                        " rows for design points [" + std::to_string(begin) + ", " + std::to_string(end) +
+                        ") in the results file, but its job has " + std::to_string(plan.count()) + " design points");
+  }
+  std::uint64_t index = 0;
   if (req.index) {
-    row = *req.index;
-    if (row >= rows) {
-      throw ExportRefused("unknown design: study '" + req.study + "' has rows 0.." + std::to_string(rows ? rows - 1 : 0) +
-                          ", got index " + std::to_string(row));
+    index = *req.index;
+    if (index < begin || index >= end) {
+      throw ExportRefused("unknown design: study '" + req.study + "' holds design points " + std::to_string(begin) +
+                          " to " + std::to_string(end == 0 ? 0 : end - 1) + " in " + req.results.string() +
+                          ", got index " + std::to_string(index));
     }
   } else {
     const std::vector<StudySummary> summary = read_summary(req.results);
@@ -216,12 +229,12 @@ ExportReport export_design(const ExportRequest& req) {
       throw ExportRefused("infeasible design: study '" + req.study + "' has no feasible design (0 of " +
                           std::to_string(rows) + ")");
     }
-    row = *it->best_index;
+    index = *it->best_index;
+    if (index < begin || index >= end) throw ExportRefused("unknown design: the best index is outside the file's rows");
   }
+  const std::uint64_t row = index - begin;
   const StoredRow stored = read_row(g, row);
-  const std::string design_name = "'" + req.study + "':" + std::to_string(row);
-  const StudyPlan plan(job, study_index);
-  const StudySpec& spec = plan.spec();
+  const std::string design_name = "'" + req.study + "':" + std::to_string(index);
   if (stored.status != 0) {
     const auto status_names = root.read_attribute<std::vector<std::string>>("status_names");
     const std::string status = stored.status < status_names.size() ? status_names[stored.status] : std::to_string(stored.status);
@@ -238,7 +251,7 @@ ExportReport export_design(const ExportRequest& req) {
                         (std::isnan(stored.peak_torque) ? "" : ", peak torque " + num(stored.peak_torque) + " N m"));
   }
   if (stored.mode > 7) throw ExportRefused("unknown design: " + design_name + " has working-mode code " + std::to_string(stored.mode));
-  const DesignPoint point = plan.decode(row);
+  const DesignPoint point = plan.decode(index);
   for (std::size_t i = 0; i < 3; ++i) {
     if (!same(point.offset[i], stored.offsets[i]) || !same(point.crank_length[i], stored.crank_length[i]) ||
         !same(point.coupler_length[i], stored.coupler_length[i])) {
@@ -287,7 +300,7 @@ ExportReport export_design(const ExportRequest& req) {
   ExportReport report;
   report.dir = out_dir;
   report.study = req.study;
-  report.index = row;
+  report.index = index;
   report.samples = joints.size();
   report.verification = verification;
   report.expected = expected;
@@ -369,7 +382,7 @@ ExportReport export_design(const ExportRequest& req) {
         {"job_file", job_file},
         {"job_sha256", sha256_hex(job_text)},
         {"study", req.study},
-        {"index", row},
+        {"index", index},
         {"selection", req.index ? "index" : "best"}}},
       {"design", exporter::design_json(design, std::isnan(point.platform_radius) ? job.platform.radius.value_or(NAN)
                                                                                 : point.platform_radius)},

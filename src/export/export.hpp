@@ -165,7 +165,7 @@ void check_limits(const Design& design, const JointTrajectory& joints, const Pat
 struct ExportRequest {
   std::filesystem::path results;           ///< explore output (.h5)
   std::string study;
-  std::optional<std::uint64_t> index;      ///< row of the study; none: its best feasible design
+  std::optional<std::uint64_t> index;      ///< design point of the study; none: its best feasible one
   std::filesystem::path out_dir;           ///< DIR: must not exist, or be an empty folder
   std::optional<double> rate;              ///< Hz; none: the trajectory's own samples
   ExportFormat format = ExportFormat::all;

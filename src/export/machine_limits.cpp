@@ -1,7 +1,7 @@
 #include "export/machine_limits.hpp"
 
+#include <charconv>
 #include <cmath>
-#include <sstream>
 #include <vector>
 
 namespace pkmx {
@@ -24,10 +24,9 @@ std::string describe(const toml::node& node) {
   switch (node.type()) {
     case toml::node_type::integer: return std::to_string(node.as_integer()->get());
     case toml::node_type::floating_point: {
-      std::ostringstream out;
-      out.precision(17);
-      out << node.as_floating_point()->get();
-      return out.str();
+      char buf[64];
+      const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, node.as_floating_point()->get());
+      return std::string(buf, end);
     }
     case toml::node_type::boolean: return node.as_boolean()->get() ? "true" : "false";
     case toml::node_type::string: return "the string \"" + node.as_string()->get() + "\"";

@@ -25,6 +25,8 @@
 
 #include "job/job.hpp"
 
+#include "export/machine_limits.hpp"
+
 namespace pkmx {
 
 namespace {
@@ -954,12 +956,22 @@ Job parse_job(const std::string& text, const std::filesystem::path& file) {
   Job job;
   job.file = file;
   job.text = text;
-  constexpr std::string_view kTopLevel[] = {"design", "trajectory", "study", "output"};
+  constexpr std::string_view kTopLevel[] = {"design", "trajectory", "study", "output", "machine"};
   const Table top(root, "", name, kTopLevel);
   read_design(top.require("design", "a [design] table"), job);
   job.trajectories = read_trajectories(top.require("trajectory", "at least one [[trajectory]] table"), file);
   if (const auto studies = top.find("study")) job.studies = read_studies(*studies, job);
   job.output = read_output(top.find("output"));
+  // [machine] (motor and axis limits) is read by pkmx export; validated here with the job.
+  if (const toml::node* machine = root.get("machine")) {
+    const toml::table* table = machine->as_table();
+    if (table == nullptr) throw JobError(name, "machine", "a [machine] table", describe(*machine));
+    try {
+      (void)parse_machine_limits(*table, "machine");
+    } catch (const MachineConfigError& e) {
+      throw JobError(name, e.key(), e.expected(), e.got());
+    }
+  }
   return job;
 }
 

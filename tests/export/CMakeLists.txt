@@ -7,7 +7,7 @@ target_link_libraries(test_export PRIVATE pkmx_export pkmx_results)
 # Round trips through the pkmx binary, read back with independent parsers and models (Debian's
 # python3 with python3-numpy, python3-h5py, python3-yaml and python3-jsonschema). Each test
 # explores tests/export/small_job.toml into its own folder (well under a second).
-foreach(group RoundTrip Rate Formats Refusals Check)
+foreach(group RoundTrip Rate Formats Shard Refusals Check)
   string(TOLOWER ${group} lower)
   add_test(NAME export_${lower}
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py $<TARGET_FILE:pkmx>

@@ -382,6 +382,46 @@ class Formats(Export):
         self.assert_check_ok(out)  # verified from the YAML alone
 
 
+    def test_into_an_empty_folder(self):
+        out = os.path.join(WORK, "empty")
+        shutil.rmtree(out, ignore_errors=True)
+        os.makedirs(out)
+        r = pkmx("export", RESULTS, "--best", "axis1", "-o", out, *SAFE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assert_check_ok(out)
+        self.assertEqual(leftovers(), [])
+
+
+class Shard(Export):
+    """A shard file holds a contiguous range of design points: row r is point index_begin + r."""
+
+    def test_export_from_a_shard(self):
+        shards = os.path.join(WORK, "shards")
+        shutil.rmtree(shards, ignore_errors=True)
+        r = pkmx("explore", JOB, "--shard", "2/2", "-o", shards + "/", "-q")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        shard = os.path.join(shards, "shard-2-of-2.h5")
+        with h5py.File(shard) as f:
+            begin = int(f["studies/axis1"].attrs["index_begin"])
+        self.assertGreater(begin, 0)
+        out = os.path.join(WORK, "from_shard")
+        shutil.rmtree(out, ignore_errors=True)
+        r = pkmx("export", shard, "--index", "axis1:4", "-o", out, *SAFE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(self.config(out)["source"]["index"], 4)
+        with open(os.path.join(self.out_of_whole_run(), "trajectory.csv")) as a, \
+                open(os.path.join(out, "trajectory.csv")) as b:
+            self.assertEqual(a.read(), b.read())  # the same design as row 4 of the whole run
+        r = pkmx("export", shard, "--index", f"axis1:{begin - 1}", "-o", out + "x", *SAFE)
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("unknown design", r.stderr)
+
+    def out_of_whole_run(self):
+        out, r = export("whole4", "--index", "axis1:4", *SAFE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        return out
+
+
 class Refusals(Export):
     def refused(self, name, args, *needles):
         out, r = export(name, *args)

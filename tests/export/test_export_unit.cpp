@@ -4,6 +4,7 @@
 /// limit refusals, and one export written and checked through the library (the CLI and the
 /// independent Python round trip are in test_export.py).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <charconv>
 #include <cmath>
@@ -31,7 +32,7 @@ const std::string kJob = std::string(PKMX_SOURCE_DIR) + "/tests/export/small_job
 // ---- SHA-256 ----------------------------------------------------------------------------------
 
 // FIPS 180-2, Appendix B.1 to B.3.
-TEST(Sha256, Fips180_2Vectors) {
+TEST(ExportSha256, Fips180_2Vectors) {
   EXPECT_EQ(sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
   EXPECT_EQ(sha256_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
@@ -39,7 +40,7 @@ TEST(Sha256, Fips180_2Vectors) {
   EXPECT_EQ(sha256_hex(million), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
-TEST(Sha256, MillionAInOddChunks) {
+TEST(ExportSha256, MillionAInOddChunks) {
   Sha256 h;
   const std::string chunk(997, 'a');
   std::size_t left = 1000000;
@@ -53,7 +54,7 @@ TEST(Sha256, MillionAInOddChunks) {
 
 // Padding boundaries (55/56 bytes: the length still fits in the block or not; 64: a whole block).
 // Reference digests from Python's hashlib.
-TEST(Sha256, PaddingBoundaries) {
+TEST(ExportSha256, PaddingBoundaries) {
   EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
   const std::pair<std::size_t, const char*> cases[] = {
       {55, "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318"},
@@ -72,7 +73,7 @@ TEST(Sha256, PaddingBoundaries) {
   }
 }
 
-TEST(Sha256, FileMatchesString) {
+TEST(ExportSha256, FileMatchesString) {
   const fs::path f = fs::temp_directory_path() / ("pkmx_sha_" + std::to_string(::getpid()));
   exporter::write_file(f, "abc");
   EXPECT_EQ(sha256_file_hex(f), sha256_hex("abc"));
@@ -82,7 +83,7 @@ TEST(Sha256, FileMatchesString) {
 
 // ---- small helpers ----------------------------------------------------------------------------
 
-TEST(Unwrap, NearestBranch) {
+TEST(ExportUnwrap, NearestBranch) {
   EXPECT_NEAR(unwrap_near(-3.1, 3.1), -3.1 + 2 * kPi, 1e-15);
   EXPECT_NEAR(unwrap_near(3.1, -3.1), 3.1 - 2 * kPi, 1e-15);
   EXPECT_EQ(unwrap_near(0.5, 0.4), 0.5);
@@ -98,7 +99,7 @@ TEST(Unwrap, NearestBranch) {
   }
 }
 
-TEST(FormatFloat, YamlFloatsThatRoundTrip) {
+TEST(ExportFormatFloat, YamlFloatsThatRoundTrip) {
   EXPECT_EQ(format_float(0.0), "0.0");
   EXPECT_EQ(format_float(-0.0), "0.0");
   EXPECT_EQ(format_float(1.5), "1.5");
@@ -119,7 +120,7 @@ TEST(FormatFloat, YamlFloatsThatRoundTrip) {
   }
 }
 
-TEST(RosDuration, RoundsToNanoseconds) {
+TEST(ExportRosDuration, RoundsToNanoseconds) {
   EXPECT_EQ(exporter::ros_duration(1.25).sec, 1);
   EXPECT_EQ(exporter::ros_duration(1.25).nanosec, 250000000);
   EXPECT_EQ(exporter::ros_duration(0.999999999999).sec, 1);
@@ -139,7 +140,7 @@ std::string error_key(const std::string& text) {
   return "(no error)";
 }
 
-TEST(MachineLimits, Parses) {
+TEST(ExportMachineLimits, Parses) {
   const MachineLimits m = parse(R"([machine]
 max_torque = 5
 max_speed = [3.0, 3.5, 4.0]
@@ -162,7 +163,7 @@ axis_joints = ["s1", "s2", "s3"]
   EXPECT_FALSE(empty.max_torque || empty.max_speed || empty.min_margin || empty.stroke || empty.motor_joints);
 }
 
-TEST(MachineLimits, RejectsBadValuesWithTheirKey) {
+TEST(ExportMachineLimits, RejectsBadValuesWithTheirKey) {
   EXPECT_EQ(error_key("[machine]\ncolour = 1\n"), "machine.colour");
   EXPECT_EQ(error_key("[machine]\nmax_torque = -1\n"), "machine.max_torque");
   EXPECT_EQ(error_key("[machine]\nmax_torque = 0\n"), "machine.max_torque");
@@ -172,6 +173,11 @@ TEST(MachineLimits, RejectsBadValuesWithTheirKey) {
   EXPECT_EQ(error_key("[machine]\nmax_speed = \"fast\"\n"), "machine.max_speed");
   EXPECT_EQ(error_key("[machine]\nmin_margin = 1.5\n"), "machine.min_margin");
   EXPECT_EQ(error_key("[machine]\nstroke = -0.1\n"), "machine.stroke");
+  try {
+    parse("[machine]\nmin_margin = 1.1\n");
+  } catch (const MachineConfigError& e) {
+    EXPECT_EQ(e.got(), "1.1");  // as written, not 1.1000000000000001
+  }
   EXPECT_EQ(error_key("[machine]\naxis_speed = 0\n"), "machine.axis_speed");
   EXPECT_EQ(error_key("[machine]\nmotor_joints = [\"a\", \"a\", \"b\"]\n"), "machine.motor_joints[1]");
   EXPECT_EQ(error_key("[machine]\naxis_joints = [\"a\", \"\", \"b\"]\n"), "machine.axis_joints[1]");
@@ -184,7 +190,7 @@ TEST(MachineLimits, RejectsBadValuesWithTheirKey) {
   }
 }
 
-TEST(MachineLimits, FromJobTextAndOverride) {
+TEST(ExportMachineLimits, FromJobTextAndOverride) {
   EXPECT_FALSE(machine_limits_from_job_text("[design]\nx = 1\n", "job.toml"));
   const auto m = machine_limits_from_job_text("[design]\n[machine]\nmax_torque = 4\nmin_margin = 0.2\n", "job.toml");
   ASSERT_TRUE(m);
@@ -199,7 +205,7 @@ TEST(MachineLimits, FromJobTextAndOverride) {
 
 // ---- joint trajectory, verification, limits ----------------------------------------------------
 
-struct Fixture : ::testing::Test {
+struct ExportTrajectory : ::testing::Test {
   Job job = load_job(kJob);
   StudyPlan plan{job, 0};
   // Row 4 of study axis1: offset 0.5 on axis 1, best mode "-++" (code 6), feasible.
@@ -220,7 +226,7 @@ struct Fixture : ::testing::Test {
   }
 };
 
-TEST_F(Fixture, VerifiesToMachinePrecision) {
+TEST_F(ExportTrajectory, VerifiesToMachinePrecision) {
   ASSERT_EQ(joints.size(), 201u);
   const Verification v = verify_joint_trajectory(design, mode, path, joints);
   EXPECT_LT(v.fk_position_error, 1e-12);
@@ -232,7 +238,7 @@ TEST_F(Fixture, VerifiesToMachinePrecision) {
   EXPECT_EQ(v.assembly_sign, -1);
 }
 
-TEST_F(Fixture, DetectsJumpsAndSlips) {
+TEST_F(ExportTrajectory, DetectsJumpsAndSlips) {
   for (const double jump : {0.3, 0.05, 2 * kPi}) {
     JointTrajectory bad = joints;
     for (std::size_t k = 120; k < bad.size(); ++k) bad.theta[k](1) += jump;  // a step at sample 120
@@ -255,7 +261,7 @@ TEST_F(Fixture, DetectsJumpsAndSlips) {
 // The same machine turned by beta about the origin: every crank angle shifts by beta, the torques
 // stay. With beta chosen so that crank 2 passes through +-pi mid-motion, the raw IK angle wraps;
 // the export's stays continuous and verifies.
-TEST_F(Fixture, UnwrapsThroughPi) {
+TEST_F(ExportTrajectory, UnwrapsThroughPi) {
   const double theta2_mid = joints.theta[100](1);
   const double beta = kPi - theta2_mid;
   Design turned = design;
@@ -282,14 +288,16 @@ TEST_F(Fixture, UnwrapsThroughPi) {
     const Vec3 raw1 = inverse_kinematics(turned, p.p[k], mode).theta();
     wrapped |= std::abs(raw1(1) - raw0(1)) > kPi;
     EXPECT_LT((j.theta[k] - j.theta[k - 1]).cwiseAbs().maxCoeff(), 0.05) << k;
-    EXPECT_NEAR(j.theta[k](1), joints.theta[k](1) + beta, 1e-9) << k;
+    // Continuous from the first sample, which may differ from theta + beta by 2 pi.
+    EXPECT_NEAR(j.theta[k](1) - j.theta[0](1), joints.theta[k](1) - joints.theta[0](1), 1e-9) << k;
     EXPECT_LT((j.tau[k] - joints.tau[k]).cwiseAbs().maxCoeff(), 1e-9) << k;
   }
+  EXPECT_NEAR(std::remainder(j.theta[0](1) - joints.theta[0](1) - beta, 2 * kPi), 0.0, 1e-9);
   EXPECT_TRUE(wrapped) << "the test path should make the raw IK angle wrap";
   (void)verify_joint_trajectory(turned, mode, p, j);
 }
 
-TEST_F(Fixture, ResolvesLimits) {
+TEST_F(ExportTrajectory, ResolvesLimits) {
   const ResolvedLimits l = limits();
   EXPECT_FALSE(l.max_torque);
   EXPECT_EQ(l.min_type1_margin, 0.05);
@@ -307,7 +315,7 @@ TEST_F(Fixture, ResolvesLimits) {
   EXPECT_EQ(refusal(r), "(not refused)");
 }
 
-TEST_F(Fixture, RefusesEachLimit) {
+TEST_F(ExportTrajectory, RefusesEachLimit) {
   const ExpectedMetrics e = expected_metrics(joints, measures);
   EXPECT_NEAR(e.peak_torque, 2.623995504128152, 1e-9);
   ResolvedLimits l = limits();
@@ -322,7 +330,10 @@ TEST_F(Fixture, RefusesEachLimit) {
   EXPECT_NE(refusal(l).find("max_acceleration: motor 1"), std::string::npos) << refusal(l);
   l = limits();
   l.min_type1_margin = 0.8;
-  EXPECT_NE(refusal(l).find("min_type1_margin: Type I margin 0.792"), std::string::npos) << refusal(l);
+  EXPECT_NE(refusal(l).find("min_type1_margin: Type I margin 0.799189 at t = 0.9 s (sample 180) is below the minimum 0.8; "
+                           "lowest 0.792248 at t = 1 s"),
+            std::string::npos)
+      << refusal(l);
   l = limits();
   l.min_type2_margin = 0.5;
   EXPECT_NE(refusal(l).find("min_type2_margin"), std::string::npos) << refusal(l);
@@ -334,7 +345,7 @@ TEST_F(Fixture, RefusesEachLimit) {
   EXPECT_EQ(refusal(l), "(not refused)");
 }
 
-TEST_F(Fixture, RefusesAnUnreachablePath) {
+TEST_F(ExportTrajectory, RefusesAnUnreachablePath) {
   SampledTrajectory far = path;
   far.p[30].x() += 5.0;
   try {
@@ -346,7 +357,7 @@ TEST_F(Fixture, RefusesAnUnreachablePath) {
   }
 }
 
-TEST_F(Fixture, CsvAndYamlRoundTrip) {
+TEST_F(ExportTrajectory, CsvAndYamlRoundTrip) {
   const fs::path dir = fs::temp_directory_path() / ("pkmx_files_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   exporter::write_file(dir / "j.csv", exporter::joint_csv(joints));
@@ -373,7 +384,7 @@ TEST_F(Fixture, CsvAndYamlRoundTrip) {
 
 // ---- through the library: explore, export, check -------------------------------------------------
 
-struct EndToEnd : ::testing::Test {
+struct ExportEndToEnd : ::testing::Test {
   fs::path dir = fs::temp_directory_path() / ("pkmx_export_" + std::to_string(::getpid()));
   fs::path results = dir / "out.h5";
   void SetUp() override {
@@ -388,7 +399,7 @@ struct EndToEnd : ::testing::Test {
   std::size_t entries() const { return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), {})); }
 };
 
-TEST_F(EndToEnd, ExportsAndChecks) {
+TEST_F(ExportEndToEnd, ExportsAndChecks) {
   ExportRequest req;
   req.results = results;
   req.study = "axis1";
@@ -405,7 +416,7 @@ TEST_F(EndToEnd, ExportsAndChecks) {
   EXPECT_EQ(entries(), 2u);  // out.h5 and cfg, no temporary folder
 }
 
-TEST_F(EndToEnd, RefusalLeavesNothing) {
+TEST_F(ExportEndToEnd, RefusalLeavesNothing) {
   ExportRequest req;
   req.results = results;
   req.study = "axis1";
@@ -422,6 +433,40 @@ TEST_F(EndToEnd, RefusalLeavesNothing) {
   req.rate = 100.0;
   EXPECT_THROW(export_design(req), ExportInputError);
   EXPECT_EQ(entries(), 1u);
+}
+
+// A [machine] section in the job: its limits are used, and the command line wins. The job parser
+// accepts [machine] only once it lists the section (see docs/machine-config.md); until then the
+// stored job would not parse, so the test skips.
+TEST_F(ExportEndToEnd, LimitsFromTheJobsMachineSection) {
+  Job job = load_job(kJob);
+  const std::string text = job.text + "\n[machine]\nmax_torque = 2.5\nmotor_joints = [\"m1\", \"m2\", \"m3\"]\n";
+  try {
+    (void)parse_job(text, job.file);
+  } catch (const JobError&) {
+    GTEST_SKIP() << "the job parser does not accept [machine] yet";
+  }
+  job.text = text;
+  const fs::path with_machine = dir / "machine.h5";
+  {
+    ResultsWriter writer(with_machine, 64);
+    explore(job, writer);
+    writer.commit();
+  }
+  ExportRequest req;
+  req.results = with_machine;
+  req.study = "axis1";
+  req.out_dir = dir / "cfg";
+  try {
+    (void)export_design(req);
+    ADD_FAILURE() << "max_torque from [machine] not applied";
+  } catch (const ExportRefused& e) {
+    EXPECT_NE(std::string(e.what()).find("exceeds the limit 2.5 N m"), std::string::npos) << e.what();
+  }
+  req.limits.max_torque = std::array<double, 3>{3, 3, 3};
+  const ExportReport r = export_design(req);
+  EXPECT_EQ(r.limits.sources[0].second, "command line");
+  EXPECT_EQ(r.limits.motor_joints[0], "m1");
 }
 
 }  // namespace

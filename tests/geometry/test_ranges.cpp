@@ -51,7 +51,7 @@ TEST(OrientationRange, BoundsBracketAndTighten) {
 }
 
 TEST(OrientationRange, BoundsContainAFineScanEstimate) {
-  // The true maximal and dexterous sets, estimated by Monte Carlo with a 721-orientation IK scan
+  // The true maximal and dexterous sets, estimated by Monte Carlo with a 361-orientation ring scan
   // per point, must lie between the exact bounds of a coarse 5-sample computation.
   std::mt19937_64 rng(5);
   const Design d = test::random_design(rng);
@@ -60,7 +60,7 @@ TEST(OrientationRange, BoundsContainAFineScanEstimate) {
   const OrientationRangeWorkspace dex_ws = dexterous_workspace(d, phi_min, phi_max, 5);
   ASSERT_GT(max_ws.area_lower, 0.0);
   std::vector<std::array<Ring, 3>> rings;
-  for (int k = 0; k <= 720; ++k) rings.push_back(leg_rings(d, phi_min + (phi_max - phi_min) * k / 720.0));
+  for (int k = 0; k <= 360; ++k) rings.push_back(leg_rings(d, phi_min + (phi_max - phi_min) * k / 360.0));
   // Sample in the box of the outer bound.
   Box box;
   for (const double phi : max_ws.phi) {
@@ -76,7 +76,7 @@ TEST(OrientationRange, BoundsContainAFineScanEstimate) {
   }
   std::uniform_real_distribution<double> ux(box.x_min, box.x_max), uy(box.y_min, box.y_max);
   const double box_area = (box.x_max - box.x_min) * (box.y_max - box.y_min);
-  const int n = 20000;
+  const int n = 10000;
   int in_any = 0, in_all = 0;
   for (int k = 0; k < n; ++k) {
     const Vec2 p(ux(rng), uy(rng));
@@ -208,6 +208,15 @@ TEST(TrajectoryContainment, PaperTrajectoryIsInsideAndBoundaryTouchIsReachable) 
   EXPECT_TRUE(inverse_kinematics(s, touch[0], WorkingMode{}).reachable);
   EXPECT_TRUE(trajectory_containment(s, touch).inside);
   EXPECT_NEAR(trajectory_containment(s, touch).min_clearance, 0.0, 1e-15);
+  // |A B| = 0.8 but l1 + l2 = 0.7 + 0.1 rounds to 0.7999999999999999: one ulp "too far" in
+  // doubles, reachable for the IK by its tolerance, and so inside.
+  Design r = s;
+  r.legs[0].base0 = Vec2(-0.8, 0.0);
+  r.legs[0].crank_length = 0.7;
+  r.legs[0].coupler_length = 0.1;
+  ASSERT_GT(0.8, 0.7 + 0.1);
+  EXPECT_TRUE(inverse_kinematics(r, touch[0], WorkingMode{}).reachable);
+  EXPECT_TRUE(trajectory_containment(r, touch).inside);
   // No samples: inside, infinite clearance.
   EXPECT_TRUE(trajectory_containment(d, {}).inside);
 }

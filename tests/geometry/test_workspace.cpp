@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -262,6 +263,12 @@ TEST(WorkspaceDegenerate, ZeroInnerRadiusAndEmptyRings) {
   EXPECT_TRUE(of({{{0.0, 0.0}, 0.0, 0.0}}).empty());
   EXPECT_TRUE(of({{{0.0, 0.0}, 0.0, -1.0}}).empty());
   EXPECT_TRUE(Workspace::intersection_of({}).empty());
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(of({{{0.0, 0.0}, 0.0, inf}}).empty());
+  EXPECT_TRUE(of({{{nan, 0.0}, 0.0, 1.0}}).empty());
+  EXPECT_TRUE(of({{{0.0, 0.0}, nan, 1.0}}).empty());
+  EXPECT_EQ(ws.locate({nan, 0.0}), Location::outside);
+  EXPECT_FALSE(inside_rings(leg_rings(d, 0.0), {nan, 0.0}));
   // A tiny inner radius still makes a (tiny) hole.
   const Workspace pin = of({{{0.0, 0.0}, 1e-9, 1.0}});
   EXPECT_EQ(pin.hole_count(), 1);
