@@ -105,6 +105,8 @@ void CheckpointWriter::append(const ResultBlock& block) {
   put<std::uint32_t>(buf_, static_cast<std::uint32_t>(block.study));
   put<std::uint64_t>(buf_, block.begin);
   put<std::uint32_t>(buf_, static_cast<std::uint32_t>(block.metrics.size()));
+  put<std::uint32_t>(buf_, static_cast<std::uint32_t>(block.extra.size()));
+  for (const double v : block.extra) put<double>(buf_, v);
   for (const DesignMetrics& m : block.metrics) {
     put<std::uint8_t>(buf_, static_cast<std::uint8_t>(m.status));
     put<std::uint8_t>(buf_, m.mode);
@@ -160,14 +162,15 @@ CheckpointReader::CheckpointReader(const std::filesystem::path& path) {
 
 bool CheckpointReader::read_record() {
   if (ended_) return false;
-  const std::size_t head = 4 + 4 + 8 + 4;
+  const std::size_t head = 4 + 4 + 8 + 4 + 4;
   if (data_.size() - pos_ < head) return ended_ = true, false;
   const unsigned char* p = data_.data() + pos_;
   const auto magic = get<std::uint32_t>(p);
   const auto study = get<std::uint32_t>(p);
   const auto begin = get<std::uint64_t>(p);
   const auto count = get<std::uint32_t>(p);
-  const std::size_t size = head + static_cast<std::size_t>(count) * kRowBytes + 4;
+  const auto extra = get<std::uint32_t>(p);
+  const std::size_t size = head + static_cast<std::size_t>(extra) * 8 + static_cast<std::size_t>(count) * kRowBytes + 4;
   if (magic != kRecordMagic || data_.size() - pos_ < size) return ended_ = true, false;
   const unsigned char* end = data_.data() + pos_ + size - 4;
   const unsigned char* q = end;
@@ -175,6 +178,8 @@ bool CheckpointReader::read_record() {
   ResultBlock b;
   b.study = static_cast<int>(study);
   b.begin = begin;
+  b.extra.resize(extra);
+  for (double& v : b.extra) v = get<double>(p);
   b.metrics.resize(count);
   for (DesignMetrics& m : b.metrics) {
     m.status = static_cast<DesignStatus>(get<std::uint8_t>(p));

@@ -81,6 +81,12 @@ std::vector<BestDesign> read_best(const h5::Group& g, const StudyPlan& plan, std
       (void)dims;
       for (std::size_t s = 0; s < n; ++s) d.series.tau.emplace_back(tau[3 * s], tau[3 * s + 1], tau[3 * s + 2]);
     }
+    if (b.exists("arcs")) {
+      const auto arcs = b.open_dataset("arcs").read_rows<double>(r, 1);
+      const auto n = static_cast<std::size_t>(b.open_dataset("arc_count").read_rows<std::int32_t>(r, 1)[0]);
+      d.arcs.assign(arcs.begin(), arcs.begin() + static_cast<std::ptrdiff_t>(5 * n));
+      d.arcs_phi = b.open_dataset("arcs_phi").read_rows<double>(r, 1)[0];
+    }
     if (fields) {
       d.field_det_Jp = b.open_dataset("det_Jp").read_rows<double>(r, 1);
       d.field_type1 = b.open_dataset("type1_margin").read_rows<double>(r, 1);
@@ -152,6 +158,15 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
     const StudyPlan& plan = plans[s];
     std::vector<BestDesign> candidates;
     std::uint64_t feasible = 0;
+    // Extra metric columns as the shards recorded them (all shards of a job have the same).
+    std::vector<ExtraColumn> extra;
+    {
+      const h5::Group g = shards[pieces[s].front().shard].file.root().open_group("studies").open_group(job.studies[s].name);
+      for (const std::string& name : g.read_attribute<std::vector<std::string>>("extra_columns")) {
+        const h5::Dataset ds = g.open_dataset(name);
+        extra.push_back({name, ds.read_attribute<std::string>("units"), ds.read_attribute<std::string>("description")});
+      }
+    }
     for (const Piece& p : pieces[s]) {
       if (p.begin == p.end) continue;
       const h5::Group g = shards[p.shard].file.root().open_group("studies").open_group(job.studies[s].name);
@@ -164,6 +179,14 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
         b.metrics = read_metrics(g, at - p.begin, end - at);
         for (std::uint64_t i = at; i < end; ++i) b.points.push_back(plan.decode(i));
         for (const DesignMetrics& m : b.metrics) feasible += m.feasible() ? 1 : 0;
+        if (!extra.empty()) {
+          b.extra_columns = &extra;
+          b.extra.resize(b.metrics.size() * extra.size());
+          for (std::size_t c = 0; c < extra.size(); ++c) {
+            const auto col = g.open_dataset(extra[c].name).read_rows<double>(at - p.begin, end - at);
+            for (std::size_t j = 0; j < col.size(); ++j) b.extra[j * extra.size() + c] = col[j];
+          }
+        }
         writer.write(b);
         at = end;
       }

@@ -79,6 +79,7 @@ struct ResultsWriter::Impl {
 
   std::vector<IndexRange> ranges;
   std::string shard;
+  std::size_t extra_count = 0;
 
   Impl(std::filesystem::path out, std::uint64_t chunk, int level, std::vector<IndexRange> r, std::string k)
       : file(std::move(out)), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
@@ -226,6 +227,18 @@ void ResultsWriter::write(const ResultBlock& b) {
       ds.write_attribute("description", std::string_view(c.description));
       m.columns.emplace(c.name, std::move(ds));
     }
+    std::vector<std::string> extra_names;
+    if (b.extra_columns) {
+      for (const ExtraColumn& c : *b.extra_columns) {
+        h5::Dataset ds = g.create_dataset<double>(c.name, {rows}, chunk, m.deflate);
+        ds.write_attribute("units", std::string_view(c.units));
+        ds.write_attribute("description", std::string_view(c.description));
+        m.columns.emplace(c.name, std::move(ds));
+        extra_names.push_back(c.name);
+      }
+    }
+    g.write_attribute("extra_columns", extra_names);
+    m.extra_count = extra_names.size();
     m.study.emplace(std::move(g));
   }
   using P = DesignPoint;
@@ -249,6 +262,15 @@ void ResultsWriter::write(const ResultBlock& b) {
   m.put("rms_torque", b, 3, m.f64, [](const P&, const M& x, double* o) { std::copy_n(x.rms_torque.data(), 3, o); });
   m.put("min_type1_margin", b, 1, m.f64, [](const P&, const M& x, double* o) { o[0] = x.min_type1_margin; });
   m.put("min_type2_margin", b, 1, m.f64, [](const P&, const M& x, double* o) { o[0] = x.min_type2_margin; });
+  const std::size_t n_extra = b.extra_columns ? b.extra_columns->size() : 0;
+  if (n_extra != m.extra_count || b.extra.size() != b.points.size() * n_extra) {
+    throw std::logic_error("results writer: a block's extra metrics do not match the study's columns");
+  }
+  for (std::size_t c = 0; c < n_extra; ++c) {
+    m.f64.resize(b.points.size());
+    for (std::size_t j = 0; j < b.points.size(); ++j) m.f64[j] = b.extra[j * n_extra + c];
+    m.columns.at((*b.extra_columns)[c].name).write_rows(b.begin - m.range(b.study).begin, b.points.size(), m.f64.data());
+  }
 }
 
 void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) {
@@ -298,6 +320,32 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     cs.write_all(count);
     cs.write_attribute("units", std::string_view("1"));
     cs.write_attribute("description", std::string_view("number of valid samples in each row of tau and t"));
+  }
+  std::size_t max_arcs = 0;
+  for (const BestDesign& b : best) max_arcs = std::max(max_arcs, b.arcs.size() / 5);
+  if (m.extra_count > 0 && k > 0) {
+    std::vector<double> arcs(k * std::max<std::size_t>(max_arcs, 1) * 5, std::nan(""));
+    std::vector<std::int32_t> counts;
+    std::vector<double> phis;
+    for (std::size_t r = 0; r < k; ++r) {
+      std::copy(best[r].arcs.begin(), best[r].arcs.end(), arcs.begin() + static_cast<std::ptrdiff_t>(r * std::max<std::size_t>(max_arcs, 1) * 5));
+      counts.push_back(static_cast<std::int32_t>(best[r].arcs.size() / 5));
+      phis.push_back(best[r].arcs_phi);
+    }
+    h5::Dataset ds = bg.create_dataset<double>("arcs", {k, std::max<hsize_t>(max_arcs, 1), 5}, 1, m.deflate);
+    ds.write_all(arcs);
+    ds.write_attribute("units", std::string_view("m, m, m, rad, rad"));
+    ds.write_attribute("description",
+                       std::string_view("exact workspace boundary at arcs_phi: (cx, cy, r, start, end) per arc, "
+                                        "counter-clockwise when end > start; NaN-padded past arc_count"));
+    h5::Dataset cs = bg.create_dataset<std::int32_t>("arc_count", {k}, k, 0);
+    cs.write_all(counts);
+    cs.write_attribute("units", std::string_view("1"));
+    cs.write_attribute("description", std::string_view("number of valid arcs in each row of arcs"));
+    h5::Dataset ps = bg.create_dataset<double>("arcs_phi", {k}, k, 0);
+    ps.write_all(phis);
+    ps.write_attribute("units", std::string_view("rad"));
+    ps.write_attribute("description", std::string_view("platform orientation of the arcs (the trajectory's start)"));
   }
   if (job.output.singularity_fields && k > 0) {
     const std::vector<double> axis = field_axis(job.output);

@@ -5,6 +5,7 @@ add_executable(pkmx
   summary.cpp
   merge.cpp
   workspace.cpp
+  workspace_extension.cpp
   export.cpp
 )
 

@@ -15,6 +15,7 @@
 #include "engine/explore.hpp"
 #include "storage/checkpoint.hpp"
 #include "storage/results.hpp"
+#include "workspace_extension.hpp"
 
 namespace pkmx::cli {
 namespace {
@@ -283,6 +284,8 @@ int run_explore(const ExploreCliOptions& o) {
   options.progress = [&](std::uint64_t done, std::uint64_t total) { bar.update(done, total); };
   if (shard.active) options.ranges = shard_ranges(job, shard.k, shard.n);
   if (resumed) options.restore = [&](int study, ResultBlock& b) { return resumed->next(study, b); };
+  const WorkspaceExtension workspace;
+  options.extension = &workspace;
   const std::string shard_text = shard.active ? std::to_string(shard.k + 1) + "/" + std::to_string(shard.n) : "";
   ResultsWriter writer(out, header.block_size, o.deflate, options.ranges, shard_text);
   CheckpointingSink sink(writer, ckpt, header, resumed ? &*resumed : nullptr);

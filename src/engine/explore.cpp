@@ -131,6 +131,9 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     };
     BestTracker best(static_cast<std::size_t>(job.output.best_k));
     std::uint64_t feasible = 0;
+    const DesignExtension* extension =
+        options.extension && options.extension->enabled(spec) ? options.extension : nullptr;
+    const std::vector<ExtraColumn>* extra_columns = extension ? &extension->columns() : nullptr;
     // The sink's side of a finished block: identical for evaluated and restored blocks.
     auto deliver = [&](const ResultBlock& b) {
       sink.write(b);
@@ -149,6 +152,10 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
         }
         b.study = plan.study_index();
         b.restored = true;
+        b.extra_columns = extra_columns;
+        if (extra_columns && b.extra.size() != b.metrics.size() * extra_columns->size()) {
+          throw std::runtime_error("checkpoint block of study '" + spec.name + "' lacks its extra metrics");
+        }
         b.points.resize(b.metrics.size());
         for (std::size_t j = 0; j < b.points.size(); ++j) b.points[j] = plan.decode(b.begin + j);
         deliver(b);
@@ -189,6 +196,16 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                     b.points[j] = p;
                     b.metrics[j] = evaluate_design_separated(t, p.offset_index, spec.modes, spec.limits);
                   }
+                  if (extension) {
+                    const std::size_t n = extra_columns->size();
+                    b.extra_columns = extra_columns;
+                    b.extra.resize(b.points.size() * n);
+                    for (std::size_t j = 0; j < b.points.size(); ++j) {
+                      const DesignPoint& p = b.points[j];
+                      extension->evaluate(plan.design(p), trajectories[static_cast<std::size_t>(p.trajectory)], spec,
+                                          b.metrics[j], &b.extra[j * n]);
+                    }
+                  }
                   token->tables.clear();
                   return token;
                 }) &
@@ -208,6 +225,7 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
       const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
       if (job.output.torque_series) evaluate_mode_direct(d, traj, mode, spec.limits, &b.series);
       if (job.output.singularity_fields) fill_fields(job, d, mode, b);
+      if (extension) extension->best_detail(d, traj, b);
     }
     sink.end_study(plan, best.best(), feasible);
   }

@@ -16,6 +16,11 @@
 
 namespace pkmx {
 
+/// A column of extra per-design metrics (see DesignExtension).
+struct ExtraColumn {
+  std::string name, units, description;
+};
+
 /// A contiguous run of design points of one study, with their metrics.
 struct ResultBlock {
   int study = 0;
@@ -23,6 +28,9 @@ struct ResultBlock {
   std::uint64_t begin = 0;  ///< index of the first design point in the study
   std::vector<DesignPoint> points;
   std::vector<DesignMetrics> metrics;
+  /// Extra metrics, row-major points.size() x extra_columns->size(), when the study has them.
+  const std::vector<ExtraColumn>* extra_columns = nullptr;
+  std::vector<double> extra;
 };
 
 /// Details stored for the best designs of a study (best first).
@@ -33,6 +41,24 @@ struct BestDesign {
   TorqueSeries series;  ///< per sample of trajectory point.trajectory, kept mode (empty if not asked)
   /// Singularity fields on the output grid, [phi][iy][ix] (row-major), NaN where unreachable.
   std::vector<double> field_det_Jp, field_type1, field_type2;
+  /// Workspace boundary at the trajectory's start orientation, 5 values per arc (cx, cy, r,
+  /// start, end), when the study has extra metrics and the extension gives arcs.
+  std::vector<double> arcs;
+  double arcs_phi = 0.0;
+};
+
+/// Per-design metrics computed beside the engine's own (e.g. exact workspaces, which need CGAL
+/// and so live outside pkmx_engine). evaluate() is called from worker threads concurrently.
+class DesignExtension {
+ public:
+  virtual ~DesignExtension() = default;
+  virtual const std::vector<ExtraColumn>& columns() const = 0;
+  virtual bool enabled(const StudySpec& study) const = 0;
+  /// Fills columns().size() values for one design point.
+  virtual void evaluate(const Design& design, const SampledTrajectory& trajectory, const StudySpec& study,
+                        const DesignMetrics& metrics, double* out) const = 0;
+  /// Details stored for a best design (BestDesign::arcs).
+  virtual void best_detail(const Design& design, const SampledTrajectory& trajectory, BestDesign& best) const = 0;
 };
 
 /// Receives results in index order from one thread at a time.
@@ -59,6 +85,8 @@ struct ExploreOptions {
   /// for that study. Restored blocks must start at the study range's beginning and be aligned to
   /// block_size like the engine's own.
   std::function<bool(int study, ResultBlock& block)> restore;
+  /// Extra per-design metrics for the studies that ask for them (may be null).
+  const DesignExtension* extension = nullptr;
 };
 
 struct ExploreStats {

@@ -79,6 +79,8 @@ struct StudySpec {
   Grid platform_radius;                    ///< empty: the design's platform joints as given
   StudyLimits limits;
   std::optional<double> reference_max_torque;  ///< N m, printed beside the result (e.g. the paper's)
+  bool workspace = false;         ///< add exact workspace metrics per design point (pkmx_geometry)
+  int workspace_resolution = 64;  ///< grid cells along the workspace for the singularity-free area
 };
 
 /// Optional outputs of a batch run.

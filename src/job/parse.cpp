@@ -838,7 +838,8 @@ std::string read_study_name(const Value& value) {
 StudySpec read_study(const Value& value, const Job& job) {
   const Table table = value.table("a [[study]] table",
                                   {"name", "active", "offsets", "modes", "trajectories", "crank_length",
-                                   "coupler_length", "platform_radius", "reference_max_torque", "limits"});
+                                   "coupler_length", "platform_radius", "reference_max_torque", "limits",
+                                   "workspace", "workspace_resolution"});
   StudySpec study;
   study.name = read_study_name(table.require("name", "a non-empty string"));
   study.active = read_active(table.require("active", "an array of distinct axis numbers 1, 2 or 3"));
@@ -868,6 +869,10 @@ StudySpec read_study(const Value& value, const Job& job) {
   }
   if (const auto torque = table.find("reference_max_torque")) study.reference_max_torque = torque->number(kPositive);
   if (const auto limits = table.find("limits")) study.limits = read_limits(*limits);
+  if (const auto flag = table.find("workspace")) study.workspace = flag->boolean();
+  if (const auto res = table.find("workspace_resolution")) {
+    study.workspace_resolution = static_cast<int>(res->integer(8, 4096, "an integer from 8 to 4096"));
+  }
   return study;
 }
 

@@ -394,9 +394,16 @@ class LayoutDocument(Base):
                     self.assertEqual(d.dtype, dtypes[dtype], name)
                     self.assertEqual(d.shape, (n, 3) if "x 3" in shape else (n,), name)
                     self.assertIn("units", d.attrs)
-                # Nothing undocumented in the group beyond the documented subgroups.
+                # Nothing undocumented in the group beyond the documented subgroups and the
+                # workspace datasets the study lists.
+                extra = [e.decode() for e in g.attrs["extra_columns"]]
+                self.assertEqual(bool(extra), study == "3(P)RRR")
+                workspace_doc = read(os.path.join(SOURCE, "docs", "hdf5-layout.md")).split("### Workspace datasets")[1]
+                for name in extra:
+                    self.assertIn(f"`{name}`", workspace_doc)
+                    self.assertEqual(g[name].shape, (n,))
                 for key in g.keys():
-                    self.assertTrue(key in documented or key in ("axes", "best"), key)
+                    self.assertTrue(key in documented or key in extra or key in ("axes", "best"), key)
                 # Row order: mixed radix over axes, offset_3 fastest.
                 axes = [a.decode() for a in g.attrs["axes"]]
                 sizes = [len(g["axes"][a]) for a in axes]
