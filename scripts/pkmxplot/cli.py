@@ -38,7 +38,13 @@ def info(ctx):
         if s.has_fields:
             line += ", field_phi " + ", ".join(f"{p:g}" for p in s.field_phi())
         line += ", torque series" if s.has_series else ", no torque series"
+        if s.extra_columns:
+            line += ", workspace metrics (" + ", ".join(s.extra_columns) + ")"
+        if s.has_arcs:
+            line += ", exact boundary arcs at phi " + ", ".join(
+                f"{s.arcs(k)[1]:g}" for k in range(len(rows)))
         print(line)
+    print("geometry: " + ("/design" if r.has_design else "the embedded job text (no /design)"))
 
 
 def build_parser():
@@ -77,8 +83,10 @@ def build_parser():
                    "(default: the first two active axes)")
     q = add("tradeoff", "peak torque against workspace area and Type II margin, "
             "non-dominated designs highlighted")
-    q.add_argument("--phi", type=float, default=0.0,
-                   help="orientation of the workspace area [rad] (default 0)")
+    q.add_argument("--phi", type=float, default=None,
+                   help="orientation of the workspace area [rad] (default: each design's "
+                   "trajectory start orientation, where the exact stored areas of studies with "
+                   "workspace = true apply)")
     return p
 
 
@@ -102,7 +110,7 @@ def make_figure(ctx, args):
             raise LayoutError(f"study '{study.name}' moves no linear axis: no heat map")
         return figures.heatmap(ctx, study, args.axes)
     if args.command == "tradeoff":
-        if not math.isfinite(args.phi):
+        if args.phi is not None and not math.isfinite(args.phi):
             raise LayoutError("--phi must be finite")
         return figures.tradeoff(ctx, args.phi)
     raise AssertionError(args.command)

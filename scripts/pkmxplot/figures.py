@@ -10,7 +10,8 @@ import math
 import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, PathPatch, Rectangle
+from matplotlib.path import Path
 
 from . import style, workspace
 from .layout import LayoutError
@@ -24,7 +25,7 @@ class Context:
 
     def __init__(self, results):
         self.results = results
-        self.geometry = BaseGeometry.from_job(results.job)
+        self.geometry = BaseGeometry.from_results(results)
 
     def design(self, study, row):
         return Design.from_row(self.geometry, study, row, self.results.mode_names)
@@ -34,6 +35,11 @@ class Context:
 
     def path(self, design):
         return self.results.trajectory(design.trajectory)[1]
+
+    def start_phis(self):
+        """The start orientation [rad] of every trajectory, by trajectory index."""
+        return [float(self.results.trajectory(i)[1][0, 2])
+                for i in range(len(self.results.trajectory_names))]
 
 
 def margin_thresholds(study):
@@ -148,22 +154,49 @@ def workspace_phis(study):
     return list(study.field_phi()) if study.has_fields else None
 
 
+def _best_design(ctx, study, k):
+    """(row, Design) of stored best design k of a study."""
+    rows = study.best_rows
+    if not rows:
+        raise LayoutError(f"study '{study.name}' has no feasible design to draw")
+    if not 0 <= k < len(rows):
+        raise LayoutError(f"study '{study.name}' stores {len(rows)} best designs, not {k + 1}")
+    return rows[k], ctx.design(study, rows[k])
+
+
+def map_outlines(ctx, study, k=0, phis=None):
+    """(phis, outlines) of the workspace map of stored best design k: the panels' orientations
+    (default: every stored field_phi, else the trajectory's start orientation) and the
+    workspace boundary at each (the stored exact one where workspace.outline has it)."""
+    _, design = _best_design(ctx, study, k)
+    if phis is None:
+        phis = (list(study.field_phi()) if study.has_fields
+                else [float(ctx.start_pose(design)[2])])
+    phis = [float(phi) for phi in phis]
+    return phis, [workspace.outline(design, phi, study, k) for phi in phis]
+
+
+def outline_note(phis, outlines):
+    """Where the boundaries of a map's panels come from, one clause per source."""
+    by_source = {}
+    for phi, o in zip(phis, outlines):
+        by_source.setdefault(o.source, []).append(phi)
+    if len(by_source) == 1:
+        return next(iter(by_source))
+    return "; ".join("at \u03c6 = " + ", ".join(f"{phi:.4g}" for phi in values)
+                     + f" rad, {source}" for source, values in by_source.items())
+
+
 def workspace_map(ctx, study, k=0, phis=None):
     """Workspace and singularity map of stored best design k of a study, one panel per
     orientation in `phis` (default: every stored field_phi; without stored fields, the
     trajectory's start orientation and no singularity regions)."""
+    row, design = _best_design(ctx, study, k)
     rows = study.best_rows
-    if not rows:
-        raise LayoutError(f"study '{study.name}' has no feasible design to draw")
-    if k >= len(rows):
-        raise LayoutError(f"study '{study.name}' stores {len(rows)} best designs, not {k + 1}")
-    row = rows[k]
-    design = ctx.design(study, row)
     pose0, path = ctx.start_pose(design), ctx.path(design)
     fields = study.has_fields
     stored = list(study.field_phi()) if fields else []
-    if phis is None:
-        phis = stored if fields else [float(pose0[2])]
+    phis, outlines = map_outlines(ctx, study, k, phis)
     indices = []
     for phi in phis:
         j = int(np.argmin(np.abs(np.array(stored) - phi))) if stored else None
@@ -171,7 +204,6 @@ def workspace_map(ctx, study, k=0, phis=None):
             j = None
         indices.append(j)
     thr1, thr2 = margin_thresholds(study)
-    outlines = [workspace.outline(design, phi) for phi in phis]
     pts = [ctx.geometry.rail_ends().reshape(-1, 2), path[:, :2]]
     pts += [pl for o in outlines for pl in o.polylines]
     x0, x1, y0, y1 = _extent(pts, pad=0.25)
@@ -199,7 +231,7 @@ def workspace_map(ctx, study, k=0, phis=None):
             handles.append(Line2D([], [], color="#666666", ls="--",
                                   label="extent of stored fields"))
     handles += _machine_handles()
-    note = (f"Workspace: {outlines[0].source}. "
+    note = (f"Workspace boundary: {outline_note(phis, outlines)}. "
             + ("Singularity regions from the stored fields (kept mode). " if shown
                else "No singularity fields stored at these orientations. ")
             + f"Legs at the trajectory start (\u03c6 = {pose0[2]:.3f} rad).")
@@ -216,10 +248,17 @@ def workspace_map(ctx, study, k=0, phis=None):
     X, Y = np.meshgrid(np.linspace(x0, x1, resolution), np.linspace(y0, y1, resolution))
     for c, (phi, j, out) in enumerate(zip(phis, indices, outlines)):
         ax = fig.add_subplot(gs[0, c])
-        mask = design.reachable(phi, X, Y)
-        ax.imshow(np.where(mask, 1.0, np.nan), extent=(x0, x1, y0, y1), origin="lower",
-                  cmap=ListedColormap([style.WORKSPACE_FILL]), interpolation="nearest",
-                  zorder=0)
+        if out.closed:
+            # The exact boundary's loops (holes run clockwise) are the region's outline.
+            if out.polylines:
+                region = Path.make_compound_path(*[Path(pl, closed=True)
+                                                   for pl in out.polylines])
+                ax.add_patch(PathPatch(region, fc=style.WORKSPACE_FILL, ec="none", zorder=0))
+        else:
+            mask = design.reachable(phi, X, Y)
+            ax.imshow(np.where(mask, 1.0, np.nan), extent=(x0, x1, y0, y1), origin="lower",
+                      cmap=ListedColormap([style.WORKSPACE_FILL]), interpolation="nearest",
+                      zorder=0)
         for pl in out.polylines:
             ax.plot(pl[:, 0], pl[:, 1], color=style.WORKSPACE_EDGE, lw=1.3, zorder=1)
         if j is not None:
@@ -701,13 +740,62 @@ def non_dominated(cost, benefit):
     return keep
 
 
-def tradeoff(ctx, phi=0.0):
-    """Peak torque against workspace area at orientation phi and against the smallest Type II
-    margin along the trajectory, every design of every study; non-dominated feasible designs
-    of each study ringed and joined."""
-    fig = style.figure(13.0, 5.8)
-    gs = fig.add_gridspec(2, 2, height_ratios=[5.0, 0.8])
-    axes = [fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])]
+def _names(names):
+    return ", ".join(names)
+
+
+def tradeoff_metrics(ctx, phi=None):
+    """{study name: (workspace.Areas, (singularity-free area, error bound) or None)} for the
+    trade-off figure: workspace areas at orientation `phi`, or with phi None at each design's
+    trajectory start orientation (where pkmx's exact areas are taken)."""
+    start = ctx.start_phis()
+    return {s.name: (workspace.workspace_areas(ctx.geometry, s, start, phi),
+                     workspace.singularity_free_areas(s))
+            for s in ctx.results.studies}
+
+
+def area_orientation(ctx, phi=None):
+    """The orientation of the trade-off's workspace areas, in words."""
+    if phi is not None:
+        return f"\u03c6 = {phi:g} rad"
+    starts = sorted(set(ctx.start_phis()))
+    if len(starts) == 1:
+        return f"the trajectory start, \u03c6 = {starts[0]:g} rad"
+    return "each design's trajectory start orientation"
+
+
+def tradeoff_note(ctx, phi=None, metrics=None):
+    """Where the trade-off's areas come from, by study (plain text, for the figure and the
+    report's caption)."""
+    metrics = metrics or tradeoff_metrics(ctx, phi)
+    by_source = {}
+    for name, (areas, _) in metrics.items():
+        by_source.setdefault(areas.source, []).append(name)
+    parts = [f"for {_names(names)}, {source}" if len(by_source) > 1 else source
+             for source, names in by_source.items()]
+    note = f"Workspace area at {area_orientation(ctx, phi)}: " + "; ".join(parts) + "."
+    free = [name for name, (_, f) in metrics.items() if f is not None]
+    if free:
+        note += (f" Singularity-free area (the part of the start-orientation workspace connected "
+                 f"to the trajectory start, margins at or above the study's limits): "
+                 f"{workspace.FREE_AREA_SOURCE}, stored for {_names(free)}"
+                 + (" only" if len(free) < len(metrics) else "")
+                 + "; bars: the error bound on the non-dominated designs.")
+    return note
+
+
+def tradeoff(ctx, phi=None):
+    """Peak torque against workspace area and against the smallest Type II margin along the
+    trajectory, and, where some study stores it, against the singularity-free area; every
+    design of every study; non-dominated feasible designs of each study ringed and joined.
+    Areas at orientation `phi`, or with phi None at each design's trajectory start orientation:
+    there the stored exact areas of studies with `workspace = true` are used."""
+    metrics = tradeoff_metrics(ctx, phi)
+    with_free = any(f is not None for _, f in metrics.values())
+    npanel = 3 if with_free else 2
+    fig = style.figure(18.4 if with_free else 13.0, 5.8)
+    gs = fig.add_gridspec(2, npanel, height_ratios=[5.0, 0.8])
+    axes = [fig.add_subplot(gs[0, c]) for c in range(npanel)]
     # The torque axis spans the feasible designs (and infeasible ones near them); infeasible
     # designs far above, typically near a singularity, are drawn on the top edge.
     feasible_peaks = np.concatenate([s.data("peak_torque")[s.data("status") == 0]
@@ -728,10 +816,13 @@ def tradeoff(ctx, phi=0.0):
         colour = style.study_colour(study.order)
         peak = study.data("peak_torque")
         feas = study.data("status") == 0
-        area = workspace.ring_intersection_area(ctx.geometry, study, phi)
-        margin = study.data("min_type2_margin")
+        areas, free = metrics[study.name]
+        columns = [(axes[0], areas.values, None),
+                   (axes[1], study.data("min_type2_margin"), None)]
+        if free is not None:
+            columns.append((axes[2], free[0], free[1]))
         z = 2 + 4 * layer
-        for ax, metric in zip(axes, (area, margin)):
+        for ax, metric, error in columns:
             bad = ~feas & np.isfinite(peak) & (peak <= yhi)
             ax.scatter(metric[bad], peak[bad], s=14, marker="x", color="#aaaaaa", lw=0.8,
                        zorder=1)
@@ -744,13 +835,17 @@ def tradeoff(ctx, phi=0.0):
             f_idx = np.flatnonzero(non_dominated(np.where(feas, peak, np.nan), metric))
             f_idx = f_idx[np.argsort(metric[f_idx])]
             ax.plot(metric[f_idx], peak[f_idx], color=colour, lw=1.3, zorder=z + 1)
+            if error is not None:
+                ax.errorbar(metric[f_idx], peak[f_idx], xerr=error[f_idx], fmt="none",
+                            ecolor=colour, elinewidth=0.9, capsize=2.5, zorder=z + 1)
             ax.scatter(metric[f_idx], peak[f_idx], s=55, color=colour, ec="black", lw=0.9,
                        zorder=z + 2)
             if study.best_index >= 0:
                 b = study.best_index
                 ax.plot(metric[b], peak[b], "*", ms=15, mfc=colour, mec="black", mew=0.9,
                         zorder=z + 3)
-    axes[0].set_xlabel(f"workspace area at \u03c6 = {phi:g} rad [m\u00b2]")
+    kind = "exact " if all(a.exact for a, _ in metrics.values()) else ""
+    axes[0].set_xlabel(f"{kind}workspace area at {area_orientation(ctx, phi)} [m\u00b2]")
     axes[1].set_xlabel("smallest Type II margin along the trajectory [\u2013]")
     for ax in axes:
         ax.set_ylabel("peak motor torque [N m]")
@@ -758,6 +853,9 @@ def tradeoff(ctx, phi=0.0):
         ax.grid(True)
     axes[0].set_title("Torque against workspace size")
     axes[1].set_title("Torque against distance to Type II singularity")
+    if with_free:
+        axes[2].set_xlabel("singularity-free area around the trajectory start [m\u00b2]")
+        axes[2].set_title("Torque against singularity-free workspace")
     handles = [Line2D([], [], ls="", marker="o", ms=7, mfc=style.study_colour(s.order),
                       mec="none", label=s.name) for s in ctx.results.studies]
     handles += [
@@ -770,6 +868,6 @@ def tradeoff(ctx, phi=0.0):
         handles.append(Line2D([], [], ls="", marker="^", color="#aaaaaa",
                               label=f"infeasible, above {yhi:.3g} N m"))
     _legend_row(fig, gs[1, :], handles, ncol=min(len(handles), 8),
-                note=f"Workspace area: {workspace.AREA_SOURCE}.")
+                note=tradeoff_note(ctx, phi, metrics))
     fig.suptitle("Trade-offs: lower torque is better, larger area and margin are better")
     return fig

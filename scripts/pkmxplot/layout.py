@@ -3,8 +3,10 @@ documents.
 
 Every read goes through `Results`, which refuses names that the layout document does not list:
 the plotting code cannot come to depend on an undocumented dataset by accident. The name lists
-below are the tables of docs/hdf5-layout.md (format version 1); tests/plots/test_report.py runs
-the report against a file holding only those names.
+below are the tables of docs/hdf5-layout.md (format version 1) and the names its `/design` and
+"Workspace datasets" paragraphs give; tests/plots/test_report.py runs the report against a file
+holding only those names. Names added to the layout after its first version (`/design`, the
+workspace datasets, `best/arcs`) are read only when present.
 """
 
 import math
@@ -18,23 +20,38 @@ FORMAT_VERSION = 1
 
 # docs/hdf5-layout.md, "Root /".
 ROOT_ATTRS = frozenset({
-    "format", "format_version", "pkmx_version", "job_file", "job_text", "units",
-    "status_names", "mode_names", "characteristic_length",
+    "format", "format_version", "pkmx_version", "job_file", "job_text", "job_hash", "shard",
+    "units", "status_names", "mode_names", "characteristic_length",
+})
+# "/design": the job's base design (absent from files written before it was added; the
+# geometry then comes from the embedded job text).
+DESIGN_GROUP_DATASETS = frozenset({
+    "base", "rail", "offset", "stroke", "crank_length", "coupler_length", "platform_joints",
+})
+DESIGN_GROUP_ATTRS = frozenset({
+    "platform_mass", "platform_inertia", "platform_angles_deg", "gravity",
 })
 # "/trajectories": attribute `names`, one group per trajectory with these datasets.
 TRAJECTORY_DATASETS = frozenset({"t", "p", "pdot", "pddot"})
 # "/studies": attribute `names`, one group per study with these attributes ...
 STUDY_ATTRS = frozenset({
-    "name", "order", "count", "active", "modes", "trajectories", "min_type1_margin",
-    "min_type2_margin", "max_torque", "reference_max_torque", "axes", "feasible_count",
-    "best_index",
+    "name", "order", "count", "index_begin", "index_end", "active", "modes", "trajectories",
+    "min_type1_margin", "min_type2_margin", "max_torque", "reference_max_torque", "axes",
+    "feasible_count", "best_index", "extra_columns",
 })
-OPTIONAL_STUDY_ATTRS = frozenset({"reference_max_torque"})
+# `extra_columns` ("Workspace datasets") is missing from files older than those datasets.
+OPTIONAL_STUDY_ATTRS = frozenset({"reference_max_torque", "extra_columns"})
 # ... these per-design datasets (one row per design point) ...
 DESIGN_DATASETS = frozenset({
     "trajectory", "platform_radius", "crank_length", "coupler_length", "offsets", "status",
     "feasible", "fail_sample", "mode", "feasible_modes", "peak_torque", "peak_motor",
     "peak_sample", "peak_torque_motor", "rms_torque", "min_type1_margin", "min_type2_margin",
+})
+# ... the workspace datasets of studies with `workspace = true` (also one row per design point,
+# listed in the study attribute `extra_columns`) ...
+WORKSPACE_DATASETS = frozenset({
+    "workspace_area", "workspace_area_end", "workspace_components", "workspace_holes",
+    "singularity_free_area", "singularity_free_error",
 })
 # ... the enumeration axes in subgroup `axes/` (names from the `axes` attribute) ...
 AXIS_NAMES = frozenset({
@@ -46,10 +63,11 @@ AXIS_NAMES = frozenset({
 # ... and subgroup `best/`.
 BEST_DATASETS = frozenset({
     "index", "tau", "t", "samples", "field_x", "field_y", "field_phi", "det_Jp",
-    "type1_margin", "type2_margin",
+    "type1_margin", "type2_margin", "arcs", "arc_count", "arcs_phi",
 })
 SERIES_DATASETS = ("tau", "t", "samples")
 FIELD_DATASETS = ("field_x", "field_y", "field_phi", "det_Jp", "type1_margin", "type2_margin")
+ARC_DATASETS = ("arcs", "arc_count", "arcs_phi")
 
 
 class LayoutError(Exception):
@@ -119,9 +137,24 @@ class Study:
         return float(self.attr(key))
 
     # -- per-design datasets and axes ------------------------------------------------------
+    @property
+    def extra_columns(self):
+        """The workspace datasets this study holds (attribute `extra_columns`; empty for
+        studies without `workspace = true` and for files older than those datasets)."""
+        return [str(c) for c in np.atleast_1d(self.attr("extra_columns", []))]
+
+    def has_data(self, key):
+        """Whether the per-design dataset `key` is present: always for the per-design datasets
+        of every study, for a workspace dataset when `extra_columns` lists it."""
+        if key in WORKSPACE_DATASETS:
+            return key in self.extra_columns and key in self._group
+        if key in DESIGN_DATASETS:
+            return key in self._group
+        raise LayoutError(f"study dataset '{key}' is not in docs/hdf5-layout.md")
+
     def data(self, key):
         """A per-design dataset, whole (N or N x 3)."""
-        if key not in DESIGN_DATASETS:
+        if key not in DESIGN_DATASETS and key not in WORKSPACE_DATASETS:
             raise LayoutError(f"study dataset '{key}' is not in docs/hdf5-layout.md")
         if key not in self._cache:
             if key not in self._group:
@@ -188,6 +221,19 @@ class Study:
         return (np.asarray(self.best("t", (k, slice(0, samples)))),
                 np.asarray(self.best("tau", (k, slice(0, samples), slice(None)))))
 
+    @property
+    def has_arcs(self):
+        """Whether the exact workspace boundary of the stored best designs is stored."""
+        return all(self.has_best(k) for k in ARC_DATASETS) and len(self.best_rows) > 0
+
+    def arcs(self, k):
+        """(arcs, phi) of stored best design k: its exact workspace boundary at orientation phi
+        [rad] as an A x 5 array of (cx, cy, r, start, end) [m, m, m, rad, rad], without the NaN
+        padding; the sweep end - start is signed (> 0 counter-clockwise)."""
+        count = int(self.best("arc_count", (k,)))
+        arcs = np.asarray(self.best("arcs", (k, slice(0, count), slice(None))), float)
+        return arcs.reshape(count, 5), float(self.best("arcs_phi", (k,)))
+
     def field_phi(self):
         return np.atleast_1d(self.best("field_phi"))
 
@@ -241,6 +287,27 @@ class Results:
             raise LayoutError(f"{self.path}: lacks root attribute '{key}' (not a pkmx explore "
                               "output?)")
         return _text(self._file.attrs[key])
+
+    @property
+    def has_design(self):
+        return "design" in self._file and isinstance(self._file["design"], h5py.Group)
+
+    def design(self):
+        """The group `/design` (the job's base geometry) as a dict of its datasets and
+        attributes, or None for a file written before it was added."""
+        if not self.has_design:
+            return None
+        group = self._file["design"]
+        out = {}
+        for key in DESIGN_GROUP_DATASETS:
+            if key not in group:
+                raise LayoutError(f"{self.path}: /design lacks dataset '{key}'")
+            out[key] = np.asarray(group[key][()], float)
+        for key in DESIGN_GROUP_ATTRS:
+            if key not in group.attrs:
+                raise LayoutError(f"{self.path}: /design lacks attribute '{key}'")
+            out[key] = np.asarray(group.attrs[key], float)
+        return out
 
     def _names(self, group):
         if group not in self._file or "names" not in self._file[group].attrs:

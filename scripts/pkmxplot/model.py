@@ -1,6 +1,7 @@
-"""The manipulator's geometry as the plots need it: the job's design (from the embedded job
-text, jobs/README.md) combined with one design row of a study, leg inverse kinematics for
-drawing, and the constant-orientation workspace as an intersection of annuli.
+"""The manipulator's geometry as the plots need it: the job's design (from the file's `/design`
+group, or from the embedded job text, jobs/README.md, in files without it) combined with one
+design row of a study, leg inverse kinematics for drawing, and the constant-orientation
+workspace as an intersection of annuli.
 
 Symbols follow the paper (Santos, Rocha & da Silva, COBEM 2013) and docs/hdf5-layout.md:
 A0_i base joint at offset 0, u_i rail direction, s_i offset, A_i = A0_i + s_i u_i,
@@ -34,9 +35,27 @@ class BaseGeometry:
     base0_A: np.ndarray        # 3 x 2, A0_i [m]
     rail_u: np.ndarray         # 3 x 2, unit u_i
     stroke: np.ndarray         # 3, [m]
-    platform_angles: np.ndarray | None   # 3, a_i [rad] when the job gives `radius`
-    platform_radius: float | None        # [m]
-    platform_joints: np.ndarray | None   # 3 x 2, cb_i [m] when the job gives `joints`
+    platform_angles: np.ndarray | None   # 3, a_i [rad] for a row's platform_radius
+    platform_radius: float | None        # [m], the job's `radius` (job text only)
+    platform_joints: np.ndarray | None   # 3 x 2, the base design's cb_i [m] (`/design`, or
+    #                                      the job's `joints`)
+
+    @staticmethod
+    def from_results(results):
+        """From the file's `/design` group where it has one, else from the embedded job text."""
+        d = results.design()
+        return BaseGeometry.from_job(results.job) if d is None else BaseGeometry.from_design(d)
+
+    @staticmethod
+    def from_design(d):
+        """From the `/design` group (Results.design()): base points, unit rails, strokes, the
+        base design's platform joints (rows with platform_radius NaN) and the angles a study's
+        platform_radius uses."""
+        return BaseGeometry(np.array(d["base"], float).reshape(3, 2),
+                            np.array(d["rail"], float).reshape(3, 2),
+                            np.array(d["stroke"], float).reshape(3),
+                            np.radians(np.array(d["platform_angles_deg"], float).reshape(3)),
+                            None, np.array(d["platform_joints"], float).reshape(3, 2))
 
     @staticmethod
     def from_job(job):

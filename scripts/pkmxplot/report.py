@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import figures, style, workspace
+from . import figures, style
 from .layout import LayoutError, Results
 
 MARKER = ".pkmx-report"
@@ -219,13 +219,13 @@ def plan(ctx):
         rows = s.best_rows
         if not rows:
             continue
-        outline_note = workspace.outline(ctx.design(s, rows[0]), 0.0).source
         thr1, thr2 = figures.margin_thresholds(s)
         regions = (f"Type I (red) and Type II (purple) regions: stored margins below "
                    f"{thr1:g} and {thr2:g}; dashed purple: det J<sub>p</sub> = 0 in the "
                    f"stored field; the workspace boundary itself is a Type I singularity."
                    if s.has_fields else "No singularity fields stored in this file.")
         for k in range(len(rows)) if s.has_fields else range(1):
+            outline_note = figures.outline_note(*figures.map_outlines(ctx, s, k))
             add("workspace", f"workspace_{slugs[s.name]}_{k + 1}", "workspace",
                 f"{_e(s.name)}, stored best design {k + 1}: constant-orientation workspace "
                 f"(grey; {_e(outline_note)}) and singularity regions (paper Figs. 6&ndash;7). "
@@ -241,12 +241,34 @@ def plan(ctx):
               "II Type II, X Type II crossed, T torque limit); the colour scale covers "
               "feasible designs only. Axes other than the offsets are held at the best "
               "design's values.", s.name)
+    metrics = figures.tradeoff_metrics(ctx)
+    free = any(f is not None for _, f in metrics.values())
     add("tradeoffs", "tradeoff", "tradeoff",
         "Every design of every study: peak torque against constant-orientation workspace "
-        "area at &phi; = 0 (computed by the plotting script from the ring intersection, not "
-        "the CGAL area) and against the smallest Type II margin along the trajectory. Ringed "
-        "and joined: each study's non-dominated feasible designs; star: the best design.")
+        "area, against the smallest Type II margin along the trajectory"
+        + (" and against the singularity-free area around the trajectory start" if free
+           else "")
+        + ". Ringed and joined: each study's non-dominated feasible designs; star: the best "
+        f"design. {_e(figures.tradeoff_note(ctx, None, metrics))}")
     return out
+
+
+def workspace_note(ctx):
+    """The page's note on where the workspace boundaries and areas come from."""
+    exact = [s.name for s in ctx.results.studies if s.has_arcs]
+    areas = [s.name for s in ctx.results.studies if s.has_data("workspace_area")]
+    if not exact and not areas:
+        return ("The workspace boundaries and areas in this report are the intersection of the "
+                "legs' reachable rings at constant orientation, computed by the plotting "
+                "script; this results file holds no exact CGAL workspace (job <code>workspace "
+                "= true</code>). The singularity regions come from the stored fields.")
+    return ("Workspace boundaries are the exact CGAL boundary stored by pkmx "
+            "(<code>best/arcs</code>) for the best designs of "
+            f"{_e(', '.join(exact) or 'no study')} at the trajectory's start orientation, and "
+            "elsewhere the intersection of the legs' reachable rings computed by the plotting "
+            "script; workspace areas are the exact stored <code>workspace_area</code> for "
+            f"{_e(', '.join(areas) or 'no study')} and the ring intersection otherwise. Each "
+            "caption says which. The singularity regions come from the stored fields.")
 
 
 def render_all(h5_path, folder, entries, dpi, svg, jobs, log):
@@ -304,10 +326,7 @@ def _html(ctx, images, h5_path):
         f"<nav><a href='#summary'>Summary</a> {nav} <a href='#job'>Job</a></nav>",
         "<h2 id='summary'>Summary: best design per study</h2>",
         _table(ctx),
-        "<p class='note'>The workspace boundaries and areas in this report are the "
-        "intersection of the legs' reachable rings at constant orientation, computed by the "
-        "plotting script; the exact CGAL boundary is not in the results file yet. The "
-        "singularity regions come from the stored fields.</p>",
+        f"<p class='note'>{workspace_note(ctx)}</p>",
     ]
     for key, title in SECTION_TITLES.items():
         if key not in sections:

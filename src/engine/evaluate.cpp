@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "core/dynamics.hpp"
 #include "core/evaluate.hpp"
@@ -199,16 +200,14 @@ LegTable build_leg_table(const Design& design, int leg_index, const SampledTraje
       out.force[c] = t.force(c);
     }
     out.j_theta = t.j_theta;
-    const Vec3 n(s.u_alpha.x(), s.u_alpha.y(), s.u_alpha.dot(perp(arm)) * inv_length);
-    const Vec3 n_hat = n / n.norm();
-    for (int c = 0; c < 3; ++c) out.n_hat[c] = n_hat(c);
+    out.row_norm = Vec3(t.jp_row.x(), t.jp_row.y(), t.jp_row.z() * inv_length).norm();
   }
   return table;
 }
 
 LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
                      const std::vector<WorkingMode>& modes, const StudyLimits& limits, bool parallel)
-    : samples_(traj.size()) {
+    : samples_(traj.size()), characteristic_length_(design.characteristic_length) {
   std::array<std::array<bool, 2>, 3> needed{};
   for (const WorkingMode m : modes)
     for (int i = 0; i < 3; ++i) needed[static_cast<std::size_t>(i)][m.sign(i) > 0 ? 1 : 0] = true;
@@ -247,70 +246,119 @@ std::size_t LegTables::bytes() const {
   return n;
 }
 
-DesignMetrics evaluate_mode_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
-                                      WorkingMode mode,
-                                      const StudyLimits& limits) {
-  Accumulator acc(limits, mode);
-  const LegTable* t[3];
-  double min_type1 = 1.0;
-  bool evaluable = true;
-  for (int i = 0; i < 3; ++i) {
-    t[i] = &tables.table(i, offset_index[static_cast<std::size_t>(i)], mode.sign(i));
-    min_type1 = std::min(min_type1, t[i]->min_type1_margin);
-    if (t[i]->first_unreachable >= 0) {
-      acc.fail(DesignStatus::unreachable, t[i]->first_unreachable);
-      evaluable = false;
+namespace {
+
+// One mode of one design point being evaluated from leg tables, sample range by sample range.
+struct ModeRun {
+  Accumulator acc;
+  const LegTable* t[3] = {nullptr, nullptr, nullptr};
+  bool active = true;  // false once a sample cannot be evaluated (or the design never could)
+  bool unreachable = false;
+
+  ModeRun(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index, WorkingMode mode,
+          const StudyLimits& limits)
+      : acc(limits, mode) {
+    double min_type1 = 1.0;
+    for (int i = 0; i < 3; ++i) {
+      t[i] = &tables.table(i, offset_index[static_cast<std::size_t>(i)], mode.sign(i));
+      min_type1 = std::min(min_type1, t[i]->min_type1_margin);
+      if (t[i]->first_unreachable >= 0) {
+        acc.fail(DesignStatus::unreachable, t[i]->first_unreachable);
+        active = false;
+        unreachable = true;
+      }
+      if (t[i]->first_below_type1 >= 0) acc.flag(DesignStatus::type1, t[i]->first_below_type1);
+      if (t[i]->first_singular >= 0) {
+        acc.fail(DesignStatus::type1, t[i]->first_singular);
+        active = false;
+      }
     }
-    if (t[i]->first_below_type1 >= 0) acc.flag(DesignStatus::type1, t[i]->first_below_type1);
-    if (t[i]->first_singular >= 0) {
-      acc.fail(DesignStatus::type1, t[i]->first_singular);
-      evaluable = false;
+    acc.set_min_type1(min_type1);
+  }
+
+  void advance(const LegTables& tables, std::size_t k_begin, std::size_t k_end) {
+    if (!active) return;
+    const Vec3* platform = tables.platform_force().data();
+    const double inv_length = 1.0 / tables.characteristic_length();
+    for (std::size_t k = k_begin; k < k_end; ++k) {
+      const LegSample& a = t[0]->samples[k];
+      const LegSample& b = t[1]->samples[k];
+      const LegSample& c = t[2]->samples[k];
+      const Vec3 r1(a.jp[0], a.jp[1], a.jp[2]);
+      const double det = r1.dot(Vec3(b.jp[0], b.jp[1], b.jp[2]).cross(Vec3(c.jp[0], c.jp[1], c.jp[2])));
+      const double type2 = std::min(1.0, std::abs(det) * inv_length / (a.row_norm * b.row_norm * c.row_norm));
+      const auto ks = static_cast<std::int32_t>(k);
+      if (type2 <= kSingularMargin) {
+        acc.fail(DesignStatus::type2, ks);
+        active = false;
+        return;
+      }
+      Mat3 J_p;
+      J_p << a.jp[0], a.jp[1], a.jp[2], b.jp[0], b.jp[1], b.jp[2], c.jp[0], c.jp[1], c.jp[2];
+      const Vec3 J_theta(a.j_theta, b.j_theta, c.j_theta);
+      // Same summation order as evaluate_pose: platform, then legs 1, 2, 3.
+      Vec3 F = platform[k];
+      F += Vec3(a.force[0], a.force[1], a.force[2]);
+      F += Vec3(b.force[0], b.force[1], b.force[2]);
+      F += Vec3(c.force[0], c.force[1], c.force[2]);
+      Vec3 tau;
+      torques_from_task_force(J_p, J_theta, F, tau);
+      acc.sample(ks, tau, type2, det);
     }
   }
-  acc.set_min_type1(min_type1);
-  if (!evaluable) {
+
+  DesignMetrics finish() {
     DesignMetrics m = acc.finish();
-    // The minimum over samples not evaluated would understate nothing useful: leave it NaN
-    // unless every leg reached everywhere.
-    if (m.status == DesignStatus::unreachable) m.min_type1_margin = DesignMetrics::nan();
+    // A leg out of reach somewhere: its margins over the samples it reached say nothing useful.
+    if (unreachable) m.min_type1_margin = DesignMetrics::nan();
     return m;
   }
-  const std::size_t n = tables.samples();
-  const Vec3* platform = tables.platform_force().data();
-  for (std::size_t k = 0; k < n; ++k) {
-    const LegSample& a = t[0]->samples[k];
-    const LegSample& b = t[1]->samples[k];
-    const LegSample& c = t[2]->samples[k];
-    const Vec3 na(a.n_hat[0], a.n_hat[1], a.n_hat[2]);
-    const Vec3 nb(b.n_hat[0], b.n_hat[1], b.n_hat[2]);
-    const Vec3 nc(c.n_hat[0], c.n_hat[1], c.n_hat[2]);
-    const double type2 = std::min(1.0, std::abs(na.dot(nb.cross(nc))));
-    const auto ks = static_cast<std::int32_t>(k);
-    if (type2 <= kSingularMargin) {
-      acc.fail(DesignStatus::type2, ks);
-      break;
-    }
-    Mat3 J_p;
-    J_p << a.jp[0], a.jp[1], a.jp[2], b.jp[0], b.jp[1], b.jp[2], c.jp[0], c.jp[1], c.jp[2];
-    const Vec3 J_theta(a.j_theta, b.j_theta, c.j_theta);
-    // Same summation order as evaluate_pose: platform, then legs 1, 2, 3.
-    Vec3 F = platform[k];
-    F += Vec3(a.force[0], a.force[1], a.force[2]);
-    F += Vec3(b.force[0], b.force[1], b.force[2]);
-    F += Vec3(c.force[0], c.force[1], c.force[2]);
-    Vec3 tau;
-    torques_from_task_force(J_p, J_theta, F, tau);
-    const Vec3 r1(a.jp[0], a.jp[1], a.jp[2]);
-    const double det = r1.dot(Vec3(b.jp[0], b.jp[1], b.jp[2]).cross(Vec3(c.jp[0], c.jp[1], c.jp[2])));
-    acc.sample(ks, tau, type2, det);
-  }
-  return acc.finish();
+};
+
+// Design points per tile and samples per chunk: a tile's tables for one chunk (at most
+// 3 x kTile x kChunk x 64 bytes) stay in cache while every design of the tile consumes them.
+constexpr std::size_t kTile = 32;
+constexpr std::size_t kChunk = 128;
+
+}  // namespace
+
+DesignMetrics evaluate_mode_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
+                                      WorkingMode mode, const StudyLimits& limits) {
+  ModeRun run(tables, offset_index, mode, limits);
+  run.advance(tables, 0, tables.samples());
+  return run.finish();
 }
 
 DesignMetrics evaluate_design_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
                                         const std::vector<WorkingMode>& modes, const StudyLimits& limits) {
   return best_of_modes(modes,
                        [&](WorkingMode m) { return evaluate_mode_separated(tables, offset_index, m, limits); });
+}
+
+void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
+                                const std::vector<WorkingMode>& modes, const StudyLimits& limits,
+                                std::span<DesignMetrics> out) {
+  const std::size_t samples = tables.samples();
+  std::array<std::optional<ModeRun>, kTile> runs;
+  std::array<std::uint8_t, kTile> feasible{};
+  for (std::size_t tile = 0; tile < offset_index.size(); tile += kTile) {
+    const std::size_t n = std::min(kTile, offset_index.size() - tile);
+    feasible.fill(0);
+    for (std::size_t m = 0; m < modes.size(); ++m) {
+      for (std::size_t d = 0; d < n; ++d) runs[d].emplace(tables, offset_index[tile + d], modes[m], limits);
+      for (std::size_t k = 0; k < samples; k += kChunk) {
+        const std::size_t k_end = std::min(samples, k + kChunk);
+        for (std::size_t d = 0; d < n; ++d) runs[d]->advance(tables, k, k_end);
+      }
+      // The same choice as best_of_modes: candidates in mode order, ties keep the earlier.
+      for (std::size_t d = 0; d < n; ++d) {
+        const DesignMetrics x = runs[d]->finish();
+        if (x.feasible()) ++feasible[d];
+        if (m == 0 || better_candidate(x, out[tile + d])) out[tile + d] = x;
+      }
+    }
+    for (std::size_t d = 0; d < n; ++d) out[tile + d].feasible_modes = feasible[d];
+  }
 }
 
 }  // namespace pkmx

@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "core/model.hpp"
@@ -39,12 +40,14 @@ DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajecto
 /// least bad), then the lower peak torque (NaN last). Ties keep b (the earlier candidate).
 bool better_candidate(const DesignMetrics& a, const DesignMetrics& b);
 
-/// One leg's precomputed terms at one sample.
+/// One leg's precomputed terms at one sample: 8 doubles, one cache line.
 struct LegSample {
   double jp[3];      ///< row of J_p
   double j_theta;    ///< J_theta_ii
   double force[3];   ///< task-space force F_i of the leg's crank and coupler
-  double n_hat[3];   ///< row of N (unit-free J_p row, see Jacobians::type2_margin), normalised
+  /// |[jp_x, jp_y, jp_z / L]| = l2 |N_i|: with it the Type II margin |det N| / prod |N_i| is
+  /// |det J_p| / (L prod_i row_norm_i), so the row of N need not be stored.
+  double row_norm;
 };
 
 /// A leg at one offset value and mode sign, along the whole trajectory.
@@ -71,12 +74,14 @@ class LegTables {
   std::size_t samples() const { return samples_; }
   /// The platform's own task-space force [m (a_C - g); I phidd] at every sample.
   const std::vector<Vec3>& platform_force() const { return platform_force_; }
+  double characteristic_length() const { return characteristic_length_; }
   std::size_t bytes() const;
 
  private:
   std::array<std::vector<LegTable>, 3> tables_;
   std::vector<Vec3> platform_force_;
   std::size_t samples_ = 0;
+  double characteristic_length_ = 1.0;
 };
 
 /// Builds one leg's table (the unit the parallel build distributes).
@@ -87,6 +92,13 @@ LegTable build_leg_table(const Design& design, int leg, const SampledTrajectory&
 DesignMetrics evaluate_mode_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,
                                       WorkingMode mode,
                                       const StudyLimits& limits);
+
+/// Many design points of one LegTables at once, each as evaluate_design_separated would give it
+/// (identical results), in tiles of design points x chunks of samples so the tables stay in
+/// cache. out.size() == offset_index.size(). Allocation-free.
+void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
+                                const std::vector<WorkingMode>& modes, const StudyLimits& limits,
+                                std::span<DesignMetrics> out);
 
 /// Every candidate mode, best kept (better_candidate).
 DesignMetrics evaluate_design_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,

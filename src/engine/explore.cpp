@@ -1,9 +1,11 @@
 #include "engine/explore.hpp"
 
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -76,20 +78,21 @@ void fill_fields(const Job& job, const Design& design, WorkingMode mode, BestDes
   best.field_det_Jp.assign(total, std::nan(""));
   best.field_type1.assign(total, std::nan(""));
   best.field_type2.assign(total, std::nan(""));
-  std::size_t at = 0;
-  for (const double phi : job.output.field_phi) {
-    for (std::size_t iy = 0; iy < n; ++iy) {
-      for (std::size_t ix = 0; ix < n; ++ix, ++at) {
-        const Pose p(axis[ix], axis[iy], phi);
-        const IkResult ik = inverse_kinematics(design, p, mode);
-        if (!ik.reachable) continue;
-        const Jacobians jac = jacobians(design, p, ik);
-        best.field_det_Jp[at] = jac.det_Jp;
-        best.field_type1[at] = jac.type1_margin;
-        best.field_type2[at] = jac.type2_margin;
-      }
+  // Every cell is independent and written to its own slot: parallel and deterministic.
+  oneapi::tbb::parallel_for(std::size_t{0}, job.output.field_phi.size() * n, [&](std::size_t row) {
+    const double phi = job.output.field_phi[row / n];
+    const std::size_t iy = row % n;
+    for (std::size_t ix = 0; ix < n; ++ix) {
+      const std::size_t at = row * n + ix;
+      const Pose p(axis[ix], axis[iy], phi);
+      const IkResult ik = inverse_kinematics(design, p, mode);
+      if (!ik.reachable) continue;
+      const Jacobians jac = jacobians(design, p, ik);
+      best.field_det_Jp[at] = jac.det_Jp;
+      best.field_type1[at] = jac.type1_margin;
+      best.field_type2[at] = jac.type2_margin;
     }
-  }
+  });
 }
 
 }  // namespace
@@ -107,8 +110,8 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     total += ranges[static_cast<std::size_t>(s)].size();
   }
   sink.begin(job, plans, trajectories);
-  const std::uint64_t block_size = std::max<std::uint64_t>(1, options.block_size);
-  const std::size_t tokens = 2 * static_cast<std::size_t>(oneapi::tbb::this_task_arena::max_concurrency()) + 2;
+  const std::size_t concurrency = static_cast<std::size_t>(oneapi::tbb::this_task_arena::max_concurrency());
+  const std::size_t tokens = 2 * concurrency + 2;
   std::uint64_t done = 0;
 
   for (const StudyPlan& plan : plans) {
@@ -116,6 +119,10 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     const std::uint64_t inner = plan.inner_count();
     const IndexRange range = ranges[static_cast<std::size_t>(plan.study_index())];
     std::uint64_t next = range.begin;
+    // Blocks small enough that every thread gets several even in a small study, never above
+    // the requested size. Values do not depend on the blocking, only the work distribution does.
+    const std::uint64_t block_size = std::clamp<std::uint64_t>(range.size() / (8 * concurrency) + 1, 16,
+                                                               std::max<std::uint64_t>(16, options.block_size));
     // Tables of the outer combinations most recently built; blocks hold what they use.
     std::deque<std::pair<std::uint64_t, std::shared_ptr<const LegTables>>> cache;
     auto tables_for = [&](std::uint64_t outer) {
@@ -174,7 +181,7 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 fc.stop();
                 return nullptr;
               }
-              // Blocks are aligned to multiples of block_size so every write fills whole chunks.
+              // Blocks end on multiples of block_size, whatever the range start.
               auto token = std::make_shared<Token>();
               const std::uint64_t end = std::min(range.end, (next / block_size + 1) * block_size);
               token->block.study = plan.study_index();
@@ -190,11 +197,19 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 oneapi::tbb::filter_mode::parallel,
                 [&](std::shared_ptr<Token> token) {
                   ResultBlock& b = token->block;
+                  std::vector<std::array<std::uint32_t, 3>> index(b.points.size());
                   for (std::size_t j = 0; j < b.points.size(); ++j) {
-                    const DesignPoint p = plan.decode(b.begin + j);
-                    const LegTables& t = *token->tables[p.outer - token->first_outer];
-                    b.points[j] = p;
-                    b.metrics[j] = evaluate_design_separated(t, p.offset_index, spec.modes, spec.limits);
+                    b.points[j] = plan.decode(b.begin + j);
+                    index[j] = b.points[j].offset_index;
+                  }
+                  // Runs of points sharing one outer combination share leg tables.
+                  for (std::size_t j = 0; j < b.points.size();) {
+                    std::size_t e = j;
+                    while (e < b.points.size() && b.points[e].outer == b.points[j].outer) ++e;
+                    const LegTables& t = *token->tables[b.points[j].outer - token->first_outer];
+                    evaluate_designs_separated(t, std::span(index).subspan(j, e - j), spec.modes, spec.limits,
+                                               std::span(b.metrics).subspan(j, e - j));
+                    j = e;
                   }
                   if (extension) {
                     const std::size_t n = extra_columns->size();
@@ -219,14 +234,16 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 }));
     if (stats.stopped) break;
 
-    for (BestDesign& b : best.best()) {
+    // The best designs' details, one task each (fill_fields nests its own parallel loop).
+    oneapi::tbb::parallel_for(std::size_t{0}, best.best().size(), [&](std::size_t r) {
+      BestDesign& b = best.best()[r];
       const Design d = plan.design(b.point);
       const WorkingMode mode{b.metrics.mode};
       const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
       if (job.output.torque_series) evaluate_mode_direct(d, traj, mode, spec.limits, &b.series);
       if (job.output.singularity_fields) fill_fields(job, d, mode, b);
       if (extension) extension->best_detail(d, traj, b);
-    }
+    });
     sink.end_study(plan, best.best(), feasible);
   }
   if (!stats.stopped) sink.finish();

@@ -159,11 +159,30 @@ TEST(Evaluate, SeparatedRouteEqualsPerPoseRouteForEveryDesignAndMode) {
         for (std::size_t k = 0; k < 3; ++k) EXPECT_NEAR(a.rms_torque[k], b.rms_torque[k], 1e-12 * (1 + a.rms_torque[k]));
         EXPECT_NEAR(a.min_type2_margin, b.min_type2_margin, 1e-12);
       }
-      if (!std::isnan(a.min_type1_margin)) EXPECT_NEAR(a.min_type1_margin, b.min_type1_margin, 1e-12);
+      if (!std::isnan(a.min_type1_margin)) {
+        EXPECT_NEAR(a.min_type1_margin, b.min_type1_margin, 1e-12);
+      }
     }
   }
   // The grid is chosen to exercise several outcomes, not only feasible designs.
   EXPECT_GE(statuses.size(), 3u);
+}
+
+TEST(Evaluate, TiledEvaluationEqualsOneDesignAtATime) {
+  const Job job = small_job(5);
+  const StudyPlan plan(job, 0);
+  const SampledTrajectory traj = sample_trajectories(job)[0];
+  const StudySpec& spec = job.studies[0];
+  const LegTables tables(plan.design(plan.decode(0)), spec.offsets, traj, spec.modes, spec.limits, false);
+  std::vector<std::array<std::uint32_t, 3>> index;
+  for (std::uint64_t i = 0; i < plan.count(); ++i) index.push_back(plan.decode(i).offset_index);
+  std::vector<DesignMetrics> tiled(index.size());
+  evaluate_designs_separated(tables, index, spec.modes, spec.limits, tiled);
+  for (std::size_t i = 0; i < index.size(); ++i) {
+    const DesignMetrics one = evaluate_design_separated(tables, index[i], spec.modes, spec.limits);
+    expect_identical(tiled[i], one, i);
+    EXPECT_EQ(tiled[i].feasible_modes, one.feasible_modes);
+  }
 }
 
 TEST(Evaluate, OneDesignStudyEqualsCoreEvaluationAtEverySample) {

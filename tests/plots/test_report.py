@@ -11,10 +11,15 @@
 3. Every expected image exists, is a valid PNG (signature, chunk CRCs, IHDR, IEND) of the
    expected size, and is not blank (pixel statistics); index.html refers to every image and to
    nothing outside its folder.
-4. A file without the optional torque series and fields still gives a report (fewer images).
+4. A file without the optional torque series and fields, and without the names added to the
+   layout later (`/design`, the workspace datasets, `best/arcs`), still gives a report (fewer
+   images, the workspace computed by the plotting script).
 5. A failing report leaves no folder behind and leaves an earlier report untouched.
 6. The leg drawing agrees with `pkmx inspect`, the drawn workspace with the stored fields'
    NaN pattern, and the workspace area with a grid count.
+7. For the study with `workspace = true`, the maps of its best designs draw the stored exact
+   boundary (`best/arcs`) at its orientation, every sampled point of it lies on the ring
+   intersection's boundary, and the trade-off uses the stored exact areas.
 """
 
 import html.parser
@@ -56,9 +61,10 @@ EXPECTED = {
     "workspace_s2_3_p_rrr_2.png": (9.4, 7.6),
     "heatmap_s1_p_rrr_2rrr.png": (8.0, 5.0),
     "heatmap_s2_3_p_rrr.png": (11.8, 5.2),
-    "tradeoff.png": (13.0, 5.8),
+    "tradeoff.png": (18.4, 5.8),        # a third panel: the singularity-free area
 }
-# Without torque series and fields: no torque figures, one single-panel map per study.
+# Without torque series, fields and workspace datasets: no torque figures, one single-panel map
+# per study, two trade-off panels.
 REDUCED_DPI = 60
 EXPECTED_REDUCED = {
     "peaks.png": (8.0, 4.8),
@@ -75,10 +81,13 @@ EXPECTED_REDUCED = {
 # -- the documented names, read from docs/hdf5-layout.md -----------------------------------
 
 def documented_names(doc_text):
-    """{'root', 'trajectory', 'study_attr', 'design', 'best', 'axes'} -> set of names: the
-    backticked names in the first column of each table of the layout document, by section,
-    and the axis names listed under "Row order"."""
-    out = {k: set() for k in ("root", "trajectory", "study_attr", "design", "best", "axes")}
+    """{'root', 'trajectory', 'study_attr', 'design', 'workspace', 'best', 'axes',
+    'design_group', 'design_group_attr'} -> set of names: the backticked names in the first
+    column of each table of the layout document, by section, the axis names listed under
+    "Row order", the study attribute named in the prose ("the study attribute `...`"), and the
+    datasets and attributes the `/design` paragraph lists."""
+    out = {k: set() for k in ("root", "trajectory", "study_attr", "design", "workspace", "best",
+                              "axes", "design_group", "design_group_attr")}
     section = None
     for line in doc_text.splitlines():
         if line.startswith("#"):
@@ -87,11 +96,21 @@ def documented_names(doc_text):
                        "trajectory" if title == "`/trajectories`" else
                        "study_attr" if title == "`/studies`" else
                        "design" if title.startswith("Per-design datasets") else
+                       "workspace" if title.startswith("Workspace datasets") else
                        "best" if title.startswith("`/studies/<name>/best`") else None)
             continue
         if section and line.startswith("| `"):
             first = line.split("|")[1]
             out[section] |= set(re.findall(r"`([A-Za-z0-9_]+)`", first))
+    out["study_attr"] |= set(re.findall(r"study attribute `([A-Za-z0-9_]+)`", doc_text))
+    # "Datasets, one row per leg: `base` (3 x 2, m: A0_i), ... Attributes: `platform_mass`
+    # (kg), ... . A design point's own values ...": names outside the parentheses.
+    design = doc_text.split("## `/design`", 1)[1].split("\n## ", 1)[0]
+    design = re.sub(r"\([^()]*\)", "", design)
+    datasets, attributes = design.split("Datasets", 1)[1].split("Attributes:", 1)
+    out["design_group"] = set(re.findall(r"`([A-Za-z0-9_]+)`", datasets))
+    out["design_group_attr"] = set(re.findall(r"`([A-Za-z0-9_]+)`",
+                                              attributes.split(". ", 1)[0]))
     # "`trajectory`, `platform_radius`, `crank_length` (or `crank_length_1..3` when per leg),
     # `coupler_length` (or `_1..3`), `offset_1`, ...": plain names and per-leg forms.
     row_order = doc_text.split("### Row order", 1)[1].split("###", 1)[0]
@@ -108,12 +127,27 @@ def documented_names(doc_text):
     return out
 
 
-def copy_documented(src_path, dst_path, names, drop_best=(), drop_study_datasets=()):
-    """Writes dst with h5py: only documented names, values copied from src."""
+# The names the layout document gained after the plots were first written: a file without them
+# (as older pkmx versions wrote) must still give a report.
+LATER_BEST = ("arcs", "arc_count", "arcs_phi")
+
+
+def copy_documented(src_path, dst_path, names, drop_best=(), drop_study_datasets=(),
+                    drop_later=False):
+    """Writes dst with h5py: only documented names, values copied from src. drop_later: leave
+    out /design, the workspace datasets (and `extra_columns`) and best/arcs*."""
     with h5py.File(src_path, "r") as src, h5py.File(dst_path, "w") as dst:
         for k in names["root"]:
             if k in src.attrs:
                 dst.attrs[k] = src.attrs[k]
+        if not drop_later:
+            design = dst.create_group("design")
+            for k in names["design_group"]:
+                ds = design.create_dataset(k, data=src["design"][k][()])
+                if "units" in src["design"][k].attrs:
+                    ds.attrs["units"] = src["design"][k].attrs["units"]
+            for k in names["design_group_attr"]:
+                design.attrs[k] = src["design"].attrs[k]
         tr = dst.create_group("trajectories")
         tr.attrs["names"] = src["trajectories"].attrs["names"]
         for n in src["trajectories"].attrs["names"]:
@@ -126,10 +160,12 @@ def copy_documented(src_path, dst_path, names, drop_best=(), drop_study_datasets
         for n in src["studies"].attrs["names"]:
             n = n.decode()
             s, d = src["studies"][n], st.create_group(n)
-            for k in names["study_attr"]:
+            for k in names["study_attr"] - ({"extra_columns"} if drop_later else set()):
                 if k in s.attrs:
                     d.attrs[k] = s.attrs[k]
-            for k in names["design"] - set(drop_study_datasets):
+            extra = names["workspace"] & {c.decode() for c in s.attrs["extra_columns"]}
+            for k in (names["design"] | (set() if drop_later else extra)) - set(
+                    drop_study_datasets):
                 ds = d.create_dataset(k, data=s[k][()])
                 for a in ("units", "description"):
                     if a in s[k].attrs:
@@ -140,7 +176,7 @@ def copy_documented(src_path, dst_path, names, drop_best=(), drop_study_datasets
                 assert a in names["axes"], f"axis {a} not documented"
                 ax.create_dataset(a, data=s["axes"][a][()])
             b = d.create_group("best")
-            for k in names["best"] - set(drop_best):
+            for k in names["best"] - set(drop_best) - set(LATER_BEST if drop_later else ()):
                 if k in s["best"]:
                     b.create_dataset(k, data=s["best"][k][()])
 
@@ -231,6 +267,22 @@ class ReportTest(unittest.TestCase):
         self.assertIn("best_index", n["study_attr"])
         self.assertIn("offset_3", n["axes"])
         self.assertEqual(n["trajectory"], {"t", "p", "pdot", "pddot"})
+        self.assertIn("extra_columns", n["study_attr"])
+        self.assertEqual(n["workspace"], {
+            "workspace_area", "workspace_area_end", "workspace_components", "workspace_holes",
+            "singularity_free_area", "singularity_free_error"})
+        self.assertLessEqual({"arcs", "arc_count", "arcs_phi"}, n["best"])
+        self.assertEqual(n["design_group"], {"base", "rail", "offset", "stroke", "crank_length",
+                                             "coupler_length", "platform_joints"})
+        self.assertEqual(n["design_group_attr"], {"platform_mass", "platform_inertia",
+                                                  "platform_angles_deg", "gravity"})
+        # The small job's file holds them (3(P)RRR has `workspace = true`).
+        with h5py.File(self.h5, "r") as f:
+            g = f["studies"]["3(P)RRR"]
+            self.assertEqual({c.decode() for c in g.attrs["extra_columns"]}, n["workspace"])
+            self.assertLessEqual(n["workspace"] | {"arcs", "arc_count", "arcs_phi"},
+                                 set(g) | set(g["best"]))
+            self.assertEqual(len(f["studies"]["3RRR"].attrs["extra_columns"]), 0)
 
     def test_code_whitelists_only_documented(self):
         sys.path.insert(0, str(SOURCE / "scripts"))
@@ -240,8 +292,11 @@ class ReportTest(unittest.TestCase):
         self.assertLessEqual(layout.TRAJECTORY_DATASETS, n["trajectory"])
         self.assertLessEqual(layout.STUDY_ATTRS, n["study_attr"])
         self.assertLessEqual(layout.DESIGN_DATASETS, n["design"])
+        self.assertLessEqual(layout.WORKSPACE_DATASETS, n["workspace"])
         self.assertLessEqual(layout.BEST_DATASETS, n["best"])
         self.assertLessEqual(layout.AXIS_NAMES, n["axes"])
+        self.assertLessEqual(layout.DESIGN_GROUP_DATASETS, n["design_group"])
+        self.assertLessEqual(layout.DESIGN_GROUP_ATTRS, n["design_group_attr"])
 
     # -- the report from the documented-names file ------------------------------------------
     def check_images(self, folder, expected, dpi):
@@ -291,6 +346,23 @@ class ReportTest(unittest.TestCase):
                 self.assertIn(f"{int(g.attrs['feasible_count'])} / {int(g.attrs['count'])}",
                               text)
         self.assertIn("<td>10.55</td>", text)       # reference_max_torque of 3RRR
+        # Workspace sources in the captions: 3(P)RRR (workspace = true) draws its stored exact
+        # boundary at phi = 0 (the trajectory start) and the ring intersection at 0.735; the
+        # other studies the ring intersection only. The trade-off uses its exact areas.
+        captions = dict(re.findall(r"<img src='([^']+)'.*?<figcaption>(.*?)</figcaption>", text))
+        for k in (1, 2):
+            caption = captions[f"workspace_s2_3_p_rrr_{k}.png"]
+            self.assertIn("at \u03c6 = 0 rad, the exact CGAL boundary stored by pkmx "
+                          "(best/arcs)", caption)
+            self.assertIn("at \u03c6 = 0.735 rad, the intersection of the legs", caption)
+        for name in ("workspace_s0_3rrr_1.png", "workspace_s1_p_rrr_2rrr_1.png"):
+            self.assertNotIn("exact CGAL", captions[name])
+            self.assertIn("computed by the plotting script", captions[name])
+        self.assertIn("for 3(P)RRR, the exact CGAL area stored by pkmx (workspace_area)",
+                      captions["tradeoff.png"])
+        self.assertIn("for 3RRR, (P)RRR+2RRR, the constant-orientation ring intersection",
+                      captions["tradeoff.png"])
+        self.assertIn("singularity_free_area", captions["tradeoff.png"])
         self.assertIn("not the exact CGAL boundary", text)
         self.assertTrue((self.report / ".pkmx-report").is_file())
         leftovers = [p.name for p in self.report.parent.iterdir() if p.name != "report"]
@@ -301,7 +373,8 @@ class ReportTest(unittest.TestCase):
         h5 = self.tmp / "reduced.h5"
         copy_documented(self.h5, h5, self.names,
                         drop_best=("tau", "t", "samples", "field_x", "field_y", "field_phi",
-                                   "det_Jp", "type1_margin", "type2_margin"))
+                                   "det_Jp", "type1_margin", "type2_margin"),
+                        drop_later=True)
         with h5py.File(h5, "a") as f:
             for n in f["studies"]:
                 f["studies"][n].attrs.pop("reference_max_torque", None)
@@ -311,6 +384,15 @@ class ReportTest(unittest.TestCase):
         text = self.check_html(out, EXPECTED_REDUCED)
         self.assertIn("No torque series stored", text)
         self.assertIn("No singularity fields stored", text)
+        # Without /design, workspace datasets and arcs: the geometry from the job text, every
+        # boundary and area computed by the plotting script, and the captions say so.
+        self.assertNotIn("exact CGAL", text)
+        self.assertEqual(text.count("computed by the plotting script, not the exact CGAL "
+                                    "boundary"), 3)
+        self.assertIn("not the CGAL area", text)
+        r = run([PY, str(SOURCE / "scripts" / "plot"), "info", str(h5)])
+        self.assertIn("geometry: the embedded job text", r.stdout)
+        self.assertNotIn("workspace metrics", r.stdout)
 
     # -- atomic output ------------------------------------------------------------------------
     def assert_no_leftovers(self, parent, allowed):
@@ -361,6 +443,9 @@ class ReportTest(unittest.TestCase):
         self.assertIn("<svg", head)
         r = run([PY, str(SOURCE / "scripts" / "plot"), "info", str(self.doc_h5)])
         self.assertIn("3(P)RRR", r.stdout)
+        self.assertIn("geometry: /design", r.stdout)
+        self.assertIn("workspace metrics (workspace_area, ", r.stdout)
+        self.assertIn("exact boundary arcs at phi 0, 0", r.stdout)
         r = run([PY, str(SOURCE / "scripts" / "plot"), "workspace", str(self.doc_h5),
                  "--study", "nope", "-o", str(self.tmp / "x.png")], check=False)
         self.assertEqual(r.returncode, 2)
@@ -406,7 +491,8 @@ class ReportTest(unittest.TestCase):
             grid_area = d.reachable(0.0, X, Y).sum() * (g[1] - g[0]) ** 2
             area = workspace.ring_intersection_area(ctx.geometry, study, 0.0)[study.best_rows[0]]
             self.assertAlmostEqual(area, grid_area, delta=0.005 * grid_area)
-            outline = workspace.outline(d, 0.0)
+            outline = workspace.outline(d, 0.0)      # no study given: the ring computation
+            self.assertFalse(outline.exact)
             pts = np.vstack(outline.polylines)
             centres, inner, outer = d.annuli(0.0)
             dist = np.hypot(pts[:, None, 0] - centres[None, :, 0],
@@ -414,6 +500,93 @@ class ReportTest(unittest.TestCase):
             on_circle = np.min(np.minimum(np.abs(dist - outer), np.abs(dist - inner)), axis=1)
             self.assertLess(on_circle.max(), 1e-9)
             self.assertTrue(np.all((dist >= inner - 1e-9) & (dist <= outer + 1e-9)))
+
+    def test_geometry_from_design_group(self):
+        sys.path.insert(0, str(SOURCE / "scripts"))
+        from pkmxplot import layout, model
+        with layout.Results(self.doc_h5) as res:
+            a = model.BaseGeometry.from_results(res)
+            b = model.BaseGeometry.from_job(res.job)
+            self.assertIsNone(a.platform_radius)          # from /design, not the job text
+        for key in ("base0_A", "rail_u", "stroke", "platform_angles"):
+            np.testing.assert_allclose(getattr(a, key), getattr(b, key), atol=1e-15)
+        for radius in (np.nan, 0.3):
+            np.testing.assert_allclose(a.joints(radius), b.joints(radius), atol=1e-15)
+
+    # -- the stored exact workspace (3(P)RRR has `workspace = true`) --------------------------
+    def test_exact_arcs_outline_agrees_with_rings(self):
+        sys.path.insert(0, str(SOURCE / "scripts"))
+        from pkmxplot import figures, layout, workspace
+        with layout.Results(self.doc_h5) as res:
+            ctx = figures.Context(res)
+            study = res.study("3(P)RRR")
+            self.assertTrue(study.has_arcs)
+            for other in ("3RRR", "(P)RRR+2RRR"):
+                self.assertFalse(res.study(other).has_arcs)
+            self.assertFalse(res.study("3RRR").has_data("workspace_area"))
+            area = study.data("workspace_area")
+            for k, row in enumerate(study.best_rows):
+                d = ctx.design(study, row)
+                arcs, phi = study.arcs(k)
+                self.assertEqual(phi, float(ctx.start_pose(d)[2]))
+                self.assertGreater(len(arcs), 0)
+                # The map's panels: the exact outline at arcs_phi, the ring one elsewhere;
+                # only for the study's stored best design k.
+                phis, outlines = figures.map_outlines(ctx, study, k)
+                self.assertEqual(phis, [0.0, 0.735])
+                self.assertEqual([o.exact for o in outlines], [True, False])
+                exact = outlines[0]
+                self.assertIn("exact CGAL boundary", exact.source)
+                self.assertTrue(exact.closed)
+                self.assertFalse(workspace.outline(d, phi + 1e-9, study, k).exact)
+                self.assertFalse(workspace.outline(d, phi).exact)
+                self.assertTrue(workspace.outline(d, phi + 1e-13, study, k).exact)
+                # Every sampled point lies on the ring intersection's boundary: inside every
+                # annulus and on one of the bounding circles, within 1e-6 m.
+                pts = np.vstack(exact.polylines)
+                self.assertGreater(len(pts), 100)
+                centres, inner, outer = d.annuli(phi)
+                dist = np.hypot(pts[:, None, 0] - centres[None, :, 0],
+                                pts[:, None, 1] - centres[None, :, 1])
+                self.assertTrue(np.all((dist >= inner - 1e-6) & (dist <= outer + 1e-6)))
+                on_circle = np.min(np.minimum(np.abs(dist - outer), np.abs(dist - inner)), axis=1)
+                self.assertLess(on_circle.max(), 1e-6)
+                # ... and, conversely, every point of the ring computation's boundary lies on
+                # one of the stored arcs (on its circle, within its signed sweep).
+                ring = np.vstack(workspace.ring_intersection_outline(
+                    workspace.OutlineRequest(d, phi)).polylines)
+                covered = np.zeros(len(ring), bool)
+                for cx, cy, r, a0, a1 in arcs:
+                    on = np.abs(np.hypot(ring[:, 0] - cx, ring[:, 1] - cy) - r) < 1e-6
+                    ang = np.arctan2(ring[:, 1] - cy, ring[:, 0] - cx)
+                    lo, hi = min(a0, a1), max(a0, a1)
+                    rel = np.mod(ang - lo + 1e-9, 2 * np.pi) - 1e-9
+                    covered |= on & (rel <= hi - lo + 1e-9)
+                self.assertTrue(covered.all(), f"{np.count_nonzero(~covered)} ring points off "
+                                               "the stored arcs")
+                # Green's theorem over the arcs with their signed sweeps gives the stored
+                # exact area (docs/workspace.md, "Area formula").
+                green = 0.0
+                for cx, cy, r, a0, a1 in arcs:
+                    x0, y0 = cx + r * np.cos(a0), cy + r * np.sin(a0)
+                    x1, y1 = cx + r * np.cos(a1), cy + r * np.sin(a1)
+                    s = a1 - a0
+                    green += 0.5 * (x0 * y1 - x1 * y0) + 0.5 * r * r * (s - np.sin(s))
+                self.assertAlmostEqual(green, area[row], delta=1e-9)
+            # The trade-off: exact areas for 3(P)RRR, within the scanline estimate's accuracy
+            # of the ring computation; ring areas for the others.
+            metrics = figures.tradeoff_metrics(ctx)
+            areas, free = metrics["3(P)RRR"]
+            self.assertTrue(areas.exact)
+            np.testing.assert_array_equal(areas.values, area)
+            ring = workspace.ring_intersection_area(ctx.geometry, study, 0.0)
+            np.testing.assert_allclose(ring, area, rtol=1e-3)
+            np.testing.assert_array_equal(free[0], study.data("singularity_free_area"))
+            for other in ("3RRR", "(P)RRR+2RRR"):
+                self.assertFalse(metrics[other][0].exact)
+                self.assertIsNone(metrics[other][1])
+            # At another orientation the stored areas do not apply.
+            self.assertFalse(figures.tradeoff_metrics(ctx, 0.3)["3(P)RRR"][0].exact)
 
 
 def main():
