@@ -776,9 +776,8 @@ def tradeoff_note(ctx, phi=None, metrics=None):
     note = f"Workspace area at {area_orientation(ctx, phi)}: " + "; ".join(parts) + "."
     free = [name for name, (_, f) in metrics.items() if f is not None]
     if free:
-        note += (f" Singularity-free area (the part of the start-orientation workspace connected "
-                 f"to the trajectory start, margins at or above the study's limits): "
-                 f"{workspace.FREE_AREA_SOURCE}, stored for {_names(free)}"
+        note += (f" Singularity-free area: {workspace.FREE_AREA_SOURCE}, stored for "
+                 f"{_names(free)}"
                  + (" only" if len(free) < len(metrics) else "")
                  + "; bars: the error bound on the non-dominated designs.")
     return note
@@ -793,8 +792,10 @@ def tradeoff(ctx, phi=None):
     metrics = tradeoff_metrics(ctx, phi)
     with_free = any(f is not None for _, f in metrics.values())
     npanel = 3 if with_free else 2
-    fig = style.figure(18.4 if with_free else 13.0, 5.8)
-    gs = fig.add_gridspec(2, npanel, height_ratios=[5.0, 0.8])
+    # A third panel, and a longer note under the legend, when some study stores the
+    # singularity-free area.
+    fig = style.figure(18.4, 6.0) if with_free else style.figure(13.0, 5.8)
+    gs = fig.add_gridspec(2, npanel, height_ratios=[5.0, 1.0 if with_free else 0.8])
     axes = [fig.add_subplot(gs[0, c]) for c in range(npanel)]
     # The torque axis spans the feasible designs (and infeasible ones near them); infeasible
     # designs far above, typically near a singularity, are drawn on the top edge.

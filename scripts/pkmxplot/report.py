@@ -245,9 +245,11 @@ def plan(ctx):
     free = any(f is not None for _, f in metrics.values())
     add("tradeoffs", "tradeoff", "tradeoff",
         "Every design of every study: peak torque against constant-orientation workspace "
-        "area, against the smallest Type II margin along the trajectory"
-        + (" and against the singularity-free area around the trajectory start" if free
-           else "")
+        "area" + (", " if free else " and ") + "against the smallest Type II margin along "
+        "the trajectory" + (" and against the singularity-free area around the trajectory "
+                            "start (the part of the start-orientation workspace connected to "
+                            "the trajectory's start where both margins are at or above the "
+                            "study's limits, in the kept mode)" if free else "")
         + ". Ringed and joined: each study's non-dominated feasible designs; star: the best "
         f"design. {_e(figures.tradeoff_note(ctx, None, metrics))}")
     return out

@@ -57,11 +57,11 @@ EXPECTED = {
     "workspace_s0_3rrr_1.png": (9.4, 7.6),
     "workspace_s1_p_rrr_2rrr_1.png": (9.4, 7.6),
     "workspace_s1_p_rrr_2rrr_2.png": (9.4, 7.6),
-    "workspace_s2_3_p_rrr_1.png": (9.4, 7.6),
-    "workspace_s2_3_p_rrr_2.png": (9.4, 7.6),
+    "workspace_s2_3_p_rrr_1.png": (9.4, 7.8),      # a longer note: two boundary sources
+    "workspace_s2_3_p_rrr_2.png": (9.4, 7.8),
     "heatmap_s1_p_rrr_2rrr.png": (8.0, 5.0),
     "heatmap_s2_3_p_rrr.png": (11.8, 5.2),
-    "tradeoff.png": (18.4, 5.8),        # a third panel: the singularity-free area
+    "tradeoff.png": (18.4, 6.0),        # a third panel: the singularity-free area
 }
 # Without torque series, fields and workspace datasets: no torque figures, one single-panel map
 # per study, two trade-off panels.
@@ -216,6 +216,11 @@ def pixel_stats(path):
     return float(img.std()), float(nonwhite), colours
 
 
+def figure_captions(text):
+    """{image file: its figcaption's HTML} of a report page."""
+    return dict(re.findall(r"<img src='([^']+)'.*?<figcaption>(.*?)</figcaption>", text))
+
+
 class _Links(html.parser.HTMLParser):
     def __init__(self):
         super().__init__()
@@ -349,14 +354,14 @@ class ReportTest(unittest.TestCase):
         # Workspace sources in the captions: 3(P)RRR (workspace = true) draws its stored exact
         # boundary at phi = 0 (the trajectory start) and the ring intersection at 0.735; the
         # other studies the ring intersection only. The trade-off uses its exact areas.
-        captions = dict(re.findall(r"<img src='([^']+)'.*?<figcaption>(.*?)</figcaption>", text))
+        captions = figure_captions(text)
         for k in (1, 2):
             caption = captions[f"workspace_s2_3_p_rrr_{k}.png"]
             self.assertIn("at \u03c6 = 0 rad, the exact CGAL boundary stored by pkmx "
                           "(best/arcs)", caption)
             self.assertIn("at \u03c6 = 0.735 rad, the intersection of the legs", caption)
         for name in ("workspace_s0_3rrr_1.png", "workspace_s1_p_rrr_2rrr_1.png"):
-            self.assertNotIn("exact CGAL", captions[name])
+            self.assertNotIn("stored by pkmx", captions[name])
             self.assertIn("computed by the plotting script", captions[name])
         self.assertIn("for 3(P)RRR, the exact CGAL area stored by pkmx (workspace_area)",
                       captions["tradeoff.png"])
@@ -386,10 +391,13 @@ class ReportTest(unittest.TestCase):
         self.assertIn("No singularity fields stored", text)
         # Without /design, workspace datasets and arcs: the geometry from the job text, every
         # boundary and area computed by the plotting script, and the captions say so.
-        self.assertNotIn("exact CGAL", text)
-        self.assertEqual(text.count("computed by the plotting script, not the exact CGAL "
-                                    "boundary"), 3)
-        self.assertIn("not the CGAL area", text)
+        self.assertNotIn("stored by pkmx", text)
+        captions = figure_captions(text)
+        for name in ("workspace_s0_3rrr_1.png", "workspace_s1_p_rrr_2rrr_1.png",
+                     "workspace_s2_3_p_rrr_1.png"):
+            self.assertIn("computed by the plotting script, not the exact CGAL boundary",
+                          captions[name])
+        self.assertIn("not the CGAL area", captions["tradeoff.png"])
         r = run([PY, str(SOURCE / "scripts" / "plot"), "info", str(h5)])
         self.assertIn("geometry: the embedded job text", r.stdout)
         self.assertNotIn("workspace metrics", r.stdout)
