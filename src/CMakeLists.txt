@@ -11,13 +11,20 @@ add_library(pkmx_core
 target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_warnings pkmx_arch)
 
+# pkmx_toml: how TOML values read in error messages, shared by every job-file reader.
+add_library(pkmx_toml
+  job/toml_text.cpp
+)
+target_include_directories(pkmx_toml PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_toml PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_warnings)
+
 # pkmx_job: the job model and its TOML parser.
 add_library(pkmx_job
   job/parse.cpp
   job/hash.cpp
 )
 target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE pkmx_machine PkgConfig::TOMLPLUSPLUS pkmx_warnings)
+target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE pkmx_machine pkmx_toml PkgConfig::TOMLPLUSPLUS pkmx_warnings)
 
 
 # pkmx_engine: sweep enumeration, per-design evaluation, the oneTBB batch pipeline.

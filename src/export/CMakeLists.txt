@@ -4,7 +4,7 @@ add_library(pkmx_machine
   machine_limits.cpp
 )
 target_include_directories(pkmx_machine PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(pkmx_machine PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_warnings)
+target_link_libraries(pkmx_machine PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_toml pkmx_warnings)
 
 # pkmx_export: the machine-config emitter behind `pkmx export` (export/export.hpp).
 add_library(pkmx_export

@@ -1,5 +1,7 @@
 #include "export/machine_limits.hpp"
 
+#include "job/toml_text.hpp"
+
 #include <charconv>
 #include <cmath>
 #include <vector>
@@ -19,29 +21,7 @@ std::string join_keys() {
   return out;
 }
 
-// The value as the job parser shows it: numbers as written, strings in quotes, others by kind.
-std::string describe(const toml::node& node) {
-  switch (node.type()) {
-    case toml::node_type::integer: return std::to_string(node.as_integer()->get());
-    case toml::node_type::floating_point: {
-      char buf[64];
-      const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, node.as_floating_point()->get());
-      return std::string(buf, end);
-    }
-    case toml::node_type::boolean: return node.as_boolean()->get() ? "true" : "false";
-    case toml::node_type::string: return "the string \"" + node.as_string()->get() + "\"";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: {
-      const std::size_t n = node.as_array()->size();
-      if (n == 0) return "an empty array";
-      return "an array of " + std::to_string(n) + (n == 1 ? " element" : " elements");
-    }
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    default: return "nothing";
-  }
-}
+using toml_text::describe;
 
 std::string join(std::string_view path, std::string_view key) { return std::string(path) + "." + std::string(key); }
 

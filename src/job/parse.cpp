@@ -24,12 +24,18 @@
 #include <vector>
 
 #include "job/job.hpp"
+#include "job/toml_text.hpp"
 
 #include "export/machine_limits.hpp"
 
 namespace pkmx {
 
 namespace {
+
+using toml_text::describe;
+using toml_text::format_float;
+using toml_text::format_number;
+using toml_text::in_quotes;
 
 // Slack for offsets that sit exactly on the end of the stroke after decimal rounding.
 constexpr double kStrokeTolerance = 1e-12;
@@ -65,50 +71,8 @@ std::string one_line(std::string_view text) {
   return out;
 }
 
-// Shortest text that reads back as the same double, so messages show what the file said.
-std::string format_number(double x) {
-  if (std::isnan(x)) return "nan";
-  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
-  char buf[64];
-  const auto result = std::to_chars(buf, buf + sizeof buf, x);
-  return std::string(buf, result.ptr);
-}
-
-// A TOML float keeps a visible fraction so "expected an integer, got 1.0" does not read "got 1".
-std::string format_float(double x) {
-  std::string text = format_number(x);
-  if (std::isfinite(x) && text.find_first_of(".e") == std::string::npos) text += ".0";
-  return text;
-}
-
-std::string in_quotes(std::string_view text) {
-  constexpr std::size_t kMax = 60;
-  if (text.size() <= kMax) return "\"" + std::string(text) + "\"";
-  return "\"" + std::string(text.substr(0, kMax)) + "...\"";
-}
-
 std::string format_pose(const Pose& p) {
   return "[" + format_number(p.x()) + ", " + format_number(p.y()) + ", " + format_number(p.z()) + "]";
-}
-
-// What a node is, for the "got ..." part: scalars by value, containers by kind.
-std::string describe(const toml::node& node) {
-  switch (node.type()) {
-    case toml::node_type::integer: return std::to_string(node.as_integer()->get());
-    case toml::node_type::floating_point: return format_float(node.as_floating_point()->get());
-    case toml::node_type::boolean: return node.as_boolean()->get() ? "true" : "false";
-    case toml::node_type::string: return "the string " + in_quotes(node.as_string()->get());
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: {
-      const std::size_t n = node.as_array()->size();
-      if (n == 0) return "an empty array";
-      return "an array of " + std::to_string(n) + (n == 1 ? " element" : " elements");
-    }
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    default: return "nothing";
-  }
 }
 
 std::string join_path(const std::string& parent, std::string_view key) {
