@@ -227,7 +227,24 @@ int dry_run(const Job& job) {
     eval_cost = std::chrono::duration<double>(t2 - t1).count() /
                 std::max<double>(1, static_cast<double>(n) * plan.spec().modes.size() * traj.size());
   }
-  const double seconds = leg_samples_total * leg_cost + static_cast<double>(mode_samples) * eval_cost;
+  // Studies with exact workspace metrics: time a few calls of the extension on their first design.
+  double workspace_seconds = 0.0;
+  const WorkspaceExtension workspace;
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
+    const StudyPlan plan(job, s);
+    if (!workspace.enabled(plan.spec()) || plan.count() == 0) continue;
+    const DesignPoint p0 = plan.decode(0);
+    std::vector<double> out(workspace.columns().size());
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < 3; ++k) {
+      workspace.evaluate(plan.design(p0), trajs[static_cast<std::size_t>(p0.trajectory)], plan.spec(), DesignMetrics{},
+                         out.data());
+    }
+    workspace_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 3.0 * static_cast<double>(plan.count());
+  }
+  const double seconds =
+      leg_samples_total * leg_cost + static_cast<double>(mode_samples) * eval_cost + workspace_seconds;
   const int cores = oneapi::tbb::info::default_concurrency();
   std::printf("total: %llu design points, %llu pose evaluations\n", static_cast<unsigned long long>(total),
               static_cast<unsigned long long>(mode_samples));
