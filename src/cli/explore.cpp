@@ -338,7 +338,7 @@ Runner add_explore(CLI::App& app) {
   sub->add_option("--threads", o->threads, "Worker threads (default: all cores); results do not depend on it");
   sub->add_flag("--dry-run", o->dry_run, "Print the design-point count and time and size estimates, evaluate nothing");
   sub->add_flag("-q,--quiet", o->quiet, "No progress bar and no closing throughput line");
-  sub->add_option("--block", o->block, "Design points per block and HDF5 chunk (default 4096)")
+  sub->add_option("--block", o->block, "HDF5 chunk rows and the largest evaluation block, in design points (default 4096)")
       ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 24));
   sub->add_option("--deflate", o->deflate, "Compression level 0..9 (default 1)")->check(CLI::Range(0, 9));
   sub->add_option("--shard", o->shard,
