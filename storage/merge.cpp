@@ -62,10 +62,12 @@ std::vector<DesignMetrics> read_metrics(const h5::Group& g, hsize_t first, hsize
   return m;
 }
 
-// The best designs a shard stored, with their series and fields.
-std::vector<BestDesign> read_best(const h5::Group& g, const StudyPlan& plan, std::uint64_t first_index) {
+// The detailed designs a shard stored in group `name` (best/ or selected/), with their series,
+// fields and arcs.
+std::vector<BestDesign> read_details(const h5::Group& g, const char* name, const StudyPlan& plan,
+                                     std::uint64_t first_index) {
   std::vector<BestDesign> out;
-  const h5::Group b = g.open_group("best");
+  const h5::Group b = g.open_group(name);
   const auto index = b.open_dataset("index").read_all<std::int64_t>();
   const bool series = b.exists("tau");
   const bool fields = b.exists("det_Jp");
@@ -157,7 +159,7 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
   for (std::size_t s = 0; s < job.studies.size(); ++s) {
     const StudyPlan& plan = plans[s];
     std::vector<BestDesign> candidates;
-    std::uint64_t feasible = 0;
+    StudyEnd done;
     // Extra metric columns as the shards recorded them (all shards of a job have the same).
     std::vector<ExtraColumn> extra;
     {
@@ -178,7 +180,7 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
         b.begin = at;
         b.metrics = read_metrics(g, at - p.begin, end - at);
         for (std::uint64_t i = at; i < end; ++i) b.points.push_back(plan.decode(i));
-        for (const DesignMetrics& m : b.metrics) feasible += m.feasible() ? 1 : 0;
+        for (const DesignMetrics& m : b.metrics) done.feasible += m.feasible() ? 1 : 0;
         if (!extra.empty()) {
           b.extra_columns = &extra;
           b.extra.resize(b.metrics.size() * extra.size());
@@ -190,14 +192,17 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
         writer.write(b);
         at = end;
       }
-      for (BestDesign& d : read_best(g, plan, p.begin)) candidates.push_back(std::move(d));
+      for (BestDesign& d : read_details(g, "best", plan, p.begin)) candidates.push_back(std::move(d));
+      // Shards come in index order, so their selected designs do too.
+      for (BestDesign& d : read_details(g, "selected", plan, p.begin)) done.selected.push_back(std::move(d));
     }
     std::stable_sort(candidates.begin(), candidates.end(), [](const BestDesign& a, const BestDesign& b) {
       return a.metrics.peak_torque != b.metrics.peak_torque ? a.metrics.peak_torque < b.metrics.peak_torque
                                                             : a.index < b.index;
     });
     if (candidates.size() > static_cast<std::size_t>(job.output.best_k)) candidates.resize(static_cast<std::size_t>(job.output.best_k));
-    writer.end_study(plan, candidates, feasible);
+    done.best = std::move(candidates);
+    writer.end_study(plan, done);
   }
   writer.finish();
   writer.commit();

@@ -273,27 +273,22 @@ void ResultsWriter::write(const ResultBlock& b) {
   }
 }
 
-void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) {
-  Impl& m = *impl_;
-  if (!m.study) {
-    // A study with no design points still gets its (empty) group.
-    ResultBlock empty;
-    empty.study = plan.study_index();
-    empty.begin = m.range(empty.study).begin;
-    write(empty);
-  }
-  h5::Group& g = *m.study;
-  g.write_attribute("feasible_count", static_cast<std::int64_t>(feasible));
-  g.write_attribute("best_index", best.empty() ? std::int64_t{-1} : static_cast<std::int64_t>(best.front().index));
-  h5::Group bg = g.create_group("best");
+namespace {
+
+// A group of per-design details (the best designs, or the study's selected `details`): their
+// indices, torque series, singularity fields and workspace arcs, as the job asks.
+void write_details(h5::Group& parent, const char* name, const std::vector<BestDesign>& best, const char* what,
+                   const Job* job_ptr, const std::vector<SampledTrajectory>& trajectories, std::size_t extra_count,
+                   int deflate) {
+  h5::Group bg = parent.create_group(name);
   const hsize_t k = best.size();
   std::vector<std::int64_t> index;
   for (const BestDesign& b : best) index.push_back(static_cast<std::int64_t>(b.index));
   h5::Dataset ids = bg.create_dataset<std::int64_t>("index", {k}, std::max<hsize_t>(1, k), 0);
   ids.write_all(index);
   ids.write_attribute("units", std::string_view("1"));
-  ids.write_attribute("description", std::string_view("design-point indices of the best designs, best first"));
-  const Job& job = *m.job;
+  ids.write_attribute("description", std::string_view(what));
+  const Job& job = *job_ptr;
   if (job.output.torque_series && k > 0) {
     std::size_t s_max = 0;
     for (const BestDesign& b : best) s_max = std::max(s_max, b.series.tau.size());
@@ -301,18 +296,18 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     std::vector<std::int32_t> count;
     for (std::size_t r = 0; r < k; ++r) {
       const BestDesign& b = best[r];
-      const SampledTrajectory& traj = (*m.trajectories)[static_cast<std::size_t>(b.point.trajectory)];
+      const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
       for (std::size_t s = 0; s < b.series.tau.size(); ++s) {
         for (int c = 0; c < 3; ++c) tau[(r * s_max + s) * 3 + static_cast<std::size_t>(c)] = b.series.tau[s](c);
         t[r * s_max + s] = traj.t[s];
       }
       count.push_back(static_cast<std::int32_t>(b.series.tau.size()));
     }
-    h5::Dataset ds = bg.create_dataset<double>("tau", {k, s_max, 3}, 1, m.deflate);
+    h5::Dataset ds = bg.create_dataset<double>("tau", {k, s_max, 3}, 1, deflate);
     ds.write_all(tau);
     ds.write_attribute("units", std::string_view("N m"));
     ds.write_attribute("description", std::string_view("motor torques per best design and sample, NaN-padded"));
-    h5::Dataset ts = bg.create_dataset<double>("t", {k, s_max}, 1, m.deflate);
+    h5::Dataset ts = bg.create_dataset<double>("t", {k, s_max}, 1, deflate);
     ts.write_all(t);
     ts.write_attribute("units", std::string_view("s"));
     ts.write_attribute("description", std::string_view("sample times per best design, NaN-padded"));
@@ -323,7 +318,7 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
   }
   std::size_t max_arcs = 0;
   for (const BestDesign& b : best) max_arcs = std::max(max_arcs, b.arcs.size() / 5);
-  if (m.extra_count > 0 && k > 0) {
+  if (extra_count > 0 && k > 0) {
     std::vector<double> arcs(k * std::max<std::size_t>(max_arcs, 1) * 5, std::nan(""));
     std::vector<std::int32_t> counts;
     std::vector<double> phis;
@@ -332,7 +327,7 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
       counts.push_back(static_cast<std::int32_t>(best[r].arcs.size() / 5));
       phis.push_back(best[r].arcs_phi);
     }
-    h5::Dataset ds = bg.create_dataset<double>("arcs", {k, std::max<hsize_t>(max_arcs, 1), 5}, 1, m.deflate);
+    h5::Dataset ds = bg.create_dataset<double>("arcs", {k, std::max<hsize_t>(max_arcs, 1), 5}, 1, deflate);
     ds.write_all(arcs);
     ds.write_attribute("units", std::string_view("m, m, m, rad, rad"));
     ds.write_attribute("description",
@@ -359,10 +354,10 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     h5::Dataset ap = bg.create_dataset<double>("field_phi", {nphi}, std::max<hsize_t>(1, nphi), 0);
     ap.write_all(job.output.field_phi);
     ap.write_attribute("units", std::string_view("rad"));
-    auto field = [&](const char* name, std::vector<double> BestDesign::*member, const char* units) {
+    auto field = [&](const char* dataset, std::vector<double> BestDesign::*member, const char* units) {
       std::vector<double> all;
       for (const BestDesign& b : best) all.insert(all.end(), (b.*member).begin(), (b.*member).end());
-      h5::Dataset ds = bg.create_dataset<double>(name, {k, nphi, n, n}, 1, m.deflate);
+      h5::Dataset ds = bg.create_dataset<double>(dataset, {k, nphi, n, n}, 1, deflate);
       ds.write_all(all);
       ds.write_attribute("units", std::string_view(units));
       ds.write_attribute("description", std::string_view("[best][phi][y][x] in the kept mode; NaN where unreachable"));
@@ -371,6 +366,27 @@ void ResultsWriter::end_study(const StudyPlan& plan, const std::vector<BestDesig
     field("type1_margin", &BestDesign::field_type1, "1");
     field("type2_margin", &BestDesign::field_type2, "1");
   }
+}
+
+}  // namespace
+
+void ResultsWriter::end_study(const StudyPlan& plan, const StudyEnd& end) {
+  Impl& m = *impl_;
+  if (!m.study) {
+    // A study with no design points still gets its (empty) group.
+    ResultBlock empty;
+    empty.study = plan.study_index();
+    empty.begin = m.range(empty.study).begin;
+    write(empty);
+  }
+  h5::Group& g = *m.study;
+  g.write_attribute("feasible_count", static_cast<std::int64_t>(end.feasible));
+  g.write_attribute("best_index",
+                    end.best.empty() ? std::int64_t{-1} : static_cast<std::int64_t>(end.best.front().index));
+  write_details(g, "best", end.best, "design-point indices of the best designs, best first", m.job, *m.trajectories,
+                m.extra_count, m.deflate);
+  write_details(g, "selected", end.selected, "design-point indices of the study's `details`, in index order", m.job,
+                *m.trajectories, m.extra_count, m.deflate);
   m.columns.clear();
   m.study.reset();
 }

@@ -30,7 +30,7 @@ class ResultsWriter : public ResultSink {
   void begin(const Job& job, const std::vector<StudyPlan>& plans,
              const std::vector<SampledTrajectory>& trajectories) override;
   void write(const ResultBlock& block) override;
-  void end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) override;
+  void end_study(const StudyPlan& plan, const StudyEnd& end) override;
   void finish() override;
   /// Closes, fsyncs and renames the partial file into place. Call after finish().
   void commit();

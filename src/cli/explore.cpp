@@ -109,8 +109,8 @@ class CheckpointingSink : public ResultSink {
     }
     log_->append(b);
   }
-  void end_study(const StudyPlan& p, const std::vector<BestDesign>& best, std::uint64_t feasible) override {
-    writer_.end_study(p, best, feasible);
+  void end_study(const StudyPlan& p, const StudyEnd& end) override {
+    writer_.end_study(p, end);
   }
   void finish() override { writer_.finish(); }
   void sync() {

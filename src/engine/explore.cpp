@@ -138,6 +138,9 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     };
     BestTracker best(static_cast<std::size_t>(job.output.best_k));
     std::uint64_t feasible = 0;
+    // Rows whose details the study asks for (sorted); their metrics are kept as they pass.
+    std::vector<BestDesign> selected;
+    const std::vector<std::uint64_t>& wanted = spec.detail_indices;
     const DesignExtension* extension =
         options.extension && options.extension->enabled(spec) ? options.extension : nullptr;
     const std::vector<ExtraColumn>* extra_columns = extension ? &extension->columns() : nullptr;
@@ -147,6 +150,16 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
       for (std::size_t j = 0; j < b.points.size(); ++j) {
         best.offer(b.points[j], b.metrics[j]);
         if (b.metrics[j].feasible()) ++feasible;
+      }
+      if (!b.points.empty()) {
+        auto it = std::lower_bound(wanted.begin(), wanted.end(), b.begin);
+        for (; it != wanted.end() && *it < b.begin + b.points.size(); ++it) {
+          BestDesign d;
+          d.index = *it;
+          d.point = b.points[*it - b.begin];
+          d.metrics = b.metrics[*it - b.begin];
+          selected.push_back(std::move(d));
+        }
       }
       done += b.points.size();
       if (options.progress) options.progress(done, total);
@@ -234,9 +247,17 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 }));
     if (stats.stopped) break;
 
-    // The best designs' details, one task each (fill_fields nests its own parallel loop).
-    oneapi::tbb::parallel_for(std::size_t{0}, best.best().size(), [&](std::size_t r) {
-      BestDesign& b = best.best()[r];
+    // The best and the selected designs' details, one task each (fill_fields nests its own
+    // parallel loop).
+    StudyEnd end;
+    end.best = std::move(best.best());
+    end.selected = std::move(selected);
+    end.feasible = feasible;
+    std::vector<BestDesign*> detailed;
+    for (BestDesign& b : end.best) detailed.push_back(&b);
+    for (BestDesign& b : end.selected) detailed.push_back(&b);
+    oneapi::tbb::parallel_for(std::size_t{0}, detailed.size(), [&](std::size_t r) {
+      BestDesign& b = *detailed[r];
       const Design d = plan.design(b.point);
       const WorkingMode mode{b.metrics.mode};
       const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
@@ -244,7 +265,7 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
       if (job.output.singularity_fields) fill_fields(job, d, mode, b);
       if (extension) extension->best_detail(d, traj, b);
     });
-    sink.end_study(plan, best.best(), feasible);
+    sink.end_study(plan, end);
   }
   if (!stats.stopped) sink.finish();
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -61,6 +61,13 @@ class DesignExtension {
   virtual void best_detail(const Design& design, const SampledTrajectory& trajectory, BestDesign& best) const = 0;
 };
 
+/// What a study ends with, besides its rows.
+struct StudyEnd {
+  std::vector<BestDesign> best;      ///< the best best_k feasible designs, best first
+  std::vector<BestDesign> selected;  ///< the study's `details` indices in this run's range, in index order
+  std::uint64_t feasible = 0;        ///< feasible rows in this run's range
+};
+
 /// Receives results in index order from one thread at a time.
 class ResultSink {
  public:
@@ -68,7 +75,7 @@ class ResultSink {
   virtual void begin(const Job& job, const std::vector<StudyPlan>& plans,
                      const std::vector<SampledTrajectory>& trajectories) = 0;
   virtual void write(const ResultBlock& block) = 0;
-  virtual void end_study(const StudyPlan& plan, const std::vector<BestDesign>& best, std::uint64_t feasible) = 0;
+  virtual void end_study(const StudyPlan& plan, const StudyEnd& end) = 0;
   virtual void finish() = 0;
 };
 

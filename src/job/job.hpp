@@ -79,6 +79,9 @@ struct StudySpec {
   Grid platform_radius;                    ///< empty: the design's platform joints as given
   StudyLimits limits;
   std::optional<double> reference_max_torque;  ///< N m, printed beside the result (e.g. the paper's)
+  /// Design-point indices whose details (torque series, singularity fields, arcs, as [output]
+  /// asks) are stored beside the best designs'; sorted, distinct, each below the study's count.
+  std::vector<std::uint64_t> detail_indices;
   bool workspace = false;         ///< add exact workspace metrics per design point (pkmx_geometry)
   int workspace_resolution = 64;  ///< grid cells along the workspace for the singularity-free area
 };

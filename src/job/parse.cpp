@@ -803,7 +803,7 @@ StudySpec read_study(const Value& value, const Job& job) {
   const Table table = value.table("a [[study]] table",
                                   {"name", "active", "offsets", "modes", "trajectories", "crank_length",
                                    "coupler_length", "platform_radius", "reference_max_torque", "limits",
-                                   "workspace", "workspace_resolution"});
+                                   "workspace", "workspace_resolution", "details"});
   StudySpec study;
   study.name = read_study_name(table.require("name", "a non-empty string"));
   study.active = read_active(table.require("active", "an array of distinct axis numbers 1, 2 or 3"));
@@ -833,6 +833,24 @@ StudySpec read_study(const Value& value, const Job& job) {
   }
   if (const auto torque = table.find("reference_max_torque")) study.reference_max_torque = torque->number(kPositive);
   if (const auto limits = table.find("limits")) study.limits = read_limits(*limits);
+  if (const auto details = table.find("details")) {
+    // The study's size, as the enumeration counts it (docs: Design points, modes and their order).
+    std::uint64_t count = study.trajectories.size() * std::max<std::size_t>(1, study.platform_radius.size());
+    for (const auto* grids : {&study.crank_length, &study.coupler_length}) {
+      const bool shared = grids == &study.crank_length ? study.crank_shared : study.coupler_shared;
+      for (std::size_t i = 0; i < (shared ? 1 : 3); ++i) count *= (*grids)[i].size();
+    }
+    for (const Grid& g : study.offsets) count *= g.size();
+    const std::string expected = "an array of distinct design-point indices from 0 to " + std::to_string(count - 1);
+    for (const Value& item : details->array(expected)) {
+      const auto index = static_cast<std::uint64_t>(item.integer(0, static_cast<std::int64_t>(count) - 1, expected));
+      if (std::find(study.detail_indices.begin(), study.detail_indices.end(), index) != study.detail_indices.end()) {
+        item.fail(expected, "a repeated index " + std::to_string(index));
+      }
+      study.detail_indices.push_back(index);
+    }
+    std::sort(study.detail_indices.begin(), study.detail_indices.end());
+  }
   if (const auto flag = table.find("workspace")) study.workspace = flag->boolean();
   if (const auto res = table.find("workspace_resolution")) {
     study.workspace_resolution = static_cast<int>(res->integer(8, 4096, "an integer from 8 to 4096"));

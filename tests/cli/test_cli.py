@@ -304,6 +304,8 @@ class BadInput(Base):
             "design.colour": good.replace("[design]\n", "[design]\ncolour = 3\n"),
             "study[1].offsets": good.replace("max = 0.5, step = 0.25", "max = 0.9, step = 0.25"),
             "study[1].limits.max_torque": good.replace("max_torque = 20.0", "max_torque = \"big\""),
+            "study[1].details": good.replace("details = [499, 0, 7]", "details = [500]"),
+            "study[1].details[2]": good.replace("details = [499, 0, 7]", "details = [1, 2, 1]"),
             "design.base": good.replace("base = [[0.0, 1.33], [1.15, -0.67], [-1.15, -0.67]]\n", ""),
         }
         for key, text in cases.items():
@@ -403,7 +405,7 @@ class LayoutDocument(Base):
                     self.assertIn(f"`{name}`", workspace_doc)
                     self.assertEqual(g[name].shape, (n,))
                 for key in g.keys():
-                    self.assertTrue(key in documented or key in extra or key in ("axes", "best"), key)
+                    self.assertTrue(key in documented or key in extra or key in ("axes", "best", "selected"), key)
                 # Row order: mixed radix over axes, offset_3 fastest.
                 axes = [a.decode() for a in g.attrs["axes"]]
                 sizes = [len(g["axes"][a]) for a in axes]
@@ -417,6 +419,9 @@ class LayoutDocument(Base):
                     digits.reverse()
                     for k in range(3):
                         self.assertEqual(offs[i, k], g["axes"][f"offset_{k + 1}"][digits[-3 + k]])
+                if study == "3(P)RRR":
+                    self.assertEqual(list(g["selected"]["index"][:]), [0, 7, 499])
+                    self.assertEqual(g["selected"]["tau"].shape[0], 3)
                 best = g["best"]
                 k = len(best["index"])
                 if k:

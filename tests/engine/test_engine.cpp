@@ -60,21 +60,22 @@ class MemorySink : public ResultSink {
  public:
   void begin(const Job&, const std::vector<StudyPlan>&, const std::vector<SampledTrajectory>&) override {}
   void write(const ResultBlock& b) override {
-    EXPECT_EQ(b.begin, next_[b.study]) << "blocks must arrive in index order";
+    if (next_.count(b.study)) EXPECT_EQ(b.begin, next_[b.study]) << "blocks must arrive in index order";
     next_[b.study] = b.begin + b.points.size();
     for (std::size_t j = 0; j < b.points.size(); ++j) {
       points.push_back(b.points[j]);
       metrics.push_back(b.metrics[j]);
     }
   }
-  void end_study(const StudyPlan&, const std::vector<BestDesign>& b, std::uint64_t f) override {
-    best = b;
-    feasible = f;
+  void end_study(const StudyPlan&, const StudyEnd& end) override {
+    best = end.best;
+    selected = end.selected;
+    feasible = end.feasible;
   }
   void finish() override { finished = true; }
   std::vector<DesignPoint> points;
   std::vector<DesignMetrics> metrics;
-  std::vector<BestDesign> best;
+  std::vector<BestDesign> best, selected;
   std::uint64_t feasible = 0;
   bool finished = false;
   std::map<int, std::uint64_t> next_;
@@ -244,6 +245,29 @@ TEST(Explore, BestDesignsAreTheLowestPeakFeasibleOnesWithSeries) {
     double peak = 0;
     for (const Vec3& t : sink.best[k].series.tau) peak = std::max(peak, t.cwiseAbs().maxCoeff());
     EXPECT_EQ(peak, sink.best[k].metrics.peak_torque);
+  }
+}
+
+TEST(Explore, SelectedDesignsGetTheirDetails) {
+  Job job = small_job(3);
+  job.studies[0].detail_indices = {0, 13, 26};
+  job.output.singularity_fields = true;
+  job.output.field_phi = {0.0};
+  job.output.field_resolution = 9;
+  MemorySink sink;
+  ExploreOptions opt;
+  opt.ranges = {IndexRange{5, 27}};  // a shard: index 0 is not in it
+  explore(job, sink, opt);
+  ASSERT_EQ(sink.selected.size(), 2u);
+  const SampledTrajectory traj = sample_trajectories(job)[0];
+  for (std::size_t k = 0; k < 2; ++k) {
+    const BestDesign& d = sink.selected[k];
+    EXPECT_EQ(d.index, k == 0 ? 13u : 26u);
+    expect_identical(d.metrics, sink.metrics[d.index - 5], d.index);
+    EXPECT_EQ(d.field_det_Jp.size(), 81u);
+    if (std::isfinite(d.metrics.peak_torque)) {
+      ASSERT_EQ(d.series.tau.size(), traj.size());
+    }
   }
 }
 
