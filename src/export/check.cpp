@@ -13,11 +13,7 @@ namespace {
 namespace fs = std::filesystem;
 using exporter::Json;
 
-std::string num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+using exporter::num;
 
 std::optional<std::array<double, 3>> opt3(const Json& j) {
   if (j.is_null()) return std::nullopt;

@@ -23,11 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using exporter::Json;
 
-std::string num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+using exporter::num;
 
 const char* kind_name(TrajectorySpec::Kind kind) {
   switch (kind) {

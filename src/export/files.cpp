@@ -321,4 +321,10 @@ void write_file(const std::filesystem::path& file, const std::string& content) {
   fsync_path(file);
 }
 
+std::string num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
 }  // namespace pkmx::exporter

@@ -67,4 +67,7 @@ void write_file(const std::filesystem::path& file, const std::string& content);
 void fsync_path(const std::filesystem::path& path);
 std::string read_file(const std::filesystem::path& file);
 
+/// A number in messages: 6 significant digits ("%.6g").
+std::string num(double v);
+
 }  // namespace pkmx::exporter
