@@ -11,7 +11,15 @@ endif()
 
 option(PKMX_BUILD_TESTS "Build the unit and integration tests" ON)
 option(PKMX_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
+option(PKMX_CCACHE "Compile through ccache when it is installed" ON)
 option(PKMX_NATIVE "Optimise for this machine's CPU (-march=native); results stay portable only off" OFF)
+
+# ccache, with paths made relative to the source tree so clones and worktrees share one cache.
+find_program(PKMX_CCACHE_PROGRAM ccache)
+if(PKMX_CCACHE AND PKMX_CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
+endif()
 
 # Warnings and machine flags travel in INTERFACE targets, not in global flags.
 add_library(pkmx_warnings INTERFACE)
