@@ -22,6 +22,7 @@ target_link_libraries(pkmx_toml PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_warn
 add_library(pkmx_job
   job/parse.cpp
   job/hash.cpp
+  job/optimise_names.cpp
 )
 target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE pkmx_machine pkmx_toml PkgConfig::TOMLPLUSPLUS pkmx_warnings)
@@ -36,5 +37,19 @@ add_library(pkmx_engine
 target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb PRIVATE pkmx_warnings pkmx_arch)
 
+# pkmx_optimise: continuous optimisation (pagmo2, NLopt) over any Problem, and the design
+# problem; no HDF5, CLI or CGAL here (workspace objectives come in through DesignExtension).
+find_package(Pagmo REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt)
+add_library(pkmx_optimise
+  optimise/problem.cpp
+  optimise/driver.cpp
+  optimise/design_problem.cpp
+)
+target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE Pagmo::pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
+
 add_subdirectory(export)
+
 add_subdirectory(cli)

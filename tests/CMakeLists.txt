@@ -41,6 +41,9 @@ endif()
 pkmx_test(test_engine engine/test_engine.cpp)
 target_link_libraries(test_engine PRIVATE pkmx_engine)
 
+pkmx_test(test_optimise optimise/test_optimise.cpp)
+target_link_libraries(test_optimise PRIVATE pkmx_optimise)
+
 add_subdirectory(geometry)
 add_subdirectory(export)
 add_subdirectory(plots)

@@ -4,6 +4,7 @@
 /// Parsing lives in job/parse.cpp; nothing else in pkmx reads TOML.
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <optional>
@@ -65,6 +66,56 @@ struct StudyLimits {
   double max_torque = std::numeric_limits<double>::infinity();  ///< N m
 };
 
+/// A closed interval of a continuous variable.
+struct Bounds {
+  double min = 0.0, max = 0.0;
+};
+
+/// What `pkmx optimise` can minimise or maximise (see jobs/README.md, [study.optimise]).
+enum class OptimiseObjective : std::uint8_t {
+  peak_torque,            ///< N m, minimised: max over motors and samples of |tau|
+  rms_torque,             ///< N m, minimised: max over motors of the RMS of tau over the samples
+  workspace_area,         ///< m^2, maximised: exact constant-orientation workspace at the start orientation
+  singularity_free_area,  ///< m^2, maximised: singularity-free area around the trajectory's start
+  min_type1_margin,       ///< 1, maximised: min Type I margin along the trajectory
+  min_type2_margin,       ///< 1, maximised: min Type II margin along the trajectory
+};
+/// Its job-file name, e.g. "peak_torque".
+const char* to_string(OptimiseObjective objective);
+/// True for the objectives that are maximised (areas, margins).
+bool maximised(OptimiseObjective objective);
+/// True for the objectives that need the exact workspace (pkmx_geometry).
+bool needs_workspace(OptimiseObjective objective);
+
+enum class OptimiseAlgorithm : std::uint8_t { cmaes, xnes, sade, pso, nelder_mead, nsga2, moead };
+/// Its job-file name, e.g. "nelder-mead".
+const char* to_string(OptimiseAlgorithm algorithm);
+/// True for the algorithms that produce a Pareto front (two or more objectives).
+bool multi_objective(OptimiseAlgorithm algorithm);
+/// The smallest population the algorithm takes (pagmo's own checks; nsga2 also wants a multiple of 4).
+int minimum_population(OptimiseAlgorithm algorithm);
+
+/// A [study.optimise] table: continuous optimisation around a study's grid.
+struct OptimiseSpec {
+  bool offsets = false;          ///< the study's active axes are variables (bounds: their grids' min/max)
+  bool crank_length = false;     ///< variables (bounds below), one shared or one per leg
+  bool coupler_length = false;
+  bool platform_radius = false;
+  Bounds crank_bounds, coupler_bounds, platform_radius_bounds;
+  bool crank_per_leg = false, coupler_per_leg = false;
+  std::vector<OptimiseObjective> objectives{OptimiseObjective::peak_torque};
+  OptimiseAlgorithm algorithm = OptimiseAlgorithm::cmaes;
+  int population = 32;
+  int generations = 100;
+  std::uint64_t budget = 0;       ///< evaluations per restart; 0: generations alone bound the run
+  std::uint64_t seed = 1;
+  int restarts = 1;               ///< independent runs (seeds derived from seed), best/front kept
+  bool grid_start = true;         ///< start = "grid" (else "random")
+  int start_designs = 0;          ///< grid designs seeded into each population; 0: population / 4
+  double ftol = 1e-9;             ///< single objective: stop when the population's objective range is below
+  double xtol = 1e-7;             ///< ... and its range in every variable below xtol x (bound width)
+};
+
 /// One [[study]] entry.
 struct StudySpec {
   std::string name;
@@ -84,6 +135,7 @@ struct StudySpec {
   std::vector<std::uint64_t> detail_indices;
   bool workspace = false;         ///< add exact workspace metrics per design point (pkmx_geometry)
   int workspace_resolution = 64;  ///< grid cells along the workspace for the singularity-free area
+  std::optional<OptimiseSpec> optimise;  ///< [study.optimise]: `pkmx optimise` runs this study
 };
 
 /// Optional outputs of a batch run.

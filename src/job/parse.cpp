@@ -799,11 +799,158 @@ std::string read_study_name(const Value& value) {
   return name;
 }
 
+// ---- [study.optimise] ------------------------------------------------------------------------
+
+Bounds read_bounds(const Value& value, bool allow_per_leg, bool* per_leg_out) {
+  const std::string expected = allow_per_leg ? "a {min, max} table of positive numbers (optionally per_leg = true)"
+                                             : "a {min, max} table of positive numbers";
+  const Table table = allow_per_leg ? value.table(expected, {"min", "max", "per_leg"}) : value.table(expected, {"min", "max"});
+  Bounds b;
+  b.min = table.require("min", "a positive number").number(kPositive);
+  b.max = table.require("max", "a positive number").number(kPositive);
+  if (!(b.max > b.min)) table.require("max", "").fail("a number above min (" + format_number(b.min) + ")");
+  if (per_leg_out) {
+    *per_leg_out = false;
+    if (const auto flag = table.find("per_leg")) *per_leg_out = flag->boolean();
+  }
+  return b;
+}
+
+OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job& job) {
+  const Table table = value.table("a [study.optimise] table",
+                                  {"variables", "crank_length", "coupler_length", "platform_radius", "objectives",
+                                   "algorithm", "population", "generations", "budget", "seed", "start", "restarts",
+                                   "start_designs", "ftol", "xtol"});
+  OptimiseSpec o;
+  constexpr std::string_view kVariables = "a non-empty array of distinct names among offsets, crank_length, coupler_length, platform_radius";
+  const Value vars = table.require("variables", kVariables);
+  const auto var_items = vars.array(kVariables);
+  if (var_items.empty()) vars.fail(kVariables);
+  for (const Value& item : var_items) {
+    const std::string name = item.string(kVariables);
+    bool* flag = name == "offsets"          ? &o.offsets
+                 : name == "crank_length"   ? &o.crank_length
+                 : name == "coupler_length" ? &o.coupler_length
+                 : name == "platform_radius" ? &o.platform_radius
+                                             : nullptr;
+    if (flag == nullptr) item.fail("one of offsets, crank_length, coupler_length, platform_radius", in_quotes(name));
+    if (*flag) item.fail("a variable not already listed", in_quotes(name));
+    *flag = true;
+  }
+  if (o.offsets && study.active.empty()) {
+    vars.fail("offsets only in a study with active axes", "offsets in a study with active = []");
+  }
+  auto bounds = [&](std::string_view key, bool listed, bool per_leg_ok, Bounds& b, bool* per_leg) {
+    const auto v = table.find(key);
+    if (!listed) {
+      if (v) only_with(*v, "when variables lists " + std::string(key), "it without the variable");
+      return;
+    }
+    if (!v) table.require(key, "a {min, max} table (the bounds of variable " + std::string(key) + ")");
+    b = read_bounds(*v, per_leg_ok, per_leg);
+  };
+  bounds("crank_length", o.crank_length, true, o.crank_bounds, &o.crank_per_leg);
+  bounds("coupler_length", o.coupler_length, true, o.coupler_bounds, &o.coupler_per_leg);
+  bounds("platform_radius", o.platform_radius, false, o.platform_radius_bounds, nullptr);
+  if (o.platform_radius && !job.platform.radius) {
+    table.require("platform_radius", "").fail("a platform_radius variable only when [design.platform] gives radius", "joints");
+  }
+  // Axes the grid sweeps must be variables: the optimiser has no other value to give them.
+  auto swept = [](const Grid& g) { return g.size() > 1; };
+  const auto check_swept = [&](bool variable, bool is_swept, std::string_view what) {
+    if (!variable && is_swept) {
+      vars.fail("a list that includes " + std::string(what) + " (the study's grid sweeps it)", "it missing");
+    }
+  };
+  check_swept(o.offsets, swept(study.offsets[0]) || swept(study.offsets[1]) || swept(study.offsets[2]), "offsets");
+  check_swept(o.crank_length, swept(study.crank_length[0]) || swept(study.crank_length[1]) || swept(study.crank_length[2]),
+              "crank_length");
+  check_swept(o.coupler_length,
+              swept(study.coupler_length[0]) || swept(study.coupler_length[1]) || swept(study.coupler_length[2]),
+              "coupler_length");
+  check_swept(o.platform_radius, swept(study.platform_radius), "platform_radius");
+
+  constexpr std::string_view kObjectives =
+      "a non-empty array of distinct names among peak_torque, rms_torque, workspace_area, singularity_free_area, "
+      "min_type1_margin, min_type2_margin";
+  if (const auto objs = table.find("objectives")) {
+    const auto items = objs->array(kObjectives);
+    if (items.empty()) objs->fail(kObjectives);
+    o.objectives.clear();
+    for (const Value& item : items) {
+      const std::string name = item.string(kObjectives);
+      std::optional<OptimiseObjective> found;
+      for (int k = 0; k <= static_cast<int>(OptimiseObjective::min_type2_margin); ++k) {
+        if (name == to_string(static_cast<OptimiseObjective>(k))) found = static_cast<OptimiseObjective>(k);
+      }
+      if (!found) item.fail(kObjectives, in_quotes(name));
+      if (std::find(o.objectives.begin(), o.objectives.end(), *found) != o.objectives.end()) {
+        item.fail("an objective not already listed", in_quotes(name));
+      }
+      o.objectives.push_back(*found);
+    }
+  }
+  const bool front = o.objectives.size() > 1;
+  o.algorithm = front ? OptimiseAlgorithm::nsga2 : OptimiseAlgorithm::cmaes;
+  if (const auto algo = table.find("algorithm")) {
+    constexpr std::string_view kAlgorithms = "one of cmaes, xnes, sade, pso, nelder-mead, nsga2, moead";
+    const std::string name = algo->string(kAlgorithms);
+    std::optional<OptimiseAlgorithm> found;
+    for (int k = 0; k <= static_cast<int>(OptimiseAlgorithm::moead); ++k) {
+      if (name == to_string(static_cast<OptimiseAlgorithm>(k))) found = static_cast<OptimiseAlgorithm>(k);
+    }
+    if (!found) algo->fail(kAlgorithms, in_quotes(name));
+    if (multi_objective(*found) != front) {
+      algo->fail(front ? "nsga2 or moead (two or more objectives make a Pareto front)"
+                       : "cmaes, xnes, sade, pso or nelder-mead (one objective)",
+                 in_quotes(name));
+    }
+    o.algorithm = *found;
+  }
+  constexpr auto kIntMax = std::numeric_limits<int>::max();
+  if (const auto n = table.find("population")) {
+    const int min = minimum_population(o.algorithm);
+    const std::string expected = "an integer from " + std::to_string(min) + " to 100000 (" + to_string(o.algorithm) + ")" +
+                                 (o.algorithm == OptimiseAlgorithm::nsga2 ? ", a multiple of 4" : "");
+    o.population = static_cast<int>(n->integer(min, 100000, expected));
+    if (o.algorithm == OptimiseAlgorithm::nsga2 && o.population % 4 != 0) n->fail(expected);
+  } else if (o.population < minimum_population(o.algorithm)) {
+    o.population = minimum_population(o.algorithm);
+  }
+  const auto generations = table.find("generations");
+  const auto budget = table.find("budget");
+  if (generations) o.generations = static_cast<int>(generations->integer(1, 1'000'000, "an integer from 1 to 1000000"));
+  if (budget) {
+    o.budget = static_cast<std::uint64_t>(budget->integer(1, std::numeric_limits<std::int64_t>::max(), "an integer >= 1 (evaluations)"));
+    if (!generations) o.generations = 1'000'000;
+  }
+  if (const auto seed = table.find("seed")) {
+    o.seed = static_cast<std::uint64_t>(seed->integer(0, std::numeric_limits<std::int64_t>::max(), "an integer >= 0"));
+  }
+  if (const auto start = table.find("start")) {
+    const std::string name = start->string("\"grid\" or \"random\"");
+    if (name != "grid" && name != "random") start->fail("\"grid\" or \"random\"", in_quotes(name));
+    o.grid_start = name == "grid";
+  }
+  if (const auto n = table.find("restarts")) o.restarts = static_cast<int>(n->integer(1, 100000, "an integer from 1 to 100000"));
+  if (const auto n = table.find("start_designs")) {
+    if (!o.grid_start) only_with(*n, "with start = \"grid\"", "start = \"random\"");
+    o.start_designs = static_cast<int>(n->integer(1, kIntMax, "an integer >= 1"));
+  }
+  o.ftol = number_or(table, "ftol", kNonNegative, o.ftol);
+  o.xtol = number_or(table, "xtol", kNonNegative, o.xtol);
+  if (study.trajectories.size() != 1) {
+    value.fail("a [study.optimise] only in a study with one trajectory (set trajectories = [\"NAME\"])",
+               std::to_string(study.trajectories.size()) + " trajectories");
+  }
+  return o;
+}
+
 StudySpec read_study(const Value& value, const Job& job) {
   const Table table = value.table("a [[study]] table",
                                   {"name", "active", "offsets", "modes", "trajectories", "crank_length",
                                    "coupler_length", "platform_radius", "reference_max_torque", "limits",
-                                   "workspace", "workspace_resolution", "details"});
+                                   "workspace", "workspace_resolution", "details", "optimise"});
   StudySpec study;
   study.name = read_study_name(table.require("name", "a non-empty string"));
   study.active = read_active(table.require("active", "an array of distinct axis numbers 1, 2 or 3"));
@@ -855,6 +1002,7 @@ StudySpec read_study(const Value& value, const Job& job) {
   if (const auto res = table.find("workspace_resolution")) {
     study.workspace_resolution = static_cast<int>(res->integer(8, 4096, "an integer from 8 to 4096"));
   }
+  if (const auto optimise = table.find("optimise")) study.optimise = read_optimise(*optimise, study, job);
   return study;
 }
 

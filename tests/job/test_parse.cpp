@@ -577,5 +577,78 @@ TEST(ParseJobErrors, OtherRules) {
                    "study[0].limits.min_type2_margin", "got 1.5");
 }
 
+// ---- [study.optimise] ----------------------------------------------------------------------------
+
+std::string with_optimise(const std::string& body) {
+  return with_study(std::string(kStudy) + "[study.optimise]\n" + body);
+}
+
+TEST(ParseOptimise, DefaultsAndKeys) {
+  const Job none = parse_job(with_study(std::string(kStudy)), "test.toml");
+  EXPECT_FALSE(none.studies[0].optimise);
+  const Job job = parse_job(with_optimise("variables = [\"offsets\", \"crank_length\"]\n"
+                                          "crank_length = { min = 0.8, max = 1.2, per_leg = true }\n"
+                                          "objectives = [\"peak_torque\", \"workspace_area\"]\n"
+                                          "population = 24\nbudget = 500\nseed = 9\nstart = \"random\"\nrestarts = 3\n"),
+                            "test.toml");
+  const OptimiseSpec& o = *job.studies[0].optimise;
+  EXPECT_TRUE(o.offsets);
+  EXPECT_TRUE(o.crank_length);
+  EXPECT_TRUE(o.crank_per_leg);
+  EXPECT_FALSE(o.coupler_length);
+  EXPECT_EQ(o.crank_bounds.min, 0.8);
+  EXPECT_EQ(o.crank_bounds.max, 1.2);
+  ASSERT_EQ(o.objectives.size(), 2u);
+  EXPECT_EQ(o.objectives[1], OptimiseObjective::workspace_area);
+  EXPECT_EQ(o.algorithm, OptimiseAlgorithm::nsga2);  // the default for fronts
+  EXPECT_EQ(o.population, 24);
+  EXPECT_EQ(o.budget, 500u);
+  EXPECT_EQ(o.seed, 9u);
+  EXPECT_FALSE(o.grid_start);
+  EXPECT_EQ(o.restarts, 3);
+  const Job single = parse_job(with_optimise("variables = [\"offsets\"]\n"), "test.toml");
+  EXPECT_EQ(single.studies[0].optimise->algorithm, OptimiseAlgorithm::cmaes);
+  EXPECT_EQ(single.studies[0].optimise->objectives, std::vector<OptimiseObjective>{OptimiseObjective::peak_torque});
+  EXPECT_TRUE(single.studies[0].optimise->grid_start);
+}
+
+TEST(ParseOptimise, BadKeysGiveOneLineErrors) {
+  const std::string k = "study[0].optimise";
+  expect_job_error(with_optimise("variables = [\"offsets\"]\ncolour = 1\n"), k + ".colour", "expected one of: variables");
+  expect_job_error(with_optimise("algorithm = \"cmaes\"\n"), k + ".variables", "nothing");
+  expect_job_error(with_optimise("variables = []\n"), k + ".variables");
+  expect_job_error(with_optimise("variables = [\"offset\"]\n"), k + ".variables[0]", "got \"offset\"");
+  expect_job_error(with_optimise("variables = [\"offsets\", \"offsets\"]\n"), k + ".variables[1]", "not already listed");
+  expect_job_error(with_optimise("variables = [\"offsets\", \"crank_length\"]\n"), k + ".crank_length", "nothing");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\ncrank_length = { min = 0.8, max = 1.2 }\n"),
+                   k + ".crank_length", "only when variables lists crank_length");
+  expect_job_error(with_optimise("variables = [\"offsets\", \"crank_length\"]\ncrank_length = { min = 1.2, max = 0.8 }\n"),
+                   k + ".crank_length.max", "above min");
+  expect_job_error(with_optimise("variables = [\"crank_length\"]\ncrank_length = { min = 0.8, max = 1.2 }\n"),
+                   k + ".variables", "includes offsets");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nobjectives = [\"speed\"]\n"), k + ".objectives[0]",
+                   "got \"speed\"");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nalgorithm = \"nsga2\"\n"), k + ".algorithm", "one objective");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nobjectives = [\"peak_torque\", \"rms_torque\"]\n"
+                                 "algorithm = \"cmaes\"\n"),
+                   k + ".algorithm", "Pareto front");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nalgorithm = \"simplex\"\n"), k + ".algorithm");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\npopulation = 3\n"), k + ".population", "from 5");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nobjectives = [\"peak_torque\", \"rms_torque\"]\n"
+                                 "population = 10\n"),
+                   k + ".population", "multiple of 4");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\ngenerations = 0\n"), k + ".generations");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nbudget = -1\n"), k + ".budget");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nseed = 1.5\n"), k + ".seed");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nstart = \"best\"\n"), k + ".start", "got \"best\"");
+  expect_job_error(with_optimise("variables = [\"offsets\"]\nstart = \"random\"\nstart_designs = 2\n"),
+                   k + ".start_designs");
+  expect_job_error(with_study("[[study]]\nname = \"s\"\nactive = []\n[study.optimise]\nvariables = [\"offsets\"]\n"),
+                   "study[0].optimise.variables", "active axes");
+  expect_job_error(with_study("[[study]]\nname = \"s\"\nactive = [1]\noffsets = { min = -0.5, max = 0.5, step = 0.5 }\n"
+                              "optimise = 3\n"),
+                   "study[0].optimise", "a [study.optimise] table");
+}
+
 }  // namespace
 }  // namespace pkmx
