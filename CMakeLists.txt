@@ -12,6 +12,7 @@ endif()
 option(PKMX_BUILD_TESTS "Build the unit and integration tests" ON)
 option(PKMX_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
 option(PKMX_CCACHE "Compile through ccache when it is installed" ON)
+option(PKMX_BUILD_PYTHON "Build the pkmx Python module (pybind11) into build/python/pkmx" ON)
 option(PKMX_NATIVE "Optimise for this machine's CPU (-march=native); results stay portable only off" OFF)
 
 # ccache, with paths made relative to the source tree so clones and worktrees share one cache.
@@ -25,6 +26,12 @@ endif()
 add_library(pkmx_warnings INTERFACE)
 target_compile_options(pkmx_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
 add_library(pkmx_arch INTERFACE)
+# Every library is position independent so that the Python module can link the CLI's libraries;
+# no semantic interposition keeps the code as fast as without -fPIC (calls stay direct and inlinable).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(pkmx_arch INTERFACE -fno-semantic-interposition)
+endif()
 if(PKMX_NATIVE)
   target_compile_options(pkmx_arch INTERFACE -march=native)
 endif()
@@ -42,6 +49,9 @@ configure_file(src/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pkmx/ver
 add_subdirectory(storage)
 add_subdirectory(geometry)
 add_subdirectory(src)
+if(PKMX_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(PKMX_BUILD_TESTS)
   enable_testing()

@@ -52,3 +52,11 @@ add_subdirectory(slurm)
 # End-to-end tests of the command line (Debian's python3 with python3-h5py).
 add_test(NAME cli COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES TIMEOUT 300)
+
+# The Python module against the command line (python/, docs/python.md).
+if(TARGET pkmx_python)
+  add_test(NAME python COMMAND ${PKMX_PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_python.py
+                               $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
+  # RUN_SERIAL: the CPU-versus-wall-time check needs the cores to itself.
+  set_tests_properties(python PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "PYTHONPATH=${PKMX_PYTHON_PATH}")
+endif()

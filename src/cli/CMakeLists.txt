@@ -1,5 +1,7 @@
-add_executable(pkmx
-  main.cpp
+# pkmx_app: the subcommands as library functions (app.hpp), shared by the pkmx executable and the
+# Python module (python/).
+add_library(pkmx_app
+  common.cpp
   inspect.cpp
   explore.cpp
   summary.cpp
@@ -8,7 +10,11 @@ add_executable(pkmx
   workspace_extension.cpp
   export.cpp
 )
+target_include_directories(pkmx_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(pkmx_app PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_geometry pkmx_export CLI11::CLI11
+                                      nlohmann_json::nlohmann_json PRIVATE pkmx_warnings)
 
-target_include_directories(pkmx PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(pkmx PRIVATE pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_geometry pkmx_export CLI11::CLI11
-                                   nlohmann_json::nlohmann_json pkmx_warnings)
+# pkmx: a thin dispatcher over pkmx_app.
+add_executable(pkmx main.cpp)
+target_include_directories(pkmx PRIVATE ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(pkmx PRIVATE pkmx_app pkmx_warnings)

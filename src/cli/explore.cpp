@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <optional>
 
+#include "app.hpp"
 #include "common.hpp"
 #include "engine/explore.hpp"
 #include "storage/checkpoint.hpp"
@@ -27,16 +28,25 @@ extern "C" void on_signal(int sig) {
   g_stop.store(true);
 }
 
-struct ExploreCliOptions {
-  std::string job;
-  std::string out;
-  int threads = 0;
-  bool dry_run = false;
-  bool quiet = false;
-  std::uint64_t block = 4096;
-  int deflate = 1;
-  std::string shard;
-  bool resume = false;
+// Installs on_signal for SIGINT and SIGTERM for one run; restores the previous handlers.
+class SignalScope {
+ public:
+  SignalScope() {
+    g_stop.store(false);
+    g_signal.store(0);
+    int_ = std::signal(SIGINT, on_signal);
+    term_ = std::signal(SIGTERM, on_signal);
+  }
+  ~SignalScope() {
+    std::signal(SIGINT, int_ == SIG_ERR ? SIG_DFL : int_);
+    std::signal(SIGTERM, term_ == SIG_ERR ? SIG_DFL : term_);
+  }
+  SignalScope(const SignalScope&) = delete;
+  SignalScope& operator=(const SignalScope&) = delete;
+
+ private:
+  void (*int_)(int) = SIG_DFL;
+  void (*term_)(int) = SIG_DFL;
 };
 
 struct ShardSpec {
@@ -254,7 +264,9 @@ int dry_run(const Job& job) {
   return kExitOk;
 }
 
-int run_explore(const ExploreCliOptions& o) {
+}  // namespace
+
+int run_explore(const ExploreCommand& o) {
   const Job job = load_job(o.job);
   if (o.threads < 0) throw UsageError("--threads: expected a number >= 1 (0 = all cores), got " + std::to_string(o.threads));
   const int threads = o.threads > 0 ? o.threads : oneapi::tbb::info::default_concurrency();
@@ -292,8 +304,7 @@ int run_explore(const ExploreCliOptions& o) {
     return kExitOk;
   }
 
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
+  const SignalScope signals;
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO));
   ExploreOptions options;
   options.block_size = header.block_size;
@@ -328,10 +339,8 @@ int run_explore(const ExploreCliOptions& o) {
   return kExitOk;
 }
 
-}  // namespace
-
 Runner add_explore(CLI::App& app) {
-  auto o = std::make_shared<ExploreCliOptions>();
+  auto o = std::make_shared<ExploreCommand>();
   CLI::App* sub = app.add_subcommand("explore", "Evaluate every design point of every study into an HDF5 file");
   sub->add_option("job", o->job, "Job file (TOML)")->required();
   sub->add_option("-o,--output", o->out, "Output file (default: the job file's name with .h5, in the current folder)");

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "app.hpp"
 #include "common.hpp"
 #include "core/evaluate.hpp"
 #include "job/job.hpp"
@@ -76,22 +77,29 @@ void print_text(const PoseEvaluation& ev) {
   }
 }
 
+}  // namespace
+
+Design design_with_offsets(const Job& job, const std::array<double, 3>& s, const std::string& option) {
+  Design design = job.design;
+  for (std::size_t i = 0; i < 3; ++i) {
+    Leg& leg = design.legs[i];
+    if (!(std::abs(s[i]) <= 0.5 * leg.stroke + 1e-12)) {
+      throw UsageError(option + ": expected |s" + std::to_string(i + 1) + "| <= stroke/2 = " +
+                       std::to_string(0.5 * leg.stroke) + " m, got " + std::to_string(s[i]));
+    }
+    leg.offset = s[i];
+  }
+  return design;
+}
+
+namespace {
+
 int run_inspect(const InspectOptions& o) {
   Job job = load_job(o.job);
   const auto p = parse_triple("--pose", o.pose);
   const auto v = o.vel.empty() ? std::array<double, 3>{} : parse_triple("--vel", o.vel);
   const auto a = o.acc.empty() ? std::array<double, 3>{} : parse_triple("--acc", o.acc);
-  if (!o.offsets.empty()) {
-    const auto s = parse_triple("--offsets", o.offsets);
-    for (std::size_t i = 0; i < 3; ++i) {
-      Leg& leg = job.design.legs[i];
-      if (std::abs(s[i]) > 0.5 * leg.stroke + 1e-12) {
-        throw UsageError("--offsets: expected |s" + std::to_string(i + 1) + "| <= stroke/2 = " +
-                         std::to_string(0.5 * leg.stroke) + " m, got " + std::to_string(s[i]));
-      }
-      leg.offset = s[i];
-    }
-  }
+  if (!o.offsets.empty()) job.design = design_with_offsets(job, parse_triple("--offsets", o.offsets));
   std::vector<WorkingMode> modes = job.modes;
   if (o.mode == "all") {
     const auto all = all_working_modes();

@@ -4,6 +4,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "app.hpp"
 #include "common.hpp"
 #include "storage/results.hpp"
 
@@ -15,27 +16,35 @@ struct SummaryOptions {
   bool json = false;
 };
 
+}  // namespace
+
+nlohmann::ordered_json summary_json(const std::filesystem::path& file) {
+  nlohmann::ordered_json list = nlohmann::ordered_json::array();
+  for (const StudySummary& s : read_summary(file)) {
+    const bool any = s.best_index.has_value();
+    nlohmann::ordered_json j = {
+        {"study", s.name},
+        {"index", any ? nlohmann::ordered_json(*s.best_index) : nlohmann::ordered_json()},
+        {"offsets", any ? nlohmann::ordered_json(s.offsets) : nlohmann::ordered_json()},
+        {"mode", any ? nlohmann::ordered_json(s.mode) : nlohmann::ordered_json()},
+        {"max_torque", any ? nlohmann::ordered_json(s.max_torque) : nlohmann::ordered_json()},
+        {"min_type2_margin", any ? nlohmann::ordered_json(s.min_type2_margin) : nlohmann::ordered_json()},
+        {"feasible_count", s.feasible_count},
+        {"total_count", s.total_count},
+    };
+    list.push_back(j);
+  }
+  return list;
+}
+
+namespace {
+
 int run_summary(const SummaryOptions& o) {
-  const std::vector<StudySummary> studies = read_summary(o.file);
   if (o.json) {
-    nlohmann::ordered_json list = nlohmann::ordered_json::array();
-    for (const StudySummary& s : studies) {
-      const bool any = s.best_index.has_value();
-      nlohmann::ordered_json j = {
-          {"study", s.name},
-          {"index", any ? nlohmann::ordered_json(*s.best_index) : nlohmann::ordered_json()},
-          {"offsets", any ? nlohmann::ordered_json(s.offsets) : nlohmann::ordered_json()},
-          {"mode", any ? nlohmann::ordered_json(s.mode) : nlohmann::ordered_json()},
-          {"max_torque", any ? nlohmann::ordered_json(s.max_torque) : nlohmann::ordered_json()},
-          {"min_type2_margin", any ? nlohmann::ordered_json(s.min_type2_margin) : nlohmann::ordered_json()},
-          {"feasible_count", s.feasible_count},
-          {"total_count", s.total_count},
-      };
-      list.push_back(j);
-    }
-    std::cout << list.dump(2) << "\n";
+    std::cout << summary_json(o.file).dump(2) << "\n";
     return kExitOk;
   }
+  const std::vector<StudySummary> studies = read_summary(o.file);
   bool any_reference = false;
   for (const StudySummary& s : studies) any_reference |= s.reference_max_torque.has_value();
   std::printf("%-16s %9s %9s %9s  %-4s %11s %s %9s %9s  %-14s %s\n", "study", "s1 [m]", "s2 [m]", "s3 [m]", "mode",
