@@ -33,9 +33,12 @@ add_library(pkmx_engine
   engine/sweep.cpp
   engine/evaluate.cpp
   engine/explore.cpp
+  engine/evaluate_kernel.cpp
 )
 target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb PRIVATE pkmx_warnings pkmx_arch)
+target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb hwy::hwy PRIVATE pkmx_warnings pkmx_arch)
+# The SIMD kernel must give the scalar route's bits on every target: no contraction into FMA.
+set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # pkmx_optimise: continuous optimisation (pagmo2, NLopt) over any Problem, and the design
 # problem; no HDF5, CLI or CGAL here (workspace objectives come in through DesignExtension).

@@ -39,7 +39,7 @@ if(PKMX_BUILD_BENCHMARKS)
 endif()
 
 pkmx_test(test_engine engine/test_engine.cpp)
-target_link_libraries(test_engine PRIVATE pkmx_engine)
+target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 
 pkmx_test(test_optimise optimise/test_optimise.cpp)
 target_link_libraries(test_optimise PRIVATE pkmx_optimise)

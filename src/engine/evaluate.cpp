@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "core/dynamics.hpp"
 #include "core/evaluate.hpp"
+#include "engine/evaluate_kernel.hpp"
 
 namespace pkmx {
 
@@ -38,7 +40,32 @@ class Accumulator {
   void flag(DesignStatus s, std::int32_t sample) {
     std::int32_t& f = first_[static_cast<std::size_t>(s)];
     if (f < 0 || sample < f) f = sample;
+    flagged_ = true;
   }
+  /// Takes over lane l of the SIMD kernel's state (evaluate_kernel.hpp), which did this
+  /// accumulator's sample() for every sample from the first.
+  void absorb(const kernel::TileState& st, std::size_t l) {
+    if (st.first_type2[l] >= 0) flag(DesignStatus::type2, static_cast<std::int32_t>(st.first_type2[l]));
+    if (st.first_crossed[l] >= 0) flag(DesignStatus::type2_crossed, static_cast<std::int32_t>(st.first_crossed[l]));
+    if (st.first_torque[l] >= 0) flag(DesignStatus::torque_limit, static_cast<std::int32_t>(st.first_torque[l]));
+    if (st.failed[l] >= 0) undefined_ = true;
+    min_type2_ = st.min_type2[l];
+    peak_ = st.peak[l];
+    m_.peak_sample = static_cast<std::int32_t>(st.peak_sample[l]);
+    m_.peak_motor = static_cast<std::int8_t>(st.peak_motor_index[l]);
+    for (std::size_t i = 0; i < 3; ++i) {
+      sum_sq_[i] = st.sum_sq[i][l];
+      peak_motor_[i] = st.peak_motor[i][l];
+    }
+    last_positive_ = st.last_positive[l] > 0.0;
+    count_ = static_cast<std::int64_t>(st.count[l]);
+  }
+
+  /// Some condition of infeasibility holds at some sample seen so far.
+  bool flagged() const { return flagged_; }
+  /// The running peak |tau| over the samples seen so far (-1 before the first).
+  double peak() const { return peak_; }
+
   /// A sample that cannot be evaluated: torque metrics become undefined.
   void fail(DesignStatus s, std::int32_t sample) {
     flag(s, sample);
@@ -103,6 +130,7 @@ class Accumulator {
   double min_type2_ = 1.0;
   bool last_positive_ = false;
   bool undefined_ = false;
+  bool flagged_ = false;
   std::int64_t count_ = 0;
 };
 
@@ -254,6 +282,8 @@ struct ModeRun {
   const LegTable* t[3] = {nullptr, nullptr, nullptr};
   bool active = true;  // false once a sample cannot be evaluated (or the design never could)
   bool unreachable = false;
+  bool pruned = false;    // bounded evaluation: can no longer be the design's kept mode
+  std::size_t next = 0;   // first sample not yet evaluated
 
   ModeRun(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index, WorkingMode mode,
           const StudyLimits& limits)
@@ -278,34 +308,45 @@ struct ModeRun {
 
   void advance(const LegTables& tables, std::size_t k_begin, std::size_t k_end) {
     if (!active) return;
-    const Vec3* platform = tables.platform_force().data();
-    const double inv_length = 1.0 / tables.characteristic_length();
-    for (std::size_t k = k_begin; k < k_end; ++k) {
-      const LegSample& a = t[0]->samples[k];
-      const LegSample& b = t[1]->samples[k];
-      const LegSample& c = t[2]->samples[k];
-      const Vec3 r1(a.jp[0], a.jp[1], a.jp[2]);
-      const double det = r1.dot(Vec3(b.jp[0], b.jp[1], b.jp[2]).cross(Vec3(c.jp[0], c.jp[1], c.jp[2])));
-      const double type2 = std::min(1.0, std::abs(det) * inv_length / (a.row_norm * b.row_norm * c.row_norm));
-      const auto ks = static_cast<std::int32_t>(k);
-      if (type2 <= kSingularMargin) {
-        acc.fail(DesignStatus::type2, ks);
-        active = false;
-        return;
-      }
-      Mat3 J_p;
-      J_p << a.jp[0], a.jp[1], a.jp[2], b.jp[0], b.jp[1], b.jp[2], c.jp[0], c.jp[1], c.jp[2];
-      const Vec3 J_theta(a.j_theta, b.j_theta, c.j_theta);
-      // Same summation order as evaluate_pose: platform, then legs 1, 2, 3.
-      Vec3 F = platform[k];
-      F += Vec3(a.force[0], a.force[1], a.force[2]);
-      F += Vec3(b.force[0], b.force[1], b.force[2]);
-      F += Vec3(c.force[0], c.force[1], c.force[2]);
-      Vec3 tau;
-      torques_from_task_force(J_p, J_theta, F, tau);
-      acc.sample(ks, tau, type2, det);
-    }
+    for (std::size_t k = k_begin; k < k_end; ++k)
+      if (!full_sample(tables, k)) return;
+    next = k_end;
   }
+
+  /// One sample, every metric. False when the sample cannot be evaluated (the run ends).
+  bool full_sample(const LegTables& tables, std::size_t k) {
+    const LegSample& a = t[0]->samples[k];
+    const LegSample& b = t[1]->samples[k];
+    const LegSample& c = t[2]->samples[k];
+    const Vec3 r1(a.jp[0], a.jp[1], a.jp[2]);
+    const double det = r1.dot(Vec3(b.jp[0], b.jp[1], b.jp[2]).cross(Vec3(c.jp[0], c.jp[1], c.jp[2])));
+    const double type2 =
+        std::min(1.0, std::abs(det) * (1.0 / tables.characteristic_length()) / (a.row_norm * b.row_norm * c.row_norm));
+    const auto ks = static_cast<std::int32_t>(k);
+    if (type2 <= kSingularMargin) {
+      acc.fail(DesignStatus::type2, ks);
+      active = false;
+      return false;
+    }
+    Mat3 J_p;
+    J_p << a.jp[0], a.jp[1], a.jp[2], b.jp[0], b.jp[1], b.jp[2], c.jp[0], c.jp[1], c.jp[2];
+    const Vec3 J_theta(a.j_theta, b.j_theta, c.j_theta);
+    // Same summation order as evaluate_pose: platform, then legs 1, 2, 3.
+    Vec3 F = tables.platform_force()[k];
+    F += Vec3(a.force[0], a.force[1], a.force[2]);
+    F += Vec3(b.force[0], b.force[1], b.force[2]);
+    F += Vec3(c.force[0], c.force[1], c.force[2]);
+    Vec3 tau;
+    torques_from_task_force(J_p, J_theta, F, tau);
+    acc.sample(ks, tau, type2, det);
+    return true;
+  }
+
+  /// Finishes an unpruned run stopped by the bounded kernel: every metric, as an uninterrupted run.
+  void resume(const LegTables& tables) { advance(tables, next, tables.samples()); }
+
+  /// Reached the last sample with no condition of infeasibility.
+  bool feasible(std::size_t samples) const { return active && next == samples && !acc.flagged(); }
 
   DesignMetrics finish() {
     DesignMetrics m = acc.finish();
@@ -335,29 +376,165 @@ DesignMetrics evaluate_design_separated(const LegTables& tables, const std::arra
                        [&](WorkingMode m) { return evaluate_mode_separated(tables, offset_index, m, limits); });
 }
 
-void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
-                                const std::vector<WorkingMode>& modes, const StudyLimits& limits,
-                                std::span<DesignMetrics> out) {
+namespace {
+
+static_assert(kTile == kernel::kTileLanes);
+
+// Lane d of the kernel state for a fresh run (the Accumulator's initial state).
+void start_lane(kernel::TileInput& in, kernel::TileState& st, std::size_t d, const ModeRun& run, bool live,
+                double bound) {
+  for (int i = 0; i < 3; ++i) in.legs[i][d] = run.t[i]->samples.data();
+  for (int i = 0; i < 3; ++i) st.sum_sq[i][d] = st.peak_motor[i][d] = 0.0;
+  st.peak[d] = st.peak_sample[d] = st.peak_motor_index[d] = -1.0;
+  st.min_type2[d] = 1.0;
+  st.first_type2[d] = st.first_crossed[d] = st.first_torque[d] = st.failed[d] = -1.0;
+  st.last_positive[d] = 0.0;
+  st.active[d] = live ? 1.0 : 0.0;
+  st.count[d] = 0.0;
+  st.bound[d] = bound;
+  st.pruned[d] = 0.0;
+  st.next[d] = static_cast<double>(run.next);
+}
+
+kernel::TileInput tile_input(const LegTables& tables, const StudyLimits& limits) {
+  kernel::TileInput in;
+  in.platform_force = tables.platform_force().data();
+  in.inv_length = 1.0 / tables.characteristic_length();
+  in.min_type2_margin = limits.min_type2_margin;
+  in.max_torque = limits.max_torque;
+  in.singular_margin = kSingularMargin;
+  return in;
+}
+
+// Every mode of every design, in full (the reference for the bounded evaluation): one mode of a
+// tile at a time through the SIMD kernel, lanes across the tile's designs.
+void evaluate_designs_full(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
+                           const std::vector<WorkingMode>& modes, const StudyLimits& limits,
+                           std::span<DesignMetrics> out) {
   const std::size_t samples = tables.samples();
   std::array<std::optional<ModeRun>, kTile> runs;
   std::array<std::uint8_t, kTile> feasible{};
+  kernel::TileInput in = tile_input(tables, limits);
+  kernel::TileState st;
   for (std::size_t tile = 0; tile < offset_index.size(); tile += kTile) {
     const std::size_t n = std::min(kTile, offset_index.size() - tile);
     feasible.fill(0);
     for (std::size_t m = 0; m < modes.size(); ++m) {
-      for (std::size_t d = 0; d < n; ++d) runs[d].emplace(tables, offset_index[tile + d], modes[m], limits);
-      for (std::size_t k = 0; k < samples; k += kChunk) {
-        const std::size_t k_end = std::min(samples, k + kChunk);
-        for (std::size_t d = 0; d < n; ++d) runs[d]->advance(tables, k, k_end);
+      for (std::size_t d = 0; d < kTile; ++d) {
+        if (d < n) runs[d].emplace(tables, offset_index[tile + d], modes[m], limits);
+        const ModeRun& run = *runs[d < n ? d : 0];
+        start_lane(in, st, d, run, d < n && run.active, std::numeric_limits<double>::infinity());
       }
+      for (std::size_t k = 0; k < samples; k += kChunk) kernel::advance_tile(in, st, n, k, std::min(samples, k + kChunk));
       // The same choice as best_of_modes: candidates in mode order, ties keep the earlier.
       for (std::size_t d = 0; d < n; ++d) {
-        const DesignMetrics x = runs[d]->finish();
+        ModeRun& run = *runs[d];
+        if (run.active) run.acc.absorb(st, d);
+        const DesignMetrics x = run.finish();
         if (x.feasible()) ++feasible[d];
         if (m == 0 || better_candidate(x, out[tile + d])) out[tile + d] = x;
       }
     }
     for (std::size_t d = 0; d < n; ++d) out[tile + d].feasible_modes = feasible[d];
+  }
+}
+
+constexpr std::size_t kMaxModes = 8;
+
+// Bounded: a mode stops as soon as it cannot be the kept one. Through the kernel's bounded form:
+//  - at the first sample where some condition of infeasibility holds the run stops (next points
+//    past that sample, so resume() can finish it if every mode turns out infeasible);
+//  - once its running peak exceeds the bound (the best feasible peak of the design's modes
+//    evaluated before it) it can no longer be chosen: it is pruned, and is followed only until
+//    it turns infeasible or ends, so feasible_modes stays exact (its torques are still computed:
+//    they decide the torque limit where one applies).
+// The modes of a design run one after the other (the previous design's kept mode first, as
+// neighbouring designs mostly keep the same mode, so the bound is tight early); the kept mode
+// and its metrics are chosen exactly as best_of_modes does, in mode order.
+void evaluate_designs_bounded(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
+                              const std::vector<WorkingMode>& modes, const StudyLimits& limits,
+                              std::span<DesignMetrics> out) {
+  kernel::TileInput in = tile_input(tables, limits);
+  kernel::TileState st;
+  const std::size_t samples = tables.samples();
+  const std::size_t n_modes = modes.size();
+  std::array<std::array<std::optional<ModeRun>, kMaxModes>, kTile> runs;
+  std::array<std::array<std::uint8_t, kMaxModes>, kTile> order{};
+  std::array<double, kTile> bound{};
+  std::array<std::uint8_t, kTile> feasible{};
+  std::size_t hint = 0;
+  for (std::size_t tile = 0; tile < offset_index.size(); tile += kTile) {
+    const std::size_t n = std::min(kTile, offset_index.size() - tile);
+    for (std::size_t d = 0; d < n; ++d) {
+      feasible[d] = 0;
+      bound[d] = std::numeric_limits<double>::infinity();
+      // Order of evaluation only, not of choice: the hint first, then the others in mode order.
+      std::size_t r = 0;
+      order[d][r++] = static_cast<std::uint8_t>(hint);
+      for (std::size_t m = 0; m < n_modes; ++m)
+        if (m != hint) order[d][r++] = static_cast<std::uint8_t>(m);
+    }
+    for (std::size_t r = 0; r < n_modes; ++r) {
+      for (std::size_t d = 0; d < n; ++d) {
+        runs[d][order[d][r]].emplace(tables, offset_index[tile + d], modes[order[d][r]], limits);
+      }
+      // Lanes past n copy design 0's pointers and stay inactive.
+      for (std::size_t d = 0; d < kTile; ++d) {
+        const std::size_t e = d < n ? d : 0;
+        const ModeRun& run = *runs[e][order[e][r]];
+        start_lane(in, st, d, run, d < n && run.active && !run.acc.flagged(), bound[e]);
+      }
+      for (std::size_t k = 0; k < samples; k += kChunk) {
+        kernel::advance_tile(in, st, n, k, std::min(samples, k + kChunk), true);
+      }
+      for (std::size_t d = 0; d < n; ++d) {
+        ModeRun& run = *runs[d][order[d][r]];
+        if (!run.active || run.acc.flagged()) continue;  // never started
+        run.acc.absorb(st, d);
+        run.pruned = st.pruned[d] > 0.0;
+        run.next = static_cast<std::size_t>(st.next[d]);
+        if (st.failed[d] >= 0.0) run.active = false;
+      }
+      for (std::size_t d = 0; d < n; ++d) {
+        const ModeRun& run = *runs[d][order[d][r]];
+        if (!run.feasible(samples)) continue;
+        ++feasible[d];
+        if (!run.pruned) bound[d] = std::min(bound[d], run.acc.peak());
+      }
+    }
+    for (std::size_t d = 0; d < n; ++d) {
+      // Some mode feasible: the kept one is among the feasible unpruned runs (all complete).
+      // None: every run is finished in full and the least bad kept, as best_of_modes does.
+      const bool any = feasible[d] > 0;
+      bool first = true;
+      std::size_t kept = 0;
+      DesignMetrics& o = out[tile + d];
+      for (std::size_t m = 0; m < n_modes; ++m) {
+        ModeRun& run = *runs[d][m];
+        if (any && (run.pruned || !run.feasible(samples))) continue;
+        if (!any) run.resume(tables);
+        const DesignMetrics x = run.finish();
+        if (first || better_candidate(x, o)) {
+          o = x;
+          kept = m;
+        }
+        first = false;
+      }
+      o.feasible_modes = feasible[d];
+      hint = kept;
+    }
+  }
+}
+
+}  // namespace
+
+void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
+                                const std::vector<WorkingMode>& modes, const StudyLimits& limits,
+                                std::span<DesignMetrics> out, bool bound_modes) {
+  if (bound_modes && modes.size() > 1 && modes.size() <= kMaxModes) {
+    evaluate_designs_bounded(tables, offset_index, modes, limits, out);
+  } else {
+    evaluate_designs_full(tables, offset_index, modes, limits, out);
   }
 }
 

@@ -94,11 +94,17 @@ DesignMetrics evaluate_mode_separated(const LegTables& tables, const std::array<
                                       const StudyLimits& limits);
 
 /// Many design points of one LegTables at once, each as evaluate_design_separated would give it
-/// (identical results), in tiles of design points x chunks of samples so the tables stay in
-/// cache. out.size() == offset_index.size(). Allocation-free.
+/// (identical results, every field), in tiles of design points x chunks of samples so the tables
+/// stay in cache. out.size() == offset_index.size(). Allocation-free.
+///
+/// With bound_modes (the default) and several modes, a mode stops being evaluated as soon as it
+/// cannot be the kept one: at its first infeasible sample once another mode of the design is
+/// feasible, and, once its running peak |tau| exceeds the best feasible peak of the design's
+/// modes so far, only its feasibility is followed further (for feasible_modes). Designs with no
+/// feasible mode are finished in full. bound_modes = false evaluates every mode in full.
 void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
                                 const std::vector<WorkingMode>& modes, const StudyLimits& limits,
-                                std::span<DesignMetrics> out);
+                                std::span<DesignMetrics> out, bool bound_modes = true);
 
 /// Every candidate mode, best kept (better_candidate).
 DesignMetrics evaluate_design_separated(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index,

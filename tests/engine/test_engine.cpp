@@ -1,15 +1,23 @@
 #include <gtest/gtest.h>
 
+#include <hwy/targets.h>
 #include <oneapi/tbb/global_control.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <algorithm>
+#include <limits>
 #include <map>
+#include <random>
+#include <string>
 #include <set>
 
 #include "../core/test_designs.hpp"
 #include "core/evaluate.hpp"
+#include "engine/evaluate_kernel.hpp"
 #include "engine/explore.hpp"
+#include "job/job.hpp"
 
 namespace pkmx {
 namespace {
@@ -205,6 +213,144 @@ TEST(Evaluate, OneDesignStudyEqualsCoreEvaluationAtEverySample) {
   }
   EXPECT_EQ(m.peak_torque, peak);
   EXPECT_NEAR(m.rms_torque[0], std::sqrt(sq0 / traj.size()), 1e-15 * peak);
+}
+
+// Every field of the stored per-design metrics, to the bit.
+void expect_every_field_identical(const DesignMetrics& a, const DesignMetrics& b, const std::string& where) {
+  EXPECT_EQ(a.status, b.status) << where;
+  EXPECT_EQ(a.mode, b.mode) << where;
+  EXPECT_EQ(a.fail_sample, b.fail_sample) << where;
+  EXPECT_EQ(a.peak_sample, b.peak_sample) << where;
+  EXPECT_EQ(a.peak_motor, b.peak_motor) << where;
+  EXPECT_TRUE(same_bits(a.peak_torque, b.peak_torque)) << where;
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(same_bits(a.peak_torque_motor[k], b.peak_torque_motor[k])) << where;
+    EXPECT_TRUE(same_bits(a.rms_torque[k], b.rms_torque[k])) << where;
+  }
+  EXPECT_TRUE(same_bits(a.min_type1_margin, b.min_type1_margin)) << where;
+  EXPECT_TRUE(same_bits(a.min_type2_margin, b.min_type2_margin)) << where;
+  EXPECT_EQ(a.feasible_modes, b.feasible_modes) << where;
+}
+
+// Bounded mode evaluation (the default) against every mode in full, on every design of every
+// study of the job: identical metrics, hence the same best designs and peak torques. Returns
+// how many designs had at least one feasible mode and how many had none.
+std::pair<std::uint64_t, std::uint64_t> compare_bounded_with_full(const Job& job) {
+  const std::vector<SampledTrajectory> trajs = sample_trajectories(job);
+  std::uint64_t some = 0, none = 0;
+  for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
+    const StudyPlan plan(job, s);
+    const StudySpec& spec = plan.spec();
+    double best_full = std::numeric_limits<double>::infinity(), best_bounded = best_full;
+    std::uint64_t best_full_index = 0, best_bounded_index = 0;
+    for (std::uint64_t o = 0; o < plan.outer_count(); ++o) {
+      const DesignPoint p0 = plan.decode_outer(o);
+      const LegTables tables(plan.design(p0), spec.offsets, trajs[static_cast<std::size_t>(p0.trajectory)], spec.modes,
+                             spec.limits, false);
+      std::vector<std::array<std::uint32_t, 3>> index;
+      for (std::uint64_t i = 0; i < plan.inner_count(); ++i) index.push_back(plan.decode(o * plan.inner_count() + i).offset_index);
+      std::vector<DesignMetrics> bounded(index.size()), full(index.size());
+      evaluate_designs_separated(tables, index, spec.modes, spec.limits, bounded, true);
+      evaluate_designs_separated(tables, index, spec.modes, spec.limits, full, false);
+      for (std::size_t i = 0; i < index.size(); ++i) {
+        const std::string where = spec.name + " design " + std::to_string(o * plan.inner_count() + i);
+        expect_every_field_identical(bounded[i], full[i], where);
+        // And the one-design-at-a-time reference.
+        expect_every_field_identical(bounded[i], evaluate_design_separated(tables, index[i], spec.modes, spec.limits),
+                                     where);
+        (full[i].feasible_modes > 0 ? some : none) += 1;
+        const std::uint64_t at = o * plan.inner_count() + i;
+        if (full[i].feasible() && full[i].peak_torque < best_full) best_full = full[i].peak_torque, best_full_index = at;
+        if (bounded[i].feasible() && bounded[i].peak_torque < best_bounded)
+          best_bounded = bounded[i].peak_torque, best_bounded_index = at;
+      }
+    }
+    EXPECT_EQ(best_full_index, best_bounded_index) << spec.name;
+    EXPECT_TRUE(same_bits(best_full, best_bounded)) << spec.name;
+  }
+  return {some, none};
+}
+
+TEST(Evaluate, BoundedModesEqualFullEvaluationOnThePaperJob) {
+  const Job job = load_job(std::string(PKMX_SOURCE_DIR) + "/jobs/cobem2013.toml");
+  ASSERT_EQ(job.studies.back().modes.size(), 8u);
+  const auto [some, none] = compare_bounded_with_full(job);
+  EXPECT_EQ(some + none, 1464u);
+}
+
+TEST(Evaluate, BoundedModesEqualFullEvaluationOnRandomJobs) {
+  // Random lengths, offsets and limits (with and without a torque limit), so that designs with
+  // several, one and no feasible modes all occur.
+  std::mt19937_64 rng(20261215);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::uint64_t some = 0, none = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    Job job = small_job(4);
+    StudySpec& s = job.studies[0];
+    for (int i = 0; i < 3; ++i) {
+      Grid g;
+      for (int k = 0; k < 4; ++k) g.push_back(-0.5 + u(rng));
+      s.offsets[static_cast<std::size_t>(i)] = g;
+    }
+    s.crank_length = {Grid{0.8 + 0.3 * u(rng), 0.9 + 0.3 * u(rng)}, Grid{0.85 + 0.3 * u(rng)}, Grid{0.85 + 0.3 * u(rng)}};
+    s.coupler_length = {Grid{0.85 + 0.3 * u(rng)}, Grid{0.8 + 0.3 * u(rng), 0.9 + 0.3 * u(rng)}, Grid{0.85 + 0.3 * u(rng)}};
+    s.limits.min_type1_margin = 0.1 * u(rng);
+    s.limits.min_type2_margin = 0.1 * u(rng);
+    s.limits.max_torque = trial % 2 ? std::numeric_limits<double>::infinity() : 1.0 + 20.0 * u(rng);
+    // A random subset and order of the modes (at least two).
+    std::vector<WorkingMode> modes(s.modes);
+    std::shuffle(modes.begin(), modes.end(), rng);
+    modes.resize(2 + static_cast<std::size_t>(u(rng) * 6.99));
+    s.modes = modes;
+    const auto [a, b] = compare_bounded_with_full(job);
+    some += a;
+    none += b;
+  }
+  EXPECT_GT(some, 0u);
+  EXPECT_GT(none, 0u);
+}
+
+// The SIMD kernel (every mode in full goes through it) against the scalar one-design route, on
+// every Highway target compiled in and supported by this CPU, each forced in turn.
+TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
+  std::vector<Job> jobs{small_job(5), small_job(5, false)};
+  jobs[0].studies[0].limits.max_torque = 8.0;  // some torque-limited designs too
+  std::set<std::string> targets;
+  std::map<DesignStatus, int> statuses;
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    const std::string name = kernel::dispatch_target_name();
+    EXPECT_EQ(name, hwy::TargetName(target));
+    targets.insert(name);
+    for (const Job& job : jobs) {
+      const StudyPlan plan(job, 0);
+      const StudySpec& spec = plan.spec();
+      const SampledTrajectory traj = sample_trajectories(job)[0];
+      const LegTables tables(plan.design(plan.decode(0)), spec.offsets, traj, spec.modes, spec.limits, false);
+      std::vector<std::array<std::uint32_t, 3>> index;
+      for (std::uint64_t i = 0; i < plan.count(); ++i) index.push_back(plan.decode(i).offset_index);
+      // Tiles of 32 designs: 125 designs leave a partial last tile (lanes past the end).
+      // Both forms of the kernel: every mode in full, and bounded (several modes).
+      std::vector<DesignMetrics> simd(index.size()), bounded(index.size());
+      evaluate_designs_separated(tables, index, spec.modes, spec.limits, simd, false);
+      evaluate_designs_separated(tables, index, spec.modes, spec.limits, bounded, true);
+      for (std::size_t i = 0; i < index.size(); ++i) {
+        const DesignMetrics scalar = evaluate_design_separated(tables, index[i], spec.modes, spec.limits);
+        expect_every_field_identical(simd[i], scalar, name + " design " + std::to_string(i));
+        expect_every_field_identical(bounded[i], scalar, name + " bounded, design " + std::to_string(i));
+        ++statuses[scalar.status];
+      }
+    }
+  }
+  hwy::SetSupportedTargetsForTest(0);
+  std::string all;
+  for (const std::string& t : targets) all += t + " ";
+  RecordProperty("targets", all);
+  std::printf("dispatch targets compared: %s\n", all.c_str());
+#if HWY_ARCH_X86
+  EXPECT_GE(targets.size(), 2u) << all;  // at least the baseline and one wider x86 target
+#endif
+  EXPECT_GE(statuses.size(), 3u);  // feasible and several kinds of infeasible
 }
 
 TEST(Explore, ResultsAreBitIdenticalForOneAndTwoThreads) {
