@@ -159,8 +159,12 @@ bool better_candidate(const DesignMetrics& a, const DesignMetrics& b) {
   return a.peak_torque < b.peak_torque;
 }
 
-DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
-                                   const StudyLimits& limits, TorqueSeries* series) {
+namespace {
+
+// evaluate_mode_direct; with stop_if_infeasible it returns at the first sample where some
+// condition of infeasibility holds (the status is then infeasible, the other metrics partial).
+DesignMetrics mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                          const StudyLimits& limits, TorqueSeries* series, bool stop_if_infeasible) {
   Accumulator acc(limits, mode);
   if (series) *series = TorqueSeries{};
   for (std::size_t k = 0; k < traj.size(); ++k) {
@@ -186,12 +190,37 @@ DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory
       series->type2_margin.push_back(ev.jac.type2_margin);
       series->det_Jp.push_back(ev.jac.det_Jp);
     }
+    if (stop_if_infeasible && acc.flagged()) break;
   }
   return acc.finish();
 }
 
+}  // namespace
+
+DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                                   const StudyLimits& limits, TorqueSeries* series) {
+  return mode_direct(design, traj, mode, limits, series, false);
+}
+
 DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
                                      const std::vector<WorkingMode>& modes, const StudyLimits& limits) {
+  // As best_of_modes, except that once some mode is feasible a later mode stops at its first
+  // infeasible sample: it cannot be kept, and it is not feasible, so nothing stored changes.
+  DesignMetrics best;
+  std::uint8_t feasible = 0;
+  bool first = true;
+  for (const WorkingMode mode : modes) {
+    const DesignMetrics m = mode_direct(design, traj, mode, limits, nullptr, feasible > 0);
+    if (m.feasible()) ++feasible;
+    if (first || better_candidate(m, best)) best = m;
+    first = false;
+  }
+  best.feasible_modes = feasible;
+  return best;
+}
+
+DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTrajectory& traj,
+                                          const std::vector<WorkingMode>& modes, const StudyLimits& limits) {
   return best_of_modes(modes, [&](WorkingMode m) { return evaluate_mode_direct(design, traj, m, limits); });
 }
 

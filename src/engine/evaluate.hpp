@@ -31,9 +31,14 @@ struct TorqueSeries {
 DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                                    const StudyLimits& limits, TorqueSeries* series = nullptr);
 
-/// Evaluates every candidate mode and keeps the best (see choose_better).
+/// Evaluates every candidate mode and keeps the best (see better_candidate). Once some mode is
+/// feasible, a later mode stops at its first infeasible sample (it cannot be kept): the result,
+/// feasible_modes included, is that of evaluate_design_direct_full.
 DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
                                      const std::vector<WorkingMode>& modes, const StudyLimits& limits);
+/// Every candidate mode evaluated in full, the best kept: the reference of evaluate_design_direct.
+DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTrajectory& traj,
+                                          const std::vector<WorkingMode>& modes, const StudyLimits& limits);
 
 /// True when candidate a is better than b: feasible before infeasible; among feasible the lower
 /// peak torque; among infeasible the later status in DesignStatus order (torque_limit is the

@@ -278,6 +278,29 @@ TEST(Evaluate, BoundedModesEqualFullEvaluationOnThePaperJob) {
   EXPECT_EQ(some + none, 1464u);
 }
 
+// The per-pose route's early stop (evaluate_design_direct) against every mode in full.
+void compare_direct_with_full(const Job& job, int study, std::uint64_t stride) {
+  const std::vector<SampledTrajectory> trajs = sample_trajectories(job);
+  const StudyPlan plan(job, study);
+  const StudySpec& spec = plan.spec();
+  for (std::uint64_t i = 0; i < plan.count(); i += stride) {
+    const DesignPoint p = plan.decode(i);
+    const Design d = plan.design(p);
+    const SampledTrajectory& traj = trajs[static_cast<std::size_t>(p.trajectory)];
+    expect_every_field_identical(evaluate_design_direct(d, traj, spec.modes, spec.limits),
+                                 evaluate_design_direct_full(d, traj, spec.modes, spec.limits),
+                                 spec.name + " direct, design " + std::to_string(i));
+  }
+}
+
+TEST(Evaluate, DirectRouteEarlyStopEqualsFullEvaluation) {
+  const Job paper = load_job(std::string(PKMX_SOURCE_DIR) + "/jobs/cobem2013.toml");
+  compare_direct_with_full(paper, 2, 3);  // 2(P)RRR+RRR, every third design
+  Job small = small_job(4);
+  small.studies[0].limits.max_torque = 8.0;
+  compare_direct_with_full(small, 0, 1);
+}
+
 TEST(Evaluate, BoundedModesEqualFullEvaluationOnRandomJobs) {
   // Random lengths, offsets and limits (with and without a torque limit), so that designs with
   // several, one and no feasible modes all occur.
@@ -305,6 +328,7 @@ TEST(Evaluate, BoundedModesEqualFullEvaluationOnRandomJobs) {
     const auto [a, b] = compare_bounded_with_full(job);
     some += a;
     none += b;
+    compare_direct_with_full(job, 0, 1);
   }
   EXPECT_GT(some, 0u);
   EXPECT_GT(none, 0u);
