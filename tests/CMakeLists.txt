@@ -60,3 +60,6 @@ if(TARGET pkmx_python)
   # RUN_SERIAL: the CPU-versus-wall-time check needs the cores to itself.
   set_tests_properties(python PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "PYTHONPATH=${PKMX_PYTHON_PATH}")
 endif()
+
+add_test(NAME cli_optimise COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_optimise.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_optimise PROPERTIES TIMEOUT 300)

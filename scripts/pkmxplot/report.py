@@ -414,7 +414,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(
         prog="report", description="Build a static HTML report (DIR/index.html with PNG images "
         "beside it) of every figure of a pkmx explore output file.")
-    p.add_argument("h5", help="pkmx explore output file")
+    p.add_argument("h5", help="pkmx explore or pkmx optimise output file")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder; "
                    "written atomically, an earlier report there is replaced")
     p.add_argument("--dpi", type=int, default=style.DPI, help="PNG resolution (default 150)")
@@ -426,7 +426,11 @@ def main(argv=None):
     start = time.monotonic()
     log = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     try:
-        index = build(args.h5, args.output, args.dpi, args.svg, max(1, args.jobs), log)
+        from . import optimise
+        if optimise.is_optimise_file(args.h5):
+            index = optimise.build(args.h5, args.output, args.dpi, log)
+        else:
+            index = build(args.h5, args.output, args.dpi, args.svg, max(1, args.jobs), log)
     except (LayoutError, ReportError, ValueError, OSError) as error:
         print(f"report: error: {error}", file=sys.stderr)
         return 1

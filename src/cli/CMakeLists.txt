@@ -9,9 +9,11 @@ add_library(pkmx_app
   workspace.cpp
   workspace_extension.cpp
   export.cpp
+  optimise.cpp
+  optimise_app.cpp
 )
 target_include_directories(pkmx_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(pkmx_app PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_geometry pkmx_export CLI11::CLI11
+target_link_libraries(pkmx_app PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_optimise_results pkmx_geometry pkmx_export CLI11::CLI11
                                       nlohmann_json::nlohmann_json PRIVATE pkmx_warnings)
 
 # pkmx: a thin dispatcher over pkmx_app.

@@ -33,6 +33,8 @@ int run_explore(const ExploreCommand& command);
 /// `pkmx summary --json`: one object per study in the job's order.
 nlohmann::ordered_json summary_json(const std::filesystem::path& file);
 
+// `pkmx optimise` (pkmx::app::run_optimise) and optimise merges: optimise_app.hpp.
+
 /// The job's design with linear-axis offsets s (`pkmx inspect --offsets`); throws UsageError naming
 /// `option` when |s_i| exceeds half the stroke.
 Design design_with_offsets(const Job& job, const std::array<double, 3>& s, const std::string& option = "--offsets");

@@ -32,5 +32,6 @@ Runner add_summary(CLI::App& app);
 Runner add_merge(CLI::App& app);
 Runner add_workspace(CLI::App& app);
 Runner add_export(CLI::App& app);
+Runner add_optimise(CLI::App& app);
 
 }  // namespace pkmx::cli

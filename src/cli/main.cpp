@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   add(add_merge);
   add(add_workspace);
   add(add_export);
+  add(add_optimise);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

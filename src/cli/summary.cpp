@@ -6,6 +6,7 @@
 
 #include "app.hpp"
 #include "common.hpp"
+#include "storage/optimise_output.hpp"
 #include "storage/results.hpp"
 
 namespace pkmx::cli {
@@ -16,9 +17,93 @@ struct SummaryOptions {
   bool json = false;
 };
 
+nlohmann::ordered_json number_or_null(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json();
+}
+
+// The design a study of an optimise output reports: the optimum, or for a front its member with
+// the lowest peak torque (ties: the earliest).
+const OptimisedDesign* reported(const OptimiseStudyResult& s) {
+  if (s.optimum) return &*s.optimum;
+  const OptimisedDesign* best = nullptr;
+  for (const OptimisedDesign& d : s.front)
+    if (!best || d.metrics.peak_torque < best->metrics.peak_torque) best = &d;
+  return best;
+}
+
+// The grid design shown beside it: the best seed, or for a front the seed with the lowest peak torque.
+const OptimisedDesign* grid_reported(const OptimiseStudyResult& s) {
+  const OptimisedDesign* best = nullptr;
+  for (const OptimisedDesign& d : s.grid_best) {
+    if (!best) best = &d;
+    if (s.info.objective_count() > 1 && d.metrics.peak_torque < best->metrics.peak_torque) best = &d;
+  }
+  return best;
+}
+
+nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
+  {
+    using J = nlohmann::ordered_json;
+    J list = J::array();
+    for (const OptimiseStudyResult& s : file.studies) {
+      const OptimisedDesign* d = reported(s);
+      const OptimisedDesign* g = grid_reported(s);
+      J j = {
+          {"study", s.name},
+          {"index", d ? J(d->row) : J()},
+          {"offsets", d ? J(d->offsets) : J()},
+          {"mode", d ? J(WorkingMode{d->metrics.mode}.to_string()) : J()},
+          {"max_torque", d ? number_or_null(d->metrics.peak_torque) : J()},
+          {"min_type2_margin", d ? number_or_null(d->metrics.min_type2_margin) : J()},
+          {"feasible_count", s.feasible_count},
+          {"total_count", s.trace.size()},
+          {"crank_length", d ? J(d->crank_length) : J()},
+          {"coupler_length", d ? J(d->coupler_length) : J()},
+          {"platform_radius", d ? number_or_null(d->platform_radius) : J()},
+          {"grid_max_torque", g ? number_or_null(g->metrics.peak_torque) : J()},
+          {"objectives", s.info.objectives},
+          {"objective_values", d ? J(d->objectives) : J()},
+      };
+      if (s.info.objective_count() > 1) j["front_size"] = s.front.size();
+      list.push_back(j);
+    }
+    return list;
+  }
+}
+
+int optimise_summary_text(const OptimiseFile& file) {
+  std::printf("%-16s %-22s %11s %11s %8s  %-4s %-26s %s\n", "study", "objective", "grid best", "optimum", "change",
+              "mode", "offsets s1,s2,s3 [m]", "evaluations (feasible)");
+  for (const OptimiseStudyResult& s : file.studies) {
+    const OptimisedDesign* d = reported(s);
+    const OptimisedDesign* g = grid_reported(s);
+    char evals[48];
+    std::snprintf(evals, sizeof evals, "%zu (%llu)", s.trace.size(), static_cast<unsigned long long>(s.feasible_count));
+    const std::string objective = s.info.objective_count() > 1 ? "front of " + std::to_string(s.front.size()) +
+                                                                     " (peak_torque)"
+                                                               : s.info.objectives.at(0);
+    const std::size_t j = 0;
+    char grid[24] = "-", best[24] = "-", change[16] = "-", offsets[48] = "-";
+    if (g) std::snprintf(grid, sizeof grid, "%.4f", s.info.objective_count() > 1 ? g->metrics.peak_torque : g->objectives[j]);
+    if (d) {
+      const double v = s.info.objective_count() > 1 ? d->metrics.peak_torque : d->objectives[j];
+      std::snprintf(best, sizeof best, "%.4f", v);
+      const double ref = g ? (s.info.objective_count() > 1 ? g->metrics.peak_torque : g->objectives[j]) : 0.0;
+      if (g && ref != 0.0) std::snprintf(change, sizeof change, "%+.2f%%", 100.0 * (v - ref) / std::abs(ref));
+      std::snprintf(offsets, sizeof offsets, "%.4f,%.4f,%.4f", d->offsets[0], d->offsets[1], d->offsets[2]);
+    }
+    std::printf("%-16s %-22s %11s %11s %8s  %-4s %-26s %s%s\n", s.name.c_str(), objective.c_str(), grid, best, change,
+                d ? WorkingMode{d->metrics.mode}.to_string().c_str() : "-", offsets, evals,
+                d ? "" : "  (no feasible design)");
+  }
+  return kExitOk;
+}
+
+
 }  // namespace
 
 nlohmann::ordered_json summary_json(const std::filesystem::path& file) {
+  if (is_optimise_file(file)) return optimise_summary_json(read_optimise_file(file));
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
   for (const StudySummary& s : read_summary(file)) {
     const bool any = s.best_index.has_value();
@@ -40,6 +125,7 @@ nlohmann::ordered_json summary_json(const std::filesystem::path& file) {
 namespace {
 
 int run_summary(const SummaryOptions& o) {
+  if (!o.json && is_optimise_file(o.file)) return optimise_summary_text(read_optimise_file(o.file));
   if (o.json) {
     std::cout << summary_json(o.file).dump(2) << "\n";
     return kExitOk;
@@ -78,8 +164,8 @@ int run_summary(const SummaryOptions& o) {
 
 Runner add_summary(CLI::App& app) {
   auto o = std::make_shared<SummaryOptions>();
-  CLI::App* sub = app.add_subcommand("summary", "Print the best feasible design of each study of an explore output");
-  sub->add_option("file", o->file, "Output of pkmx explore (.h5)")->required()->check(CLI::ExistingFile);
+  CLI::App* sub = app.add_subcommand("summary", "Print the best feasible design of each study of an explore or optimise output");
+  sub->add_option("file", o->file, "Output of pkmx explore or pkmx optimise (.h5)")->required()->check(CLI::ExistingFile);
   sub->add_flag("--json", o->json, "Print a JSON list, one object per study in the job's order");
   return [o] { return run_summary(*o); };
 }

@@ -16,5 +16,5 @@ add_library(pkmx_export
 )
 target_include_directories(pkmx_export PUBLIC ${PROJECT_SOURCE_DIR}/src PRIVATE ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(pkmx_export
-  PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_machine nlohmann_json::nlohmann_json
+  PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_optimise_results pkmx_machine nlohmann_json::nlohmann_json
   PRIVATE pkmx_warnings pkmx_arch)

@@ -15,6 +15,8 @@
 #include "export/sha256.hpp"
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
+#include "optimise/design_problem.hpp"
+#include "storage/optimise_output.hpp"
 #include "storage/results.hpp"
 
 namespace pkmx {
@@ -154,39 +156,20 @@ Json vec3(const Vec3& v) { return Json::array({v(0), v(1), v(2)}); }
 Json opt3(const std::optional<std::array<double, 3>>& a) { return a ? arr3(*a) : Json(); }
 Json names3(const std::array<std::string, 3>& a) { return Json::array({a[0], a[1], a[2]}); }
 
-}  // namespace
+// The design an export starts from, whichever kind of output it comes from.
+struct ChosenDesign {
+  int study = 0;
+  std::uint64_t index = 0;
+  std::string name;   // "'STUDY':I" for messages
+  StoredRow stored;   // what the file says of it (peak torque, margins)
+  DesignPoint point;
+  Design design;
+  WorkingMode mode;
+  int trajectory = 0;
+  SampledTrajectory native;  // the trajectory as the run sampled it
+};
 
-ExportReport export_design(const ExportRequest& req) {
-  const fs::path out_dir = normalised_out_dir(req.out_dir);
-  if (req.rate && !(std::isfinite(*req.rate) && *req.rate > 0.0)) {
-    throw ExportInputError("--rate: expected a positive number of Hz, got " + num(*req.rate));
-  }
-
-  // ---- the results file and the stored job ------------------------------------------------
-  std::optional<h5::File> file;
-  try {
-    file.emplace(h5::File::open_read(req.results));
-  } catch (const h5::Error& e) {
-    throw ExportInputError(req.results.string() + ": cannot open as HDF5 (" + e.what() + ")");
-  }
-  const h5::Group root = file->root();
-  if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kResultsFormat) {
-    throw ExportInputError(req.results.string() + ": not a pkmx explore output (attribute 'format' is not '" +
-                           std::string(kResultsFormat) + "')");
-  }
-  const std::string job_text = root.read_attribute<std::string>("job_text");
-  const std::string job_file = root.read_attribute<std::string>("job_file");
-  const std::string results_version =
-      root.has_attribute("pkmx_version") ? root.read_attribute<std::string>("pkmx_version") : "";
-  const Job job = parse_job(job_text, job_file);
-  std::optional<MachineLimits> job_limits;
-  try {
-    job_limits = machine_limits_from_job_text(job_text, job_file);
-  } catch (const MachineConfigError& e) {
-    throw ExportInputError(job_file + " (stored in " + req.results.string() + "): " + e.what());
-  }
-
-  // ---- the design point -------------------------------------------------------------------
+ChosenDesign choose_explored(const ExportRequest& req, const h5::Group& root, const Job& job) {
   const auto names = root.open_group("studies").read_attribute<std::vector<std::string>>("names");
   int study_index = -1;
   for (std::size_t s = 0; s < job.studies.size(); ++s)
@@ -199,7 +182,6 @@ ExportReport export_design(const ExportRequest& req) {
   const h5::Group g = root.open_group("studies").open_group(req.study);
   const std::uint64_t rows = g.open_dataset("status").rows();
   const StudyPlan plan(job, study_index);
-  const StudySpec& spec = plan.spec();
   // Row r of the file is design point index_begin + r (a shard file holds a contiguous range).
   auto attribute = [&](const char* name, std::uint64_t fallback) {
     return g.has_attribute(name) ? static_cast<std::uint64_t>(g.read_attribute<std::int64_t>(name)) : fallback;
@@ -257,12 +239,148 @@ ExportReport export_design(const ExportRequest& req) {
   if (point.trajectory != stored.trajectory || !same(point.platform_radius, stored.platform_radius)) {
     throw ExportRefused("unknown design: row " + design_name + " of the results file does not match its own job");
   }
-  const Design design = plan.design(point);
-  const WorkingMode mode{stored.mode};
-  const TrajectorySpec& traj_spec = job.trajectories.at(static_cast<std::size_t>(point.trajectory));
+  ChosenDesign c;
+  c.study = study_index;
+  c.index = index;
+  c.name = design_name;
+  c.stored = stored;
+  c.point = point;
+  c.design = plan.design(point);
+  c.mode = WorkingMode{stored.mode};
+  c.trajectory = point.trajectory;
+  c.native = read_stored_trajectory(root, job.trajectories.at(static_cast<std::size_t>(point.trajectory)).name);
+  return c;
+}
+
+// An optimise output (storage/optimise_output.hpp): --best is the optimum (for a front, the
+// member with the lowest peak torque), --index STUDY:I the front member I (fronts) or the trace
+// row I (one objective).
+ChosenDesign choose_optimised(const ExportRequest& req, const Job& job) {
+  const OptimiseFile file = read_optimise_file(req.results);
+  const OptimiseStudyResult* s = nullptr;
+  std::string list;
+  for (const OptimiseStudyResult& r : file.studies) {
+    list += (list.empty() ? "" : ", ") + r.name;
+    if (r.name == req.study) s = &r;
+  }
+  int study_index = -1;
+  for (std::size_t k = 0; k < job.studies.size(); ++k)
+    if (job.studies[k].name == req.study) study_index = static_cast<int>(k);
+  if (!s || study_index < 0 || !job.studies[static_cast<std::size_t>(study_index)].optimise) {
+    throw ExportRefused("unknown design: no study '" + req.study + "' in " + req.results.string() + " (studies: " + list + ")");
+  }
+  const auto trajectories = sample_trajectories(job);
+  const opt::DesignProblem problem(job, study_index, trajectories);
+  std::vector<double> x;
+  std::int64_t row = -1;
+  std::string name;
+  const bool front = s->info.objective_count() > 1;
+  if (!req.index) {
+    const OptimisedDesign* d = s->optimum ? &*s->optimum : nullptr;
+    for (const OptimisedDesign& m : s->front)
+      if (!d || m.metrics.peak_torque < d->metrics.peak_torque) d = &m;
+    if (!d) {
+      throw ExportRefused("infeasible design: study '" + req.study + "' has no feasible design (0 of " +
+                          std::to_string(s->trace.size()) + " evaluations)");
+    }
+    x = d->x;
+    row = d->row;
+    name = "'" + req.study + "':optimum";
+  } else if (front) {
+    if (*req.index >= s->front.size()) {
+      throw ExportRefused("unknown design: study '" + req.study + "' has " + std::to_string(s->front.size()) +
+                          " front members in " + req.results.string() + ", got index " + std::to_string(*req.index));
+    }
+    x = s->front[*req.index].x;
+    row = s->front[*req.index].row;
+    name = "'" + req.study + "':front " + std::to_string(*req.index);
+  } else {
+    if (*req.index >= s->trace.size()) {
+      throw ExportRefused("unknown design: study '" + req.study + "' has " + std::to_string(s->trace.size()) +
+                          " trace rows in " + req.results.string() + ", got index " + std::to_string(*req.index));
+    }
+    row = static_cast<std::int64_t>(*req.index);
+    x.assign(s->trace.x_row(*req.index).begin(), s->trace.x_row(*req.index).end());
+    name = "'" + req.study + "':trace row " + std::to_string(*req.index);
+  }
+  const auto r = static_cast<std::size_t>(row);
+  if (x.size() != problem.info().dimension() || r >= s->trace.size()) {
+    throw ExportRefused("unknown design: " + name + " of the results file does not match its own job");
+  }
+  ChosenDesign c;
+  c.study = study_index;
+  c.index = static_cast<std::uint64_t>(row);
+  c.name = name;
+  using E = opt::DesignProblem::Extra;
+  const auto extra = s->trace.extra_row(r);
+  c.stored.status = static_cast<std::uint8_t>(s->trace.status[r]);
+  c.stored.mode = static_cast<std::uint8_t>(extra[E::extra_mode]);
+  c.stored.fail_sample = static_cast<std::int32_t>(extra[E::extra_fail_sample]);
+  c.stored.peak_torque = extra[E::extra_peak_torque];
+  c.stored.min_type1_margin = extra[E::extra_min_type1_margin];
+  c.stored.min_type2_margin = extra[E::extra_min_type2_margin];
+  c.point = problem.point(x);
+  c.stored.trajectory = c.point.trajectory;
+  if (c.stored.status != 0) {
+    throw ExportRefused("infeasible design: " + name + " has status " +
+                        to_string(static_cast<DesignStatus>(c.stored.status)) +
+                        (std::isnan(c.stored.peak_torque) ? "" : ", peak torque " + num(c.stored.peak_torque) + " N m"));
+  }
+  if (c.stored.mode > 7) throw ExportRefused("unknown design: " + name + " has working-mode code " + std::to_string(c.stored.mode));
+  c.design = problem.design(x);
+  c.mode = WorkingMode{c.stored.mode};
+  c.trajectory = c.point.trajectory;
+  c.native = trajectories.at(static_cast<std::size_t>(c.trajectory));
+  return c;
+}
+
+}  // namespace
+
+ExportReport export_design(const ExportRequest& req) {
+  const fs::path out_dir = normalised_out_dir(req.out_dir);
+  if (req.rate && !(std::isfinite(*req.rate) && *req.rate > 0.0)) {
+    throw ExportInputError("--rate: expected a positive number of Hz, got " + num(*req.rate));
+  }
+
+  // ---- the results file and the stored job ------------------------------------------------
+  std::optional<h5::File> file;
+  try {
+    file.emplace(h5::File::open_read(req.results));
+  } catch (const h5::Error& e) {
+    throw ExportInputError(req.results.string() + ": cannot open as HDF5 (" + e.what() + ")");
+  }
+  const h5::Group root = file->root();
+  const std::string format = root.has_attribute("format") ? root.read_attribute<std::string>("format") : "";
+  const bool optimise_output = format == kOptimiseFormat;
+  if (format != kResultsFormat && !optimise_output) {
+    throw ExportInputError(req.results.string() + ": not a pkmx explore or optimise output (attribute 'format' is not '" +
+                           std::string(kResultsFormat) + "' or '" + kOptimiseFormat + "')");
+  }
+  const std::string job_text = root.read_attribute<std::string>("job_text");
+  const std::string job_file = root.read_attribute<std::string>("job_file");
+  const std::string results_version =
+      root.has_attribute("pkmx_version") ? root.read_attribute<std::string>("pkmx_version") : "";
+  const Job job = parse_job(job_text, job_file);
+  std::optional<MachineLimits> job_limits;
+  try {
+    job_limits = machine_limits_from_job_text(job_text, job_file);
+  } catch (const MachineConfigError& e) {
+    throw ExportInputError(job_file + " (stored in " + req.results.string() + "): " + e.what());
+  }
+
+  // ---- the design point (an explore row, or an optimise result) ---------------------------
+  const ChosenDesign chosen = optimise_output ? choose_optimised(req, job) : choose_explored(req, root, job);
+  const StudySpec& spec = job.studies[static_cast<std::size_t>(chosen.study)];
+  const std::uint64_t index = chosen.index;
+  const std::string& design_name = chosen.name;
+  const StoredRow& stored = chosen.stored;
+  const DesignPoint& point = chosen.point;
+  const Design& design = chosen.design;
+  const WorkingMode mode = chosen.mode;
+  const TrajectorySpec& traj_spec = job.trajectories.at(static_cast<std::size_t>(chosen.trajectory));
+  const SampledTrajectory& native = chosen.native;
 
   // ---- the stored metrics must be what this build computes --------------------------------
-  const SampledTrajectory native = read_stored_trajectory(root, traj_spec.name);
   const DesignMetrics again = evaluate_mode_direct(design, native, mode, spec.limits);
   const double torque_slack = 1e-9 * std::max(1.0, std::abs(stored.peak_torque));
   if (!again.feasible() || !(std::abs(again.peak_torque - stored.peak_torque) <= torque_slack) ||

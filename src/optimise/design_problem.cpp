@@ -112,14 +112,13 @@ DesignProblem::DesignProblem(const Job& job, int study, const std::vector<Sample
     info_.maximise.push_back(maximised(obj));
     if (needs_workspace(obj)) workspace_ = true;
   }
-  if (workspace_) {
-    if (!extension_) throw std::invalid_argument("study '" + s.name + "': workspace objectives need the workspace extension");
+  if (workspace_ && extension_) {
     area_column_ = column_of(*extension_, "workspace_area");
     free_area_column_ = column_of(*extension_, "singularity_free_area");
   }
   info_.extras = {"mode", "peak_torque", "rms_torque_1", "rms_torque_2", "rms_torque_3", "min_type1_margin",
                   "min_type2_margin", "fail_sample", "feasible_modes"};
-  if (workspace_)
+  if (workspace_ && extension_)
     for (const ExtraColumn& c : extension_->columns()) info_.extras.push_back(c.name);
 }
 
@@ -143,6 +142,12 @@ DesignMetrics DesignProblem::metrics(std::span<const double> x) const {
 }
 
 Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> objectives, std::span<double> extras) const {
+  if (workspace_ && !extension_) {
+    std::string message = "study '";
+    message += study().name;
+    message += "': workspace objectives need the workspace extension";
+    throw std::logic_error(message);
+  }
   const Design d = design(x);
   const StudySpec& s = study();
   const DesignMetrics m = evaluate_design_direct(d, *trajectory_, modes_, s.limits);

@@ -34,8 +34,9 @@ double design_violation(const DesignMetrics& m, const StudyLimits& limits, std::
 class DesignProblem : public Problem {
  public:
   /// The study `study` of `job` with its [study.optimise] table. `extension` gives the workspace
-  /// objectives (columns "workspace_area", "singularity_free_area"); it may be null when no
-  /// objective needs it. Throws std::invalid_argument when the study cannot be optimised.
+  /// objectives (columns "workspace_area", "singularity_free_area"); without it (null) design(),
+  /// point() and metrics() still work but evaluate() throws std::logic_error when an objective
+  /// needs it. Throws std::invalid_argument when the study cannot be optimised.
   DesignProblem(const Job& job, int study, const std::vector<SampledTrajectory>& trajectories,
                 const DesignExtension* extension = nullptr);
 

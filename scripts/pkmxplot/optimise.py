@@ -1,0 +1,167 @@
+"""The report of a `pkmx optimise` output (docs/hdf5-layout.md, optimise outputs): per study
+the convergence (best feasible objective against evaluations, the grid start's best as a line)
+and, for fronts, the non-dominated set in objective space with chosen designs drawn as
+manipulators (the drawing code of figures.py)."""
+
+import html
+import json
+import os
+import shutil
+import tempfile
+import tomllib
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from . import figures, style
+from .model import BaseGeometry, Design
+
+FORMAT = "pkmx-optimise"
+
+
+def _text(v):
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def is_optimise_file(path):
+    try:
+        with h5py.File(path, "r") as f:
+            return _text(f.attrs.get("format", b"")) == FORMAT
+    except OSError:
+        return False
+
+
+class OptimiseStudy:
+    def __init__(self, group, job, mode_names):
+        self.g = group
+        self.name = _text(group.attrs["name"])
+        self.objectives = [_text(o) for o in group.attrs["objectives"]]
+        self.maximise = [bool(m) for m in group.attrs["maximise"]]
+        self.mode_names = mode_names
+        self.job = job
+        self.order = int(group.attrs["order"])
+
+    def trace(self, key):
+        return self.g["trace"][key][()]
+
+    def designs(self, key):
+        if key not in self.g:
+            return None
+        d = self.g[key]
+        return {k: d[k][()] for k in d}
+
+    def start_pose(self):
+        spec = self.job["study"][self.order]
+        names = spec.get("trajectories") or [t["name"] for t in self.job["trajectory"]]
+        traj = next(t for t in self.job["trajectory"] if t["name"] == names[0])
+        if "start" in traj:
+            return np.array(traj["start"], float), np.array([traj["start"], traj["end"]], float)
+        w = np.array(traj.get("waypoints", [[0.0, 0.0, 0.0]]), float)
+        return w[0], w
+
+
+def _drawn(geometry, d, k, mode_names):
+    return Design(geometry, np.asarray(d["offsets"][k], float), np.asarray(d["crank_length"][k], float),
+                  np.asarray(d["coupler_length"][k], float),
+                  geometry.joints(float(d["platform_radius"][k])), mode_names[int(d["mode"][k])], 0)
+
+
+def convergence(study):
+    """Best feasible objective 0 so far against the evaluation count, one line per restart."""
+    fig = style.figure(7.0, 4.2)
+    ax = fig.add_subplot(1, 1, 1)
+    f = np.atleast_2d(study.trace("objectives").T).T[:, 0]
+    ok = study.trace("violation") == 0
+    restart = study.trace("restart")
+    sign = -1.0 if study.maximise[0] else 1.0
+    for r in np.unique(restart):
+        rows = np.flatnonzero(restart == r)
+        v = np.where(ok[rows], sign * f[rows], np.inf)
+        best = sign * np.minimum.accumulate(v)
+        shown = np.isfinite(best)
+        ax.plot(np.arange(1, len(rows) + 1)[shown], best[shown], lw=1.6, label=f"restart {r + 1}")
+    grid = study.designs("grid/best")
+    if grid is not None and len(grid["objectives"]):
+        g0 = np.atleast_2d(grid["objectives"].T).T[:, 0]
+        ax.axhline(g0[0], color="black", ls="--", lw=1.2, label=f"grid best {g0[0]:.4g}")
+    ax.set_xlabel("evaluations (per restart)")
+    ax.set_ylabel(f"best feasible {study.objectives[0]}")
+    ax.set_title(f"{study.name}: convergence")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def front(study, geometry, chosen=3):
+    """The non-dominated set (objectives 0 and 1), every feasible evaluation behind it, and
+    `chosen` front members (extremes and middle) drawn as manipulators at the start pose."""
+    fig = style.figure(12.0, 4.8)
+    gs = fig.add_gridspec(1, 1 + chosen, width_ratios=[2.2] + [1.0] * chosen)
+    ax = fig.add_subplot(gs[0, 0])
+    f = study.trace("objectives")
+    ok = study.trace("violation") == 0
+    ax.plot(f[ok, 0], f[ok, 1], ".", color="#bbbbbb", ms=3, label="feasible evaluations")
+    fr = study.designs("front")
+    order = np.argsort(fr["objectives"][:, 0])
+    pts = fr["objectives"][order]
+    ax.plot(pts[:, 0], pts[:, 1], "o-", color="#c0392b", ms=4, lw=1, label="non-dominated")
+    picks = sorted(set(np.linspace(0, len(order) - 1, chosen).round().astype(int))) if len(order) else []
+    pose, path = study.start_pose()
+    for j, p in enumerate(picks):
+        k = order[p]
+        ax.annotate(f"{j + 1}", fr["objectives"][k, :2], xytext=(6, 6), textcoords="offset points",
+                    fontweight="bold")
+        axm = fig.add_subplot(gs[0, 1 + j])
+        d = _drawn(geometry, fr, k, study.mode_names)
+        figures._draw_rails(axm, geometry, d)
+        figures._draw_machine(axm, d, pose)
+        axm.plot(path[:, 0], path[:, 1], color=style.TRAJECTORY_COLOUR, lw=1.5)
+        axm.set_aspect("equal")
+        axm.set_title(f"{j + 1}: " + "\n".join(f"{n} {v:.3g}" for n, v in zip(study.objectives, fr["objectives"][k])),
+                      fontsize=8)
+        axm.set_xticks([])
+        axm.set_yticks([])
+    ax.set_xlabel(study.objectives[0] + (" (maximised)" if study.maximise[0] else " (minimised)"))
+    ax.set_ylabel(study.objectives[1] + (" (maximised)" if study.maximise[1] else " (minimised)"))
+    ax.set_title(f"{study.name}: Pareto front ({len(order)} designs)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def build(h5_path, out_dir, dpi=style.DPI, log=None):
+    """Writes out_dir/index.html with convergence.png / front.png per study; returns its path."""
+    log = log or (lambda m: None)
+    out_dir = Path(out_dir).absolute()
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        images = []
+        with h5py.File(h5_path, "r") as f:
+            job = tomllib.loads(_text(f.attrs["job_text"]))
+            geometry = BaseGeometry.from_job(job)
+            modes = [_text(m) for m in f.attrs["mode_names"]]
+            for name in f["studies"].attrs["names"]:
+                study = OptimiseStudy(f["studies"][_text(name)], job, modes)
+                safe = "".join(c if c.isalnum() else "_" for c in study.name)
+                figs = [("convergence", convergence(study))]
+                if len(study.objectives) > 1 and "front" in study.g and len(study.g["front/row"]):
+                    figs.append(("front", front(study, geometry)))
+                for kind, fig in figs:
+                    file = f"{safe}-{kind}.png"
+                    style.save(fig, tmp / file, dpi)
+                    images.append({"file": file, "kind": kind, "study": study.name})
+                    log(f"report: {file}")
+        body = "\n".join(f"<h2>{html.escape(i['study'])}: {i['kind']}</h2><img src=\"{i['file']}\">" for i in images)
+        (tmp / "index.html").write_text(f"<!doctype html><meta charset=utf-8><title>pkmx optimise report</title>"
+                                        f"<h1>{html.escape(str(h5_path))}</h1>\n{body}\n", encoding="utf-8")
+        (tmp / "manifest.json").write_text(json.dumps({"source": str(h5_path), "images": images}, indent=1) + "\n")
+        os.chmod(tmp, 0o755)
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        tmp.rename(out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir / "index.html"

@@ -1,0 +1,310 @@
+#include "storage/optimise_output.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "pkmx/version.hpp"
+#include "storage/h5.hpp"
+
+namespace pkmx {
+
+namespace {
+
+constexpr hsize_t kChunkRows = 4096;
+
+template <class T>
+void put(h5::Group& g, const char* name, const std::vector<T>& values, hsize_t rows, hsize_t width, int deflate,
+         const char* units) {
+  std::vector<hsize_t> dims{rows};
+  if (width != 1) dims.push_back(width);
+  h5::Dataset ds = g.create_dataset<T>(name, dims, kChunkRows, rows ? deflate : 0);
+  if (!values.empty()) ds.write_all(values);
+  if (units) ds.write_attribute("units", std::string_view(units));
+}
+
+template <class T>
+std::vector<T> get(const h5::Group& g, const char* name) {
+  return g.open_dataset(name).read_all<T>();
+}
+
+std::vector<std::int64_t> to_i64(const std::vector<bool>& v) {
+  std::vector<std::int64_t> out;
+  for (const bool b : v) out.push_back(b ? 1 : 0);
+  return out;
+}
+
+void write_spec(h5::Group& g, const OptimiseSpec& o) {
+  g.write_attribute("algorithm", std::string_view(to_string(o.algorithm)));
+  g.write_attribute("population", o.population);
+  g.write_attribute("generations", o.generations);
+  g.write_attribute("budget", static_cast<std::int64_t>(o.budget));
+  g.write_attribute("seed", static_cast<std::int64_t>(o.seed));
+  g.write_attribute("restarts", o.restarts);
+  g.write_attribute("start", std::string_view(o.grid_start ? "grid" : "random"));
+  g.write_attribute("start_designs", o.start_designs);
+  g.write_attribute("ftol", o.ftol);
+  g.write_attribute("xtol", o.xtol);
+}
+
+OptimiseSpec read_spec(const h5::Group& g) {
+  OptimiseSpec o;
+  const auto algo = g.read_attribute<std::string>("algorithm");
+  for (int k = 0; k <= static_cast<int>(OptimiseAlgorithm::moead); ++k)
+    if (algo == to_string(static_cast<OptimiseAlgorithm>(k))) o.algorithm = static_cast<OptimiseAlgorithm>(k);
+  o.population = static_cast<int>(g.read_attribute<std::int64_t>("population"));
+  o.generations = static_cast<int>(g.read_attribute<std::int64_t>("generations"));
+  o.budget = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("budget"));
+  o.seed = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("seed"));
+  o.restarts = static_cast<int>(g.read_attribute<std::int64_t>("restarts"));
+  o.grid_start = g.read_attribute<std::string>("start") == "grid";
+  o.start_designs = static_cast<int>(g.read_attribute<std::int64_t>("start_designs"));
+  o.ftol = g.read_attribute<double>("ftol");
+  o.xtol = g.read_attribute<double>("xtol");
+  return o;
+}
+
+// A list of designs (optimum: one; front or grid start: several) as one group of row datasets.
+void write_designs(h5::Group g, const std::vector<OptimisedDesign>& d, std::size_t dim, std::size_t nobj, int deflate) {
+  const hsize_t n = d.size();
+  std::vector<std::int64_t> row;
+  std::vector<double> x, f, offsets, crank, coupler, radius, peak, peak_motor, rms, m1, m2;
+  std::vector<std::uint8_t> mode, status;
+  for (const OptimisedDesign& e : d) {
+    row.push_back(e.row);
+    x.insert(x.end(), e.x.begin(), e.x.end());
+    f.insert(f.end(), e.objectives.begin(), e.objectives.end());
+    offsets.insert(offsets.end(), e.offsets.begin(), e.offsets.end());
+    crank.insert(crank.end(), e.crank_length.begin(), e.crank_length.end());
+    coupler.insert(coupler.end(), e.coupler_length.begin(), e.coupler_length.end());
+    radius.push_back(e.platform_radius);
+    peak.push_back(e.metrics.peak_torque);
+    peak_motor.insert(peak_motor.end(), e.metrics.peak_torque_motor.begin(), e.metrics.peak_torque_motor.end());
+    rms.insert(rms.end(), e.metrics.rms_torque.begin(), e.metrics.rms_torque.end());
+    m1.push_back(e.metrics.min_type1_margin);
+    m2.push_back(e.metrics.min_type2_margin);
+    mode.push_back(e.metrics.mode);
+    status.push_back(static_cast<std::uint8_t>(e.metrics.status));
+  }
+  put(g, "row", row, n, 1, deflate, nullptr);
+  put(g, "x", x, n, dim, deflate, nullptr);
+  put(g, "objectives", f, n, nobj, deflate, nullptr);
+  put(g, "offsets", offsets, n, 3, deflate, "m");
+  put(g, "crank_length", crank, n, 3, deflate, "m");
+  put(g, "coupler_length", coupler, n, 3, deflate, "m");
+  put(g, "platform_radius", radius, n, 1, deflate, "m");
+  put(g, "peak_torque", peak, n, 1, deflate, "N m");
+  put(g, "peak_torque_motor", peak_motor, n, 3, deflate, "N m");
+  put(g, "rms_torque", rms, n, 3, deflate, "N m");
+  put(g, "min_type1_margin", m1, n, 1, deflate, "1");
+  put(g, "min_type2_margin", m2, n, 1, deflate, "1");
+  put(g, "mode", mode, n, 1, deflate, nullptr);
+  put(g, "status", status, n, 1, deflate, nullptr);
+}
+
+std::vector<OptimisedDesign> read_designs(const h5::Group& g, std::size_t dim, std::size_t nobj) {
+  const auto row = get<std::int64_t>(g, "row");
+  const auto x = get<double>(g, "x"), f = get<double>(g, "objectives"), offsets = get<double>(g, "offsets");
+  const auto crank = get<double>(g, "crank_length"), coupler = get<double>(g, "coupler_length");
+  const auto radius = get<double>(g, "platform_radius"), peak = get<double>(g, "peak_torque");
+  const auto peak_motor = get<double>(g, "peak_torque_motor"), rms = get<double>(g, "rms_torque");
+  const auto m1 = get<double>(g, "min_type1_margin"), m2 = get<double>(g, "min_type2_margin");
+  const auto mode = get<std::uint8_t>(g, "mode"), status = get<std::uint8_t>(g, "status");
+  std::vector<OptimisedDesign> out(row.size());
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    OptimisedDesign& e = out[k];
+    e.row = row[k];
+    e.x.assign(x.begin() + static_cast<std::ptrdiff_t>(k * dim), x.begin() + static_cast<std::ptrdiff_t>((k + 1) * dim));
+    e.objectives.assign(f.begin() + static_cast<std::ptrdiff_t>(k * nobj), f.begin() + static_cast<std::ptrdiff_t>((k + 1) * nobj));
+    for (std::size_t i = 0; i < 3; ++i) {
+      e.offsets[i] = offsets[k * 3 + i];
+      e.crank_length[i] = crank[k * 3 + i];
+      e.coupler_length[i] = coupler[k * 3 + i];
+      e.metrics.peak_torque_motor[i] = peak_motor[k * 3 + i];
+      e.metrics.rms_torque[i] = rms[k * 3 + i];
+    }
+    e.platform_radius = radius[k];
+    e.metrics.peak_torque = peak[k];
+    e.metrics.min_type1_margin = m1[k];
+    e.metrics.min_type2_margin = m2[k];
+    e.metrics.mode = mode[k];
+    e.metrics.status = static_cast<DesignStatus>(status[k]);
+  }
+  return out;
+}
+
+void write_study(h5::Group g, const OptimiseStudyResult& s, int deflate) {
+  const std::size_t dim = s.info.dimension(), nobj = s.info.objective_count(), nextra = s.info.extra_count();
+  g.write_attribute("name", std::string_view(s.name));
+  g.write_attribute("order", s.order);
+  g.write_attribute("trajectory", std::string_view(s.trajectory));
+  write_spec(g, s.spec);
+  g.write_attribute("first_restart", s.first_restart);
+  g.write_attribute("restart_count", s.restart_count);
+  g.write_attribute("variables", s.info.variables);
+  g.write_attribute("lower", s.info.lower);
+  g.write_attribute("upper", s.info.upper);
+  g.write_attribute("objectives", s.info.objectives);
+  g.write_attribute("maximise", to_i64(s.info.maximise));
+  g.write_attribute("extras", s.info.extras);
+  g.write_attribute("evaluations", static_cast<std::int64_t>(s.trace.size()));
+  g.write_attribute("feasible_count", static_cast<std::int64_t>(s.feasible_count));
+  g.write_attribute("front_size", static_cast<std::int64_t>(s.front.size()));
+  g.write_attribute("has_optimum", static_cast<std::int64_t>(s.optimum ? 1 : 0));
+
+  h5::Group t = g.create_group("trace");
+  const hsize_t n = s.trace.size();
+  put(t, "x", s.trace.x, n, dim, deflate, nullptr);
+  put(t, "objectives", s.trace.f, n, nobj, deflate, nullptr);
+  put(t, "extra", s.trace.extra, n, nextra, deflate, nullptr);
+  put(t, "violation", s.trace.violation, n, 1, deflate, "1");
+  put(t, "status", s.trace.status, n, 1, deflate, nullptr);
+  put(t, "generation", s.trace.generation, n, 1, deflate, nullptr);
+  put(t, "restart", s.trace.restart, n, 1, deflate, nullptr);
+
+  h5::Group r = g.create_group("restarts");
+  std::vector<std::int64_t> index, seed, evals, gens, conv, first;
+  for (const opt::RestartSummary& x : s.restarts) {
+    index.push_back(x.restart);
+    seed.push_back(static_cast<std::int64_t>(x.seed));
+    evals.push_back(static_cast<std::int64_t>(x.evaluations));
+    gens.push_back(x.generations);
+    conv.push_back(x.converged ? 1 : 0);
+    first.push_back(static_cast<std::int64_t>(x.first_row));
+  }
+  const hsize_t nr = s.restarts.size();
+  put(r, "restart", index, nr, 1, 0, nullptr);
+  put(r, "seed", seed, nr, 1, 0, nullptr);
+  put(r, "evaluations", evals, nr, 1, 0, nullptr);
+  put(r, "generations", gens, nr, 1, 0, nullptr);
+  put(r, "converged", conv, nr, 1, 0, nullptr);
+  put(r, "first_row", first, nr, 1, 0, nullptr);
+
+  if (s.spec.grid_start) {
+    h5::Group gs = g.create_group("grid");
+    gs.write_attribute("count", static_cast<std::int64_t>(s.grid_count));
+    gs.write_attribute("feasible_count", static_cast<std::int64_t>(s.grid_feasible));
+    write_designs(gs.create_group("best"), s.grid_best, dim, nobj, 0);
+  }
+  if (s.optimum) {
+    h5::Group o = g.create_group("optimum");
+    write_designs(o.create_group("design"), {*s.optimum}, dim, nobj, 0);
+    const TorqueSeries& ts = s.optimum->series;
+    std::vector<double> tau;
+    for (const Vec3& v : ts.tau) tau.insert(tau.end(), {v.x(), v.y(), v.z()});
+    put(o, "tau", tau, ts.tau.size(), 3, deflate, "N m");
+    put(o, "type1_margin", ts.type1_margin, ts.type1_margin.size(), 1, deflate, "1");
+    put(o, "type2_margin", ts.type2_margin, ts.type2_margin.size(), 1, deflate, "1");
+    put(o, "det_Jp", ts.det_Jp, ts.det_Jp.size(), 1, deflate, "m^2 (see docs/model.md)");
+  }
+  if (nobj > 1) write_designs(g.create_group("front"), s.front, dim, nobj, deflate);
+}
+
+}  // namespace
+
+void write_optimise_file(const std::filesystem::path& out, const OptimiseFile& file, int deflate) {
+  h5::AtomicFile atomic(out);
+  {
+    h5::Group root = atomic.file().root();
+    root.write_attribute("format", std::string_view(kOptimiseFormat));
+    root.write_attribute("format_version", kOptimiseFormatVersion);
+    root.write_attribute("pkmx_version", std::string_view(kVersion));
+    root.write_attribute("job_file", std::string_view(file.job_file));
+    root.write_attribute("job_text", std::string_view(file.job_text));
+    root.write_attribute("job_hash", std::string_view(file.job_hash));
+    if (!file.shard.empty()) root.write_attribute("shard", std::string_view(file.shard));
+    root.write_attribute("units", std::string_view("SI: m, rad, s, kg, N m; margins are unit-free in [0, 1]"));
+    std::vector<std::string> statuses, modes, names;
+    for (int k = 0; k < kDesignStatusCount; ++k) statuses.push_back(to_string(static_cast<DesignStatus>(k)));
+    for (const WorkingMode m : all_working_modes()) modes.push_back(m.to_string());
+    root.write_attribute("status_names", statuses);
+    root.write_attribute("mode_names", modes);
+    h5::Group studies = root.create_group("studies");
+    for (const OptimiseStudyResult& s : file.studies) names.push_back(s.name);
+    studies.write_attribute("names", names);
+    for (const OptimiseStudyResult& s : file.studies) write_study(studies.create_group(s.name), s, deflate);
+  }
+  atomic.commit();
+}
+
+bool is_optimise_file(const std::filesystem::path& path) {
+  try {
+    const h5::File f = h5::File::open_read(path);
+    const h5::Group root = f.root();
+    return root.has_attribute("format") && root.read_attribute<std::string>("format") == kOptimiseFormat;
+  } catch (const h5::Error&) {
+    return false;
+  }
+}
+
+OptimiseFile read_optimise_file(const std::filesystem::path& path) {
+  const h5::File f = h5::File::open_read(path);
+  const h5::Group root = f.root();
+  if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kOptimiseFormat) {
+    throw std::runtime_error(path.string() + ": not a pkmx optimise output (attribute format is not \"pkmx-optimise\")");
+  }
+  OptimiseFile out;
+  out.job_file = root.read_attribute<std::string>("job_file");
+  out.job_text = root.read_attribute<std::string>("job_text");
+  out.job_hash = root.read_attribute<std::string>("job_hash");
+  if (root.has_attribute("shard")) out.shard = root.read_attribute<std::string>("shard");
+  const h5::Group studies = root.open_group("studies");
+  for (const std::string& name : studies.read_attribute<std::vector<std::string>>("names")) {
+    const h5::Group g = studies.open_group(name);
+    OptimiseStudyResult s;
+    s.name = name;
+    s.order = static_cast<int>(g.read_attribute<std::int64_t>("order"));
+    s.trajectory = g.read_attribute<std::string>("trajectory");
+    s.spec = read_spec(g);
+    s.first_restart = static_cast<int>(g.read_attribute<std::int64_t>("first_restart"));
+    s.restart_count = static_cast<int>(g.read_attribute<std::int64_t>("restart_count"));
+    s.info.variables = g.read_attribute<std::vector<std::string>>("variables");
+    s.info.lower = g.read_attribute<std::vector<double>>("lower");
+    s.info.upper = g.read_attribute<std::vector<double>>("upper");
+    s.info.objectives = g.read_attribute<std::vector<std::string>>("objectives");
+    for (const auto m : g.read_attribute<std::vector<std::int64_t>>("maximise")) s.info.maximise.push_back(m != 0);
+    s.info.extras = g.read_attribute<std::vector<std::string>>("extras");
+    s.feasible_count = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("feasible_count"));
+    const std::size_t dim = s.info.dimension(), nobj = s.info.objective_count();
+    const h5::Group t = g.open_group("trace");
+    s.trace = opt::Trace(s.info);
+    s.trace.x = get<double>(t, "x");
+    s.trace.f = get<double>(t, "objectives");
+    s.trace.extra = get<double>(t, "extra");
+    s.trace.violation = get<double>(t, "violation");
+    s.trace.status = get<std::int32_t>(t, "status");
+    s.trace.generation = get<std::int32_t>(t, "generation");
+    s.trace.restart = get<std::int32_t>(t, "restart");
+    const h5::Group r = g.open_group("restarts");
+    const auto index = get<std::int64_t>(r, "restart"), seed = get<std::int64_t>(r, "seed");
+    const auto evals = get<std::int64_t>(r, "evaluations"), gens = get<std::int64_t>(r, "generations");
+    const auto conv = get<std::int64_t>(r, "converged"), first = get<std::int64_t>(r, "first_row");
+    for (std::size_t k = 0; k < index.size(); ++k) {
+      s.restarts.push_back({static_cast<int>(index[k]), static_cast<std::uint64_t>(seed[k]),
+                            static_cast<std::uint64_t>(evals[k]), static_cast<int>(gens[k]), conv[k] != 0,
+                            static_cast<std::size_t>(first[k])});
+    }
+    if (g.exists("grid")) {
+      const h5::Group gs = g.open_group("grid");
+      s.grid_count = static_cast<std::uint64_t>(gs.read_attribute<std::int64_t>("count"));
+      s.grid_feasible = static_cast<std::uint64_t>(gs.read_attribute<std::int64_t>("feasible_count"));
+      s.grid_best = read_designs(gs.open_group("best"), dim, nobj);
+    }
+    if (g.exists("optimum")) {
+      const h5::Group o = g.open_group("optimum");
+      auto d = read_designs(o.open_group("design"), dim, nobj);
+      if (d.size() == 1) {
+        s.optimum = d[0];
+        const auto tau = get<double>(o, "tau");
+        for (std::size_t k = 0; k + 2 < tau.size(); k += 3) s.optimum->series.tau.emplace_back(tau[k], tau[k + 1], tau[k + 2]);
+        s.optimum->series.type1_margin = get<double>(o, "type1_margin");
+        s.optimum->series.type2_margin = get<double>(o, "type2_margin");
+        s.optimum->series.det_Jp = get<double>(o, "det_Jp");
+      }
+    }
+    if (g.exists("front")) s.front = read_designs(g.open_group("front"), dim, nobj);
+    out.studies.push_back(std::move(s));
+  }
+  return out;
+}
+
+}  // namespace pkmx
