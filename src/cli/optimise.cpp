@@ -76,9 +76,11 @@ int run(const OptimiseCliOptions& o) {
   }
   if (!o.quiet) {
     for (const std::string& line : report.lines) std::fprintf(stderr, "pkmx: %s\n", line.c_str());
-    std::fprintf(stderr, "pkmx: %llu evaluations in %.3f s: %.4g evaluations/s\n",
-                 static_cast<unsigned long long>(report.evaluations), report.seconds,
-                 static_cast<double>(report.evaluations) / std::max(report.seconds, 1e-9));
+    const std::uint64_t all = report.evaluations + report.grid_evaluations;
+    std::fprintf(stderr, "pkmx: %llu evaluations (%llu optimiser, %llu grid start) in %.3f s: %.4g evaluations/s\n",
+                 static_cast<unsigned long long>(all), static_cast<unsigned long long>(report.evaluations),
+                 static_cast<unsigned long long>(report.grid_evaluations), report.seconds,
+                 static_cast<double>(all) / std::max(report.seconds, 1e-9));
     std::fprintf(stderr, "pkmx: wrote %s\n", report.written.string().c_str());
   }
   return kExitOk;

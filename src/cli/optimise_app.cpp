@@ -172,6 +172,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       const std::vector<double> points = problem.grid_points(&grid_index);
       const opt::Trace grid = opt::evaluate_points(problem, points);
       s.grid_count = grid.size();
+      report.grid_evaluations += grid.size();
       for (std::size_t r = 0; r < grid.size(); ++r) s.grid_feasible += opt::usable(grid, r) ? 1 : 0;
       const std::size_t k = s.spec.start_designs > 0 ? static_cast<std::size_t>(s.spec.start_designs)
                                                      : static_cast<std::size_t>(std::max(1, s.spec.population / 4));

@@ -39,8 +39,9 @@ struct OptimiseRunOptions {
 struct OptimiseRunReport {
   std::filesystem::path written;  ///< the file written (empty when stopped)
   bool stopped = false;
-  std::uint64_t evaluations = 0;
-  double seconds = 0.0;
+  std::uint64_t evaluations = 0;       ///< optimiser evaluations (trace rows), every study
+  std::uint64_t grid_evaluations = 0;  ///< grid-start evaluations, every study
+  double seconds = 0.0;                ///< wall time of grid starts and optimisation
   std::vector<std::string> lines;  ///< one line per study: grid best vs optimum (what the CLI prints)
 };
 

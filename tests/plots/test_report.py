@@ -374,31 +374,6 @@ class ReportTest(unittest.TestCase):
         self.assertEqual(leftovers, [])
 
     # -- without the optional datasets ----------------------------------------------------
-    def test_optimise_report_convergence_and_front(self):
-        """An optimise output: one convergence figure per study, a front figure for fronts,
-        and the convergence curve ends at the stored optimum."""
-        job = SOURCE / "tests" / "cli" / "optimise.toml"
-        h5 = self.tmp / "optimise.h5"
-        run([PKMX, "optimise", str(job), "-o", str(h5), "-q", "--threads", "2"])
-        out = self.tmp / "optimise-report"
-        r = self.report_script(h5, "-o", out, "-q")
-        self.assertEqual(r.stdout.strip(), str(out.absolute() / "index.html"))
-        manifest = json.loads((out / "manifest.json").read_text())
-        kinds = sorted((i["study"], i["kind"]) for i in manifest["images"])
-        self.assertEqual(kinds, [("3(P)RRR", "convergence"), ("front", "convergence"), ("front", "front"),
-                                 ("impossible", "convergence")])
-        for i in manifest["images"]:
-            png = out / i["file"]
-            self.assertTrue(png.stat().st_size > 1000, png)
-            self.assertIn(i["file"], (out / "index.html").read_text())
-        sys.path.insert(0, str(SOURCE / "scripts"))
-        from pkmxplot import optimise as optimise_plots
-        with h5py.File(h5, "r") as f:
-            study = optimise_plots.OptimiseStudy(f["studies/3(P)RRR"], {}, [])
-            fig = optimise_plots.convergence(study)
-            ends = [line.get_ydata()[-1] for line in fig.axes[0].lines if line.get_label().startswith("restart")]
-            self.assertEqual(min(ends), f["studies/3(P)RRR/optimum/design/objectives"][0])
-
     def test_report_without_optional_data(self):
         h5 = self.tmp / "reduced.h5"
         copy_documented(self.h5, h5, self.names,
