@@ -25,6 +25,7 @@
 #include "core/evaluate.hpp"
 #include "core/kinematics.hpp"
 #include "job/job.hpp"
+#include "optimise_app.hpp"
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
 
@@ -278,6 +279,23 @@ std::string explore_py(const std::string& job, const std::string& out, std::opti
   return out;
 }
 
+std::string optimise_py(const std::string& job, const std::string& out, std::optional<int> threads,
+                        std::optional<std::uint64_t> seed) {
+  if (threads && *threads < 1) throw py::value_error("threads: expected a number >= 1 or None, got " + std::to_string(*threads));
+  app::OptimiseRunOptions o;
+  o.job = job;
+  o.out = out;
+  o.threads = threads.value_or(0);
+  o.seed = seed;
+  o.quiet = true;
+  app::OptimiseRunReport report;
+  {
+    py::gil_scoped_release release;
+    report = app::run_optimise(o);
+  }
+  return report.written.string();
+}
+
 }  // namespace
 }  // namespace pkmx::python
 
@@ -294,6 +312,8 @@ PYBIND11_MODULE(_pkmx, m) {
     } catch (const JobError& x) {
       PyErr_SetString(PyExc_ValueError, x.what());
     } catch (const cli::UsageError& x) {
+      PyErr_SetString(PyExc_ValueError, x.what());
+    } catch (const app::OptimiseUsageError& x) {
       PyErr_SetString(PyExc_ValueError, x.what());
     } catch (const h5::Error& x) {
       PyErr_SetString(PyExc_OSError, x.what());
@@ -400,6 +420,9 @@ PYBIND11_MODULE(_pkmx, m) {
 
   m.def("_explore", &explore_py, py::arg("job"), py::arg("out"), py::arg("threads") = py::none(),
         py::arg("block") = 4096, py::arg("deflate") = 1, py::arg("resume") = false);
+
+  m.def("_optimise", &optimise_py, py::arg("job"), py::arg("out"), py::arg("threads") = py::none(),
+        py::arg("seed") = py::none());
 
   m.def("_summary_json", [](const std::filesystem::path& file) { return cli::summary_json(file).dump(); },
         py::arg("path"));

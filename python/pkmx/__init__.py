@@ -10,7 +10,8 @@ import os as _os
 from ._pkmx import Design, Job, __version__, evaluate, inverse_kinematics, load_job
 from . import _pkmx
 
-__all__ = ["Design", "Job", "evaluate", "explore", "inverse_kinematics", "load_job", "summary", "__version__"]
+__all__ = ["Design", "Job", "evaluate", "explore", "inverse_kinematics", "load_job", "optimise", "summary",
+           "__version__"]
 
 
 def explore(job, out, threads=None, *, block=4096, deflate=1, resume=False):
@@ -20,9 +21,15 @@ def explore(job, out, threads=None, *, block=4096, deflate=1, resume=False):
     return _pkmx._explore(_os.fspath(job), _os.fspath(out), threads, block, deflate, resume)
 
 
+def optimise(job, out, threads=None, seed=None):
+    """Runs ``pkmx optimise JOB -o OUT --quiet [--seed SEED]`` (the CLI's own code, the GIL released)
+    and returns the file written. threads=None uses every core; the file does not depend on it."""
+    return _pkmx._optimise(_os.fspath(job), _os.fspath(out), threads, seed)
+
+
 def summary(path):
-    """The best design of each study of an explore output: a list of dicts with the same keys and
-    values as ``pkmx summary --json``."""
+    """The best design of each study of an explore or optimise output: a list of dicts with the
+    same keys and values as ``pkmx summary --json``."""
     path = _os.fspath(path)
     if not _os.path.isfile(path):
         raise FileNotFoundError(2, "No such file", path)

@@ -262,6 +262,23 @@ class ExploreAndSummary(Base):
         self.assertEqual(pkmx.summary(out), json.loads(r.stdout))
         self.assertEqual([s["study"] for s in pkmx.summary(out)], ["3RRR", "3(P)RRR"])
 
+    def test_optimise_and_summary_equal_the_cli(self):
+        job = os.path.join(SOURCE, "tests", "cli", "optimise.toml")
+        ref = self.path("cli.h5")
+        r = cli("optimise", job, "-o", ref, "--quiet", "--threads", "1", "--seed", "5")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        out = self.path("py.h5")
+        self.assertEqual(pkmx.optimise(job, out, threads=2, seed=5), out)
+        if shutil.which("h5diff") is None:
+            self.skipTest("h5diff not installed")
+        diff = subprocess.run(["h5diff", "-r", ref, out], capture_output=True, text=True)
+        self.assertEqual(diff.returncode, 0, diff.stdout[-2000:])
+        r = cli("summary", ref, "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(pkmx.summary(out), json.loads(r.stdout))
+        with self.assertRaises(ValueError):
+            pkmx.optimise(self.write("[design]\n"), self.path("x.h5"))
+
     def test_sigint_is_python_s_again_after_explore(self):
         pkmx.explore(SMALL, self.path("a.h5"))
         with self.assertRaises(KeyboardInterrupt):
