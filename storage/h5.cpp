@@ -4,7 +4,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <functional>
@@ -27,13 +29,52 @@ using detail::PropListHandle;
 struct Where {
   std::string_view file;
   std::string_view path;
+  bool input = false;  // the file is an input (opened read-only): failures are InputError
 };
 
 [[noreturn]] void fail(const Where& where, std::string_view what) {
   std::string message;
   message.reserve(where.file.size() + where.path.size() + what.size() + 4);
   message.append(where.file).append(": ").append(where.path).append(": ").append(what);
+  if (where.input) {
+    throw InputError(message);
+  }
   throw Error(message);
+}
+
+std::atomic<bool> g_close_failed{false};
+
+extern "C" void terminate_hdf5() {
+  // See close_failed(): with a file whose close failed, HDF5's clean-up would touch freed memory.
+  if (!g_close_failed.load()) {
+    H5close();
+  }
+}
+
+/// Before the first HDF5 call of the process: HDF5's own exit handler is replaced by
+/// terminate_hdf5, which skips the clean-up once a close has failed.
+void take_over_library_exit() {
+  static const bool done = [] {
+    H5dont_atexit();  // effective only before the library initialises, hence here
+    std::atexit(terminate_hdf5);
+    return true;
+  }();
+  static_cast<void>(done);
+}
+
+/// HDF5's innermost message on one line. Operating-system failures (HDF5 writes "..., errno =
+/// 28, error message = 'No space left on device', ..." with a time stamp and buffer addresses)
+/// are reduced to "WHAT: No space left on device".
+std::string tidy(std::string desc) {
+  const std::string marker = "error message = '";
+  if (const std::size_t at = desc.find(marker); at != std::string::npos) {
+    const std::size_t from = at + marker.size();
+    const std::size_t to = desc.find('\'', from);
+    std::string head = desc.substr(0, desc.find_first_of(":,"));
+    desc = head + ": " + desc.substr(from, to == std::string::npos ? std::string::npos : to - from);
+  }
+  std::replace(desc.begin(), desc.end(), '\n', ' ');
+  return desc;
 }
 
 herr_t keep_innermost(unsigned n, const H5E_error2_t* err, void* data) {
@@ -48,17 +89,26 @@ herr_t keep_innermost(unsigned n, const H5E_error2_t* err, void* data) {
 std::string innermost_hdf5_message() {
   std::string message;
   H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, keep_innermost, &message);
-  return message;
+  return tidy(std::move(message));
 }
+
+// Also at load time: HDF5's macros (H5F_ACC_RDONLY, H5P_FILE_ACCESS, H5T_NATIVE_DOUBLE) call
+// H5open() as they are evaluated, which can come before any function of this layer runs.
+[[maybe_unused]] const bool g_library_exit_taken = (take_over_library_exit(), true);
 
 void silence_hdf5_error_printing() {
   // Thread-safe builds keep one error stack (and its auto-print setting) per thread.
   thread_local const bool silenced = [] {
+    take_over_library_exit();
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     return true;
   }();
   static_cast<void>(silenced);
 }
+
+constexpr const char* kLockHint =
+    "; on a file system without working locks (some NFS, Lustre, GPFS) set "
+    "HDF5_USE_FILE_LOCKING=FALSE (docs/cluster.md)";
 
 template <class R>
 bool failed(R result) {
@@ -322,20 +372,24 @@ void fsync_path(const std::filesystem::path& path, int flags) {
 
 }  // namespace
 
+bool close_failed() noexcept { return g_close_failed.load(); }
+
+void detail::note_close_failure() noexcept { g_close_failed.store(true); }
+
 // ---------------------------------------------------------------------------------------------
 // Annotated
 
 template <class Derived>
 bool Annotated<Derived>::has_attribute(std::string_view name) const {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   return PKMX_H5(where, H5Aexists, self().id(), std::string(name).c_str()) > 0;
 }
 
 template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name, std::string_view value) {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   DatatypeHandle type = fixed_string_type(where, value.size());
   DataspaceHandle space = scalar_space(where);
   std::vector<char> buffer(std::max<std::size_t>(value.size(), 1), '\0');
@@ -347,21 +401,21 @@ void Annotated<Derived>::write_attribute(std::string_view name, std::string_view
 template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name, double value) {
   const std::string where_text = attribute_where(self().path(), name);
-  write_number_attribute<double>({self().file_name(), where_text}, self().id(), std::string(name),
+  write_number_attribute<double>({self().file_name(), where_text, self().reads_input()}, self().id(), std::string(name),
                                  {value}, true);
 }
 
 template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name, std::int64_t value) {
   const std::string where_text = attribute_where(self().path(), name);
-  write_number_attribute<std::int64_t>({self().file_name(), where_text}, self().id(),
+  write_number_attribute<std::int64_t>({self().file_name(), where_text, self().reads_input()}, self().id(),
                                        std::string(name), {value}, true);
 }
 
 template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name, const std::vector<double>& value) {
   const std::string where_text = attribute_where(self().path(), name);
-  write_number_attribute<double>({self().file_name(), where_text}, self().id(), std::string(name),
+  write_number_attribute<double>({self().file_name(), where_text, self().reads_input()}, self().id(), std::string(name),
                                  value, false);
 }
 
@@ -369,7 +423,7 @@ template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name,
                                          const std::vector<std::int64_t>& value) {
   const std::string where_text = attribute_where(self().path(), name);
-  write_number_attribute<std::int64_t>({self().file_name(), where_text}, self().id(),
+  write_number_attribute<std::int64_t>({self().file_name(), where_text, self().reads_input()}, self().id(),
                                        std::string(name), value, false);
 }
 
@@ -377,7 +431,7 @@ template <class Derived>
 void Annotated<Derived>::write_attribute(std::string_view name,
                                          const std::vector<std::string>& value) {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   const std::size_t width = longest(value);
   DatatypeHandle type = fixed_string_type(where, width);
   DataspaceHandle space = simple_space(where, {value.size()});
@@ -389,21 +443,21 @@ void Annotated<Derived>::write_attribute(std::string_view name,
 template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name, std::string& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   out = single(where, read_string_attribute(where, self().id(), std::string(name)));
 }
 
 template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name, double& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   out = single(where, read_number_attribute<double>(where, self().id(), std::string(name)));
 }
 
 template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name, std::int64_t& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  const Where where{self().file_name(), where_text};
+  const Where where{self().file_name(), where_text, self().reads_input()};
   out = single(where, read_number_attribute<std::int64_t>(where, self().id(), std::string(name)));
 }
 
@@ -411,7 +465,7 @@ template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name,
                                              std::vector<double>& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  out = read_number_attribute<double>({self().file_name(), where_text}, self().id(),
+  out = read_number_attribute<double>({self().file_name(), where_text, self().reads_input()}, self().id(),
                                       std::string(name));
 }
 
@@ -419,7 +473,7 @@ template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name,
                                              std::vector<std::int64_t>& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  out = read_number_attribute<std::int64_t>({self().file_name(), where_text}, self().id(),
+  out = read_number_attribute<std::int64_t>({self().file_name(), where_text, self().reads_input()}, self().id(),
                                             std::string(name));
 }
 
@@ -427,12 +481,12 @@ template <class Derived>
 void Annotated<Derived>::read_attribute_into(std::string_view name,
                                              std::vector<std::string>& out) const {
   const std::string where_text = attribute_where(self().path(), name);
-  out = read_string_attribute({self().file_name(), where_text}, self().id(), std::string(name));
+  out = read_string_attribute({self().file_name(), where_text, self().reads_input()}, self().id(), std::string(name));
 }
 
 template <class Derived>
 std::vector<std::string> Annotated<Derived>::attribute_names() const {
-  const Where where{self().file_name(), self().path()};
+  const Where where{self().file_name(), self().path(), self().reads_input()};
   std::vector<std::string> names;
   hsize_t index = 0;
   const H5A_operator2_t collect = [](hid_t, const char* name, const H5A_info_t*,
@@ -452,7 +506,7 @@ std::vector<std::string> Annotated<Derived>::attribute_names() const {
 template <class Derived>
 void Annotated<Derived>::fail_int64_range(std::string_view name) const {
   const std::string where_text = attribute_where(self().path(), name);
-  fail({self().file_name(), where_text}, "integer value does not fit in int64");
+  fail({self().file_name(), where_text, self().reads_input()}, "integer value does not fit in int64");
 }
 
 template class Annotated<Group>;
@@ -461,11 +515,11 @@ template class Annotated<Dataset>;
 // ---------------------------------------------------------------------------------------------
 // Dataset
 
-Dataset::Dataset(DatasetHandle handle, std::string file, std::string path)
-    : handle_(std::move(handle)), file_(std::move(file)), path_(std::move(path)) {}
+Dataset::Dataset(DatasetHandle handle, std::string file, std::string path, bool input)
+    : handle_(std::move(handle)), file_(std::move(file)), path_(std::move(path)), input_(input) {}
 
 std::vector<hsize_t> Dataset::dims() const {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   DataspaceHandle space{PKMX_H5(where, H5Dget_space, id())};
   return extent(where, space.get());
 }
@@ -473,7 +527,7 @@ std::vector<hsize_t> Dataset::dims() const {
 hsize_t Dataset::rows() const {
   const std::vector<hsize_t> d = dims();
   if (d.empty()) {
-    const Where where{file_, path_};
+    const Where where{file_, path_, input_};
     fail(where, "rows: a scalar dataset has no rows");
   }
   return d.front();
@@ -483,12 +537,12 @@ std::size_t Dataset::size() const { return product(dims()); }
 
 std::size_t Dataset::row_values(hsize_t first_row, hsize_t count) const {
   const std::vector<hsize_t> d = dims();
-  check_rows({file_, path_}, "read_rows", first_row, count, d);
+  check_rows({file_, path_, input_}, "read_rows", first_row, count, d);
   return static_cast<std::size_t>(count) * product(d, 1);
 }
 
 void Dataset::write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, const void* data) {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   DataspaceHandle file_space{PKMX_H5(where, H5Dget_space, id())};
   const std::vector<hsize_t> d = extent(where, file_space.get());
   check_rows(where, "write_rows", first_row, count, d);
@@ -503,7 +557,7 @@ void Dataset::write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, c
 }
 
 void Dataset::write_all_raw(std::size_t count, hid_t mem_type, const void* data) {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   const std::size_t expected = size();
   if (count != expected) {
     fail(where, "write_all: got " + std::to_string(count) + " values, the dataset holds " +
@@ -516,13 +570,13 @@ void Dataset::write_all_raw(std::size_t count, hid_t mem_type, const void* data)
 
 void Dataset::read_all_raw(hid_t mem_type, void* data, std::size_t count) const {
   if (count > 0) {
-    const Where where{file_, path_};
+    const Where where{file_, path_, input_};
     PKMX_H5(where, H5Dread, id(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
   }
 }
 
 void Dataset::read_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, void* data) const {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   DataspaceHandle file_space{PKMX_H5(where, H5Dget_space, id())};
   const std::vector<hsize_t> d = extent(where, file_space.get());
   check_rows(where, "read_rows", first_row, count, d);
@@ -534,7 +588,7 @@ void Dataset::read_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, vo
 }
 
 std::vector<std::string> Dataset::read_strings() const {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   DatatypeHandle type{PKMX_H5(where, H5Dget_type, id())};
   DataspaceHandle space{PKMX_H5(where, H5Dget_space, id())};
   return read_string_elements(where, type.get(), space.get(), element_count(where, space.get()),
@@ -547,29 +601,29 @@ std::vector<std::string> Dataset::read_strings() const {
 // ---------------------------------------------------------------------------------------------
 // Group
 
-Group::Group(GroupHandle handle, std::string file, std::string path)
-    : handle_(std::move(handle)), file_(std::move(file)), path_(std::move(path)) {}
+Group::Group(GroupHandle handle, std::string file, std::string path, bool input)
+    : handle_(std::move(handle)), file_(std::move(file)), path_(std::move(path)), input_(input) {}
 
 Group Group::create_group(std::string_view name) {
   std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   PropListHandle gcpl = make_plist(where, H5P_GROUP_CREATE);
   track_link_order(where, gcpl.get());
   GroupHandle group{PKMX_H5(where, H5Gcreate2, id(), std::string(name).c_str(), H5P_DEFAULT,
                             gcpl.get(), H5P_DEFAULT)};
-  return Group(std::move(group), file_, std::move(path));
+  return Group(std::move(group), file_, std::move(path), input_);
 }
 
 Group Group::open_group(std::string_view name) const {
   std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   GroupHandle group{PKMX_H5(where, H5Gopen2, id(), std::string(name).c_str(), H5P_DEFAULT)};
-  return Group(std::move(group), file_, std::move(path));
+  return Group(std::move(group), file_, std::move(path), input_);
 }
 
 bool Group::exists(std::string_view name) const {
   const std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   if (name.empty()) {
     return false;
   }
@@ -601,7 +655,7 @@ bool Group::exists(std::string_view name) const {
 }
 
 std::vector<std::string> Group::children() const {
-  const Where where{file_, path_};
+  const Where where{file_, path_, input_};
   PropListHandle gcpl{PKMX_H5(where, H5Gget_create_plist, id())};
   unsigned order_flags = 0;
   PKMX_H5(where, H5Pget_link_creation_order, gcpl.get(), &order_flags);
@@ -640,7 +694,7 @@ Dataset Group::create_dataset_raw(std::string_view name, const std::vector<hsize
                                   hsize_t chunk_rows, int deflate_level, hid_t type,
                                   const void* fill) {
   std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   if (dims.empty() || dims.size() > H5S_MAX_RANK) {
     fail(where, "create_dataset: rank must be 1 to " + std::to_string(H5S_MAX_RANK) + ", got " +
                     std::to_string(dims.size()));
@@ -665,13 +719,13 @@ Dataset Group::create_dataset_raw(std::string_view name, const std::vector<hsize
   }
   DatasetHandle dataset{PKMX_H5(where, H5Dcreate2, id(), std::string(name).c_str(), type,
                                 space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT)};
-  return Dataset(std::move(dataset), file_, std::move(path));
+  return Dataset(std::move(dataset), file_, std::move(path), input_);
 }
 
 Dataset Group::create_string_dataset(std::string_view name,
                                      const std::vector<std::string>& values) {
   std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   const std::size_t width = longest(values);
   DatatypeHandle type = fixed_string_type(where, width);
   DataspaceHandle space = simple_space(where, {values.size()});
@@ -682,21 +736,41 @@ Dataset Group::create_string_dataset(std::string_view name,
     PKMX_H5(where, H5Dwrite, dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT,
             buffer.data());
   }
-  return Dataset(std::move(dataset), file_, std::move(path));
+  return Dataset(std::move(dataset), file_, std::move(path), input_);
 }
 
 Dataset Group::open_dataset(std::string_view name) const {
   std::string path = join(path_, name);
-  const Where where{file_, path};
+  const Where where{file_, path, input_};
   DatasetHandle dataset{PKMX_H5(where, H5Dopen2, id(), std::string(name).c_str(), H5P_DEFAULT)};
-  return Dataset(std::move(dataset), file_, std::move(path));
+  return Dataset(std::move(dataset), file_, std::move(path), input_);
 }
 
 // ---------------------------------------------------------------------------------------------
 // File
 
-File::File(FileHandle handle, std::filesystem::path path)
-    : handle_(std::move(handle)), path_(std::move(path)), name_(path_.string()) {}
+File::File(FileHandle handle, std::filesystem::path path, bool input)
+    : handle_(std::move(handle)), path_(std::move(path)), name_(path_.string()), input_(input) {}
+
+namespace {
+
+/// Runs an H5Fcreate/H5Fopen through call(), turning HDF5's lock refusal into LockedError.
+template <class F>
+hid_t open_or_create(const Where& where, const char* operation, F&& f) {
+  try {
+    return call(where, operation, std::forward<F>(f));
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    if (what.find("unable to lock file") != std::string::npos) {
+      throw LockedError(std::string(where.file) +
+                        ": another process has this file open for writing (HDF5 file lock refused)" +
+                        kLockHint);
+    }
+    throw;
+  }
+}
+
+}  // namespace
 
 File File::create(const std::filesystem::path& path) {
   return create_with(path, H5F_CLOSE_DEFAULT);
@@ -709,32 +783,69 @@ File File::create_with(const std::filesystem::path& path, H5F_close_degree_t deg
   track_link_order(where, fcpl.get());
   PropListHandle fapl = make_plist(where, H5P_FILE_ACCESS);
   PKMX_H5(where, H5Pset_fclose_degree, fapl.get(), degree);
-  FileHandle file{PKMX_H5(where, H5Fcreate, name.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get())};
-  return File(std::move(file), path);
+  FileHandle file{open_or_create(where, "H5Fcreate", [&] {
+    return H5Fcreate(name.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get());
+  })};
+  return File(std::move(file), path, false);
 }
 
-File File::open_read(const std::filesystem::path& path) { return open_with(path, H5F_ACC_RDONLY); }
+File File::open_read(const std::filesystem::path& path) {
+  silence_hdf5_error_printing();
+  return open_with(path, H5F_ACC_RDONLY);
+}
 
-File File::open_rw(const std::filesystem::path& path) { return open_with(path, H5F_ACC_RDWR); }
+File File::open_rw(const std::filesystem::path& path) {
+  silence_hdf5_error_printing();
+  return open_with(path, H5F_ACC_RDWR);
+}
 
 File File::open_with(const std::filesystem::path& path, unsigned flags) {
   const std::string name = path.string();
-  const Where where{name, "/"};
-  FileHandle file{PKMX_H5(where, H5Fopen, name.c_str(), flags, H5P_DEFAULT)};
-  return File(std::move(file), path);
+  const bool input = flags == H5F_ACC_RDONLY;
+  const Where where{name, "/", input};
+  silence_hdf5_error_printing();
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) {
+    throw InputError(name + ": no such file");
+  }
+  if (!std::filesystem::is_regular_file(status)) {
+    throw InputError(name + ": not a regular file");
+  }
+  if (H5Fis_hdf5(name.c_str()) <= 0) {
+    // Either no HDF5 signature or the file cannot be read at all.
+    if (::access(name.c_str(), R_OK) != 0) {
+      throw InputError(name + ": cannot read: " + std::error_code(errno, std::generic_category()).message());
+    }
+    throw InputError(name + ": not an HDF5 file");
+  }
+  try {
+    FileHandle file{open_or_create(where, "H5Fopen", [&] { return H5Fopen(name.c_str(), flags, H5P_DEFAULT); })};
+    return File(std::move(file), path, input);
+  } catch (const LockedError&) {
+    throw;
+  } catch (const Error& e) {
+    if (!input) {
+      throw;
+    }
+    const std::string what = e.what();
+    const std::size_t at = what.find("failed: ");
+    throw InputError(name + ": an HDF5 file that cannot be opened (truncated or damaged?)" +
+                     (at == std::string::npos ? std::string() : ": " + what.substr(at + 8)));
+  }
 }
 
 Group File::root() const {
-  const Where where{name_, "/"};
+  const Where where{name_, "/", input_};
   if (!is_open()) {
     fail(where, "root: the file is closed");
   }
   GroupHandle group{PKMX_H5(where, H5Gopen2, id(), "/", H5P_DEFAULT)};
-  return Group(std::move(group), name_, "/");
+  return Group(std::move(group), name_, "/", input_);
 }
 
 void File::flush() {
-  const Where where{name_, "/"};
+  const Where where{name_, "/", input_};
   if (!is_open()) {
     fail(where, "flush: the file is closed");
   }
@@ -743,21 +854,72 @@ void File::flush() {
 
 void File::close() {
   if (is_open()) {
-    // Released first: after a failed H5Fclose the id is in an unknown state, so the destructor
-    // must not close it again.
-    const Where where{name_, "/"};
-    PKMX_H5(where, H5Fclose, handle_.release());
+    // Released first: after a failed H5Fclose the id is in an unknown state (HDF5 1.10 keeps it
+    // pointing at freed memory), so nothing may close it again.
+    const Where where{name_, "/", input_};
+    const hid_t id = handle_.release();
+    try {
+      PKMX_H5(where, H5Fclose, id);
+    } catch (...) {
+      detail::note_close_failure();
+      throw;
+    }
   }
 }
 
 // ---------------------------------------------------------------------------------------------
 // AtomicFile
 
+namespace {
+
+/// Opens (creating, never truncating) path and takes an exclusive open-file-description lock on
+/// it. Returns the descriptor, or -1 when the file system has no such locks.
+int lock_partial(const std::filesystem::path& path, const std::filesystem::path& final_path) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    const int e = errno;
+    const std::string what = path.string() + ": cannot create: " + std::error_code(e, std::generic_category()).message();
+    if (e == ENOENT || e == ENOTDIR) {
+      throw InputError(what);  // the folder named on the command line does not exist
+    }
+    throw Error(what);
+  }
+  struct flock lock {};
+  lock.l_type = F_WRLCK;
+  lock.l_whence = SEEK_SET;
+  if (::fcntl(fd, F_OFD_SETLK, &lock) != 0) {
+    const int e = errno;
+    ::close(fd);
+    if (e == EAGAIN || e == EACCES) {
+      throw LockedError(final_path.string() + ": another run holds " + final_path.string() + " (" +
+                        path.string() + " is locked by another process); wait for it to end or write elsewhere" +
+                        kLockHint);
+    }
+    if (e == ENOLCK || e == EOPNOTSUPP || e == EINVAL || e == ENOSYS) {
+      return -1;  // no locks on this file system: one writer per PATH is then the user's duty
+    }
+    throw Error(path.string() + ": cannot lock: " + std::error_code(e, std::generic_category()).message());
+  }
+  return fd;
+}
+
+}  // namespace
+
 AtomicFile::AtomicFile(std::filesystem::path path)
     : path_(std::move(path)), partial_(std::filesystem::path(path_) += ".partial") {
-  // Semi close degree makes H5Fclose fail instead of deferring the close while objects are
-  // open, so commit() can never rename a file that is still being written to.
-  file_ = File::create_with(partial_, H5F_CLOSE_SEMI);
+  silence_hdf5_error_printing();
+  lock_fd_ = lock_partial(partial_, path_);
+  try {
+    // Semi close degree makes H5Fclose fail instead of deferring the close while objects are
+    // open, so commit() can never rename a file that is still being written to.
+    file_ = File::create_with(partial_, H5F_CLOSE_SEMI);
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove(partial_, ignored);
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw;
+  }
   armed_ = true;
 }
 
@@ -767,6 +929,7 @@ AtomicFile::AtomicFile(AtomicFile&& other) noexcept
     : path_(std::move(other.path_)),
       partial_(std::move(other.partial_)),
       file_(std::move(other.file_)),
+      lock_fd_(std::exchange(other.lock_fd_, -1)),
       armed_(std::exchange(other.armed_, false)),
       committed_(other.committed_) {}
 
@@ -776,6 +939,7 @@ AtomicFile& AtomicFile::operator=(AtomicFile&& other) noexcept {
     path_ = std::move(other.path_);
     partial_ = std::move(other.partial_);
     file_ = std::move(other.file_);
+    lock_fd_ = std::exchange(other.lock_fd_, -1);
     armed_ = std::exchange(other.armed_, false);
     committed_ = other.committed_;
   }
@@ -784,10 +948,16 @@ AtomicFile& AtomicFile::operator=(AtomicFile&& other) noexcept {
 
 void AtomicFile::discard() noexcept {
   if (armed_) {
+    // A failed close (the write error that got us here, hit again by the final flush) is
+    // recorded by the handle; the partial file is removed either way.
     file_.handle_.reset();
     std::error_code ignored;
     std::filesystem::remove(partial_, ignored);
     armed_ = false;
+  }
+  if (lock_fd_ >= 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
   }
 }
 
@@ -816,6 +986,10 @@ void AtomicFile::commit() {
   }
   armed_ = false;
   committed_ = true;
+  if (lock_fd_ >= 0) {
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+  }
   const std::filesystem::path parent = path_.parent_path();
   fsync_path(parent.empty() ? std::filesystem::path(".") : parent, O_RDONLY | O_DIRECTORY);
 }

@@ -39,11 +39,34 @@
 namespace pkmx::h5 {
 
 /// Thrown by every failing operation of this layer. what() names the file, the object path and
-/// the operation, and ends with HDF5's innermost error message when there is one.
+/// the operation, and ends with HDF5's innermost error message when there is one (one line: an
+/// operating-system failure is reduced to its strerror text, e.g. "No space left on device").
+/// A plain Error is a run-time or environment failure (writing, disk full, permissions).
 class Error : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// A file given as input is unusable: missing, not HDF5, truncated, damaged (a bad checksum, an
+/// unreadable object) or lacking what the reader expects. Every failure on a file opened with
+/// File::open_read is one. The CLI exits with code 2 (bad input).
+class InputError : public Error {
+ public:
+  using Error::Error;
+};
+
+/// Another process holds the file: a run writing the same output (AtomicFile's lock), or HDF5's
+/// own file lock. The CLI exits with code 1; the message mentions HDF5_USE_FILE_LOCKING for
+/// file systems whose locks do not work (docs/cluster.md).
+class LockedError : public Error {
+ public:
+  using Error::Error;
+};
+
+/// True once an HDF5 file failed to close (a flush that hit a full disk, say). HDF5 1.10 keeps
+/// such a file's id pointing at freed memory, and its exit-time clean-up (H5close) would crash
+/// on it, so this layer then skips H5close at exit (the process ends anyway; the file is lost).
+[[nodiscard]] bool close_failed() noexcept;
 
 /// Maps a C++ element type to its native HDF5 type. Only the specialisations below exist, so
 /// an unsupported type fails at compile time (see the Element concept).
@@ -94,6 +117,9 @@ constexpr T fill_value() noexcept {
 
 namespace detail {
 
+/// Records that an H5*close failed (see close_failed()).
+void note_close_failure() noexcept;
+
 /// Move-only owner of one hid_t, closed with Close. The destructor ignores close errors because
 /// it cannot throw; code that must know (File::close, AtomicFile::commit) closes explicitly.
 template <herr_t (*Close)(hid_t)>
@@ -118,8 +144,8 @@ class Handle {
   /// Gives up ownership without closing.
   hid_t release() noexcept { return std::exchange(id_, H5I_INVALID_HID); }
   void reset() noexcept {
-    if (id_ >= 0) {
-      Close(id_);
+    if (id_ >= 0 && Close(id_) < 0) {
+      note_close_failure();
     }
     id_ = H5I_INVALID_HID;
   }
@@ -251,10 +277,12 @@ class Dataset : public Annotated<Dataset> {
   [[nodiscard]] const std::string& file_name() const noexcept { return file_; }
   /// Absolute path of the dataset inside the file.
   [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  /// True when the file was opened read-only, as an input: failures throw InputError.
+  [[nodiscard]] bool reads_input() const noexcept { return input_; }
 
  private:
   friend class Group;
-  Dataset(detail::DatasetHandle handle, std::string file, std::string path);
+  Dataset(detail::DatasetHandle handle, std::string file, std::string path, bool input);
 
   void write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, const void* data);
   void write_all_raw(std::size_t count, hid_t mem_type, const void* data);
@@ -265,6 +293,7 @@ class Dataset : public Annotated<Dataset> {
   detail::DatasetHandle handle_;
   std::string file_;
   std::string path_;
+  bool input_ = false;
 };
 
 /// An open group. Names passed to its members are relative to it (an absolute "/a/b" resolves
@@ -311,16 +340,19 @@ class Group : public Annotated<Group> {
   [[nodiscard]] const std::string& file_name() const noexcept { return file_; }
   /// Absolute path of the group inside the file ("/" for the root).
   [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  /// True when the file was opened read-only, as an input: failures throw InputError.
+  [[nodiscard]] bool reads_input() const noexcept { return input_; }
 
  private:
   friend class File;
-  Group(detail::GroupHandle handle, std::string file, std::string path);
+  Group(detail::GroupHandle handle, std::string file, std::string path, bool input);
   Dataset create_dataset_raw(std::string_view name, const std::vector<hsize_t>& dims,
                              hsize_t chunk_rows, int deflate_level, hid_t type, const void* fill);
 
   detail::GroupHandle handle_;
   std::string file_;
   std::string path_;
+  bool input_ = false;
 };
 
 extern template class Annotated<Group>;
@@ -332,7 +364,10 @@ class File {
  public:
   /// Creates path, truncating an existing file. The root group tracks link creation order.
   static File create(const std::filesystem::path& path);
-  /// Opens an existing file read-only.
+  /// Opens an existing file read-only, as an input: a missing file, one that is not HDF5 and
+  /// one HDF5 cannot open (truncated, damaged) throw InputError naming it, as does every later
+  /// failure on the file and its objects; HDF5's lock refusal (another process writing it)
+  /// throws LockedError.
   static File open_read(const std::filesystem::path& path);
   /// Opens an existing file for reading and writing.
   static File open_rw(const std::filesystem::path& path);
@@ -354,13 +389,14 @@ class File {
  private:
   friend class AtomicFile;
   File() = default;
-  File(detail::FileHandle handle, std::filesystem::path path);
+  File(detail::FileHandle handle, std::filesystem::path path, bool input);
   static File create_with(const std::filesystem::path& path, H5F_close_degree_t degree);
   static File open_with(const std::filesystem::path& path, unsigned flags);
 
   detail::FileHandle handle_;
   std::filesystem::path path_;
   std::string name_;  // path_ as text, for error messages
+  bool input_ = false;
 };
 
 /// Writes PATH all-or-nothing: the data goes to "PATH.partial", and commit() makes it PATH.
@@ -371,6 +407,15 @@ class File {
 /// (exception, early return) closes and removes PATH.partial. A crash or kill -9 at any point
 /// leaves at most a stale PATH.partial (truncated by the next AtomicFile for PATH), never a
 /// file at PATH that looks whole but is not.
+///
+/// One writer per PATH: the constructor takes an exclusive lock (an open-file-description lock,
+/// F_OFD_SETLK) on PATH.partial before HDF5 truncates it, held until commit() or destruction;
+/// when another process holds it, the constructor throws LockedError ("another run holds PATH")
+/// and touches nothing. Where the file system has no working locks (ENOLCK, EOPNOTSUPP) the lock
+/// is skipped.
+///
+/// Write failures: when any write, flush or close fails (a full disk, a quota), the Error says
+/// which file and why; the destructor then removes PATH.partial, and PATH is never touched.
 ///
 /// Every Group and Dataset obtained from file() must be destroyed before commit(): the file is
 /// opened with HDF5's semi close degree, so commit() refuses (throws, nothing changes, retry
@@ -407,6 +452,7 @@ class AtomicFile {
   std::filesystem::path path_;
   std::filesystem::path partial_;
   File file_;
+  int lock_fd_ = -1;    // holds the OFD lock on PATH.partial
   bool armed_ = false;  // this object owns PATH.partial and must remove it if not committed
   bool committed_ = false;
 };

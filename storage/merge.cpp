@@ -138,18 +138,18 @@ void merge_shards(const std::vector<std::filesystem::path>& paths, const std::fi
     std::uint64_t covered = 0;
     for (const Piece& p : pieces[s]) {
       if (p.begin == p.end) continue;
-      if (p.begin > covered) problems << "\n  study '" << job.studies[s].name << "': rows " << range_text(covered, p.begin) << " missing";
+      if (p.begin > covered) problems << "; study '" << job.studies[s].name << "': rows " << range_text(covered, p.begin) << " missing";
       if (p.begin < covered) {
-        problems << "\n  study '" << job.studies[s].name << "': rows " << range_text(p.begin, std::min(covered, p.end))
+        problems << "; study '" << job.studies[s].name << "': rows " << range_text(p.begin, std::min(covered, p.end))
                  << " in more than one shard (" << shards[p.shard].path.string() << " overlaps)";
       }
       covered = std::max(covered, p.end);
     }
     if (covered < plan.count()) {
-      problems << "\n  study '" << job.studies[s].name << "': rows " << range_text(covered, plan.count()) << " missing";
+      problems << "; study '" << job.studies[s].name << "': rows " << range_text(covered, plan.count()) << " missing";
     }
   }
-  if (!problems.str().empty()) throw MergeError("the shards do not cover every design point exactly once:" + problems.str());
+  if (!problems.str().empty()) throw MergeError("the shards do not cover every design point exactly once: " + problems.str().substr(2));
 
   std::vector<StudyPlan> plans;
   for (std::size_t s = 0; s < job.studies.size(); ++s) plans.emplace_back(job, static_cast<int>(s));

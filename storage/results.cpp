@@ -403,7 +403,7 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
   const h5::File file = h5::File::open_read(path);
   const h5::Group root = file.root();
   if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kResultsFormat) {
-    throw h5::Error(path.string() + ": not a pkmx explore file (attribute 'format' is not '" + kResultsFormat + "')");
+    throw h5::InputError(path.string() + ": not a pkmx explore file (attribute 'format' is not '" + kResultsFormat + "')");
   }
   const auto modes = root.read_attribute<std::vector<std::string>>("mode_names");
   const auto traj_names = root.open_group("trajectories").read_attribute<std::vector<std::string>>("names");

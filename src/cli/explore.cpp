@@ -126,6 +126,7 @@ class CheckpointingSink : public ResultSink {
   void sync() {
     if (log_) log_->sync();
   }
+  bool logging() const { return log_.has_value(); }
   void remove() {
     if (!log_) log_.emplace(path_, header_, std::nullopt);
     log_->remove();
@@ -291,8 +292,18 @@ int run_explore(const ExploreCommand& o) {
   CheckpointHeader header{job_hash(job.text), shard.k, shard.n, o.block};
 
   std::optional<CheckpointReader> resumed;
+  std::error_code size_ec;
+  if (o.resume && std::filesystem::exists(ckpt) && std::filesystem::file_size(ckpt, size_ec) == 0 && !size_ec) {
+    // A run that failed before its checkpoint's header reached the disk (a full disk) made no
+    // progress to keep: start afresh.
+    std::filesystem::remove(ckpt, size_ec);
+  }
   if (o.resume && std::filesystem::exists(ckpt)) {
-    resumed.emplace(ckpt);
+    try {
+      resumed.emplace(ckpt);
+    } catch (const std::runtime_error& e) {
+      throw UsageError(std::string(e.what()) + "; remove it to start afresh");
+    }
     const CheckpointHeader& h = resumed->header();
     if (h.job_hash != header.job_hash || h.shard_k != shard.k || h.shard_n != shard.n) {
       throw UsageError("--resume: " + ckpt.string() + " belongs to another job or shard (" + h.job_hash + ", shard " +
@@ -317,7 +328,21 @@ int run_explore(const ExploreCommand& o) {
   const std::string shard_text = shard.active ? std::to_string(shard.k + 1) + "/" + std::to_string(shard.n) : "";
   ResultsWriter writer(out, header.block_size, o.deflate, options.ranges, shard_text);
   CheckpointingSink sink(writer, ckpt, header, resumed ? &*resumed : nullptr);
-  const ExploreStats stats = explore(job, sink, options);
+  ExploreStats stats;
+  try {
+    stats = explore(job, sink, options);
+    if (!stats.stopped) writer.commit();
+  } catch (const std::exception& e) {
+    // A write failure (a full disk, a quota): keep the progress made for --resume, durably.
+    std::string kept = "no progress to keep";
+    try {
+      sink.sync();
+      if (sink.logging()) kept = "progress kept in " + ckpt.string() + " (rerun with --resume once the cause is fixed)";
+    } catch (const std::exception& c) {
+      kept = std::string("the checkpoint could not be synced either: ") + c.what();
+    }
+    throw std::runtime_error(std::string(e.what()) + "; no " + out.string() + " written; " + kept);
+  }
   if (stats.stopped) {
     sink.sync();
     const int sig = g_signal.load();
@@ -327,7 +352,6 @@ int run_explore(const ExploreCommand& o) {
                  sig, static_cast<unsigned long long>(stats.designs), out.string().c_str(), ckpt.string().c_str());
     return 128 + sig;
   }
-  writer.commit();
   sink.remove();
   if (!o.quiet) {
     std::fprintf(stderr,

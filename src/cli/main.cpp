@@ -6,6 +6,7 @@
 #include "common.hpp"
 #include "job/job.hpp"
 #include "pkmx/version.hpp"
+#include "storage/h5.hpp"
 
 int main(int argc, char** argv) {
   using namespace pkmx::cli;
@@ -25,6 +26,8 @@ int main(int argc, char** argv) {
   add(add_workspace);
   add(add_export);
   add(add_optimise);
+  for (CLI::App* sub : app.get_subcommands({})) sub->footer(kExitCodesHelp);
+  app.footer(kExitCodesHelp);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -39,6 +42,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pkmx: error: %s\n", e.what());
     return kExitBadInput;
   } catch (const UsageError& e) {
+    std::fprintf(stderr, "pkmx: error: %s\n", e.what());
+    return kExitBadInput;
+  } catch (const pkmx::h5::InputError& e) {
+    // A damaged or unsuitable input file (missing, not HDF5, truncated, bad checksum).
     std::fprintf(stderr, "pkmx: error: %s\n", e.what());
     return kExitBadInput;
   } catch (const std::exception& e) {

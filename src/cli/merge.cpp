@@ -50,7 +50,7 @@ int run_merge(const MergeOptions& o) {
 Runner add_merge(CLI::App& app) {
   auto o = std::make_shared<MergeOptions>();
   CLI::App* sub = app.add_subcommand("merge", "Merge the shard files of one job (pkmx explore --shard or pkmx optimise --shard) into one file");
-  sub->add_option("shards", o->shards, "Shard files (DIR/shard-*-of-N.h5 or DIR/optimise-*-of-N.h5)")->required()->check(CLI::ExistingFile);
+  sub->add_option("shards", o->shards, "Shard files (DIR/shard-*-of-N.h5 or DIR/optimise-*-of-N.h5)")->required();
   sub->add_option("-o,--output", o->out, "Merged output file")->required();
   sub->add_flag("-q,--quiet", o->quiet, "No closing line");
   return [o] { return run_merge(*o); };

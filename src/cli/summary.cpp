@@ -165,7 +165,7 @@ int run_summary(const SummaryOptions& o) {
 Runner add_summary(CLI::App& app) {
   auto o = std::make_shared<SummaryOptions>();
   CLI::App* sub = app.add_subcommand("summary", "Print the best feasible design of each study of an explore or optimise output");
-  sub->add_option("file", o->file, "Output of pkmx explore or pkmx optimise (.h5)")->required()->check(CLI::ExistingFile);
+  sub->add_option("file", o->file, "Output of pkmx explore or pkmx optimise (.h5)")->required();
   sub->add_flag("--json", o->json, "Print a JSON list, one object per study in the job's order");
   return [o] { return run_summary(*o); };
 }

@@ -311,13 +311,23 @@ void fsync_path(const std::filesystem::path& path) {
 }
 
 void write_file(const std::filesystem::path& file, const std::string& content) {
-  {
-    std::ofstream out(file, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(file.string() + ": cannot open for writing");
-    out.write(content.data(), static_cast<std::streamsize>(content.size()));
-    out.flush();
-    if (!out) throw std::runtime_error(file.string() + ": write failed");
+  // POSIX calls rather than a stream, so a failure says why (a full disk, a quota).
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(file.string() + ": cannot open for writing: " + std::strerror(errno));
+  const char* p = content.data();
+  std::size_t left = content.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int err = errno;
+      ::close(fd);
+      throw std::runtime_error(file.string() + ": write failed: " + std::strerror(err));
+    }
+    p += n;
+    left -= static_cast<std::size_t>(n);
   }
+  if (::close(fd) != 0) throw std::runtime_error(file.string() + ": write failed: " + std::strerror(errno));
   fsync_path(file);
 }
 

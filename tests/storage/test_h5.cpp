@@ -1,7 +1,9 @@
 #include "storage/h5.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
+#include <csignal>
 #include <unistd.h>
 
 #include <algorithm>
@@ -620,7 +622,7 @@ TEST_F(H5Test, ErrorsNameFileObjectAndOperation) {
   const fs::path missing = file("missing.h5");
   std::string m = message_of([&] { static_cast<void>(h5::File::open_read(missing)); });
   EXPECT_NE(m.find(missing.string()), std::string::npos) << m;
-  EXPECT_NE(m.find("H5Fopen failed: "), std::string::npos) << m;  // with HDF5's own reason
+  EXPECT_NE(m.find("no such file"), std::string::npos) << m;
   EXPECT_THROW(static_cast<void>(h5::File::open_rw(missing)), std::runtime_error);
 
   const fs::path path = file("out.h5");
@@ -686,6 +688,94 @@ TEST_F(H5Test, FileCloseAndMovedFromHandles) {
   // The group keeps the file open after the File is closed (weak close degree).
   moved.write_attribute("still", 1);
   EXPECT_EQ(moved.read_attribute<std::int64_t>("still"), 1);
+}
+
+TEST_F(H5Test, DamagedInputsAreInputErrorsNamingTheFile) {
+  const auto input_error = [](const fs::path& p) {
+    try {
+      static_cast<void>(h5::File::open_read(p));
+    } catch (const h5::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  EXPECT_EQ(input_error(file("missing.h5")), file("missing.h5").string() + ": no such file");
+  std::ofstream(file("text.h5")) << "plain text, not HDF5\n";
+  EXPECT_EQ(input_error(file("text.h5")), file("text.h5").string() + ": not an HDF5 file");
+  {
+    h5::File f = h5::File::create(file("whole.h5"));
+    std::vector<double> v(4096, 1.5);
+    f.root().create_dataset<double>("x", {4096}, 4096, 0).write_all(v);
+  }
+  std::string bytes;
+  {
+    std::ifstream in(file("whole.h5"), std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  std::ofstream(file("cut.h5"), std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  const std::string m = input_error(file("cut.h5"));
+  EXPECT_EQ(m.rfind(file("cut.h5").string() + ": an HDF5 file that cannot be opened", 0), 0u) << m;
+  // Every failure on an input file's objects is an InputError too.
+  const h5::File f = h5::File::open_read(file("whole.h5"));
+  EXPECT_THROW(static_cast<void>(f.root().open_dataset("nothing")), h5::InputError);
+  EXPECT_THROW(static_cast<void>(f.root().read_attribute<double>("nothing")), h5::InputError);
+}
+
+TEST_F(H5Test, AtomicFileRefusesASecondWriterAndLeavesTheFirstIntact) {
+  const fs::path path = file("out.h5");
+  h5::AtomicFile first(path);
+  first.file().root().write_attribute("who", std::string_view("first"));
+  try {
+    h5::AtomicFile second(path);
+    ADD_FAILURE() << "a second writer was allowed";
+  } catch (const h5::LockedError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("another run holds " + path.string()), std::string::npos) << m;
+    EXPECT_NE(m.find("HDF5_USE_FILE_LOCKING=FALSE"), std::string::npos) << m;
+  }
+  EXPECT_TRUE(fs::exists(first.partial_path()));
+  first.commit();
+  EXPECT_EQ(h5::File::open_read(path).root().read_attribute<std::string>("who"), "first");
+  h5::AtomicFile third(path);  // the lock went with the commit
+  third.commit();
+}
+
+// A full disk, as RLIMIT_FSIZE makes it (EFBIG), in a child process: the write fails with an
+// Error naming the file and the cause, the partial file goes, and the process then exits
+// normally. (HDF5 1.10's exit-time clean-up used to crash on the file whose close had failed.)
+TEST_F(H5Test, WriteFailureOnAFullDiskIsAnErrorAndExitIsClean) {
+  const fs::path path = file("full.h5");
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    std::signal(SIGXFSZ, SIG_IGN);
+    const rlimit limit{64 * 1024, 64 * 1024};
+    ::setrlimit(RLIMIT_FSIZE, &limit);
+    int code = 10;
+    try {
+      h5::AtomicFile out(path);
+      std::vector<double> v(1 << 16);
+      for (std::size_t i = 0; i < v.size(); ++i) v[i] = std::sin(static_cast<double>(i));
+      {
+        h5::Dataset ds = out.file().root().create_dataset<double>("x", {v.size()}, 1024, 0);
+        ds.write_all(v);
+      }
+      out.commit();
+    } catch (const h5::Error& e) {
+      const std::string m = e.what();
+      code = m.find("File too large") != std::string::npos && m.find(path.string() + ".partial") != std::string::npos &&
+                     m.find('\n') == std::string::npos
+                 ? 0
+                 : 11;
+    }
+    if (fs::exists(path) || fs::exists(fs::path(path) += ".partial")) code = 12;
+    std::exit(code);  // runs the exit handlers, HDF5's clean-up among them
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status)) << "the child died by signal " << WTERMSIG(status);
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+  EXPECT_TRUE(h5::close_failed() == false);  // only the child saw the failure
 }
 
 }  // namespace

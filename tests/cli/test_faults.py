@@ -1,0 +1,243 @@
+#!/usr/bin/python3
+"""Faults from outside, through the pkmx binary: a full disk (RLIMIT_FSIZE, with SIGXFSZ ignored,
+so writes fail with EFBIG as they would with ENOSPC) during explore, merge and export; damaged
+input files given to summary, export, merge and explore --resume; two runs on one output.
+
+The contract (README, --help): exit 1 for run-time/environment failures, 2 for bad input, one
+line `pkmx: error: FILE: what`, nothing under a final name unless complete, and --resume after a
+failed run gives the file an uninterrupted run gives.
+
+usage: test_faults.py PKMX SOURCE_DIR [unittest args]"""
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+import h5py
+
+PKMX = sys.argv[1]
+SOURCE = sys.argv[2]
+SMALL = os.path.join(SOURCE, "tests", "cli", "small.toml")
+EXPORT_JOB = os.path.join(SOURCE, "tests", "export", "small_job.toml")
+
+
+def file_size_limit(n):
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of death by signal
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n, n))
+    return apply
+
+
+def run(*args, limit=None, **kw):
+    return subprocess.run([PKMX, *args], capture_output=True, text=True,
+                          preexec_fn=file_size_limit(limit) if limit else None, **kw)
+
+
+def h5diff(a, b):
+    return subprocess.run(["h5diff", "-r", a, b], capture_output=True, text=True)
+
+
+class Base(unittest.TestCase):
+    def setUp(self):
+        self.dir = tempfile.mkdtemp(prefix="pkmx-faults-")
+
+    def tearDown(self):
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def path(self, name):
+        return os.path.join(self.dir, name)
+
+    def explore(self, out, *extra, job=SMALL):
+        r = run("explore", job, "-o", self.path(out), "--quiet", *extra)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        return self.path(out)
+
+    def assert_one_line_error(self, r, code, *needles):
+        self.assertEqual(r.returncode, code, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        self.assertEqual(len(lines), 1, r.stderr)
+        self.assertTrue(lines[0].startswith("pkmx: error: "), lines[0])
+        for n in needles:
+            self.assertIn(n, lines[0])
+        self.assertNotIn("HDF5-DIAG", r.stderr)
+        return lines[0]
+
+    def leftovers(self, folder=None):
+        folder = folder or self.dir
+        return sorted(f for f in os.listdir(folder) if "partial" in f)
+
+
+class DiskFull(Base):
+    def test_explore_fails_cleanly_then_resume_is_identical(self):
+        reference = self.explore("ref.h5", "--block", "32")
+        size = os.path.getsize(reference)
+        out = self.path("out.h5")
+        # Limits that stop the checkpoint (small) or the HDF5 file (larger) first.
+        for limit in (30000, size // 3, (2 * size) // 3):
+            with self.subTest(limit=limit):
+                for f in (out, out + ".ckpt"):
+                    if os.path.exists(f):
+                        os.remove(f)
+                r = run("explore", SMALL, "-o", out, "--quiet", "--block", "32", limit=limit)
+                line = self.assert_one_line_error(r, 1, "out.h5", "File too large", "--resume")
+                self.assertNotIn("errno", line)
+                self.assertFalse(os.path.exists(out))
+                self.assertEqual(self.leftovers(), [])
+                self.assertTrue(os.path.exists(out + ".ckpt"))
+                r = run("explore", SMALL, "-o", out, "--quiet", "--resume")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertFalse(os.path.exists(out + ".ckpt"))
+                d = h5diff(reference, out)
+                self.assertEqual(d.returncode, 0, d.stdout[-2000:])
+
+    def test_merge_fails_cleanly_then_succeeds(self):
+        single = self.explore("single.h5", "--block", "16")
+        d = self.path("shards")
+        for k in (1, 2):
+            r = run("explore", SMALL, "--shard", f"{k}/2", "-o", d, "--quiet", "--block", "16")
+            self.assertEqual(r.returncode, 0, r.stderr)
+        shards = [os.path.join(d, f"shard-{k}-of-2.h5") for k in (1, 2)]
+        merged = self.path("merged.h5")
+        r = run("merge", *shards, "-o", merged, limit=os.path.getsize(single) // 2)
+        self.assert_one_line_error(r, 1, "merged.h5", "File too large")
+        self.assertFalse(os.path.exists(merged))
+        self.assertEqual(self.leftovers(), [])
+        r = run("merge", *shards, "-o", merged)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(h5diff(single, merged).returncode, 0)
+
+    def test_export_fails_cleanly_then_succeeds(self):
+        results = self.explore("e.h5", job=EXPORT_JOB)
+        with h5py.File(results) as f:
+            study = f["studies"].attrs["names"][0].decode()
+        out = self.path("export")
+        r = run("export", results, "--best", study, "-o", out, limit=2000)
+        self.assert_one_line_error(r, 1, "File too large")
+        self.assertFalse(os.path.exists(out))
+        self.assertEqual([f for f in os.listdir(self.dir) if f.startswith(".")], [], "no staging folder left")
+        r = run("export", results, "--best", study, "-o", out)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(os.path.exists(os.path.join(out, "machine.json")))
+
+
+class InputFaults(Base):
+    """Every damaged input: exit 2, one line naming the file, from every reader."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.root = tempfile.mkdtemp(prefix="pkmx-inputs-")
+        p = lambda n: os.path.join(cls.root, n)
+        r = run("explore", SMALL, "-o", p("good.h5"), "--quiet")
+        assert r.returncode == 0, r.stderr
+        for k in (1, 2):
+            r = run("explore", SMALL, "--shard", f"{k}/2", "-o", p("shards"), "--quiet")
+            assert r.returncode == 0, r.stderr
+        other = p("other.toml")
+        with open(SMALL) as f, open(other, "w") as o:
+            o.write(f.read().replace("rate = 200", "rate = 100", 1))
+        r = run("explore", other, "--shard", "2/2", "-o", p("other"), "--quiet")
+        assert r.returncode == 0, r.stderr
+        with open(p("good.h5"), "rb") as f:
+            good = f.read()
+        cls.faults = {}
+        cls.faults["missing"] = p("missing.h5")
+        with open(p("text.h5"), "w") as f:
+            f.write("not an HDF5 file\n" * 100)
+        cls.faults["not HDF5"] = p("text.h5")
+        with open(p("empty.h5"), "wb"):
+            pass
+        cls.faults["empty"] = p("empty.h5")
+        with open(p("truncated.h5"), "wb") as f:
+            f.write(good[: len(good) // 2])
+        cls.faults["truncated"] = p("truncated.h5")
+        # A flipped byte inside the first fractal-heap header (checksummed metadata: the root
+        # group's attributes are stored densely).
+        bad = bytearray(good)
+        at = good.find(b"FRHP")
+        while at >= 0:
+            bad[at + 12] ^= 0xFF
+            at = good.find(b"FRHP", at + 1)
+        with open(p("checksum.h5"), "wb") as f:
+            f.write(bad)
+        cls.faults["bad checksum"] = p("checksum.h5")
+        with h5py.File(p("foreign.h5"), "w") as f:
+            f["x"] = [1.0, 2.0]
+        cls.faults["not a pkmx file"] = p("foreign.h5")
+        with h5py.File(p("noformat.h5"), "w") as f:
+            f.attrs["format"] = "pkmx-explore"
+        cls.faults["pkmx attribute only"] = p("noformat.h5")
+        cls.shard1 = os.path.join(cls.root, "shards", "shard-1-of-2.h5")
+        cls.foreign_shard = os.path.join(cls.root, "other", "shard-2-of-2.h5")
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.root, ignore_errors=True)
+
+    def check(self, args, bad):
+        r = run(*args)
+        self.assert_one_line_error(r, 2, bad)
+
+    def test_summary(self):
+        for what, bad in self.faults.items():
+            with self.subTest(what):
+                self.check(["summary", bad], bad)
+
+    def test_export(self):
+        for what, bad in self.faults.items():
+            with self.subTest(what):
+                out = self.path("x")
+                self.check(["export", bad, "--best", "3RRR", "-o", out], bad)
+                self.assertFalse(os.path.exists(out))
+
+    def test_merge(self):
+        for what, bad in list(self.faults.items()) + [("another job's shard", self.foreign_shard)]:
+            with self.subTest(what):
+                out = self.path("m.h5")
+                self.check(["merge", self.shard1, bad, "-o", out], bad)
+                self.assertFalse(os.path.exists(out))
+                self.assertEqual(self.leftovers(), [])
+
+    def test_explore_resume_with_damaged_checkpoint(self):
+        out = self.path("r.h5")
+        ckpt = out + ".ckpt"
+        for what, content in {"not a checkpoint": b"hello\n" * 20, "truncated header": b"PKMXCKP1\x40\x00",
+                              "bad header checksum": b"PKMXCKP1" + b"\x04\x00\x00\x00abcd" + b"\x00" * 28}.items():
+            with self.subTest(what):
+                with open(ckpt, "wb") as f:
+                    f.write(content)
+                self.check(["explore", SMALL, "-o", out, "--quiet", "--resume"], ckpt)
+                self.assertFalse(os.path.exists(out))
+
+
+class Concurrent(Base):
+    def test_second_run_on_one_output_is_refused(self):
+        with open(SMALL) as f:
+            text = f.read().replace("step = 0.25", "step = 0.1")
+        job = self.path("medium.toml")
+        with open(job, "w") as f:
+            f.write(text)
+        out = self.path("out.h5")
+        first = subprocess.Popen([PKMX, "explore", job, "-o", out, "--quiet"], stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while not os.path.exists(out + ".partial") and first.poll() is None and time.time() < deadline:
+            time.sleep(0.002)
+        self.assertIsNone(first.poll(), "the first run ended before the second started")
+        for extra in ([], ["--resume"]):
+            with self.subTest(extra=extra):
+                r = run("explore", job, "-o", out, "--quiet", *extra)
+                line = self.assert_one_line_error(r, 1, "another run holds", out, "HDF5_USE_FILE_LOCKING")
+                self.assertIn(out + ".partial", line)
+        _, err = first.communicate(timeout=300)
+        self.assertEqual(first.returncode, 0, err)
+        r = run("summary", out)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertFalse(os.path.exists(out + ".ckpt"))
+
+
+if __name__ == "__main__":
+    unittest.main(argv=[sys.argv[0]] + sys.argv[3:], verbosity=2)
