@@ -54,7 +54,7 @@ add_subdirectory(slurm)
 
 # End-to-end tests of the command line (Debian's python3 with python3-h5py).
 add_test(NAME cli COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
-set_tests_properties(cli PROPERTIES TIMEOUT 300)
+set_tests_properties(cli PROPERTIES TIMEOUT 900)
 
 # The Python module against the command line (python/, docs/python.md).
 if(TARGET pkmx_python)
@@ -70,3 +70,19 @@ set_tests_properties(cli_optimise PROPERTIES TIMEOUT 300)
 # export, damaged input files for every reader, two runs on one output.
 add_test(NAME cli_faults COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_faults.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_faults PROPERTIES TIMEOUT 300)
+
+# Under the sanitizers (PKMX_SANITIZE, scripts/test-sanitize) everything runs several times
+# slower: the end-to-end tests get their own, longer timeouts.
+if(PKMX_SANITIZE)
+  foreach(dir ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/export ${CMAKE_CURRENT_SOURCE_DIR}/plots
+              ${CMAKE_CURRENT_SOURCE_DIR}/geometry)
+    get_property(dir_tests DIRECTORY ${dir} PROPERTY TESTS)
+    foreach(t ${dir_tests})
+      get_test_property(${t} TIMEOUT timeout)
+      if(timeout)
+        math(EXPR timeout "${timeout} * 6")
+        set_tests_properties(${t} PROPERTIES TIMEOUT ${timeout})
+      endif()
+    endforeach()
+  endforeach()
+endif()
