@@ -14,12 +14,22 @@ option(PKMX_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
 option(PKMX_CCACHE "Compile through ccache when it is installed" ON)
 option(PKMX_BUILD_PYTHON "Build the pkmx Python module (pybind11) into build/python/pkmx" ON)
 option(PKMX_NATIVE "Optimise for this machine's CPU (-march=native); results stay portable only off" OFF)
+option(PKMX_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer (use its own build folder, e.g. build-asan; scripts/test-sanitize)" OFF)
+option(PKMX_FUZZ "Build the libFuzzer targets (needs clang; scripts/fuzz)" OFF)
 
 # ccache, with paths made relative to the source tree so clones and worktrees share one cache.
 find_program(PKMX_CCACHE_PROGRAM ccache)
 if(PKMX_CCACHE AND PKMX_CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   set(CMAKE_C_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
+endif()
+
+# Sanitizers must cover every object file (libraries and tests alike), so they are global flags.
+# Any report ends the process with an error (no recovery); suppressions, each with its reason,
+# are in tests/sanitizers/ and are given to the tests by scripts/test-sanitize.
+if(PKMX_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 # Warnings and machine flags travel in INTERFACE targets, not in global flags.
@@ -45,6 +55,19 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
+if(PKMX_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "PKMX_FUZZ needs clang (CC=clang-14 CXX=clang++-14; scripts/fuzz)")
+  endif()
+  # Coverage for libFuzzer and ASan + UBSan in every object. toml++ is compiled header-only into
+  # pkmx's own objects (Debian's package builds it as a shared library, which the fuzzer cannot
+  # see into: 3 coverage points instead of the parser's thousands).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=address,undefined)
+  set_target_properties(PkgConfig::TOMLPLUSPLUS PROPERTIES INTERFACE_COMPILE_OPTIONS "-DTOML_HEADER_ONLY=1"
+                        INTERFACE_LINK_LIBRARIES "" INTERFACE_LINK_OPTIONS "")
+endif()
+
 configure_file(src/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/pkmx/version.hpp @ONLY)
 
 add_subdirectory(storage)
@@ -57,4 +80,7 @@ endif()
 if(PKMX_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(PKMX_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

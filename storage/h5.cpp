@@ -374,6 +374,13 @@ void fsync_path(const std::filesystem::path& path, int flags) {
 
 bool close_failed() noexcept { return g_close_failed.load(); }
 
+namespace {
+std::atomic<std::size_t> g_input_read_limit{std::size_t{16} << 30};
+}  // namespace
+
+std::size_t input_read_limit() noexcept { return g_input_read_limit.load(); }
+void set_input_read_limit(std::size_t bytes) noexcept { g_input_read_limit.store(bytes); }
+
 void detail::note_close_failure() noexcept { g_close_failed.store(true); }
 
 // ---------------------------------------------------------------------------------------------
@@ -533,7 +540,23 @@ hsize_t Dataset::rows() const {
   return d.front();
 }
 
-std::size_t Dataset::size() const { return product(dims()); }
+std::size_t Dataset::size() const {
+  const std::vector<hsize_t> d = dims();
+  // A damaged input may claim dims whose product overflows.
+  long double n = 1;
+  for (const hsize_t x : d) n *= static_cast<long double>(x);
+  if (n > static_cast<long double>(std::numeric_limits<std::size_t>::max() / 16)) {
+    fail({file_, path_, input_}, "size: the dataset's extent is too large to read");
+  }
+  return product(d);
+}
+
+void Dataset::check_read_size(std::size_t values, std::size_t value_size) const {
+  if (input_ && values > input_read_limit() / value_size) {
+    fail({file_, path_, input_}, "read: " + std::to_string(values) + " values, more than an input may hold here (" +
+                                     std::to_string(input_read_limit() >> 20) + " MiB)");
+  }
+}
 
 std::size_t Dataset::row_values(hsize_t first_row, hsize_t count) const {
   const std::vector<hsize_t> d = dims();
@@ -828,6 +851,27 @@ File File::open_with(const std::filesystem::path& path, unsigned flags) {
     if (!input) {
       throw;
     }
+    const std::string what = e.what();
+    const std::size_t at = what.find("failed: ");
+    throw InputError(name + ": an HDF5 file that cannot be opened (truncated or damaged?)" +
+                     (at == std::string::npos ? std::string() : ": " + what.substr(at + 8)));
+  }
+}
+
+File File::open_image(const void* data, std::size_t size, const std::string& name) {
+  silence_hdf5_error_printing();
+  const Where where{name, "/", true};
+  static constexpr char kSignature[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
+  if (size < sizeof kSignature || std::memcmp(data, kSignature, sizeof kSignature) != 0) {
+    throw InputError(name + ": not an HDF5 file");
+  }
+  PropListHandle fapl = make_plist(where, H5P_FILE_ACCESS);
+  PKMX_H5(where, H5Pset_fapl_core, fapl.get(), std::size_t{64 * 1024}, false);
+  PKMX_H5(where, H5Pset_file_image, fapl.get(), const_cast<void*>(data), size);
+  try {
+    FileHandle file{PKMX_H5(where, H5Fopen, name.c_str(), H5F_ACC_RDONLY, fapl.get())};
+    return File(std::move(file), name, true);
+  } catch (const Error& e) {
     const std::string what = e.what();
     const std::size_t at = what.find("failed: ");
     throw InputError(name + ": an HDF5 file that cannot be opened (truncated or damaged?)" +

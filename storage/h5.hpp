@@ -68,6 +68,11 @@ class LockedError : public Error {
 /// on it, so this layer then skips H5close at exit (the process ends anyway; the file is lost).
 [[nodiscard]] bool close_failed() noexcept;
 
+/// The largest dataset, in bytes, read_all/read_rows read from an input file (default 16 GiB);
+/// a damaged file claiming more is an InputError. The fuzz targets lower it.
+[[nodiscard]] std::size_t input_read_limit() noexcept;
+void set_input_read_limit(std::size_t bytes) noexcept;
+
 /// Maps a C++ element type to its native HDF5 type. Only the specialisations below exist, so
 /// an unsupported type fails at compile time (see the Element concept).
 template <class T>
@@ -254,9 +259,11 @@ class Dataset : public Annotated<Dataset> {
   void write_all(const std::vector<T>& values) {
     write_all_raw(values.size(), NativeType<T>::id(), values.data());
   }
-  /// Reads the whole dataset (size() values, row-major).
+  /// Reads the whole dataset (size() values, row-major). On an input file, a dataset larger
+  /// than input_read_limit() bytes is an InputError rather than an allocation that fails.
   template <Element T>
   [[nodiscard]] std::vector<T> read_all() const {
+    check_read_size(size(), sizeof(T));
     std::vector<T> out(size());
     read_all_raw(NativeType<T>::id(), out.data(), out.size());
     return out;
@@ -264,6 +271,7 @@ class Dataset : public Annotated<Dataset> {
   /// Reads rows [first_row, first_row + count). Throws Error when they pass the end.
   template <Element T>
   [[nodiscard]] std::vector<T> read_rows(hsize_t first_row, hsize_t count) const {
+    check_read_size(row_values(first_row, count), sizeof(T));
     std::vector<T> out(row_values(first_row, count));
     read_rows_raw(first_row, count, NativeType<T>::id(), out.data());
     return out;
@@ -289,6 +297,7 @@ class Dataset : public Annotated<Dataset> {
   void read_all_raw(hid_t mem_type, void* data, std::size_t count) const;
   void read_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, void* data) const;
   std::size_t row_values(hsize_t first_row, hsize_t count) const;
+  void check_read_size(std::size_t values, std::size_t value_size) const;
 
   detail::DatasetHandle handle_;
   std::string file_;
@@ -371,6 +380,9 @@ class File {
   static File open_read(const std::filesystem::path& path);
   /// Opens an existing file for reading and writing.
   static File open_rw(const std::filesystem::path& path);
+  /// Opens the HDF5 file image data[0, size) held in memory (HDF5's core driver; the bytes are
+  /// copied), read-only and as an input, like open_read; name is what messages call it.
+  static File open_image(const void* data, std::size_t size, const std::string& name);
 
   /// The path the file was created or opened with.
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }

@@ -400,7 +400,11 @@ void ResultsWriter::commit() {
 }
 
 std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
-  const h5::File file = h5::File::open_read(path);
+  return read_summary(h5::File::open_read(path));
+}
+
+std::vector<StudySummary> read_summary(const h5::File& file) {
+  const std::filesystem::path& path = file.path();
   const h5::Group root = file.root();
   if (!root.has_attribute("format") || root.read_attribute<std::string>("format") != kResultsFormat) {
     throw h5::InputError(path.string() + ": not a pkmx explore file (attribute 'format' is not '" + kResultsFormat + "')");
@@ -417,6 +421,10 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
     const auto first = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("index_begin"));
     const auto status = g.open_dataset("status").read_all<std::uint8_t>();
     const auto peak = g.open_dataset("peak_torque").read_all<double>();
+    const auto damaged = [&](const std::string& what) {
+      throw h5::InputError(path.string() + ": /studies/" + name + ": " + what + " (not a pkmx explore file, or damaged)");
+    };
+    if (peak.size() != status.size()) damaged("peak_torque and status differ in length");
     s.total_count = status.size();
     s.status_counts.assign(kDesignStatusCount, 0);
     for (std::size_t i = 0; i < status.size(); ++i) {
@@ -430,9 +438,14 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
       *s.best_index += first;
       auto row3 = [&](const char* ds) {
         const auto v = g.open_dataset(ds).read_rows<double>(i, 1);
+        if (v.size() != 3) damaged(std::string(ds) + " does not hold 3 values per row");
         return std::array<double, 3>{v[0], v[1], v[2]};
       };
-      auto one = [&](const char* ds) { return g.open_dataset(ds).read_rows<double>(i, 1)[0]; };
+      auto one = [&](const char* ds) {
+        const auto v = g.open_dataset(ds).read_rows<double>(i, 1);
+        if (v.size() != 1) damaged(std::string(ds) + " does not hold 1 value per row");
+        return v[0];
+      };
       s.offsets = row3("offsets");
       s.crank_length = row3("crank_length");
       s.coupler_length = row3("coupler_length");
@@ -441,8 +454,14 @@ std::vector<StudySummary> read_summary(const std::filesystem::path& path) {
       s.max_torque = peak[i];
       s.min_type1_margin = one("min_type1_margin");
       s.min_type2_margin = one("min_type2_margin");
-      s.mode = modes.at(g.open_dataset("mode").read_rows<std::uint8_t>(i, 1)[0]);
-      s.trajectory = traj_names.at(static_cast<std::size_t>(g.open_dataset("trajectory").read_rows<std::int32_t>(i, 1)[0]));
+      const auto mode = g.open_dataset("mode").read_rows<std::uint8_t>(i, 1);
+      if (mode.size() != 1 || mode[0] >= modes.size()) damaged("a mode code outside the file's mode_names");
+      s.mode = modes[mode[0]];
+      const auto traj = g.open_dataset("trajectory").read_rows<std::int32_t>(i, 1);
+      if (traj.size() != 1 || traj[0] < 0 || static_cast<std::size_t>(traj[0]) >= traj_names.size()) {
+        damaged("a trajectory index outside /trajectories");
+      }
+      s.trajectory = traj_names[static_cast<std::size_t>(traj[0])];
     }
     out.push_back(std::move(s));
   }

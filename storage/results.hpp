@@ -60,6 +60,14 @@ struct StudySummary {
 
 /// Reads every study of a results file, in the job's order; the best design is recomputed from
 /// the per-design datasets (lowest peak torque among feasible rows, ties: lowest index).
+/// Every fault of the file (missing, not HDF5, damaged, not a pkmx explore file, inconsistent
+/// datasets) throws h5::InputError naming it.
 std::vector<StudySummary> read_summary(const std::filesystem::path& file);
+
+namespace h5 {
+class File;
+}
+/// The same, for a file already open (File::open_read or File::open_image).
+std::vector<StudySummary> read_summary(const h5::File& file);
 
 }  // namespace pkmx

@@ -193,47 +193,80 @@ class ProgressBar {
 // Per design row: 13 scalars + 5 triples, about 8 bytes each before compression.
 constexpr double kBytesPerRow = 8.0 * (13 + 15);
 
+// At most this many samples and this many values per offset grid take part in the dry run's
+// calibration, so --dry-run stays fast whatever the job (it estimates the work, never does it).
+constexpr std::size_t kCalibrationSamples = 256;
+constexpr std::size_t kCalibrationOffsets = 8;
+
+SampledTrajectory prefix(const SampledTrajectory& t, std::size_t n) {
+  SampledTrajectory out;
+  out.name = t.name;
+  n = std::min(n, t.size());
+  out.t.assign(t.t.begin(), t.t.begin() + static_cast<std::ptrdiff_t>(n));
+  out.p.assign(t.p.begin(), t.p.begin() + static_cast<std::ptrdiff_t>(n));
+  out.pdot.assign(t.pdot.begin(), t.pdot.begin() + static_cast<std::ptrdiff_t>(n));
+  out.pddot.assign(t.pddot.begin(), t.pddot.begin() + static_cast<std::ptrdiff_t>(n));
+  return out;
+}
+
 int dry_run(const Job& job) {
-  std::uint64_t total = 0, mode_samples = 0;
-  const auto trajs = sample_trajectories(job);
+  // Sample counts per trajectory (each sampled once and dropped, keeping only a short prefix
+  // for the calibration: the parser bounds every trajectory's samples).
+  std::vector<std::uint64_t> sizes;
+  std::vector<SampledTrajectory> trajs;
+  for (const TrajectorySpec& spec : job.trajectories) {
+    const SampledTrajectory t = spec.sample();
+    sizes.push_back(t.size());
+    trajs.push_back(prefix(t, kCalibrationSamples));
+  }
+  std::uint64_t total = 0;
+  double mode_samples = 0;
   std::printf("%-24s %14s %10s %8s %14s\n", "study", "design points", "modes", "samples", "evaluations");
   for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
     const StudyPlan plan(job, s);
     std::uint64_t samples = 0;
-    for (const int t : plan.spec().trajectories) samples += trajs[static_cast<std::size_t>(t)].size();
-    const std::uint64_t per_traj = plan.count() / plan.spec().trajectories.size();
-    const std::uint64_t ev = per_traj * samples * plan.spec().modes.size();
-    std::printf("%-24s %14llu %10zu %8llu %14llu\n", plan.spec().name.c_str(), static_cast<unsigned long long>(plan.count()),
-                plan.spec().modes.size(), static_cast<unsigned long long>(samples / plan.spec().trajectories.size()),
-                static_cast<unsigned long long>(ev));
+    for (const int t : plan.spec().trajectories) samples += sizes[static_cast<std::size_t>(t)];
+    const double per_traj = static_cast<double>(plan.count() / plan.spec().trajectories.size());
+    const double ev = per_traj * static_cast<double>(samples) * static_cast<double>(plan.spec().modes.size());
+    std::printf("%-24s %14llu %10zu %8llu %14.0f\n", plan.spec().name.c_str(), static_cast<unsigned long long>(plan.count()),
+                plan.spec().modes.size(), static_cast<unsigned long long>(samples / plan.spec().trajectories.size()), ev);
     total += plan.count();
     mode_samples += ev;
   }
-  // Calibrate both costs on the largest study: building one outer combination's leg tables
-  // (per leg-sample) and evaluating up to 512 of its design points (per pose evaluation).
+  // Calibrate both costs on the largest study, on a short prefix of its first trajectory and a
+  // few values of each offset grid: building the leg tables (per leg-sample) and evaluating up
+  // to 512 design points (per pose evaluation).
   double leg_cost = 1e-7, eval_cost = 5e-8, leg_samples_total = 0;
   int largest = -1;
   for (int s = 0; s < static_cast<int>(job.studies.size()); ++s) {
     const StudyPlan plan(job, s);
     if (largest < 0 || plan.count() > StudyPlan(job, largest).count()) largest = s;
     std::uint64_t samples = 0;
-    for (const int t : plan.spec().trajectories) samples += trajs[static_cast<std::size_t>(t)].size();
+    for (const int t : plan.spec().trajectories) samples += sizes[static_cast<std::size_t>(t)];
     const std::uint64_t rows = plan.spec().offsets[0].size() + plan.spec().offsets[1].size() + plan.spec().offsets[2].size();
-    leg_samples_total += static_cast<double>(plan.outer_count() / plan.spec().trajectories.size()) * rows * 2 * samples;
+    leg_samples_total += static_cast<double>(plan.outer_count() / plan.spec().trajectories.size()) *
+                         static_cast<double>(rows) * 2.0 * static_cast<double>(samples);
   }
   if (largest >= 0 && total > 0) {
     const StudyPlan plan(job, largest);
     const DesignPoint p0 = plan.decode(0);
     const SampledTrajectory& traj = trajs[static_cast<std::size_t>(p0.trajectory)];
+    std::array<Grid, 3> offsets = plan.spec().offsets;
+    for (Grid& g : offsets) g.resize(std::min(g.size(), kCalibrationOffsets));
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
-    const LegTables tables(plan.design(p0), plan.spec().offsets, traj, plan.spec().modes, plan.spec().limits, false);
+    const LegTables tables(plan.design(p0), offsets, traj, plan.spec().modes, plan.spec().limits, false);
     const auto t1 = clock::now();
-    const std::uint64_t n = std::min<std::uint64_t>(512, plan.inner_count());
-    for (std::uint64_t i = 0; i < n; ++i)
-      (void)evaluate_design_separated(tables, plan.decode(i).offset_index, plan.spec().modes, plan.spec().limits);
+    const std::uint64_t n = std::min<std::uint64_t>(512, offsets[0].size() * offsets[1].size() * offsets[2].size());
+    for (std::uint64_t i = 0; i < n; ++i) {
+      const std::array<std::uint32_t, 3> index{
+          static_cast<std::uint32_t>(i / (offsets[1].size() * offsets[2].size())),
+          static_cast<std::uint32_t>(i / offsets[2].size() % offsets[1].size()),
+          static_cast<std::uint32_t>(i % offsets[2].size())};
+      (void)evaluate_design_separated(tables, index, plan.spec().modes, plan.spec().limits);
+    }
     const auto t2 = clock::now();
-    const std::size_t rows = plan.spec().offsets[0].size() + plan.spec().offsets[1].size() + plan.spec().offsets[2].size();
+    const std::size_t rows = offsets[0].size() + offsets[1].size() + offsets[2].size();
     leg_cost = std::chrono::duration<double>(t1 - t0).count() / std::max<double>(1, rows * 2.0 * traj.size());
     eval_cost = std::chrono::duration<double>(t2 - t1).count() /
                 std::max<double>(1, static_cast<double>(n) * plan.spec().modes.size() * traj.size());
@@ -254,14 +287,12 @@ int dry_run(const Job& job) {
     workspace_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / 3.0 * static_cast<double>(plan.count());
   }
-  const double seconds =
-      leg_samples_total * leg_cost + static_cast<double>(mode_samples) * eval_cost + workspace_seconds;
+  const double seconds = leg_samples_total * leg_cost + mode_samples * eval_cost + workspace_seconds;
   const int cores = oneapi::tbb::info::default_concurrency();
-  std::printf("total: %llu design points, %llu pose evaluations\n", static_cast<unsigned long long>(total),
-              static_cast<unsigned long long>(mode_samples));
+  std::printf("total: %llu design points, %.0f pose evaluations\n", static_cast<unsigned long long>(total), mode_samples);
   std::printf("estimate: %s on one core, %s on %d cores; output about %s before compression\n",
               human_seconds(seconds).c_str(), human_seconds(seconds / cores).c_str(), cores,
-              human_bytes(total * kBytesPerRow).c_str());
+              human_bytes(static_cast<double>(total) * kBytesPerRow).c_str());
   return kExitOk;
 }
 

@@ -45,6 +45,21 @@ constexpr double kGridTolerance = 1e-9;
 // the batch engine got to it.
 constexpr std::size_t kMaxGridValues = 10'000'000;
 
+// Bounds that keep every job computable and storable (jobs/README.md, "Limits"): values beyond
+// them make the work absurd (a run of years, a file no disk holds) or the arithmetic meaningless
+// (overflow, denormals), so they are refused here, where the message can name the key.
+constexpr double kMaxMagnitude = 1e9;                   // any number in a job
+constexpr double kMaxRate = 1e6;                        // Hz
+constexpr double kMinDuration = 1e-6;                   // s, a trajectory or a segment
+constexpr double kMaxDuration = 1e6;                    // s, a whole trajectory (11.6 days)
+constexpr double kMaxSamplesPerTrajectory = 1e6;        // rate x duration
+constexpr double kMaxSamplesPerJob = 1e7;               // over all trajectories
+constexpr double kMaxDesignsPerStudy = 1e12;            // rows of one study
+constexpr int kMaxBestK = 10'000;
+constexpr std::size_t kMaxFieldPhi = 1'000;
+constexpr int kMaxFieldResolution = 4'096;
+constexpr double kMaxFieldValues = 1e8;                 // best_k x field_phi x resolution^2
+
 // ---- message text --------------------------------------------------------------------------------
 
 // what() must stay on one line whatever the file holds (quoted keys and strings may contain
@@ -160,6 +175,12 @@ class Value {
   double number(const NumberRule& rule, std::string_view expected) const {
     const auto x = maybe_number();
     if (!x || !rule.ok(*x)) fail(expected);
+    // Infinity passes only where the rule allows it (no torque limit); every finite value must
+    // be normal and of a sane magnitude, so no later product overflows or underflows.
+    const double a = std::abs(*x);
+    if (std::isfinite(*x) && (a > kMaxMagnitude || (a != 0.0 && a < std::numeric_limits<double>::min()))) {
+      fail(std::string(expected) + " of magnitude at most 1e9 (and not denormal)");
+    }
     return *x;
   }
 
@@ -574,6 +595,44 @@ void check_peaks_can_time(const Table& table, const TrajectorySpec& spec) {
   }
 }
 
+// The trajectory's duration as sampling will compute it, and its sample count, within bounds:
+// reported at the key that sets them (duration, or the peak accelerations that imply it; rate).
+void check_duration_and_samples(const Table& table, const TrajectorySpec& spec) {
+  const TimeScaling scaling(spec.profile, spec.ramp);
+  const bool given = spec.timings.front().duration.has_value();
+  const auto timing_key = [&] {
+    if (given) return table.require("duration", "");
+    if (const auto linear = table.find("peak_linear_acceleration")) return *linear;
+    return table.require("peak_angular_acceleration", "");
+  };
+  double total = 0.0;
+  for (std::size_t k = 0; k + 1 < spec.waypoints.size(); ++k) {
+    const SegmentTiming& timing = spec.timings.size() == 1 ? spec.timings[0] : spec.timings[k];
+    double segment = 0.0;
+    try {
+      segment = segment_duration(spec.waypoints[k], spec.waypoints[k + 1], scaling, timing);
+    } catch (const std::invalid_argument& e) {
+      timing_key().fail("a timing that gives every segment a duration", e.what());
+    }
+    if (!(segment >= kMinDuration)) {
+      timing_key().fail("a timing that gives every segment at least 1e-6 s",
+                        "segment " + std::to_string(k + 1) + " of " + format_float(segment) + " s");
+    }
+    total += segment;
+  }
+  if (!(total <= kMaxDuration)) {
+    timing_key().fail("a trajectory of at most 1e6 s", format_float(total) + " s");
+  }
+  const double samples = total * spec.rate + 1.0 + static_cast<double>(spec.waypoints.size());
+  if (!(samples <= kMaxSamplesPerTrajectory)) {
+    const auto rate = table.find("rate");
+    const Value& at = rate ? *rate : timing_key();
+    at.fail("at most 1e6 samples per trajectory (duration x rate)",
+            format_float(total) + " s x " + format_float(spec.rate) + " Hz = " + format_float(total * spec.rate) +
+                " samples");
+  }
+}
+
 TrajectorySpec read_trajectory(const Value& value, const std::filesystem::path& job_dir) {
   const Table table = value.table("a [[trajectory]] table",
                                   {"name", "profile", "ramp", "start", "end", "waypoints", "csv", "window",
@@ -641,6 +700,9 @@ TrajectorySpec read_trajectory(const Value& value, const std::filesystem::path& 
   spec.timings = read_timings(table, spec.waypoints.size() - 1, waypoints);
   check_peaks_can_time(table, spec);
   spec.rate = number_or(table, "rate", kPositive, 1000.0);
+  const auto rate = table.find("rate");
+  if (rate && spec.rate > kMaxRate) rate->fail("a positive number of Hz up to 1e6");
+  check_duration_and_samples(table, spec);
   return spec;
 }
 
@@ -655,8 +717,22 @@ std::vector<TrajectorySpec> read_trajectories(const Value& value, const std::fil
   const auto items = value.array(expected);
   if (items.empty()) value.fail(expected);
   std::vector<TrajectorySpec> specs;
+  double samples = 0.0;
   for (const Value& item : items) {
     TrajectorySpec spec = read_trajectory(item, file.parent_path());
+    if (spec.kind != TrajectorySpec::Kind::csv) {
+      double total = 0.0;
+      const TimeScaling scaling(spec.profile, spec.ramp);
+      for (std::size_t k = 0; k + 1 < spec.waypoints.size(); ++k) {
+        total += segment_duration(spec.waypoints[k], spec.waypoints[k + 1], scaling,
+                                  spec.timings.size() == 1 ? spec.timings[0] : spec.timings[k]);
+      }
+      samples += total * spec.rate;
+      if (samples > kMaxSamplesPerJob) {
+        item.fail("at most 1e7 samples over all trajectories (duration x rate)",
+                  format_float(samples) + " samples up to this one");
+      }
+    }
     for (const TrajectorySpec& other : specs) {
       if (other.name == spec.name) duplicate_name(item, "[[trajectory]]", spec.name);
     }
@@ -980,8 +1056,20 @@ StudySpec read_study(const Value& value, const Job& job) {
   }
   if (const auto torque = table.find("reference_max_torque")) study.reference_max_torque = torque->number(kPositive);
   if (const auto limits = table.find("limits")) study.limits = read_limits(*limits);
+  // The study's size, as the enumeration counts it (docs: Design points, modes and their order),
+  // in floating point first so that an absurd grid cannot overflow the count.
+  double designs = static_cast<double>(study.trajectories.size()) *
+                   static_cast<double>(std::max<std::size_t>(1, study.platform_radius.size()));
+  for (const auto* grids : {&study.crank_length, &study.coupler_length}) {
+    const bool shared = grids == &study.crank_length ? study.crank_shared : study.coupler_shared;
+    for (std::size_t i = 0; i < (shared ? 1 : 3); ++i) designs *= static_cast<double>((*grids)[i].size());
+  }
+  for (const Grid& g : study.offsets) designs *= static_cast<double>(g.size());
+  if (!(designs <= kMaxDesignsPerStudy)) {
+    value.fail("at most 1e12 design points per study (trajectories x radii x lengths x offsets)",
+               format_float(designs) + " design points");
+  }
   if (const auto details = table.find("details")) {
-    // The study's size, as the enumeration counts it (docs: Design points, modes and their order).
     std::uint64_t count = study.trajectories.size() * std::max<std::size_t>(1, study.platform_radius.size());
     for (const auto* grids : {&study.crank_length, &study.coupler_length}) {
       const bool shared = grids == &study.crank_length ? study.crank_shared : study.coupler_shared;
@@ -1027,8 +1115,7 @@ OutputSpec read_output(const std::optional<Value>& value) {
   if (!value) return output;
   const Table table = value->table("an [output] table", {"best_k", "torque_series", "singularity_fields", "field_phi",
                                                          "field_resolution", "field_half_width"});
-  constexpr auto kIntMax = std::numeric_limits<int>::max();
-  if (const auto k = table.find("best_k")) output.best_k = static_cast<int>(k->integer(1, kIntMax, "an integer >= 1"));
+  if (const auto k = table.find("best_k")) output.best_k = static_cast<int>(k->integer(1, kMaxBestK, "an integer from 1 to 10000"));
   if (const auto flag = table.find("torque_series")) output.torque_series = flag->boolean();
   if (const auto flag = table.find("singularity_fields")) output.singularity_fields = flag->boolean();
   if (const auto phi = table.find("field_phi")) {
@@ -1036,6 +1123,7 @@ OutputSpec read_output(const std::optional<Value>& value) {
     if (phi->is_array()) {
       const auto items = phi->array(expected);
       if (items.empty()) phi->fail(expected);
+      if (items.size() > kMaxFieldPhi) phi->fail("at most 1000 orientations");
       output.field_phi.clear();
       for (const Value& item : items) output.field_phi.push_back(item.number(kAnyNumber));
     } else {
@@ -1043,9 +1131,17 @@ OutputSpec read_output(const std::optional<Value>& value) {
     }
   }
   if (const auto n = table.find("field_resolution")) {
-    output.field_resolution = static_cast<int>(n->integer(2, kIntMax, "an integer >= 2"));
+    output.field_resolution = static_cast<int>(n->integer(2, kMaxFieldResolution, "an integer from 2 to 4096"));
   }
   output.field_half_width = number_or(table, "field_half_width", kPositive, output.field_half_width);
+  if (output.singularity_fields) {
+    const double values = static_cast<double>(output.best_k) * static_cast<double>(output.field_phi.size()) *
+                          static_cast<double>(output.field_resolution) * static_cast<double>(output.field_resolution);
+    if (values > kMaxFieldValues) {
+      table.fail("at most 1e8 singularity-field values (best_k x field_phi x field_resolution^2)",
+                 format_float(values) + " values");
+    }
+  }
   return output;
 }
 

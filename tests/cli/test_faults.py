@@ -214,6 +214,58 @@ class InputFaults(Base):
                 self.assertFalse(os.path.exists(out))
 
 
+class AbsurdValues(Base):
+    """Values that make the work absurd are refused when the job is read: exit 2 within a second
+    (for explore --dry-run too, which must never do the work it estimates), naming file and key."""
+
+    CASES = [
+        ("rate = 200", "rate = 1e308", "trajectory[0].rate"),
+        ("rate = 200", "rate = 5e6", "trajectory[0].rate"),
+        ("duration = 0.6", "duration = 9000", "trajectory[1].rate"),  # 9000 s x 200 Hz: too many samples
+        ("peak_linear_acceleration = 4.0", "peak_linear_acceleration = 1e-320", "trajectory[0].peak_linear_acceleration"),
+        ("peak_linear_acceleration = 4.0", "peak_linear_acceleration = 1e300", "trajectory[0].peak_linear_acceleration"),
+        ("peak_linear_acceleration = 4.0", "peak_linear_acceleration = 1e-8", "trajectory[0]"),
+        ("peak_angular_acceleration = 5.2", "peak_angular_acceleration = 4e-310", "trajectory[0].peak_angular_acceleration"),
+        ("duration = 0.6", "duration = 1e300", "trajectory[1].duration"),
+        ("duration = 0.6", "duration = 3e6", "trajectory[1].duration"),
+        ("duration = 0.6", "duration = 1e-9", "trajectory[1].duration"),
+        ("max = 0.5, step = 0.25", "max = 0.5, step = 1e-320", "study[1].offsets.step"),
+        ("max = 0.5, step = 0.25", "max = 0.5, step = 1e-9", "study[1].offsets"),
+        ("crank_length = [1.0, { min = 0.9, max = 1.0, step = 0.1 }, 1.0]",
+         "crank_length = [{ min = 0.1, max = 1.0, step = 1e-4 }, { min = 0.1, max = 1.0, step = 1e-4 }, "
+         "{ min = 0.1, max = 1.0, step = 1e-4 }]",
+         "study[1]"),
+        ("crank_length = 1.0\ncoupler", "crank_length = 1e300\ncoupler", "design.crank_length"),
+        ("stroke = 1.0", "stroke = 1e-310", "design.stroke"),
+        ("radius = 0.2", "radius = 5e-324", "design.platform.radius"),
+        ("mass = 0.4\ninertia", "mass = 1e200\ninertia", "design.platform.mass"),
+        ("best_k = 2", "best_k = 2000000000", "output.best_k"),
+        ("field_resolution = 31", "field_resolution = 100000", "output.field_resolution"),
+        (("field_resolution = 31", "best_k = 2"), ("field_resolution = 4000", "best_k = 10"), "output"),
+    ]
+
+    def test_refused_at_parse_time_naming_file_and_key(self):
+        with open(SMALL) as f:
+            good = f.read()
+        for i, (old, new, key) in enumerate(self.CASES):
+            with self.subTest(new=new):
+                text = good
+                for o, n in zip(*((old, new) if isinstance(old, tuple) else ((old,), (new,)))):
+                    self.assertIn(o, text)
+                    text = text.replace(o, n, 1)
+                job = self.path(f"absurd{i}.toml")
+                with open(job, "w") as f:
+                    f.write(text)
+                for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")],
+                             ["inspect", job, "--pose", "0,0,0"]):
+                    start = time.monotonic()
+                    r = run(*args, timeout=30)
+                    elapsed = time.monotonic() - start
+                    line = self.assert_one_line_error(r, 2, job, f"key '{key}", "expected")
+                    self.assertLess(elapsed, 1.0, f"{args[0]} took {elapsed:.2f} s: {line}")
+                self.assertFalse(os.path.exists(self.path("o.h5")))
+
+
 class Concurrent(Base):
     def test_second_run_on_one_output_is_refused(self):
         with open(SMALL) as f:

@@ -491,7 +491,7 @@ TEST(ParseJobErrors, WrongType) {
   expect_job_error(minimal_with("[[0.0, 1.33],", "[[0.0, true],"), "design.base[0][1]", "got true");
   expect_job_error(minimal_with("duration = 1.0", "duration = 1.0\nrate = [1000]"), "trajectory[0].rate");
   expect_job_error(minimal_with("[[trajectory]]", "[output]\nbest_k = 1.0\n[[trajectory]]"), "output.best_k",
-                   "expected an integer >= 1, got 1.0");
+                   "expected an integer from 1 to 10000, got 1.0");
   expect_job_error(with_study("[[study]]\nname = \"s\"\nactive = 1\n"), "study[0].active");
 }
 
@@ -648,6 +648,37 @@ TEST(ParseOptimise, BadKeysGiveOneLineErrors) {
   expect_job_error(with_study("[[study]]\nname = \"s\"\nactive = [1]\noffsets = { min = -0.5, max = 0.5, step = 0.5 }\n"
                               "optimise = 3\n"),
                    "study[0].optimise", "a [study.optimise] table");
+}
+
+}  // namespace
+}  // namespace pkmx
+
+namespace pkmx {
+namespace {
+
+// Values that make the work absurd (jobs/README.md, Limits) are refused with the key named.
+TEST(ParseJobLimits, AbsurdValuesAreRefusedAtTheirKey) {
+  expect_job_error(minimal_with("duration = 1.0", "duration = 1.0\nrate = 1e308"), "trajectory[0].rate", "1e+308");
+  expect_job_error(minimal_with("duration = 1.0", "duration = 1.0\nrate = 2e6"), "trajectory[0].rate", "up to 1e6");
+  expect_job_error(minimal_with("duration = 1.0", "duration = 2000.0\nrate = 1000"), "trajectory[0].rate",
+                   "at most 1e6 samples");
+  expect_job_error(minimal_with("duration = 1.0", "peak_linear_acceleration = 1e-320"),
+                   "trajectory[0].peak_linear_acceleration", "not denormal");
+  expect_job_error(minimal_with("duration = 1.0", "peak_linear_acceleration = 1e-12"),
+                   "trajectory[0].peak_linear_acceleration", "at most 1e6 s");
+  expect_job_error(minimal_with("duration = 1.0", "duration = 1e-7"), "trajectory[0].duration", "1e-6 s");
+  expect_job_error(minimal_with("duration = 1.0", "duration = 2e9"), "trajectory[0].duration", "magnitude");
+  expect_job_error(minimal_with("crank_length = 1.0", "crank_length = 4e-310"), "design.crank_length", "denormal");
+  expect_job_error(minimal_with("radius = 0.2", "radius = 1e12"), "design.platform.radius", "magnitude");
+  expect_job_error(with_study("[[study]]\nname = \"s\"\nactive = [1, 2, 3]\n"
+                              "offsets = { min = -0.5, max = 0.5, step = 1e-4 }\n"),
+                   "study[0]", "at most 1e12 design points");
+  expect_job_error(minimal_with("[[trajectory]]", "[output]\nbest_k = 100\nsingularity_fields = true\n"
+                                                  "field_resolution = 2000\n[[trajectory]]"),
+                   "output", "at most 1e8");
+  // Within the bounds, large but sane values still parse.
+  EXPECT_NO_THROW(parse_job(minimal_with("duration = 1.0", "duration = 900.0\nrate = 1000"), "test.toml"));
+  EXPECT_NO_THROW(parse_job(minimal_with("duration = 1.0", "peak_linear_acceleration = 1e-3"), "test.toml"));
 }
 
 }  // namespace
