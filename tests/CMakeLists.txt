@@ -36,15 +36,9 @@ if(PKMX_BUILD_BENCHMARKS)
   target_include_directories(bench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_executable(bench_engine bench/bench_engine.cpp)
   target_link_libraries(bench_engine PRIVATE pkmx_engine benchmark::benchmark pkmx_warnings)
-<<<<<<< Updated upstream
   add_executable(bench_optimise bench/bench_optimise.cpp)
   target_link_libraries(bench_optimise PRIVATE pkmx_optimise benchmark::benchmark pkmx_warnings)
   target_compile_definitions(bench_optimise PRIVATE PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-=======
-  add_executable(bench_online bench/bench_online.cpp)
-  target_link_libraries(bench_online PRIVATE pkmx_optimise pkmx_warnings)
-  target_compile_definitions(bench_online PRIVATE PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
->>>>>>> Stashed changes
 endif()
 
 pkmx_test(test_engine engine/test_engine.cpp)
