@@ -10,7 +10,7 @@ function(pkmx_test name)
 endfunction()
 
 pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynamics.cpp
-          core/test_reference.cpp)
+          core/test_reference.cpp core/test_moving_axes.cpp)
 target_link_libraries(test_core PRIVATE pkmx_core nlohmann_json::nlohmann_json)
 
 pkmx_test(test_no_alloc core/test_no_alloc.cpp)

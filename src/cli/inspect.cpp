@@ -14,7 +14,7 @@ namespace {
 
 struct InspectOptions {
   std::string job;
-  std::string pose, vel, acc, offsets, mode;
+  std::string pose, vel, acc, offsets, axis_vel, axis_acc, mode;
   bool json = false;
 };
 
@@ -42,6 +42,7 @@ nlohmann::ordered_json to_json(const PoseEvaluation& ev) {
       {"type1_margin", reachable ? nlohmann::ordered_json(ev.jac.type1_margin) : null},
       {"type2_margin", reachable ? nlohmann::ordered_json(ev.jac.type2_margin) : null},
       {"tau", rates ? vec_json(ev.tau) : null},
+      {"force", rates ? vec_json(ev.force) : null},
   };
 }
 
@@ -74,6 +75,7 @@ void print_text(const PoseEvaluation& ev) {
     print_vec("thetadot", ev.rates.theta_dot, "rad/s");
     print_vec("thetaddot", ev.rates.theta_ddot, "rad/s^2");
     print_vec("tau", ev.tau, "N m");
+    print_vec("force", ev.force, "N (linear motors, along +u_i)");
   }
 }
 
@@ -100,6 +102,15 @@ int run_inspect(const InspectOptions& o) {
   const auto v = o.vel.empty() ? std::array<double, 3>{} : parse_triple("--vel", o.vel);
   const auto a = o.acc.empty() ? std::array<double, 3>{} : parse_triple("--acc", o.acc);
   if (!o.offsets.empty()) job.design = design_with_offsets(job, parse_triple("--offsets", o.offsets));
+  AxisMotion axes;
+  if (!o.axis_vel.empty()) {
+    const auto sd = parse_triple("--axis-vel", o.axis_vel);
+    axes.s_dot = Vec3(sd[0], sd[1], sd[2]);
+  }
+  if (!o.axis_acc.empty()) {
+    const auto sdd = parse_triple("--axis-acc", o.axis_acc);
+    axes.s_ddot = Vec3(sdd[0], sdd[1], sdd[2]);
+  }
   std::vector<WorkingMode> modes = job.modes;
   if (o.mode == "all") {
     const auto all = all_working_modes();
@@ -113,7 +124,7 @@ int run_inspect(const InspectOptions& o) {
   const Vec3 vel(v[0], v[1], v[2]), acc(a[0], a[1], a[2]);
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
   for (const WorkingMode mode : modes) {
-    const PoseEvaluation ev = evaluate_pose(job.design, pose, vel, acc, mode, true);
+    const PoseEvaluation ev = evaluate_pose(job.design, pose, vel, acc, mode, true, &axes);
     if (o.json) {
       list.push_back(to_json(ev));
     } else {
@@ -128,13 +139,16 @@ int run_inspect(const InspectOptions& o) {
 
 Runner add_inspect(CLI::App& app) {
   auto o = std::make_shared<InspectOptions>();
-  CLI::App* sub = app.add_subcommand("inspect", "Evaluate one pose of the job's design: IK, Jacobians, margins, torques");
+  CLI::App* sub = app.add_subcommand("inspect", "Evaluate one pose of the job's design: IK, Jacobians, margins, torques and linear-motor forces (axes moving with --axis-vel/--axis-acc)");
   sub->add_option("job", o->job, "Job file (TOML)")->required();
   sub->add_option("--pose", o->pose, "Platform pose X,Y,PHI (m, m, rad); use --pose=-0.2,0.1,0 for negatives")
       ->required();
   sub->add_option("--vel", o->vel, "Platform velocity VX,VY,W (m/s, m/s, rad/s), default 0");
   sub->add_option("--acc", o->acc, "Platform acceleration AX,AY,ALPHA (m/s^2, m/s^2, rad/s^2), default 0");
   sub->add_option("--offsets", o->offsets, "Linear-axis offsets S1,S2,S3 (m), default the job's [design].offset");
+  sub->add_option("--axis-vel", o->axis_vel, "Linear-axis velocities SD1,SD2,SD3 (m/s along each rail), default 0");
+  sub->add_option("--axis-acc", o->axis_acc,
+                  "Linear-axis accelerations SDD1,SDD2,SDD3 (m/s^2 along each rail), default 0");
   sub->add_option("--mode", o->mode, "Working mode such as +-+, or all; default the job's [design].mode");
   sub->add_flag("--json", o->json, "Print one JSON object (a list of them for several modes)");
   return [o] { return run_inspect(*o); };

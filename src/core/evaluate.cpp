@@ -30,8 +30,48 @@ std::string PoseEvaluation::reason() const {
   return "";
 }
 
+namespace {
+
+/// The per-leg part of evaluate_pose: joint rates, task forces and axis loads. kMoving = false
+/// is the offline arithmetic (the axes' rates are not read).
+template <bool kMoving>
+inline void leg_loop(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                     const AxisMotion& axes, PoseEvaluation& ev, Vec3& F, Vec3& load, Vec3& along) {
+  for (int i = 0; i < 3; ++i) {
+    const Leg& leg = design.legs[static_cast<std::size_t>(i)];
+    const LegSolution& s = ev.ik.legs[static_cast<std::size_t>(i)];
+    const Vec2 arm = platform_arm(s, p);
+    Vec2 v_B, a_B;
+    platform_joint_motion(arm, pdot, pddot, v_B, a_B);
+    if constexpr (kMoving) {
+      const Vec2 a_A = axes.s_ddot(i) * leg.rail;
+      const LegRates r = leg_rates(leg, s, v_B, a_B, axes.s_dot(i) * leg.rail, a_A);
+      ev.rates.theta_dot(i) = r.theta_dot;
+      ev.rates.alpha_dot(i) = r.alpha_dot;
+      ev.rates.theta_ddot(i) = r.theta_ddot;
+      ev.rates.alpha_ddot(i) = r.alpha_ddot;
+      const LegAxisTerms t = leg_axis_terms(leg, s, arm, r, design.gravity, a_A);
+      F += t.task.force;
+      load(i) = t.axis_load;
+      along(i) = t.coupler_along_rail;
+    } else {
+      const LegRates r = leg_rates(leg, s, v_B, a_B);
+      ev.rates.theta_dot(i) = r.theta_dot;
+      ev.rates.alpha_dot(i) = r.alpha_dot;
+      ev.rates.theta_ddot(i) = r.theta_ddot;
+      ev.rates.alpha_ddot(i) = r.alpha_ddot;
+      const LegAxisTerms t = leg_axis_terms_at_rest(leg, s, arm, r, design.gravity);
+      F += t.task.force;
+      load(i) = t.axis_load;
+      along(i) = t.coupler_along_rail;
+    }
+  }
+}
+
+}  // namespace
+
 PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
-                             WorkingMode mode, bool with_svd) {
+                             WorkingMode mode, bool with_svd, const AxisMotion* axes) {
   PoseEvaluation ev;
   ev.ik = inverse_kinematics(design, p, mode);
   if (!ev.ik.reachable) {
@@ -49,22 +89,17 @@ PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pd
   }
   ev.status = PoseStatus::ok;
   // The same steps as inverse_dynamics_virtual_work, keeping the joint rates and reusing the
-  // Jacobians already computed.
+  // Jacobians already computed. Axes at rest (nullptr): the offline arithmetic plus the axis
+  // loads. Zero axis rates take the moving-base terms, which then add exactly +0.0: the same
+  // torques bit for bit (tested).
   Vec3 F = platform_task_force(design, pddot);
-  for (int i = 0; i < 3; ++i) {
-    const Leg& leg = design.legs[static_cast<std::size_t>(i)];
-    const LegSolution& s = ev.ik.legs[static_cast<std::size_t>(i)];
-    const Vec2 arm = platform_arm(s, p);
-    Vec2 v_B, a_B;
-    platform_joint_motion(arm, pdot, pddot, v_B, a_B);
-    const LegRates r = leg_rates(leg, s, v_B, a_B);
-    ev.rates.theta_dot(i) = r.theta_dot;
-    ev.rates.alpha_dot(i) = r.alpha_dot;
-    ev.rates.theta_ddot(i) = r.theta_ddot;
-    ev.rates.alpha_ddot(i) = r.alpha_ddot;
-    F += leg_task_terms(leg, s, arm, r, design.gravity).force;
+  Vec3 load, along;
+  if (axes) {
+    leg_loop<true>(design, p, pdot, pddot, *axes, ev, F, load, along);
+  } else {
+    leg_loop<false>(design, p, pdot, pddot, AxisMotion{}, ev, F, load, along);
   }
-  torques_from_task_force(ev.jac.J_p, ev.jac.J_theta, F, ev.tau);
+  torques_and_axis_forces(ev.jac.J_p, ev.jac.J_theta, F, load, along, ev.tau, ev.force);
   return ev;
 }
 

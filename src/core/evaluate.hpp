@@ -31,6 +31,10 @@ struct PoseEvaluation {
   Jacobians jac;      ///< valid unless unreachable
   JointRates rates;   ///< valid when ok
   Vec3 tau = Vec3::Zero();  ///< N m, valid when ok
+  /// N, valid when ok: the force each linear motor applies to its carriage, positive along +u_i.
+  /// Non-zero in general even with the axes at rest: it is the force that holds the carriage
+  /// against the legs' reaction and gravity. Includes the carriage mass (Leg::carriage_mass).
+  Vec3 force = Vec3::Zero();
 
   bool ok() const { return status == PoseStatus::ok; }
   /// Human-readable reason; "" when ok.
@@ -39,7 +43,9 @@ struct PoseEvaluation {
 
 /// Evaluates the design at (p, pdot, pddot) in the given working mode. Allocation-free.
 /// with_svd adds the SVD-based Type II measure (Jacobians::type2_inverse_condition).
+/// axes: the linear axes' rates (positions are the legs' offsets); nullptr = at rest, where tau
+/// is bit for bit the offline torque. The rates and torques include the moving-base terms.
 PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
-                             WorkingMode mode, bool with_svd = false);
+                             WorkingMode mode, bool with_svd = false, const AxisMotion* axes = nullptr);
 
 }  // namespace pkmx

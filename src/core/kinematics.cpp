@@ -159,6 +159,23 @@ JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, co
   return rates;
 }
 
+JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                       const IkResult& ik, const AxisMotion& axes) {
+  JointRates rates;
+  for (int i = 0; i < 3; ++i) {
+    const Leg& leg = design.legs[static_cast<std::size_t>(i)];
+    const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
+    Vec2 v_B, a_B;
+    platform_joint_motion(platform_arm(s, p), pdot, pddot, v_B, a_B);
+    const LegRates r = leg_rates(leg, s, v_B, a_B, axes.s_dot(i) * leg.rail, axes.s_ddot(i) * leg.rail);
+    rates.theta_dot(i) = r.theta_dot;
+    rates.alpha_dot(i) = r.alpha_dot;
+    rates.theta_ddot(i) = r.theta_ddot;
+    rates.alpha_ddot(i) = r.alpha_ddot;
+  }
+  return rates;
+}
+
 std::optional<Pose> forward_kinematics(const Design& design, const Vec3& theta, const Pose& guess, double tol,
                                        int max_iter) {
   std::array<Vec2, 3> elbow;

@@ -109,6 +109,21 @@ struct LegRates {
 };
 LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B);
 
+/// Motion of the linear axes along their rails (online redundancy): the axis positions s_i are
+/// the legs' offsets (Leg::offset), these are their rates. Zero: the axes are at rest (offline).
+struct AxisMotion {
+  Vec3 s_dot = Vec3::Zero();   ///< m/s along +u_i
+  Vec3 s_ddot = Vec3::Zero();  ///< m/s^2 along +u_i
+};
+
+/// Per-leg rates with a moving base: v_A = sdot u, a_A = sddot u. Differentiating
+/// A + l1 u(theta) + l2 u(alpha) = B shows that only B - A matters: the rates are those of a
+/// fixed base with (v_B - v_A, a_B - a_A). With v_A = a_A = 0 it is leg_rates bit for bit.
+inline LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B, const Vec2& v_A,
+                          const Vec2& a_A) {
+  return leg_rates(leg, s, Vec2(v_B - v_A), Vec2(a_B - a_A));
+}
+
 /// Velocity and acceleration of platform joint B_i from (pdot, pddot); arm r = R(phi) cb_i.
 inline void platform_joint_motion(const Vec2& r, const Vec3& pdot, const Vec3& pddot, Vec2& v_B, Vec2& a_B) {
   v_B = Vec2(pdot.x(), pdot.y()) + pdot.z() * perp(r);
@@ -118,6 +133,14 @@ inline void platform_joint_motion(const Vec2& r, const Vec3& pdot, const Vec3& p
 /// Requires a reachable IK with no leg exactly at a Type I singularity.
 JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
                        const IkResult& ik);
+/// Same with the linear axes moving (positions: the legs' offsets; rates: axes).
+JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                       const IkResult& ik, const AxisMotion& axes);
+
+/// dtheta_i/ds_i at fixed platform pose: -u(alpha_i) . u_i / (l1_i sin(alpha_i - theta_i)).
+inline double crank_rate_per_axis(const Leg& leg, const LegSolution& s) {
+  return -s.u_alpha.dot(leg.rail) / (leg.crank_length * s.sin_gap);
+}
 
 /// Forward kinematics: the pose with crank angles theta, by Newton's method on the loop equations
 /// |B_i(p) - M_i(theta_i)|^2 = l2_i^2 from a nearby pose (the assembly mode of the guess is kept).

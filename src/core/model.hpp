@@ -40,6 +40,9 @@ struct Leg {
   LinkInertia crank;
   LinkInertia coupler;
   double rotor_inertia = 0.0;       ///< kg m^2 of the motor rotor, added to the crank about A_i
+  /// kg: the carriage of the linear axis (slide plus the rotary motor it carries), a point mass
+  /// at A_i translating along u_i. Matters when the axis moves, and for the axis force F_i.
+  double carriage_mass = 0.0;
 
   /// A_i = A0_i + s_i u_i.
   Vec2 base() const { return base0 + offset * rail; }

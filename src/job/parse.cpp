@@ -484,7 +484,7 @@ void read_mode(const Table& design, Job& job) {
 void read_design(const Value& value, Job& job) {
   const Table table = value.table("a [design] table",
                                   {"base", "rail", "offset", "stroke", "crank_length", "coupler_length", "mode",
-                                   "gravity", "characteristic_length", "platform", "crank", "coupler"});
+                                   "gravity", "characteristic_length", "platform", "crank", "coupler", "carriage"});
   Design& design = job.design;
 
   // Sub-tables first: a [design] key written after [design.crank] lands in that table, and
@@ -492,6 +492,12 @@ void read_design(const Value& value, Job& job) {
   job.platform = read_platform(table.require("platform", "a [design.platform] table"), design.platform);
   const LinkSpec crank = read_link(table, "crank", true);
   const LinkSpec coupler = read_link(table, "coupler", false);
+  // The carriage of each linear axis (slide plus the rotary motor on it): a point mass, kg.
+  std::array<double, 3> carriage_mass{};
+  if (const auto carriage = table.find("carriage")) {
+    const Table c = carriage->table("a [design.carriage] table", {"mass"});
+    carriage_mass = per_leg_or(c, "mass", kNonNegative, 0.0);
+  }
 
   const auto base = read_points3(table.require("base", kPoints3Expected));
   const auto rail_items = table.require("rail", kPoints3Expected).array_of(3, kPoints3Expected);
@@ -523,6 +529,7 @@ void read_design(const Value& value, Job& job) {
     leg.crank = link_inertia(crank, i, crank_length[i]);
     leg.coupler = link_inertia(coupler, i, coupler_length[i]);
     leg.rotor_inertia = crank.rotor_inertia[i];
+    leg.carriage_mass = carriage_mass[i];
     job.crank_bar_inertia[i] = !crank.inertia[i].has_value();
     job.coupler_bar_inertia[i] = !coupler.inertia[i].has_value();
   }

@@ -332,7 +332,7 @@ class BadInput(Base):
 
 class Inspect(Base):
     KEYS = {"reachable", "reason", "mode", "theta", "alpha", "Jp", "Jtheta", "J", "det_Jp", "type1_margin",
-            "type2_margin", "tau"}
+            "type2_margin", "tau", "force"}
 
     def test_json_keys_and_negative_values(self):
         r = run("inspect", SMALL, "--pose=-0.1,0.05,0.1", "--vel=0.1,-0.2,0.3", "--acc=1,2,-3", "--mode", "+-+",
@@ -357,6 +357,45 @@ class Inspect(Base):
         self.assertFalse(j["reachable"])
         self.assertIn("out of reach", j["reason"])
         self.assertIsNone(j["tau"])
+        self.assertIsNone(j["force"])
+
+    def test_moving_axes_match_the_external_reference(self):
+        """tau and force of moving axes through the CLI, against tests/data/moving-axes-dynamics.json."""
+        with open(os.path.join(SOURCE, "tests", "data", "moving-axes-dynamics.json")) as f:
+            doc = json.load(f)
+        triple = lambda v: ",".join(repr(float(x)) for x in v)
+        for case in doc["cases"][:3]:
+            d = case["design"]
+            job = self.path(f"ref_{case['id']}.toml")
+            text = (
+                "[design]\n"
+                f"base = {d['base']}\nrail = {d['rail']}\nstroke = 4.0\n"
+                f"crank_length = {d['crank_length']}\ncoupler_length = {d['coupler_length']}\n"
+                f"gravity = {d['gravity']}\n"
+                f"[design.platform]\njoints = {d['platform_joints']}\n"
+                f"mass = {d['platform_mass']}\ninertia = {d['platform_inertia']}\n"
+                f"[design.crank]\nmass = {d['crank_mass']}\ninertia = {d['crank_inertia']}\n"
+                f"[design.coupler]\nmass = {d['coupler_mass']}\ninertia = {d['coupler_inertia']}\n"
+                f"[design.carriage]\nmass = {d['carriage_mass']}\n"
+                "[[trajectory]]\nname = \"line\"\nstart = [0.0, 0.0, 0.0]\nend = [0.1, 0.0, 0.0]\nduration = 1.0\n")
+            with open(job, "w") as f:
+                f.write(text)
+            args = ["inspect", job, "--pose=" + triple(case["pose"]), "--vel=" + triple(case["pose_vel"]),
+                    "--acc=" + triple(case["pose_acc"]), "--offsets=" + triple(case["axis"]), "--mode", case["mode"],
+                    "--json"]
+            r = run(*args, "--axis-vel=" + triple(case["axis_vel"]), "--axis-acc=" + triple(case["axis_acc"]))
+            self.assertEqual(r.returncode, 0, r.stderr)
+            j = json.loads(r.stdout)
+            for got, want in zip(j["tau"] + j["force"], case["tau"] + case["force"]):
+                self.assertAlmostEqual(got, want, delta=1e-7 * (1 + abs(want)))
+            # Without the axis options the axes are at rest: the offline torques.
+            r = run(*args)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            for got, want in zip(json.loads(r.stdout)["tau"], case["tau_with_axes_at_rest"]):
+                self.assertAlmostEqual(got, want, delta=1e-7 * (1 + abs(want)))
+        r = run("inspect", SMALL, "--pose", "0,0,0", "--axis-vel", "1,2")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("--axis-vel", r.stderr)
 
     def test_all_modes_and_offsets(self):
         r = run("inspect", SMALL, "--pose", "0,0,0", "--mode", "all", "--offsets=0.1,-0.2,0.3", "--json")

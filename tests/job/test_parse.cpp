@@ -650,6 +650,30 @@ TEST(ParseOptimise, BadKeysGiveOneLineErrors) {
                    "study[0].optimise", "a [study.optimise] table");
 }
 
+TEST(ParseJob, CarriageMassScalarOrPerAxis) {
+  const Job none = parse_job(std::string(kMinimal), "test.toml");
+  for (const Leg& leg : none.design.legs) EXPECT_EQ(leg.carriage_mass, 0.0);
+  const Job one = parse_job(minimal_with("coupler_length = 1.0", "coupler_length = 1.0\n[design.carriage]\nmass = 0.4"),
+                            "test.toml");
+  for (const Leg& leg : one.design.legs) EXPECT_EQ(leg.carriage_mass, 0.4);
+  const Job each = parse_job(
+      minimal_with("coupler_length = 1.0", "coupler_length = 1.0\n[design.carriage]\nmass = [0.1, 0.2, 0.3]"),
+      "test.toml");
+  EXPECT_EQ(each.design.legs[0].carriage_mass, 0.1);
+  EXPECT_EQ(each.design.legs[1].carriage_mass, 0.2);
+  EXPECT_EQ(each.design.legs[2].carriage_mass, 0.3);
+}
+
+TEST(ParseJobErrors, CarriageMass) {
+  expect_job_error(minimal_with("coupler_length = 1.0", "coupler_length = 1.0\n[design.carriage]\nmass = -0.4"),
+                   "design.carriage.mass", "got -0.4");
+  expect_job_error(minimal_with("coupler_length = 1.0", "coupler_length = 1.0\n[design.carriage]\nmass = [0.4, 0.4]"),
+                   "design.carriage.mass");
+  expect_job_error(minimal_with("coupler_length = 1.0", "coupler_length = 1.0\n[design.carriage]\nweight = 0.4"),
+                   "design.carriage.weight", "expected one of: mass");
+  expect_job_error(minimal_with("coupler_length = 1.0", "coupler_length = 1.0\ncarriage = 0.4"), "design.carriage");
+}
+
 }  // namespace
 }  // namespace pkmx
 
