@@ -7,6 +7,7 @@ add_library(pkmx_core
   core/dynamics_lagrange.cpp
   core/trajectory.cpp
   core/evaluate.cpp
+  core/axis_path.cpp
 )
 target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_warnings pkmx_arch)

@@ -20,6 +20,9 @@ target_include_directories(test_no_alloc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 pkmx_test(test_trajectory core/test_trajectory.cpp)
 target_link_libraries(test_trajectory PRIVATE pkmx_core)
 
+pkmx_test(test_axis_path core/test_axis_path.cpp)
+target_link_libraries(test_axis_path PRIVATE pkmx_core)
+
 pkmx_test(test_lagrange core/test_lagrange.cpp)
 target_link_libraries(test_lagrange PRIVATE pkmx_core)
 

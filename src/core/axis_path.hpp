@@ -1,0 +1,95 @@
+#pragma once
+/// @file axis_path.hpp
+/// Axis paths for online redundancy: each active linear axis follows s_i(t) over [0, T], a
+/// clamped B-spline of degree 5 defined by `knots` free control values v_0 .. v_{k-1}.
+///
+/// The full control polygon repeats the first and the last value three times,
+///   c = (v_0, v_0, v_0, v_1, ..., v_{k-2}, v_{k-1}, v_{k-1}, v_{k-1})   (k + 4 points),
+/// on the clamped knot vector with k - 2 uniform interior knots (T j / (k - 1), j = 1 .. k - 2).
+/// Consequences (docs/model.md):
+///  - C^4 on (0, T) (simple interior knots of a degree-5 spline), so at least C^2;
+///  - at rest at both ends: sdot = sddot = 0 at t = 0 and t = T (the first three control points
+///    coincide, and so do the last three); s(0) = v_0, s(T) = v_{k-1} are free;
+///  - inside [min v, max v] everywhere (convex hull), so control values inside the stroke keep
+///    the path inside the stroke at every instant; constant values give a constant path.
+/// Evaluation is allocation-free (fixed-size arrays, at most kMaxAxisKnots values).
+
+#include <array>
+#include <cstddef>
+#include <span>
+#include <vector>
+
+namespace pkmx {
+
+inline constexpr int kAxisPathDegree = 5;
+inline constexpr int kMinAxisKnots = 2;
+inline constexpr int kMaxAxisKnots = 32;
+
+/// Position, velocity and acceleration of one axis at one instant (m, m/s, m/s^2).
+struct AxisState {
+  double s = 0.0, s_dot = 0.0, s_ddot = 0.0;
+};
+
+/// The basis of the paths with `knots` control values over [0, duration]: shared by every axis
+/// and every candidate path of one trajectory.
+class AxisPathBasis {
+ public:
+  /// Throws std::invalid_argument unless kMinAxisKnots <= knots <= kMaxAxisKnots and duration > 0.
+  AxisPathBasis(int knots, double duration);
+
+  int knots() const { return knots_; }
+  double duration() const { return duration_; }
+
+  /// Weights of the free control values at time t (clamped to [0, T]) for the value, the first
+  /// and the second time derivative: s^(d)(t) = sum_j w[d][j] v_j. Only the entries
+  /// [first, first + count) are non-zero; returns first and writes count. Allocation-free.
+  int weights(double t, std::array<std::array<double, kMaxAxisKnots>, 3>& w, int& count) const;
+
+  /// s, sdot, sddot at t of the path with control values `values` (size knots()).
+  AxisState evaluate(std::span<const double> values, double t) const;
+
+ private:
+  int knots_ = 0;
+  double duration_ = 0.0;
+  std::array<double, kMaxAxisKnots + 4 + kAxisPathDegree + 1> knot_vector_{};  ///< clamped, length n + p + 1
+  int n_control_ = 0;  ///< k + 4
+};
+
+/// The basis sampled at a trajectory's times, for evaluating many candidate paths quickly:
+/// s^(d)(t_m) = sum_j weight(m, d, j) v_j. Built once per trajectory (allocates), used
+/// allocation-free.
+class AxisPathTable {
+ public:
+  AxisPathTable() = default;
+  AxisPathTable(const AxisPathBasis& basis, std::span<const double> times);
+
+  std::size_t samples() const { return samples_; }
+  int knots() const { return knots_; }
+  /// The state at sample m of the path with control values `values`. Written relative to the
+  /// first non-zero weight's value (the weights of the value sum to 1, of the derivatives to
+  /// 0): equal control values give exactly that value and exactly zero rates.
+  AxisState at(std::size_t m, std::span<const double> values) const {
+    const std::size_t k = static_cast<std::size_t>(knots_);
+    const double* w = &weights_[m * 3 * k];
+    const int first = first_[m];
+    const int last = first + count_[m];
+    const double ref = values[static_cast<std::size_t>(first)];
+    AxisState out;
+    for (int j = first + 1; j < last; ++j) {
+      const double v = values[static_cast<std::size_t>(j)] - ref;
+      out.s += w[static_cast<std::size_t>(j)] * v;
+      out.s_dot += w[k + static_cast<std::size_t>(j)] * v;
+      out.s_ddot += w[2 * k + static_cast<std::size_t>(j)] * v;
+    }
+    out.s += ref;
+    return out;
+  }
+
+ private:
+  std::size_t samples_ = 0;
+  int knots_ = 0;
+  std::vector<double> weights_;  ///< [sample][derivative][knot]
+  std::vector<int> first_, count_;
+};
+
+}  // namespace pkmx

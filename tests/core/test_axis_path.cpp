@@ -1,0 +1,134 @@
+/// @file test_axis_path.cpp
+/// Axis paths (clamped degree-5 B-splines with rest ends): end conditions, derivatives against
+/// finite differences, C2 continuity across the interior knots, constant values give a constant
+/// path, the convex-hull bound (stroke at every sample), the sampled table against direct
+/// evaluation, and an independent evaluation by the Cox-de Boor recursion.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+#include "core/axis_path.hpp"
+
+namespace pkmx {
+namespace {
+
+/// Independent reference: Cox-de Boor recursion on the full control polygon, value only.
+double cox_de_boor(const std::vector<double>& U, int i, int p, double t) {
+  if (p == 0) return (U[static_cast<std::size_t>(i)] <= t && t < U[static_cast<std::size_t>(i + 1)]) ? 1.0 : 0.0;
+  double out = 0.0;
+  const double d1 = U[static_cast<std::size_t>(i + p)] - U[static_cast<std::size_t>(i)];
+  const double d2 = U[static_cast<std::size_t>(i + p + 1)] - U[static_cast<std::size_t>(i + 1)];
+  if (d1 > 0) out += (t - U[static_cast<std::size_t>(i)]) / d1 * cox_de_boor(U, i, p - 1, t);
+  if (d2 > 0) out += (U[static_cast<std::size_t>(i + p + 1)] - t) / d2 * cox_de_boor(U, i + 1, p - 1, t);
+  return out;
+}
+
+double reference_value(const std::vector<double>& v, double T, double t) {
+  const int k = static_cast<int>(v.size());
+  std::vector<double> c = {v[0], v[0]};
+  c.insert(c.end(), v.begin(), v.end());
+  c.push_back(v.back());
+  c.push_back(v.back());
+  std::vector<double> U(6, 0.0);
+  for (int j = 1; j <= k - 2; ++j) U.push_back(T * j / (k - 1));
+  for (int j = 0; j < 6; ++j) U.push_back(T);
+  double s = 0.0;
+  for (std::size_t i = 0; i < c.size(); ++i) s += c[i] * cox_de_boor(U, static_cast<int>(i), 5, t);
+  return s;
+}
+
+const std::vector<double> kValues = {0.10, -0.20, 0.35, -0.05, 0.25, -0.30};
+constexpr double kT = 0.85;
+
+TEST(AxisPath, MatchesCoxDeBoor) {
+  const AxisPathBasis b(6, kT);
+  for (int m = 0; m < 50; ++m) {
+    const double t = kT * m / 50.0;
+    EXPECT_NEAR(b.evaluate(kValues, t).s, reference_value(kValues, kT, t), 1e-14) << t;
+  }
+}
+
+TEST(AxisPath, AtRestAtBothEndsWithFreePositions) {
+  for (int k = kMinAxisKnots; k <= 9; ++k) {
+    std::vector<double> v(static_cast<std::size_t>(k));
+    for (int j = 0; j < k; ++j) v[static_cast<std::size_t>(j)] = 0.3 * std::sin(1.7 * j + 0.4);
+    const AxisPathBasis b(k, kT);
+    const AxisState a = b.evaluate(v, 0.0), z = b.evaluate(v, kT);
+    EXPECT_NEAR(a.s, v.front(), 1e-15);
+    EXPECT_NEAR(z.s, v.back(), 1e-15);
+    EXPECT_NEAR(a.s_dot, 0.0, 1e-12);
+    EXPECT_NEAR(a.s_ddot, 0.0, 1e-10);
+    EXPECT_NEAR(z.s_dot, 0.0, 1e-12);
+    EXPECT_NEAR(z.s_ddot, 0.0, 1e-10);
+  }
+}
+
+TEST(AxisPath, DerivativesMatchFiniteDifferences) {
+  const AxisPathBasis b(6, kT);
+  const double h = 1e-4;
+  for (int m = 1; m < 40; ++m) {
+    const double t = kT * m / 40.0 + 0.00123;
+    const AxisState x = b.evaluate(kValues, t);
+    const double sm = b.evaluate(kValues, t - h).s, sp = b.evaluate(kValues, t + h).s;
+    const AxisState xm = b.evaluate(kValues, t - h), xp = b.evaluate(kValues, t + h);
+    EXPECT_NEAR(x.s_dot, (sp - sm) / (2 * h), 1e-5 * (1 + std::abs(x.s_dot))) << t;
+    EXPECT_NEAR(x.s_ddot, (xp.s_dot - xm.s_dot) / (2 * h), 1e-4 * (1 + std::abs(x.s_ddot))) << t;
+  }
+}
+
+TEST(AxisPath, SecondDerivativeContinuousAcrossKnots) {
+  const int k = 6;
+  const AxisPathBasis b(k, kT);
+  for (int j = 1; j <= k - 2; ++j) {
+    const double knot = kT * j / (k - 1);
+    const double e = 1e-11;  // the jumps allowed below exceed 2 e times the next derivative
+    const AxisState l = b.evaluate(kValues, knot - e), r = b.evaluate(kValues, knot + e);
+    EXPECT_NEAR(l.s, r.s, 1e-9);
+    EXPECT_NEAR(l.s_dot, r.s_dot, 1e-7);
+    EXPECT_NEAR(l.s_ddot, r.s_ddot, 1e-5);
+    // The acceleration is not trivially zero there (the test would pass for any path otherwise).
+    EXPECT_GT(std::abs(l.s_ddot), 1e-3);
+  }
+}
+
+TEST(AxisPath, ConstantValuesGiveExactlyAConstantPath) {
+  const std::vector<double> v(6, 0.123);
+  const AxisPathBasis b(6, kT);
+  std::vector<double> times;
+  for (int m = 0; m <= 100; ++m) times.push_back(kT * m / 100.0);
+  const AxisPathTable table(b, times);
+  for (std::size_t m = 0; m < times.size(); ++m) {
+    const AxisState x = table.at(m, v);
+    EXPECT_EQ(x.s, 0.123);
+    EXPECT_EQ(x.s_dot, 0.0);
+    EXPECT_EQ(x.s_ddot, 0.0);
+  }
+}
+
+TEST(AxisPath, TableEqualsDirectEvaluationAndStaysInTheHull) {
+  const AxisPathBasis b(6, kT);
+  std::vector<double> times;
+  for (int m = 0; m <= 851; ++m) times.push_back(kT * m / 851.0);
+  const AxisPathTable table(b, times);
+  ASSERT_EQ(table.samples(), times.size());
+  for (std::size_t m = 0; m < times.size(); ++m) {
+    const AxisState x = table.at(m, kValues), y = b.evaluate(kValues, times[m]);
+    EXPECT_NEAR(x.s, y.s, 1e-15);
+    EXPECT_NEAR(x.s_dot, y.s_dot, 1e-12);
+    EXPECT_NEAR(x.s_ddot, y.s_ddot, 1e-10);
+    EXPECT_GE(x.s, -0.30 - 1e-15);
+    EXPECT_LE(x.s, 0.35 + 1e-15);
+  }
+}
+
+TEST(AxisPath, RejectsBadArguments) {
+  EXPECT_THROW(AxisPathBasis(1, 1.0), std::invalid_argument);
+  EXPECT_THROW(AxisPathBasis(kMaxAxisKnots + 1, 1.0), std::invalid_argument);
+  EXPECT_THROW(AxisPathBasis(6, 0.0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace pkmx
