@@ -35,6 +35,7 @@ add_library(pkmx_engine
   engine/evaluate.cpp
   engine/explore.cpp
   engine/evaluate_kernel.cpp
+  engine/online.cpp
 )
 target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb hwy::hwy PRIVATE pkmx_warnings pkmx_arch)

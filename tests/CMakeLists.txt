@@ -44,7 +44,7 @@ if(PKMX_BUILD_BENCHMARKS)
   target_compile_definitions(bench_optimise PRIVATE PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
-pkmx_test(test_engine engine/test_engine.cpp)
+pkmx_test(test_engine engine/test_engine.cpp engine/test_online.cpp)
 target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 
 pkmx_test(test_optimise optimise/test_optimise.cpp)
