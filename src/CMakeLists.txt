@@ -51,6 +51,7 @@ add_library(pkmx_optimise
   optimise/problem.cpp
   optimise/driver.cpp
   optimise/design_problem.cpp
+  optimise/online_problem.cpp
 )
 target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE Pagmo::pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)

@@ -47,7 +47,7 @@ endif()
 pkmx_test(test_engine engine/test_engine.cpp engine/test_online.cpp)
 target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 
-pkmx_test(test_optimise optimise/test_optimise.cpp)
+pkmx_test(test_optimise optimise/test_optimise.cpp optimise/test_online_problem.cpp)
 target_link_libraries(test_optimise PRIVATE pkmx_optimise)
 
 add_subdirectory(geometry)

@@ -1,0 +1,95 @@
+#include "optimise/online_problem.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "optimise/design_problem.hpp"
+
+namespace pkmx::opt {
+
+namespace {
+
+double relative_excess(double value, double limit) {
+  if (!(value > limit)) return 0.0;
+  const double r = limit > 0.0 ? (value - limit) / limit : value;
+  return std::min(r / (1.0 + r), std::nextafter(1.0, 0.0));
+}
+
+}  // namespace
+
+double axis_violation(const OnlineMetrics& m, const AxisLimits& limits, double stroke) {
+  double v = relative_excess(m.peak_axis_speed, limits.max_speed) +
+             relative_excess(m.peak_axis_acceleration, limits.max_acceleration);
+  if (!std::isnan(m.peak_force)) v += relative_excess(m.peak_force, limits.max_force);
+  if (m.stroke_excess > 1e-12) v += 1.0 + m.stroke_excess / std::max(stroke, 1e-9);
+  // A force limit that was exceeded before an unevaluable sample still counts.
+  if (v == 0.0 && m.axis_status != AxisStatus::ok) v = 0.5;
+  return v;
+}
+
+OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const SampledTrajectory& trajectory,
+                             std::vector<int> active, const StudyLimits& limits, const OnlineSettings& settings)
+    : design_(design),
+      mode_(mode),
+      trajectory_(&trajectory),
+      active_(std::move(active)),
+      limits_(limits),
+      settings_(settings),
+      basis_(settings.knots, trajectory.duration() > 0.0 ? trajectory.duration() : 1.0) {
+  if (active_.empty()) throw std::invalid_argument("online: expected at least one active axis");
+  if (trajectory.size() < 2 || !(trajectory.duration() > 0.0))
+    throw std::invalid_argument("online: expected a trajectory of positive duration");
+  table_ = AxisPathTable(basis_, trajectory.t);
+  for (const int a : active_) {
+    const Leg& leg = design_.legs[static_cast<std::size_t>(a)];
+    for (int j = 0; j < settings.knots; ++j) {
+      info_.variables.push_back("s" + std::to_string(a + 1) + "_" + std::to_string(j));
+      info_.lower.push_back(-0.5 * leg.stroke);
+      info_.upper.push_back(0.5 * leg.stroke);
+    }
+  }
+  info_.objectives = {settings.force_weight > 0.0 ? "peak_torque_plus_weighted_force" : "peak_torque"};
+  info_.maximise = {false};
+  info_.extras = {"peak_torque", "peak_force", "peak_axis_speed", "peak_axis_acceleration",
+                  "min_type1_margin", "min_type2_margin", "design_status", "axis_status"};
+}
+
+std::vector<double> OnlineProblem::start() const {
+  std::vector<double> x;
+  for (const int a : active_) x.insert(x.end(), static_cast<std::size_t>(settings_.knots), design_.legs[static_cast<std::size_t>(a)].offset);
+  return x;
+}
+
+OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* series) const {
+  AxisPaths paths{&table_, {}};
+  const std::size_t k = static_cast<std::size_t>(settings_.knots);
+  for (std::size_t v = 0; v < active_.size(); ++v) paths.values[static_cast<std::size_t>(active_[v])] = x.subspan(v * k, k);
+  return evaluate_online(design_, *trajectory_, mode_, paths, limits_, settings_.axis_limits, series);
+}
+
+Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> objectives,
+                                std::span<double> extras) const {
+  const OnlineMetrics m = metrics(x);
+  double stroke = 0.0;
+  for (const int a : active_) stroke = std::max(stroke, design_.legs[static_cast<std::size_t>(a)].stroke);
+  const double dv = design_violation(m.design, limits_, trajectory_->size());
+  const double av = axis_violation(m, settings_.axis_limits, stroke);
+  objectives[0] = m.design.peak_torque + (settings_.force_weight > 0.0 ? settings_.force_weight * m.peak_force : 0.0);
+  if (!extras.empty()) {
+    extras[extra_peak_torque] = m.design.peak_torque;
+    extras[extra_peak_force] = m.peak_force;
+    extras[extra_peak_axis_speed] = m.peak_axis_speed;
+    extras[extra_peak_axis_acceleration] = m.peak_axis_acceleration;
+    extras[extra_min_type1_margin] = m.design.min_type1_margin;
+    extras[extra_min_type2_margin] = m.design.min_type2_margin;
+    extras[extra_design_status] = static_cast<double>(m.design.status);
+    extras[extra_axis_status] = static_cast<double>(m.axis_status);
+  }
+  const std::int32_t status = m.design.status != DesignStatus::feasible
+                                  ? static_cast<std::int32_t>(m.design.status)
+                                  : (m.axis_status != AxisStatus::ok ? 10 + static_cast<std::int32_t>(m.axis_status) : 0);
+  return {dv + av, status};
+}
+
+}  // namespace pkmx::opt

@@ -1,0 +1,75 @@
+#pragma once
+/// @file online_problem.hpp
+/// The online-redundancy problem: the linear axes move during the motion along axis paths
+/// (core/axis_path.hpp, `knots` control values per active axis), the design (lengths, platform,
+/// mode) is fixed, usually the study's best offline design. Variables: the control values of
+/// the active axes' paths, each inside the axis stroke (so, by the B-spline's convex hull, the
+/// path stays in the stroke at every instant). Objective: the peak rotary torque along the
+/// motion, plus optionally force_weight x the peak linear-motor force (N m per N). Constraints:
+/// the study's limits (reachability, margins, no Type II crossing, torque) and the axis limits
+/// (speed, acceleration, force), every sample.
+///
+/// Constant paths at the design's offsets are the offline design (start()): they evaluate to its
+/// offline torques exactly, so a search seeded with them is never worse than offline.
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/axis_path.hpp"
+#include "core/trajectory.hpp"
+#include "engine/online.hpp"
+#include "job/job.hpp"
+#include "optimise/problem.hpp"
+
+namespace pkmx::opt {
+
+struct OnlineSettings {
+  int knots = 6;             ///< control values per active axis
+  AxisLimits axis_limits;    ///< speed, acceleration, force (infinite: none)
+  double force_weight = 0.0; ///< objective = peak |tau| + force_weight * peak |F| (N m / N)
+};
+
+/// Violation of the axis limits (0 iff within them): for each violated limit r/(1 + r) with r
+/// the relative excess, plus the stroke excess in units of the stroke.
+double axis_violation(const OnlineMetrics& m, const AxisLimits& limits, double stroke);
+
+class OnlineProblem : public Problem {
+ public:
+  /// `design` with its offsets as the starting (offline) positions, `mode` kept throughout,
+  /// `active` the axes that move (0-based). Throws std::invalid_argument for no active axis,
+  /// a bad knot count or an empty trajectory.
+  OnlineProblem(const Design& design, WorkingMode mode, const SampledTrajectory& trajectory, std::vector<int> active,
+                const StudyLimits& limits, const OnlineSettings& settings);
+
+  const ProblemInfo& info() const override { return info_; }
+  Outcome evaluate(std::span<const double> x, std::span<double> objectives, std::span<double> extras) const override;
+
+  /// The offline design as a variable vector: every path constant at its axis offset.
+  std::vector<double> start() const;
+  /// Metrics of x (optionally with the per-sample series).
+  OnlineMetrics metrics(std::span<const double> x, OnlineSeries* series = nullptr) const;
+  const AxisPathBasis& basis() const { return basis_; }
+  const std::vector<int>& active() const { return active_; }
+  const Design& design() const { return design_; }
+  WorkingMode mode() const { return mode_; }
+  const OnlineSettings& settings() const { return settings_; }
+
+  enum Extra : std::size_t {
+    extra_peak_torque = 0, extra_peak_force, extra_peak_axis_speed, extra_peak_axis_acceleration,
+    extra_min_type1_margin, extra_min_type2_margin, extra_design_status, extra_axis_status, extra_count
+  };
+
+ private:
+  Design design_;
+  WorkingMode mode_;
+  const SampledTrajectory* trajectory_;
+  std::vector<int> active_;
+  StudyLimits limits_;
+  OnlineSettings settings_;
+  AxisPathBasis basis_;
+  AxisPathTable table_;
+  ProblemInfo info_;
+};
+
+}  // namespace pkmx::opt
