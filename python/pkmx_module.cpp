@@ -166,24 +166,6 @@ py::dict inverse_kinematics_py(const PyDesign& d, const py::object& poses, const
   return out;
 }
 
-/// Moving axes need the moving-base dynamics of pkmx_core; until then only axes at rest are accepted.
-void require_axes_at_rest(const py::object& value, const char* name, py::ssize_t n) {
-  if (value.is_none()) return;
-  const Triples t = triples(value, name);
-  if (!t.broadcast && t.rows != n) {
-    throw py::value_error(std::string(name) + ": expected " + std::to_string(n) + " rows like p, got " +
-                          std::to_string(t.rows));
-  }
-  const py::ssize_t count = 3 * t.rows;
-  for (py::ssize_t k = 0; k < count; ++k) {
-    if (t.data[k] != 0.0) {
-      throw py::value_error(std::string(name) +
-                            ": moving axes are not supported in this build (the core model has no moving-base "
-                            "dynamics yet); expected None or zeros");
-    }
-  }
-}
-
 py::dict evaluate_py(const PyDesign& d, const py::object& p_in, const py::object& pdot_in, const py::object& pddot_in,
                      const std::string& mode_text, const py::object& axis_vel, const py::object& axis_acc,
                      std::optional<int> threads) {
@@ -192,10 +174,14 @@ py::dict evaluate_py(const PyDesign& d, const py::object& p_in, const py::object
   std::optional<Triples> pdot, pddot;
   if (!pdot_in.is_none()) pdot = triples(pdot_in, "pdot");
   if (!pddot_in.is_none()) pddot = triples(pddot_in, "pddot");
-  const py::ssize_t n =
-      common_rows({{&p, "p"}, {pdot ? &*pdot : nullptr, "pdot"}, {pddot ? &*pddot : nullptr, "pddot"}});
-  require_axes_at_rest(axis_vel, "axis_vel", n);
-  require_axes_at_rest(axis_acc, "axis_acc", n);
+  std::optional<Triples> sdot, sddot;
+  if (!axis_vel.is_none()) sdot = triples(axis_vel, "axis_vel");
+  if (!axis_acc.is_none()) sddot = triples(axis_acc, "axis_acc");
+  const py::ssize_t n = common_rows({{&p, "p"},
+                                     {pdot ? &*pdot : nullptr, "pdot"},
+                                     {pddot ? &*pddot : nullptr, "pddot"},
+                                     {sdot ? &*sdot : nullptr, "axis_vel"},
+                                     {sddot ? &*sddot : nullptr, "axis_acc"}});
 
   auto theta = empty({n, 3}), alpha = empty({n, 3}), J = empty({n, 3, 3}), det = empty({n}), m1 = empty({n}),
        m2 = empty({n}), tau = empty({n, 3}), force = empty({n, 3});
@@ -208,10 +194,15 @@ py::dict evaluate_py(const PyDesign& d, const py::object& p_in, const py::object
   const Design& design = d.design;
   const Triples* v = pdot ? &*pdot : nullptr;
   const Triples* a = pddot ? &*pddot : nullptr;
+  const Triples* sv = sdot ? &*sdot : nullptr;
+  const Triples* sa = sddot ? &*sddot : nullptr;
   parallel_rows(n, threads, [&](py::ssize_t i) {
     const Vec3 vi = v ? v->at(i) : Vec3::Zero();
     const Vec3 ai = a ? a->at(i) : Vec3::Zero();
-    const PoseEvaluation ev = evaluate_pose(design, p.at(i), vi, ai, mode, false);
+    AxisMotion axes;
+    if (sv) axes.s_dot = sv->at(i);
+    if (sa) axes.s_ddot = sa->at(i);
+    const PoseEvaluation ev = evaluate_pose(design, p.at(i), vi, ai, mode, false, sv || sa ? &axes : nullptr);
     re[i] = ev.ik.reachable;
     st[i] = static_cast<std::uint8_t>(ev.status);
     if (ev.ik.reachable) {
@@ -229,7 +220,7 @@ py::dict evaluate_py(const PyDesign& d, const py::object& p_in, const py::object
       const Mat3 Jm = ev.jac.J();
       for (int r = 0; r < 3; ++r) put(jj + 9 * i + 3 * r, Jm.row(r).transpose());
       put(ta + 3 * i, ev.tau);
-      put(fo + 3 * i, Vec3::Zero());  // axes at rest: the linear motors hold no force
+      put(fo + 3 * i, ev.force);
     } else {
       put_nan(jj + 9 * i, 9);
       put_nan(ta + 3 * i, 3);

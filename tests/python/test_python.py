@@ -37,11 +37,15 @@ def random_samples(rng, n):
     return p, rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(-3.0, 3.0, (n, 3))
 
 
-def inspect_all(p, v, a, offsets=None):
-    args = ["inspect", SMALL, "--pose=" + triple(p), "--vel=" + triple(v), "--acc=" + triple(a), "--mode", "all",
+def inspect_all(p, v, a, offsets=None, job=SMALL, axis_vel=None, axis_acc=None):
+    args = ["inspect", job, "--pose=" + triple(p), "--vel=" + triple(v), "--acc=" + triple(a), "--mode", "all",
             "--json"]
     if offsets is not None:
         args.append("--offsets=" + triple(offsets))
+    if axis_vel is not None:
+        args.append("--axis-vel=" + triple(axis_vel))
+    if axis_acc is not None:
+        args.append("--axis-acc=" + triple(axis_acc))
     r = cli(*args)
     if r.returncode != 0:
         raise AssertionError(r.stderr)
@@ -73,13 +77,15 @@ class Base(unittest.TestCase):
 
 
 class EvaluateEqualsInspect(Base):
-    def check(self, design, offsets, rng, n):
+    def check(self, design, offsets, rng, n, job=SMALL, moving=False):
         p, v, a = random_samples(rng, n)
         p[-1] = (3.0, 0.0, 0.0)  # out of reach in every mode
-        results = {m: pkmx.evaluate(design, p, v, a, mode=m) for m in MODES}
-        seen = {"reachable": 0, "unreachable": 0}
+        sv = rng.uniform(-0.3, 0.3, (n, 3)) if moving else None
+        sa = rng.uniform(-2.0, 2.0, (n, 3)) if moving else None
+        results = {m: pkmx.evaluate(design, p, v, a, mode=m, axis_vel=sv, axis_acc=sa) for m in MODES}
+        seen = {"reachable": 0, "unreachable": 0, "force": 0}
         for i in range(n):
-            ref = inspect_all(p[i], v[i], a[i], offsets)
+            ref = inspect_all(p[i], v[i], a[i], offsets, job, None if sv is None else sv[i], None if sa is None else sa[i])
             self.assertEqual(sorted(ref), sorted(MODES))
             for m in MODES:
                 ev, j = results[m], ref[m]
@@ -90,14 +96,16 @@ class EvaluateEqualsInspect(Base):
                 self.assert_close(ev["alpha"][i], nan_or(j["alpha"], 3), what + " alpha")
                 self.assert_close(ev["J"][i], nan_or(j["J"], (3, 3)), what + " J")
                 self.assert_close(ev["tau"][i], nan_or(j["tau"], 3), what + " tau")
+                self.assert_close(ev["force"][i], nan_or(j["force"], 3), what + " force")
                 for key in ("det_Jp", "type1_margin", "type2_margin"):
                     self.assert_close(ev[key][i], np.nan if j[key] is None else j[key], what + " " + key)
                 if not j["reachable"]:
                     self.assertTrue(np.isnan(ev["theta"][i]).all() and np.isnan(ev["tau"][i]).all(), what)
-                if j["tau"] is not None:
-                    self.assertTrue(np.array_equal(ev["force"][i], np.zeros(3)), what + " force")
+                if j["force"] is not None and np.any(np.asarray(j["force"]) != 0.0):
+                    seen["force"] += 1
         self.assertGreater(seen["reachable"], n)  # most poses reach in several modes
         self.assertGreaterEqual(seen["unreachable"], 8)
+        return seen
 
     def test_job_design_all_modes(self):
         self.check(self.job.design(), None, np.random.default_rng(1), 8)
@@ -107,6 +115,14 @@ class EvaluateEqualsInspect(Base):
         d = self.job.design(offsets=offsets)
         self.assertEqual(d.offsets, offsets)
         self.check(d, offsets, np.random.default_rng(2), 5)
+
+    def test_moving_axes_all_modes(self):
+        with open(SMALL) as f:
+            text = f.read().replace("[[trajectory]]", "[design.carriage]\nmass = [1.5, 2.0, 0.7]\n\n[[trajectory]]", 1)
+        job = self.write(text, "carriage.toml")
+        offsets = (-0.2, 0.3, 0.1)
+        seen = self.check(pkmx.load_job(job).design(offsets=offsets), offsets, np.random.default_rng(9), 5, job, True)
+        self.assertGreater(seen["force"], 0)
 
     def test_inverse_kinematics_agrees_with_evaluate(self):
         p, _, _ = random_samples(np.random.default_rng(3), 200)
@@ -195,16 +211,17 @@ class ShapesAndInputs(Base):
         with self.assertRaisesRegex(ValueError, r"offsets: expected \|s2\| <= stroke/2"):
             self.job.design(offsets=(0.0, 0.6, 0.0))
 
-    def test_axes_at_rest_only_until_the_core_has_moving_bases(self):
+    def test_axes_at_rest_equal_no_axes(self):
         d = self.job.design(offsets=(0.1, 0.0, -0.1))
         p, v, a = random_samples(np.random.default_rng(7), 4)
         rest = pkmx.evaluate(d, p, v, a)
         zeros = pkmx.evaluate(d, p, v, a, axis_vel=np.zeros((4, 3)), axis_acc=np.zeros(3))
-        self.assertTrue(np.array_equal(rest["tau"], zeros["tau"], equal_nan=True))
-        with self.assertRaisesRegex(ValueError, "axis_vel: moving axes are not supported in this build"):
-            pkmx.evaluate(d, p, v, a, axis_vel=(0.0, 0.1, 0.0))
-        with self.assertRaisesRegex(ValueError, "axis_acc: moving axes are not supported"):
-            pkmx.evaluate(d, p, v, a, axis_acc=np.full((4, 3), 1.0))
+        for k in FLOAT_KEYS:
+            self.assertTrue(np.array_equal(rest[k], zeros[k], equal_nan=True), k)
+        moving = pkmx.evaluate(d, p, v, a, axis_vel=(0.0, 0.1, 0.0))
+        self.assertFalse(np.array_equal(rest["tau"], moving["tau"], equal_nan=True))
+        with self.assertRaisesRegex(ValueError, "axis_acc: expected 4 rows"):
+            pkmx.evaluate(d, p, v, a, axis_acc=np.zeros((5, 3)))
 
 
 class Jobs(Base):
