@@ -116,6 +116,27 @@ struct OptimiseSpec {
   double xtol = 1e-7;             ///< ... and its range in every variable below xtol x (bound width)
 };
 
+/// How `pkmx optimise` runs a study: offline (the axes stay at their offsets during the motion)
+/// or online (the active axes move along axis paths, core/axis_path.hpp).
+enum class StudyStrategy : std::uint8_t { offline, online };
+
+const char* to_string(StudyStrategy strategy);
+
+/// Fewest control values per axis path an online study takes: two interior values beyond the
+/// start and end positions, so a path can leave its start and come back (core/axis_path.hpp).
+inline constexpr int kMinOnlineKnots = 4;
+/// Most control values per axis path (core/axis_path.hpp kMaxAxisKnots).
+inline constexpr int kMaxOnlineKnots = 32;
+
+/// A [study.online] table: the axis paths and their limits (strategy = "online").
+struct OnlineSpec {
+  int knots = 6;                        ///< control values per active axis
+  double max_axis_speed = 0.0;          ///< m/s, |sdot_i|
+  double max_axis_acceleration = 0.0;   ///< m/s^2, |sddot_i|
+  std::optional<double> max_axis_force; ///< N, |F_i|; none: no force limit
+  double force_weight = 0.0;            ///< objective = peak |tau| + force_weight * peak |F| (N m / N)
+};
+
 /// One [[study]] entry.
 struct StudySpec {
   std::string name;
@@ -136,6 +157,8 @@ struct StudySpec {
   bool workspace = false;         ///< add exact workspace metrics per design point (pkmx_geometry)
   int workspace_resolution = 64;  ///< grid cells along the workspace for the singularity-free area
   std::optional<OptimiseSpec> optimise;  ///< [study.optimise]: `pkmx optimise` runs this study
+  StudyStrategy strategy = StudyStrategy::offline;  ///< strategy = "offline" | "online"
+  std::optional<OnlineSpec> online;      ///< [study.online]: present iff strategy is online
 };
 
 /// Optional outputs of a batch run.

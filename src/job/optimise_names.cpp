@@ -24,6 +24,10 @@ bool needs_workspace(OptimiseObjective objective) {
   return objective == OptimiseObjective::workspace_area || objective == OptimiseObjective::singularity_free_area;
 }
 
+const char* to_string(StudyStrategy strategy) {
+  return strategy == StudyStrategy::online ? "online" : "offline";
+}
+
 const char* to_string(OptimiseAlgorithm algorithm) {
   switch (algorithm) {
     case OptimiseAlgorithm::cmaes: return "cmaes";

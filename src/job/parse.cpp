@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "job/job.hpp"
+#include "core/axis_path.hpp"
 #include "job/toml_text.hpp"
 
 #include "export/machine_limits.hpp"
@@ -1029,11 +1030,31 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
   return o;
 }
 
+// ---- [study.online] --------------------------------------------------------------------------
+
+static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKnots, "knot bounds follow core/axis_path.hpp");
+
+OnlineSpec read_online(const Value& value) {
+  const Table table = value.table("a [study.online] table",
+                                  {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight"});
+  OnlineSpec o;
+  if (const auto knots = table.find("knots")) {
+    o.knots = static_cast<int>(knots->integer(kMinOnlineKnots, kMaxOnlineKnots,
+                                              "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
+                                                  std::to_string(kMaxOnlineKnots) + " (control values per axis path)"));
+  }
+  o.max_axis_speed = table.require("max_axis_speed", "a positive number (m/s)").number(kPositive);
+  o.max_axis_acceleration = table.require("max_axis_acceleration", "a positive number (m/s^2)").number(kPositive);
+  if (const auto force = table.find("max_axis_force")) o.max_axis_force = force->number(kPositive);
+  o.force_weight = number_or(table, "force_weight", kNonNegative, 0.0);
+  return o;
+}
+
 StudySpec read_study(const Value& value, const Job& job) {
   const Table table = value.table("a [[study]] table",
                                   {"name", "active", "offsets", "modes", "trajectories", "crank_length",
                                    "coupler_length", "platform_radius", "reference_max_torque", "limits",
-                                   "workspace", "workspace_resolution", "details", "optimise"});
+                                   "workspace", "workspace_resolution", "details", "optimise", "strategy", "online"});
   StudySpec study;
   study.name = read_study_name(table.require("name", "a non-empty string"));
   study.active = read_active(table.require("active", "an array of distinct axis numbers 1, 2 or 3"));
@@ -1098,6 +1119,25 @@ StudySpec read_study(const Value& value, const Job& job) {
     study.workspace_resolution = static_cast<int>(res->integer(8, 4096, "an integer from 8 to 4096"));
   }
   if (const auto optimise = table.find("optimise")) study.optimise = read_optimise(*optimise, study, job);
+  if (const auto strategy = table.find("strategy")) {
+    const std::string name = strategy->string("\"offline\" or \"online\"");
+    if (name != "offline" && name != "online") strategy->fail("\"offline\" or \"online\"", in_quotes(name));
+    study.strategy = name == "online" ? StudyStrategy::online : StudyStrategy::offline;
+  }
+  const auto online = table.find("online");
+  if (study.strategy == StudyStrategy::online) {
+    if (study.active.empty()) {
+      table.require("active", "").fail("at least one active axis (an online study moves its active axes)", "[]");
+    }
+    if (!study.optimise) {
+      table.require("optimise", "a [study.optimise] table (an online study needs its algorithm, population, "
+                                "generations and seed)");
+    }
+    if (!online) table.require("online", "a [study.online] table (knots, max_axis_speed, max_axis_acceleration)");
+    study.online = read_online(*online);
+  } else if (online) {
+    only_with(*online, "with strategy = \"online\"", "strategy = \"offline\"");
+  }
   return study;
 }
 

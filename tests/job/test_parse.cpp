@@ -650,6 +650,64 @@ TEST(ParseOptimise, BadKeysGiveOneLineErrors) {
                    "study[0].optimise", "a [study.optimise] table");
 }
 
+// ---- strategy = "online", [study.online] ---------------------------------------------------------
+
+std::string with_online(const std::string& online, const std::string& study_extra = "strategy = \"online\"\n",
+                        bool optimise = true) {
+  return with_study(std::string(kStudy) + study_extra + (optimise ? "[study.optimise]\nvariables = [\"offsets\"]\n" : "") +
+                    "[study.online]\n" + online);
+}
+
+TEST(ParseOnline, DefaultsAndKeys) {
+  const Job offline = parse_job(with_study(std::string(kStudy)), "test.toml");
+  EXPECT_EQ(offline.studies[0].strategy, StudyStrategy::offline);
+  EXPECT_FALSE(offline.studies[0].online);
+  const Job job = parse_job(with_online("max_axis_speed = 2.0\nmax_axis_acceleration = 20.0\n"), "test.toml");
+  EXPECT_EQ(job.studies[0].strategy, StudyStrategy::online);
+  ASSERT_TRUE(job.studies[0].online);
+  const OnlineSpec& o = *job.studies[0].online;
+  EXPECT_EQ(o.knots, 6);
+  EXPECT_EQ(o.max_axis_speed, 2.0);
+  EXPECT_EQ(o.max_axis_acceleration, 20.0);
+  EXPECT_FALSE(o.max_axis_force);
+  EXPECT_EQ(o.force_weight, 0.0);
+  const Job full = parse_job(with_online("knots = 4\nmax_axis_speed = 1.5\nmax_axis_acceleration = 10\n"
+                                         "max_axis_force = 80\nforce_weight = 0.01\n"),
+                             "test.toml");
+  const OnlineSpec& f = *full.studies[0].online;
+  EXPECT_EQ(f.knots, 4);
+  EXPECT_EQ(f.max_axis_force, 80.0);
+  EXPECT_EQ(f.force_weight, 0.01);
+  const Job explicit_offline = parse_job(with_study(std::string(kStudy) + "strategy = \"offline\"\n"), "test.toml");
+  EXPECT_EQ(explicit_offline.studies[0].strategy, StudyStrategy::offline);
+  EXPECT_STREQ(to_string(StudyStrategy::online), "online");
+}
+
+TEST(ParseOnline, BadKeysGiveOneLineErrors) {
+  const std::string k = "study[0].online";
+  const std::string limits = "max_axis_speed = 2.0\nmax_axis_acceleration = 20.0\n";
+  expect_job_error(with_online(limits + "colour = 1\n"), k + ".colour", "expected one of: knots");
+  expect_job_error(with_online(limits + "knots = 3\n"), k + ".knots", "from 4 to 32");
+  expect_job_error(with_online(limits + "knots = 33\n"), k + ".knots", "from 4 to 32");
+  expect_job_error(with_online(limits + "knots = 5.5\n"), k + ".knots");
+  expect_job_error(with_online("max_axis_acceleration = 20.0\n"), k + ".max_axis_speed", "nothing");
+  expect_job_error(with_online("max_axis_speed = 2.0\n"), k + ".max_axis_acceleration", "nothing");
+  expect_job_error(with_online("max_axis_speed = 0\nmax_axis_acceleration = 20.0\n"), k + ".max_axis_speed", "positive");
+  expect_job_error(with_online(limits + "max_axis_force = -1\n"), k + ".max_axis_force", "positive");
+  expect_job_error(with_online(limits + "force_weight = -0.1\n"), k + ".force_weight", ">= 0");
+  expect_job_error(with_online(limits, "strategy = \"fast\"\n"), "study[0].strategy", "got \"fast\"");
+  expect_job_error(with_online(limits, "strategy = 1\n"), "study[0].strategy");
+  // [study.online] only with strategy = "online".
+  expect_job_error(with_online(limits, ""), k, "only with strategy");
+  expect_job_error(with_online(limits, "strategy = \"offline\"\n"), k, "only with strategy");
+  // An online study needs [study.online], [study.optimise] and an active axis.
+  expect_job_error(with_study(std::string(kStudy) + "strategy = \"online\"\n[study.optimise]\nvariables = [\"offsets\"]\n"),
+                   k, "[study.online]");
+  expect_job_error(with_online(limits, "strategy = \"online\"\n", false), "study[0].optimise", "[study.optimise]");
+  expect_job_error(with_study("[[study]]\nname = \"fixed\"\nactive = []\nstrategy = \"online\"\n[study.online]\n" + limits),
+                   "study[0].active", "at least one active axis");
+}
+
 TEST(ParseJob, CarriageMassScalarOrPerAxis) {
   const Job none = parse_job(std::string(kMinimal), "test.toml");
   for (const Leg& leg : none.design.legs) EXPECT_EQ(leg.carriage_mass, 0.0);
