@@ -108,6 +108,11 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     if (!o.study.empty() && spec.name != o.study) continue;
     if (!o.study.empty() && !spec.optimise)
       throw OptimiseUsageError("--study: study '" + o.study + "' has no [study.optimise] table");
+    // Online studies parse (jobs/README.md, [study.online]) but the online search is not wired
+    // into pkmx optimise yet (issue #11): refuse rather than silently run the offline search.
+    if (spec.optimise && spec.strategy == StudyStrategy::online) {
+      throw OptimiseUsageError("study '" + spec.name + "': strategy = \"online\" is not run by pkmx optimise yet");
+    }
     if (spec.optimise) chosen.push_back(s);
   }
   if (chosen.empty()) {
