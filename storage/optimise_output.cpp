@@ -132,38 +132,46 @@ std::vector<OptimisedDesign> read_designs(const h5::Group& g, std::size_t dim, s
   return out;
 }
 
-void write_study(h5::Group g, const OptimiseStudyResult& s, int deflate) {
-  const std::size_t dim = s.info.dimension(), nobj = s.info.objective_count(), nextra = s.info.extra_count();
-  g.write_attribute("name", std::string_view(s.name));
-  g.write_attribute("order", s.order);
-  g.write_attribute("trajectory", std::string_view(s.trajectory));
-  write_spec(g, s.spec);
-  g.write_attribute("first_restart", s.first_restart);
-  g.write_attribute("restart_count", s.restart_count);
-  g.write_attribute("variables", s.info.variables);
-  g.write_attribute("lower", s.info.lower);
-  g.write_attribute("upper", s.info.upper);
-  g.write_attribute("objectives", s.info.objectives);
-  g.write_attribute("maximise", to_i64(s.info.maximise));
-  g.write_attribute("extras", s.info.extras);
-  g.write_attribute("evaluations", static_cast<std::int64_t>(s.trace.size()));
-  g.write_attribute("feasible_count", static_cast<std::int64_t>(s.feasible_count));
-  g.write_attribute("front_size", static_cast<std::int64_t>(s.front.size()));
-  g.write_attribute("has_optimum", static_cast<std::int64_t>(s.optimum ? 1 : 0));
+void write_trace(h5::Group t, const opt::Trace& trace, const opt::ProblemInfo& info, int deflate,
+                 const std::vector<std::int32_t>* axis_status) {
+  const hsize_t n = trace.size();
+  put(t, "x", trace.x, n, info.dimension(), deflate, nullptr);
+  put(t, "objectives", trace.f, n, info.objective_count(), deflate, nullptr);
+  put(t, "extra", trace.extra, n, info.extra_count(), deflate, nullptr);
+  put(t, "violation", trace.violation, n, 1, deflate, "1");
+  if (axis_status) {
+    // Online traces: the problem's combined code split into DesignStatus and AxisStatus.
+    std::vector<std::int32_t> design(n);
+    for (std::size_t r = 0; r < n; ++r) design[r] = trace.status[r] >= 10 ? 0 : trace.status[r];
+    put(t, "status", design, n, 1, deflate, nullptr);
+    put(t, "axis_status", *axis_status, n, 1, deflate, nullptr);
+  } else {
+    put(t, "status", trace.status, n, 1, deflate, nullptr);
+  }
+  put(t, "generation", trace.generation, n, 1, deflate, nullptr);
+  put(t, "restart", trace.restart, n, 1, deflate, nullptr);
+}
 
-  h5::Group t = g.create_group("trace");
-  const hsize_t n = s.trace.size();
-  put(t, "x", s.trace.x, n, dim, deflate, nullptr);
-  put(t, "objectives", s.trace.f, n, nobj, deflate, nullptr);
-  put(t, "extra", s.trace.extra, n, nextra, deflate, nullptr);
-  put(t, "violation", s.trace.violation, n, 1, deflate, "1");
-  put(t, "status", s.trace.status, n, 1, deflate, nullptr);
-  put(t, "generation", s.trace.generation, n, 1, deflate, nullptr);
-  put(t, "restart", s.trace.restart, n, 1, deflate, nullptr);
+opt::Trace read_trace(const h5::Group& t, const opt::ProblemInfo& info, bool online) {
+  opt::Trace trace(info);
+  trace.x = get<double>(t, "x");
+  trace.f = get<double>(t, "objectives");
+  trace.extra = get<double>(t, "extra");
+  trace.violation = get<double>(t, "violation");
+  trace.status = get<std::int32_t>(t, "status");
+  if (online) {
+    const auto axis = get<std::int32_t>(t, "axis_status");
+    for (std::size_t r = 0; r < trace.status.size() && r < axis.size(); ++r)
+      if (trace.status[r] == 0 && axis[r] != 0) trace.status[r] = 10 + axis[r];
+  }
+  trace.generation = get<std::int32_t>(t, "generation");
+  trace.restart = get<std::int32_t>(t, "restart");
+  return trace;
+}
 
-  h5::Group r = g.create_group("restarts");
+void write_restarts(h5::Group r, const std::vector<opt::RestartSummary>& restarts) {
   std::vector<std::int64_t> index, seed, evals, gens, conv, first;
-  for (const opt::RestartSummary& x : s.restarts) {
+  for (const opt::RestartSummary& x : restarts) {
     index.push_back(x.restart);
     seed.push_back(static_cast<std::int64_t>(x.seed));
     evals.push_back(static_cast<std::int64_t>(x.evaluations));
@@ -171,13 +179,191 @@ void write_study(h5::Group g, const OptimiseStudyResult& s, int deflate) {
     conv.push_back(x.converged ? 1 : 0);
     first.push_back(static_cast<std::int64_t>(x.first_row));
   }
-  const hsize_t nr = s.restarts.size();
+  const hsize_t nr = restarts.size();
   put(r, "restart", index, nr, 1, 0, nullptr);
   put(r, "seed", seed, nr, 1, 0, nullptr);
   put(r, "evaluations", evals, nr, 1, 0, nullptr);
   put(r, "generations", gens, nr, 1, 0, nullptr);
   put(r, "converged", conv, nr, 1, 0, nullptr);
   put(r, "first_row", first, nr, 1, 0, nullptr);
+}
+
+std::vector<opt::RestartSummary> read_restarts(const h5::Group& r) {
+  std::vector<opt::RestartSummary> out;
+  const auto index = get<std::int64_t>(r, "restart"), seed = get<std::int64_t>(r, "seed");
+  const auto evals = get<std::int64_t>(r, "evaluations"), gens = get<std::int64_t>(r, "generations");
+  const auto conv = get<std::int64_t>(r, "converged"), first = get<std::int64_t>(r, "first_row");
+  for (std::size_t k = 0; k < index.size(); ++k) {
+    out.push_back({static_cast<int>(index[k]), static_cast<std::uint64_t>(seed[k]), static_cast<std::uint64_t>(evals[k]),
+                   static_cast<int>(gens[k]), conv[k] != 0, static_cast<std::size_t>(first[k])});
+  }
+  return out;
+}
+
+void write_info(h5::Group& g, const opt::ProblemInfo& info) {
+  g.write_attribute("variables", info.variables);
+  g.write_attribute("lower", info.lower);
+  g.write_attribute("upper", info.upper);
+  g.write_attribute("objectives", info.objectives);
+  g.write_attribute("maximise", to_i64(info.maximise));
+  g.write_attribute("extras", info.extras);
+}
+
+opt::ProblemInfo read_info(const h5::Group& g) {
+  opt::ProblemInfo info;
+  info.variables = g.read_attribute<std::vector<std::string>>("variables");
+  info.lower = g.read_attribute<std::vector<double>>("lower");
+  info.upper = g.read_attribute<std::vector<double>>("upper");
+  info.objectives = g.read_attribute<std::vector<std::string>>("objectives");
+  for (const auto m : g.read_attribute<std::vector<std::int64_t>>("maximise")) info.maximise.push_back(m != 0);
+  info.extras = g.read_attribute<std::vector<std::string>>("extras");
+  return info;
+}
+
+std::vector<double> flat(const std::vector<Vec3>& v) {
+  std::vector<double> out;
+  out.reserve(v.size() * 3);
+  for (const Vec3& e : v) out.insert(out.end(), {e.x(), e.y(), e.z()});
+  return out;
+}
+
+std::vector<Vec3> unflat(const std::vector<double>& v) {
+  std::vector<Vec3> out;
+  for (std::size_t k = 0; k + 2 < v.size(); k += 3) out.emplace_back(v[k], v[k + 1], v[k + 2]);
+  return out;
+}
+
+void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
+  g.write_attribute("knots", static_cast<std::int64_t>(o.knots));
+  g.write_attribute("degree", static_cast<std::int64_t>(o.degree));
+  g.write_attribute("duration", o.duration);
+  g.write_attribute("active", o.active);
+  g.write_attribute("max_axis_speed", o.max_axis_speed);
+  g.write_attribute("max_axis_acceleration", o.max_axis_acceleration);
+  g.write_attribute("max_axis_force", o.max_axis_force);
+  g.write_attribute("force_weight", o.force_weight);
+  g.write_attribute("carriage_mass", std::vector<double>(o.carriage_mass.begin(), o.carriage_mass.end()));
+  g.write_attribute("evaluations", static_cast<std::int64_t>(o.trace.size()));
+  g.write_attribute("feasible_count", static_cast<std::int64_t>(o.feasible_count));
+  g.write_attribute("has_optimum", static_cast<std::int64_t>(o.optimum ? 1 : 0));
+  g.write_attribute("offline_max_torque", o.offline_max_torque);
+  g.write_attribute("max_torque", o.max_torque());
+  g.write_attribute("peak_force", o.optimum ? o.optimum->peak_force : DesignMetrics::nan());
+  g.write_attribute("peak_axis_speed", o.optimum ? o.optimum->peak_axis_speed : DesignMetrics::nan());
+  g.write_attribute("peak_axis_acceleration", o.optimum ? o.optimum->peak_axis_acceleration : DesignMetrics::nan());
+  g.write_attribute("mode", static_cast<std::int64_t>(o.mode));
+  g.write_attribute("start_reason", std::string_view(o.start_reason));
+  g.write_attribute("first_restart", static_cast<std::int64_t>(o.first_restart));
+  g.write_attribute("restart_count", static_cast<std::int64_t>(o.restart_count));
+  write_info(g, o.info);
+  put(g, "knot_vector", o.knot_vector, o.knot_vector.size(), 1, 0, "s");
+
+  std::vector<std::int32_t> axis_status(o.trace.size(), 0);
+  for (std::size_t r = 0; r < o.trace.size(); ++r) axis_status[r] = o.trace.status[r] >= 10 ? o.trace.status[r] - 10 : 0;
+  write_trace(g.create_group("trace"), o.trace, o.info, deflate, &axis_status);
+  write_restarts(g.create_group("restarts"), o.restarts);
+
+  if (o.optimum) {
+    const OnlineStudyResult::Optimum& m = *o.optimum;
+    h5::Group og = g.create_group("optimum");
+    put(og, "control", m.control, 3, static_cast<hsize_t>(o.knots), 0, "m");
+    write_designs(og.create_group("design"), {m.design}, o.info.dimension(), o.info.objective_count(), 0);
+    const hsize_t n = m.time.size();
+    put(og, "time", m.time, n, 1, deflate, "s");
+    put(og, "s", flat(m.series.s), n, 3, deflate, "m");
+    put(og, "s_dot", flat(m.series.s_dot), n, 3, deflate, "m/s");
+    put(og, "s_ddot", flat(m.series.s_ddot), n, 3, deflate, "m/s^2");
+    put(og, "tau", flat(m.series.tau), n, 3, deflate, "N m");
+    put(og, "force", flat(m.series.force), n, 3, deflate, "N");
+    put(og, "theta", flat(m.series.theta), n, 3, deflate, "rad");
+    put(og, "type1_margin", m.series.type1_margin, n, 1, deflate, "1");
+    put(og, "type2_margin", m.series.type2_margin, n, 1, deflate, "1");
+    put(og, "det_Jp", m.series.det_Jp, n, 1, deflate, "m^2 (see docs/model.md)");
+  }
+  if (o.offline) {
+    h5::Group fg = g.create_group("offline");
+    fg.write_attribute("max_torque", o.offline->max_torque);
+    put(fg, "tau", flat(o.offline->tau), o.offline->tau.size(), 3, deflate, "N m");
+    write_designs(fg.create_group("design"), {o.offline->design}, o.offline->design.x.size(),
+                  o.offline->design.objectives.size(), 0);
+  }
+}
+
+OnlineStudyResult read_online(const h5::Group& g) {
+  OnlineStudyResult o;
+  o.knots = static_cast<int>(g.read_attribute<std::int64_t>("knots"));
+  o.degree = static_cast<int>(g.read_attribute<std::int64_t>("degree"));
+  o.duration = g.read_attribute<double>("duration");
+  o.active = g.read_attribute<std::vector<std::int64_t>>("active");
+  o.max_axis_speed = g.read_attribute<double>("max_axis_speed");
+  o.max_axis_acceleration = g.read_attribute<double>("max_axis_acceleration");
+  o.max_axis_force = g.read_attribute<double>("max_axis_force");
+  o.force_weight = g.read_attribute<double>("force_weight");
+  const auto mass = g.read_attribute<std::vector<double>>("carriage_mass");
+  for (std::size_t i = 0; i < 3 && i < mass.size(); ++i) o.carriage_mass[i] = mass[i];
+  o.feasible_count = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("feasible_count"));
+  o.offline_max_torque = g.read_attribute<double>("offline_max_torque");
+  o.mode = static_cast<std::int32_t>(g.read_attribute<std::int64_t>("mode"));
+  o.start_reason = g.read_attribute<std::string>("start_reason");
+  o.first_restart = static_cast<int>(g.read_attribute<std::int64_t>("first_restart"));
+  o.restart_count = static_cast<int>(g.read_attribute<std::int64_t>("restart_count"));
+  o.info = read_info(g);
+  o.knot_vector = get<double>(g, "knot_vector");
+  o.trace = read_trace(g.open_group("trace"), o.info, true);
+  o.restarts = read_restarts(g.open_group("restarts"));
+  if (g.exists("optimum")) {
+    const h5::Group og = g.open_group("optimum");
+    OnlineStudyResult::Optimum m;
+    m.control = get<double>(og, "control");
+    auto d = read_designs(og.open_group("design"), o.info.dimension(), o.info.objective_count());
+    if (d.size() != 1) throw std::runtime_error("online/optimum/design: expected one row");
+    m.design = d[0];
+    m.time = get<double>(og, "time");
+    m.series.s = unflat(get<double>(og, "s"));
+    m.series.s_dot = unflat(get<double>(og, "s_dot"));
+    m.series.s_ddot = unflat(get<double>(og, "s_ddot"));
+    m.series.tau = unflat(get<double>(og, "tau"));
+    m.series.force = unflat(get<double>(og, "force"));
+    m.series.theta = unflat(get<double>(og, "theta"));
+    m.series.type1_margin = get<double>(og, "type1_margin");
+    m.series.type2_margin = get<double>(og, "type2_margin");
+    m.series.det_Jp = get<double>(og, "det_Jp");
+    m.peak_force = g.read_attribute<double>("peak_force");
+    m.peak_axis_speed = g.read_attribute<double>("peak_axis_speed");
+    m.peak_axis_acceleration = g.read_attribute<double>("peak_axis_acceleration");
+    o.optimum = std::move(m);
+  }
+  if (g.exists("offline")) {
+    const h5::Group fg = g.open_group("offline");
+    OnlineStudyResult::Offline f;
+    f.max_torque = fg.read_attribute<double>("max_torque");
+    f.tau = unflat(get<double>(fg, "tau"));
+    const h5::Group dg = fg.open_group("design");
+    const auto xs = get<double>(dg, "x"), fs = get<double>(dg, "objectives");
+    auto d = read_designs(dg, xs.size(), fs.size());
+    if (d.size() != 1) throw std::runtime_error("online/offline/design: expected one row");
+    f.design = d[0];
+    o.offline = std::move(f);
+  }
+  return o;
+}
+
+void write_study(h5::Group g, const OptimiseStudyResult& s, int deflate) {
+  const std::size_t dim = s.info.dimension(), nobj = s.info.objective_count();
+  g.write_attribute("name", std::string_view(s.name));
+  g.write_attribute("order", s.order);
+  g.write_attribute("trajectory", std::string_view(s.trajectory));
+  write_spec(g, s.spec);
+  g.write_attribute("first_restart", s.first_restart);
+  g.write_attribute("restart_count", s.restart_count);
+  write_info(g, s.info);
+  g.write_attribute("evaluations", static_cast<std::int64_t>(s.trace.size()));
+  g.write_attribute("feasible_count", static_cast<std::int64_t>(s.feasible_count));
+  g.write_attribute("front_size", static_cast<std::int64_t>(s.front.size()));
+  g.write_attribute("has_optimum", static_cast<std::int64_t>(s.optimum ? 1 : 0));
+
+  write_trace(g.create_group("trace"), s.trace, s.info, deflate, nullptr);
+  write_restarts(g.create_group("restarts"), s.restarts);
 
   if (s.spec.grid_start) {
     h5::Group gs = g.create_group("grid");
@@ -197,6 +383,8 @@ void write_study(h5::Group g, const OptimiseStudyResult& s, int deflate) {
     put(o, "det_Jp", ts.det_Jp, ts.det_Jp.size(), 1, deflate, "m^2 (see docs/model.md)");
   }
   if (nobj > 1) write_designs(g.create_group("front"), s.front, dim, nobj, deflate);
+  g.write_attribute("strategy", std::string_view(to_string(s.strategy)));
+  if (s.online) write_online(g.create_group("online"), *s.online, deflate);
 }
 
 }  // namespace
@@ -257,32 +445,11 @@ OptimiseFile read_optimise_file(const std::filesystem::path& path) {
     s.spec = read_spec(g);
     s.first_restart = static_cast<int>(g.read_attribute<std::int64_t>("first_restart"));
     s.restart_count = static_cast<int>(g.read_attribute<std::int64_t>("restart_count"));
-    s.info.variables = g.read_attribute<std::vector<std::string>>("variables");
-    s.info.lower = g.read_attribute<std::vector<double>>("lower");
-    s.info.upper = g.read_attribute<std::vector<double>>("upper");
-    s.info.objectives = g.read_attribute<std::vector<std::string>>("objectives");
-    for (const auto m : g.read_attribute<std::vector<std::int64_t>>("maximise")) s.info.maximise.push_back(m != 0);
-    s.info.extras = g.read_attribute<std::vector<std::string>>("extras");
+    s.info = read_info(g);
     s.feasible_count = static_cast<std::uint64_t>(g.read_attribute<std::int64_t>("feasible_count"));
     const std::size_t dim = s.info.dimension(), nobj = s.info.objective_count();
-    const h5::Group t = g.open_group("trace");
-    s.trace = opt::Trace(s.info);
-    s.trace.x = get<double>(t, "x");
-    s.trace.f = get<double>(t, "objectives");
-    s.trace.extra = get<double>(t, "extra");
-    s.trace.violation = get<double>(t, "violation");
-    s.trace.status = get<std::int32_t>(t, "status");
-    s.trace.generation = get<std::int32_t>(t, "generation");
-    s.trace.restart = get<std::int32_t>(t, "restart");
-    const h5::Group r = g.open_group("restarts");
-    const auto index = get<std::int64_t>(r, "restart"), seed = get<std::int64_t>(r, "seed");
-    const auto evals = get<std::int64_t>(r, "evaluations"), gens = get<std::int64_t>(r, "generations");
-    const auto conv = get<std::int64_t>(r, "converged"), first = get<std::int64_t>(r, "first_row");
-    for (std::size_t k = 0; k < index.size(); ++k) {
-      s.restarts.push_back({static_cast<int>(index[k]), static_cast<std::uint64_t>(seed[k]),
-                            static_cast<std::uint64_t>(evals[k]), static_cast<int>(gens[k]), conv[k] != 0,
-                            static_cast<std::size_t>(first[k])});
-    }
+    s.trace = read_trace(g.open_group("trace"), s.info, false);
+    s.restarts = read_restarts(g.open_group("restarts"));
     if (g.exists("grid")) {
       const h5::Group gs = g.open_group("grid");
       s.grid_count = static_cast<std::uint64_t>(gs.read_attribute<std::int64_t>("count"));
@@ -302,6 +469,11 @@ OptimiseFile read_optimise_file(const std::filesystem::path& path) {
       }
     }
     if (g.exists("front")) s.front = read_designs(g.open_group("front"), dim, nobj);
+    // Files written before online studies existed have no strategy attribute: offline.
+    if (g.has_attribute("strategy") && g.read_attribute<std::string>("strategy") == "online") {
+      s.strategy = StudyStrategy::online;
+      if (g.exists("online")) s.online = read_online(g.open_group("online"));
+    }
     out.studies.push_back(std::move(s));
   }
   return out;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "engine/evaluate.hpp"
+#include "engine/online.hpp"
 #include "job/job.hpp"
 #include "optimise/driver.hpp"
 
@@ -29,6 +30,47 @@ struct OptimisedDesign {
   TorqueSeries series;  ///< optimum only: per sample in the kept mode
 };
 
+/// The online stage of an online study (strategy = "online"; docs/hdf5-layout.md, `online/`):
+/// the search over the axis paths' control values from the study's offline optimum.
+struct OnlineStudyResult {
+  int knots = 0;
+  int degree = 5;
+  double duration = 0.0;                 ///< s, the trajectory's T
+  std::vector<std::int64_t> active;      ///< 1-based axis numbers, as in the job
+  double max_axis_speed = 0.0, max_axis_acceleration = 0.0;
+  double max_axis_force = 0.0;           ///< N; +inf when the job sets none
+  double force_weight = 0.0;
+  std::array<double, 3> carriage_mass{};
+  std::vector<double> knot_vector;       ///< the clamped knot vector, s
+  std::string start_reason;              ///< "" or why the online stage did not run
+  double offline_max_torque = 0.0;       ///< N m, the offline optimum's peak |tau|; NaN when not run
+  std::int32_t mode = -1;                ///< working-mode code kept (the offline optimum's); -1 when not run
+  int first_restart = 0, restart_count = 0;
+  opt::ProblemInfo info;
+  opt::Trace trace;
+  std::vector<opt::RestartSummary> restarts;
+  std::uint64_t feasible_count = 0;
+
+  struct Optimum {
+    std::vector<double> control;  ///< 3 x knots, m (inactive axes: their constant offset)
+    OptimisedDesign design;       ///< x = the control values searched, offsets = s at t = 0
+    std::vector<double> time;     ///< s, per sample
+    OnlineSeries series;
+    double peak_force = 0.0, peak_axis_speed = 0.0, peak_axis_acceleration = 0.0;
+  };
+  std::optional<Optimum> optimum;
+  /// The offline optimum the search started from, evaluated with constant axes (when it ran).
+  struct Offline {
+    OptimisedDesign design;
+    std::vector<Vec3> tau;
+    double max_torque = 0.0;
+  };
+  std::optional<Offline> offline;
+
+  /// N m: the online optimum's peak |tau|, NaN when none.
+  double max_torque() const { return optimum ? optimum->design.metrics.peak_torque : DesignMetrics::nan(); }
+};
+
 /// What `pkmx optimise` found for one study.
 struct OptimiseStudyResult {
   std::string name;
@@ -45,6 +87,8 @@ struct OptimiseStudyResult {
   std::vector<OptimisedDesign> grid_best;  ///< the seeds, best first; grid_best[k].row = grid index
   std::optional<OptimisedDesign> optimum;  ///< single objective, when a usable point was found
   std::vector<OptimisedDesign> front;      ///< several objectives: the non-dominated set (trace row order)
+  StudyStrategy strategy = StudyStrategy::offline;
+  std::optional<OnlineStudyResult> online;  ///< strategy online: the online stage
 };
 
 struct OptimiseFile {

@@ -72,6 +72,10 @@ endif()
 
 add_test(NAME cli_optimise COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_optimise.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_optimise PROPERTIES TIMEOUT 300)
+# The online stage of pkmx optimise (strategy = "online"): limits at every sample, the offline
+# start, --threads, summary, shards and merge, on a small job.
+add_test(NAME cli_online COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_online.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_online PROPERTIES TIMEOUT 300)
 # Faults from outside through the binary: a full disk (RLIMIT_FSIZE) during explore, merge and
 # export, damaged input files for every reader, two runs on one output.
 add_test(NAME cli_faults COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_faults.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})

@@ -76,10 +76,12 @@ int run(const OptimiseCliOptions& o) {
   }
   if (!o.quiet) {
     for (const std::string& line : report.lines) std::fprintf(stderr, "pkmx: %s\n", line.c_str());
-    const std::uint64_t all = report.evaluations + report.grid_evaluations;
-    std::fprintf(stderr, "pkmx: %llu evaluations (%llu optimiser, %llu grid start) in %.3f s: %.4g evaluations/s\n",
+    const std::uint64_t all = report.evaluations + report.grid_evaluations + report.online_evaluations;
+    const std::string online =
+        report.online_evaluations ? ", " + std::to_string(report.online_evaluations) + " online" : std::string();
+    std::fprintf(stderr, "pkmx: %llu evaluations (%llu optimiser%s, %llu grid start) in %.3f s: %.4g evaluations/s\n",
                  static_cast<unsigned long long>(all), static_cast<unsigned long long>(report.evaluations),
-                 static_cast<unsigned long long>(report.grid_evaluations), report.seconds,
+                 online.c_str(), static_cast<unsigned long long>(report.grid_evaluations), report.seconds,
                  static_cast<double>(all) / std::max(report.seconds, 1e-9));
     std::fprintf(stderr, "pkmx: wrote %s\n", report.written.string().c_str());
   }

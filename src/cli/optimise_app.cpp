@@ -7,12 +7,15 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <map>
 #include <mutex>
 
 #include "workspace_extension.hpp"
 #include "engine/explore.hpp"
 #include "optimise/design_problem.hpp"
+#include "optimise/online_problem.hpp"
 
 namespace pkmx::app {
 
@@ -59,6 +62,123 @@ std::string fmt(double v, const char* f = "%.4g") {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
+}
+
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0);
+}
+
+// ---- the online stage --------------------------------------------------------------------------
+
+// The study's online settings as the online problem takes them.
+opt::OnlineSettings online_settings(const OnlineSpec& spec) {
+  opt::OnlineSettings o;
+  o.knots = spec.knots;
+  o.axis_limits.max_speed = spec.max_axis_speed;
+  o.axis_limits.max_acceleration = spec.max_axis_acceleration;
+  o.axis_limits.max_force = spec.max_axis_force.value_or(std::numeric_limits<double>::infinity());
+  o.force_weight = spec.force_weight;
+  return o;
+}
+
+// The online record of study s before its search: the settings, the knot vector, and either the
+// offline optimum it starts from or the reason it does not run.
+OnlineStudyResult online_header(const opt::DesignProblem& problem, const OptimiseStudyResult& s) {
+  const OnlineSpec& spec = *problem.study().online;
+  OnlineStudyResult o;
+  o.knots = spec.knots;
+  o.degree = kAxisPathDegree;
+  o.duration = problem.trajectory().duration();
+  for (const int a : problem.study().active) o.active.push_back(a + 1);
+  const opt::OnlineSettings settings = online_settings(spec);
+  o.max_axis_speed = settings.axis_limits.max_speed;
+  o.max_axis_acceleration = settings.axis_limits.max_acceleration;
+  o.max_axis_force = settings.axis_limits.max_force;
+  o.force_weight = settings.force_weight;
+  const AxisPathBasis basis(spec.knots, o.duration > 0.0 ? o.duration : 1.0);
+  o.knot_vector.assign(basis.knot_vector().begin(), basis.knot_vector().end());
+  o.offline_max_torque = DesignMetrics::nan();
+  if (s.optimum) {
+    const Design d = problem.design(s.optimum->x);
+    for (std::size_t i = 0; i < 3; ++i) o.carriage_mass[i] = d.legs[i].carriage_mass;
+    o.offline_max_torque = s.optimum->metrics.peak_torque;
+    o.mode = s.optimum->metrics.mode;
+  } else {
+    const Design d = problem.design(std::vector<double>(problem.info().lower));
+    for (std::size_t i = 0; i < 3; ++i) o.carriage_mass[i] = d.legs[i].carriage_mass;
+    o.start_reason = "no feasible offline design";
+  }
+  return o;
+}
+
+// The online problem of study s, from its offline optimum (which must exist).
+opt::OnlineProblem online_problem(const opt::DesignProblem& problem, const OptimiseStudyResult& s) {
+  return opt::OnlineProblem(problem.design(s.optimum->x), WorkingMode{s.optimum->metrics.mode}, problem.trajectory(),
+                            problem.study().active, problem.study().limits, online_settings(*problem.study().online));
+}
+
+// The parts of the online record that follow from its trace: counts, optimum with its series,
+// and the offline start evaluated with constant axes.
+void finish_online(const opt::OnlineProblem& online, const OptimiseStudyResult& s, opt::RunResult& run,
+                   OnlineStudyResult& o) {
+  o.info = online.info();
+  o.trace = std::move(run.trace);
+  o.restarts = std::move(run.restarts);
+  o.feasible_count = 0;
+  for (std::size_t r = 0; r < o.trace.size(); ++r) o.feasible_count += opt::usable(o.trace, r) ? 1 : 0;
+  o.optimum.reset();
+  if (run.best != opt::npos) {
+    const auto x = o.trace.x_row(run.best);
+    OnlineStudyResult::Optimum m;
+    OnlineSeries series;
+    const OnlineMetrics metrics = online.metrics(x, &series);
+    const auto k = static_cast<std::size_t>(o.knots);
+    m.control.assign(3 * k, 0.0);
+    for (std::size_t i = 0; i < 3; ++i)
+      for (std::size_t j = 0; j < k; ++j) m.control[i * k + j] = online.design().legs[i].offset;
+    for (std::size_t v = 0; v < online.active().size(); ++v) {
+      const auto axis = static_cast<std::size_t>(online.active()[v]);
+      for (std::size_t j = 0; j < k; ++j) m.control[axis * k + j] = x[v * k + j];
+    }
+    OptimisedDesign& d = m.design;
+    d = *s.optimum;
+    d.row = static_cast<std::int64_t>(run.best);
+    d.x.assign(x.begin(), x.end());
+    const auto f = o.trace.f_row(run.best);
+    d.objectives.assign(f.begin(), f.end());
+    for (std::size_t i = 0; i < 3; ++i) d.offsets[i] = m.control[i * k];  // s at t = 0 (the path is clamped)
+    d.metrics = metrics.design;
+    d.series = TorqueSeries{};
+    m.series = std::move(series);
+    m.time.assign(online.trajectory().t.begin(),
+                  online.trajectory().t.begin() + static_cast<std::ptrdiff_t>(m.series.tau.size()));
+    m.peak_force = metrics.peak_force;
+    m.peak_axis_speed = metrics.peak_axis_speed;
+    m.peak_axis_acceleration = metrics.peak_axis_acceleration;
+    o.optimum = std::move(m);
+  }
+  OnlineStudyResult::Offline f;
+  f.design = *s.optimum;
+  f.design.series = TorqueSeries{};
+  OnlineSeries constant;
+  const OnlineMetrics m0 = online.metrics(online.start(), &constant);
+  f.tau = std::move(constant.tau);
+  f.max_torque = m0.design.peak_torque;
+  o.offline = std::move(f);
+}
+
+std::string online_line(const OptimiseStudyResult& s) {
+  const std::string head = "study '" + s.name + "' online: ";
+  const OnlineStudyResult& o = *s.online;
+  if (!o.start_reason.empty()) return head + "not run (" + o.start_reason + ")";
+  const std::string evals = std::to_string(o.trace.size()) + " evaluations";
+  if (!o.optimum) return head + "no feasible design found in " + evals;
+  const double on = o.max_torque(), off = o.offline_max_torque;
+  std::string line = head + "offline " + fmt(off, "%.4f") + " -> online " + fmt(on, "%.4f") + " N m";
+  if (off != 0.0) line += " (" + fmt(100.0 * (on - off) / std::abs(off), "%+.2f") + "%)";
+  return line + ", peak |F| " + fmt(o.optimum->peak_force, "%.3g") + " N, |sdot| " +
+         fmt(o.optimum->peak_axis_speed, "%.3g") + " m/s, |sddot| " + fmt(o.optimum->peak_axis_acceleration, "%.3g") +
+         " m/s^2, " + evals;
 }
 
 std::string offsets_text(const std::array<double, 3>& o) {
@@ -108,10 +228,10 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     if (!o.study.empty() && spec.name != o.study) continue;
     if (!o.study.empty() && !spec.optimise)
       throw OptimiseUsageError("--study: study '" + o.study + "' has no [study.optimise] table");
-    // Online studies parse (jobs/README.md, [study.online]) but the online search is not wired
-    // into pkmx optimise yet (issue #11): refuse rather than silently run the offline search.
-    if (spec.optimise && spec.strategy == StudyStrategy::online) {
-      throw OptimiseUsageError("study '" + spec.name + "': strategy = \"online\" is not run by pkmx optimise yet");
+    if (spec.optimise && spec.strategy == StudyStrategy::online && spec.optimise->objectives.size() != 1) {
+      throw OptimiseUsageError("study '" + spec.name + "': strategy = \"online\" takes one objective in [study.optimise] " +
+                               "(its offline optimum is where the online search starts), got " +
+                               std::to_string(spec.optimise->objectives.size()));
     }
     if (spec.optimise) chosen.push_back(s);
   }
@@ -159,8 +279,12 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     settings.seed = s.spec.seed;
     settings.ftol = s.spec.ftol;
     settings.xtol = s.spec.xtol;
-    settings.first_restart = sharded ? o.shard_k - 1 : 0;
-    settings.restarts = sharded ? 1 : s.spec.restarts;
+    // A shard runs restart K-1 of N. An online study's shard runs its whole offline stage (every
+    // restart, so each shard starts the online search from the same offline optimum as one
+    // process) and online restart K-1.
+    const bool online = spec.strategy == StudyStrategy::online;
+    settings.first_restart = sharded && !online ? o.shard_k - 1 : 0;
+    settings.restarts = sharded ? (online ? o.shard_n : 1) : s.spec.restarts;
     if (sharded) s.spec.restarts = o.shard_n;
     s.first_restart = settings.first_restart;
     s.restart_count = settings.restarts;
@@ -195,6 +319,41 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     report.evaluations += run.trace.size();
     finish(problem, run, s);
     report.lines.push_back(describe_result(s));
+    s.strategy = spec.strategy;
+    if (online) {
+      OnlineStudyResult rec = online_header(problem, s);
+      rec.first_restart = sharded ? o.shard_k - 1 : 0;
+      rec.restart_count = sharded ? 1 : s.spec.restarts;
+      if (s.optimum) {
+        const opt::OnlineProblem online_search = online_problem(problem, s);
+        opt::DriverSettings os = settings;
+        os.first_restart = rec.first_restart;
+        os.restarts = rec.restart_count;
+        // The offline optimum (constant paths) first in every restart: never worse than offline.
+        os.initial = {online_search.start()};
+        if (o.progress) {
+          os.progress = [&](const opt::Progress& p) {
+            std::lock_guard lock(progress_mutex);
+            o.progress(spec.name + " (online)", p);
+          };
+        }
+        opt::RunResult orun = opt::optimise(online_search, os);
+        if (orun.stopped) {
+          report.stopped = true;
+          return report;
+        }
+        report.online_evaluations += orun.trace.size();
+        finish_online(online_search, s, orun, rec);
+      } else {
+        // Not run: the variables and bounds still describe the search it would have been.
+        const opt::OnlineProblem shape(problem.design(problem.info().lower), WorkingMode{0}, problem.trajectory(),
+                                       spec.active, spec.limits, online_settings(*spec.online));
+        rec.info = shape.info();
+        rec.trace = opt::Trace(rec.info);
+      }
+      s.online = std::move(rec);
+      report.lines.push_back(online_line(s));
+    }
     file.studies.push_back(std::move(s));
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -237,12 +396,49 @@ void merge_optimise(const std::vector<std::filesystem::path>& shards, const std:
   for (std::size_t si = 0; si < first.studies.size(); ++si) {
     OptimiseStudyResult s = first.studies[si];
     const opt::DesignProblem problem(job, s.order, trajectories, &workspace);
-    opt::RunResult run;
-    run.trace = opt::Trace(problem.info());
     for (int k = 1; k <= n; ++k) {
       const OptimiseFile& f = files[by_k[k]];
       if (f.studies.size() != first.studies.size() || f.studies[si].name != s.name)
         throw OptimiseUsageError("merge: shard " + f.shard + " holds other studies than shard 1/" + std::to_string(n));
+    }
+    if (s.strategy == StudyStrategy::online) {
+      // Every shard ran the whole offline stage (the same, deterministically) and one online
+      // restart: keep shard 1's offline part, concatenate the online traces.
+      for (int k = 2; k <= n; ++k) {
+        const OptimiseStudyResult& other = files[by_k[k]].studies[si];
+        const bool same = same_bits(other.trace.x, s.trace.x) && same_bits(other.trace.f, s.trace.f) && other.online.has_value() &&
+                          s.online.has_value() && other.optimum.has_value() == s.optimum.has_value() &&
+                          (!s.optimum || same_bits(other.optimum->x, s.optimum->x));
+        if (!same)
+          throw OptimiseUsageError("merge: shard " + files[by_k[k]].shard + " of online study '" + s.name +
+                                   "' ran another offline stage than shard 1/" + std::to_string(n));
+      }
+      if (!s.online) throw OptimiseUsageError("merge: online study '" + s.name + "' has no online group in shard 1");
+      OnlineStudyResult& rec = *s.online;
+      rec.first_restart = 0;
+      rec.restart_count = n;
+      if (s.optimum) {
+        const opt::OnlineProblem online_search = online_problem(problem, s);
+        opt::RunResult run;
+        run.trace = opt::Trace(online_search.info());
+        for (int k = 1; k <= n; ++k) {
+          const OnlineStudyResult& part = *files[by_k[k]].studies[si].online;
+          for (opt::RestartSummary r : part.restarts) {
+            r.first_row = run.trace.size() + r.first_row;
+            run.restarts.push_back(r);
+          }
+          run.trace.append(part.trace);
+        }
+        opt::select_results(online_search.info(), run);
+        finish_online(online_search, s, run, rec);
+      }
+      merged.studies.push_back(std::move(s));
+      continue;
+    }
+    opt::RunResult run;
+    run.trace = opt::Trace(problem.info());
+    for (int k = 1; k <= n; ++k) {
+      const OptimiseFile& f = files[by_k[k]];
       for (opt::RestartSummary r : f.studies[si].restarts) {
         r.first_row = run.trace.size() + r.first_row;
         run.restarts.push_back(r);

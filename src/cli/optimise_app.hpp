@@ -41,8 +41,11 @@ struct OptimiseRunReport {
   bool stopped = false;
   std::uint64_t evaluations = 0;       ///< optimiser evaluations (trace rows), every study
   std::uint64_t grid_evaluations = 0;  ///< grid-start evaluations, every study
+  std::uint64_t online_evaluations = 0;  ///< online-stage evaluations (axis paths), every online study
   double seconds = 0.0;                ///< wall time of grid starts and optimisation
-  std::vector<std::string> lines;  ///< one line per study: grid best vs optimum (what the CLI prints)
+  /// One line per study: grid best vs optimum, and for an online study a second line: offline
+  /// optimum vs online optimum (what the CLI prints).
+  std::vector<std::string> lines;
 };
 
 /// Runs `pkmx optimise`. Throws JobError (bad job), OptimiseUsageError (bad options) or

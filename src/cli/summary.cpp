@@ -65,6 +65,26 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
           {"objective_values", d ? J(d->objectives) : J()},
       };
       if (s.info.objective_count() > 1) j["front_size"] = s.front.size();
+      j["strategy"] = to_string(s.strategy);
+      if (s.online) {
+        // An online study reports its online optimum (offsets: the axis positions at t = 0)
+        // beside the offline optimum it started from; feasible_count/total_count stay offline.
+        const OnlineStudyResult& o = *s.online;
+        const OptimisedDesign* m = o.optimum ? &o.optimum->design : nullptr;
+        j["index"] = m ? J(m->row) : J();
+        j["offsets"] = m ? J(m->offsets) : J();
+        j["mode"] = m ? J(WorkingMode{m->metrics.mode}.to_string()) : J();
+        j["max_torque"] = m ? number_or_null(m->metrics.peak_torque) : J();
+        j["min_type2_margin"] = m ? number_or_null(m->metrics.min_type2_margin) : J();
+        j["objective_values"] = m ? J(m->objectives) : J();
+        j["offline_max_torque"] = number_or_null(o.offline_max_torque);
+        j["max_axis_force"] = o.optimum ? number_or_null(o.optimum->peak_force) : J();
+        j["max_axis_speed"] = o.optimum ? number_or_null(o.optimum->peak_axis_speed) : J();
+        j["max_axis_acceleration"] = o.optimum ? number_or_null(o.optimum->peak_axis_acceleration) : J();
+        j["online_evaluations"] = o.trace.size();
+        j["online_feasible_count"] = o.feasible_count;
+        j["start_reason"] = o.start_reason;
+      }
       list.push_back(j);
     }
     return list;
@@ -95,6 +115,30 @@ int optimise_summary_text(const OptimiseFile& file) {
     std::printf("%-16s %-22s %11s %11s %8s  %-4s %-26s %s%s\n", s.name.c_str(), objective.c_str(), grid, best, change,
                 d ? WorkingMode{d->metrics.mode}.to_string().c_str() : "-", offsets, evals,
                 d ? "" : "  (no feasible design)");
+  }
+  bool any_online = false;
+  for (const OptimiseStudyResult& s : file.studies) any_online |= s.online.has_value();
+  if (!any_online) return kExitOk;
+  std::printf("\n%-16s %13s %13s %8s %10s %12s %14s  %s\n", "online study", "offline [N m]", "online [N m]", "change",
+              "peak |F| N", "|sdot| m/s", "|sddot| m/s^2", "evaluations (feasible)");
+  for (const OptimiseStudyResult& s : file.studies) {
+    if (!s.online) continue;
+    const OnlineStudyResult& o = *s.online;
+    char off[24] = "-", on[24] = "-", change[16] = "-", force[24] = "-", speed[24] = "-", accel[24] = "-", evals[48];
+    if (std::isfinite(o.offline_max_torque)) std::snprintf(off, sizeof off, "%.4f", o.offline_max_torque);
+    if (o.optimum) {
+      std::snprintf(on, sizeof on, "%.4f", o.max_torque());
+      if (std::isfinite(o.offline_max_torque) && o.offline_max_torque != 0.0)
+        std::snprintf(change, sizeof change, "%+.2f%%", 100.0 * (o.max_torque() - o.offline_max_torque) / std::abs(o.offline_max_torque));
+      std::snprintf(force, sizeof force, "%.3f", o.optimum->peak_force);
+      std::snprintf(speed, sizeof speed, "%.3f", o.optimum->peak_axis_speed);
+      std::snprintf(accel, sizeof accel, "%.3f", o.optimum->peak_axis_acceleration);
+    }
+    std::snprintf(evals, sizeof evals, "%zu (%llu)", o.trace.size(), static_cast<unsigned long long>(o.feasible_count));
+    const std::string note = !o.start_reason.empty() ? "  (not run: " + o.start_reason + ")"
+                                                     : (o.optimum ? "" : "  (no feasible online design)");
+    std::printf("%-16s %13s %13s %8s %10s %12s %14s  %s%s\n", s.name.c_str(), off, on, change, force, speed, accel, evals,
+                note.c_str());
   }
   return kExitOk;
 }

@@ -39,6 +39,10 @@ class AxisPathBasis {
 
   int knots() const { return knots_; }
   double duration() const { return duration_; }
+  /// The full clamped knot vector (seconds): knots() + 4 + kAxisPathDegree + 1 values.
+  std::span<const double> knot_vector() const {
+    return {knot_vector_.data(), static_cast<std::size_t>(n_control_ + kAxisPathDegree + 1)};
+  }
 
   /// Weights of the free control values at time t (clamped to [0, T]) for the value, the first
   /// and the second time derivative: s^(d)(t) = sum_j w[d][j] v_j. Only the entries

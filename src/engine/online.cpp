@@ -123,6 +123,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
       series->theta.push_back(ev.ik.theta());
       series->type1_margin.push_back(ev.jac.type1_margin);
       series->type2_margin.push_back(ev.jac.type2_margin);
+      series->det_Jp.push_back(ev.jac.det_Jp);
     }
   }
   out.evaluated = count;

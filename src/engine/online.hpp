@@ -63,7 +63,7 @@ struct AxisPaths {
 /// Per-sample series (optional output; allocates).
 struct OnlineSeries {
   std::vector<Vec3> s, s_dot, s_ddot, tau, force, theta;
-  std::vector<double> type1_margin, type2_margin;
+  std::vector<double> type1_margin, type2_margin, det_Jp;
 };
 
 /// Evaluates `design` in `mode` along `traj` with the axes following `paths` (table samples ==

@@ -53,6 +53,7 @@ class OnlineProblem : public Problem {
   const std::vector<int>& active() const { return active_; }
   const Design& design() const { return design_; }
   WorkingMode mode() const { return mode_; }
+  const SampledTrajectory& trajectory() const { return *trajectory_; }
   const OnlineSettings& settings() const { return settings_; }
 
   enum Extra : std::size_t {

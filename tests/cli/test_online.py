@@ -1,0 +1,234 @@
+#!/usr/bin/env python3
+"""End-to-end tests of the online stage of pkmx optimise (strategy = "online"): layout, limits
+at every sample, the offline start, determinism, summary, shards and merge.
+
+Usage: test_online.py PKMX SOURCE_DIR
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import h5py
+import numpy as np
+
+PKMX = SOURCE = JOB = None
+STUDIES = ["3(P)RRR", "(P)RRR+2RRR"]  # online studies of tests/cli/online.toml that run
+STROKE = 1.0
+MIN_MARGIN = 0.05
+
+
+def run(*args, **kw):
+    return subprocess.run([PKMX, *map(str, args)], capture_output=True, text=True, **kw)
+
+
+def datasets(path, prefix=""):
+    """Every dataset and attribute of a file (under prefix), as {path: bytes}."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            if not name.startswith(prefix):
+                return
+            for k, v in obj.attrs.items():
+                out[name + "@" + k] = np.asarray(v).tobytes()
+            if isinstance(obj, h5py.Dataset):
+                out[name] = obj[()].tobytes() if obj.size else b""
+        if not prefix:
+            for k, v in f.attrs.items():
+                out["/@" + k] = np.asarray(v).tobytes()
+        f.visititems(visit)
+    return out
+
+
+class Online(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.one = os.path.join(cls.tmp.name, "one.h5")
+        r = run("optimise", JOB, "-o", cls.one, "--threads", "1")
+        assert r.returncode == 0, r.stderr
+        cls.stderr = r.stderr
+
+    def test_threads_give_identical_files(self):
+        two = os.path.join(self.tmp.name, "two.h5")
+        r = run("optimise", JOB, "-o", two, "--threads", "2", "-q")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        a, b = datasets(self.one), datasets(two)
+        self.assertEqual(sorted(a), sorted(b))
+        for k in a:
+            self.assertEqual(a[k], b[k], k)
+        self.assertTrue(any(k.startswith("studies/3(P)RRR/online/trace") for k in a))
+
+    def test_online_never_worse_than_offline(self):
+        with h5py.File(self.one, "r") as f:
+            for name in STUDIES:
+                g = f["studies"][name]
+                o = g["online"]
+                self.assertEqual(g.attrs["strategy"], b"online")
+                self.assertEqual(o.attrs["has_optimum"], 1)
+                self.assertEqual(o.attrs["start_reason"], b"")
+                offline = g["optimum/design/peak_torque"][0]
+                self.assertEqual(o.attrs["offline_max_torque"], offline)
+                self.assertLessEqual(o.attrs["max_torque"], offline)
+                # The optimum is the best feasible online trace row, and its series agrees.
+                feasible = o["trace/violation"][()] == 0
+                objectives = o["trace/objectives"][()]
+                self.assertEqual(o["optimum/design/objectives"][0], objectives[feasible].min())
+                self.assertEqual(o["optimum/design/peak_torque"][0], o.attrs["max_torque"])
+                self.assertEqual(np.abs(o["optimum/tau"][()]).max(), o.attrs["max_torque"])
+                self.assertEqual(o.attrs["evaluations"], len(objectives))
+                self.assertEqual(o.attrs["feasible_count"], feasible.sum())
+                self.assertEqual(o.attrs["mode"], g["optimum/design/mode"][0])
+        self.assertIn("study '3(P)RRR' online: offline ", self.stderr)
+
+    def test_constant_path_start_is_the_offline_optimum(self):
+        with h5py.File(self.one, "r") as f:
+            for name in STUDIES:
+                g = f["studies"][name]
+                o = g["online"]
+                knots = o.attrs["knots"]
+                active = o.attrs["active"] - 1
+                offsets = g["optimum/design/offsets"][0]
+                start = np.concatenate([np.full(knots, offsets[a]) for a in active])
+                x = o["trace/x"][()]
+                for first in o["restarts/first_row"][()]:
+                    # Every restart's first individual is the offline optimum as constant paths,
+                    # and evaluates to exactly its offline peak torque.
+                    np.testing.assert_array_equal(x[first], start)
+                    self.assertEqual(o["trace/objectives"][first], g["optimum/design/peak_torque"][0])
+                    self.assertEqual(o["trace/violation"][first], 0.0)
+                self.assertEqual(o["offline"].attrs["max_torque"], o.attrs["offline_max_torque"])
+                np.testing.assert_array_equal(o["offline/tau"][()], g["optimum/tau"][()])
+                np.testing.assert_array_equal(o["offline/design/x"][()], g["optimum/design/x"][()])
+
+    def test_series_respect_every_limit_at_every_sample(self):
+        with h5py.File(self.one, "r") as f:
+            for name in STUDIES:
+                o = f["studies"][name]["online"]
+                m = o["optimum"]
+                t, s, sd, sdd = m["time"][()], m["s"][()], m["s_dot"][()], m["s_ddot"][()]
+                tau, force = m["tau"][()], m["force"][()]
+                n = len(t)
+                for key in ["s", "s_dot", "s_ddot", "tau", "force", "theta"]:
+                    self.assertEqual(m[key].shape, (n, 3), key)
+                for key in ["type1_margin", "type2_margin", "det_Jp"]:
+                    self.assertEqual(m[key].shape, (n,), key)
+                self.assertAlmostEqual(t[-1], o.attrs["duration"], places=12)
+                self.assertTrue(np.all(np.abs(s) <= STROKE / 2))
+                self.assertTrue(np.all(np.abs(sd) <= o.attrs["max_axis_speed"]))
+                self.assertTrue(np.all(np.abs(sdd) <= o.attrs["max_axis_acceleration"]))
+                self.assertTrue(np.all(np.abs(force) <= o.attrs["max_axis_force"]))
+                self.assertTrue(np.all(m["type1_margin"][()] >= MIN_MARGIN))
+                self.assertTrue(np.all(m["type2_margin"][()] >= MIN_MARGIN))
+                det = m["det_Jp"][()]
+                self.assertTrue(np.all(det > 0) or np.all(det < 0))
+                # Reached peaks as recorded.
+                self.assertEqual(np.abs(sd).max(), o.attrs["peak_axis_speed"])
+                self.assertEqual(np.abs(sdd).max(), o.attrs["peak_axis_acceleration"])
+                self.assertEqual(np.abs(force).max(), o.attrs["peak_force"])
+                # At rest at both ends; s(0) is the design row's offsets; the control rows.
+                np.testing.assert_array_equal(sd[0], 0.0)
+                np.testing.assert_allclose(sd[-1], 0.0, atol=1e-9)
+                np.testing.assert_allclose(sdd[[0, -1]], 0.0, atol=1e-6)
+                np.testing.assert_array_equal(s[0], m["design/offsets"][0])
+                control = m["control"][()]
+                self.assertEqual(control.shape, (3, o.attrs["knots"]))
+                np.testing.assert_array_equal(s[0], control[:, 0])
+                # Rates consistent with positions (central differences, second order).
+                h = t[1] - t[0]
+                np.testing.assert_allclose((s[2:] - s[:-2]) / (2 * h), sd[1:-1], atol=5e-3 * max(1.0, np.abs(sd).max()))
+                np.testing.assert_allclose((sd[2:] - sd[:-2]) / (2 * h), sdd[1:-1], atol=5e-2 * max(1.0, np.abs(sdd).max()))
+                # Inactive axes stay at their offsets.
+                for a in set(range(3)) - set(o.attrs["active"] - 1):
+                    self.assertTrue(np.all(s[:, a] == s[0, a]) and np.all(sd[:, a] == 0))
+                self.assertEqual(len(o["knot_vector"][()]), o.attrs["knots"] + 4 + 6)
+
+    def test_series_reproduced_by_inspect(self):
+        # tau and F at a few samples, recomputed pose by pose through pkmx inspect with the
+        # stored axis state and the trajectory of an explore run of the same job.
+        ex = os.path.join(self.tmp.name, "explore.h5")
+        r = run("explore", JOB, "-o", ex, "-q")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with h5py.File(ex, "r") as e, h5py.File(self.one, "r") as f:
+            tr = e["trajectories/line"]
+            p, pd, pdd = tr["p"][()], tr["pdot"][()], tr["pddot"][()]
+            o = f["studies/3(P)RRR/online"]
+            m = o["optimum"]
+            modes = [x.decode() for x in f.attrs["mode_names"]]
+            mode = modes[o.attrs["mode"]]
+            self.assertEqual(len(p), len(m["time"]))
+            for k in [len(p) // 4, len(p) // 2, 3 * len(p) // 4]:
+                trip = lambda v: ",".join(repr(float(c)) for c in v)
+                r = run("inspect", JOB, f"--pose={trip(p[k])}", f"--vel={trip(pd[k])}", f"--acc={trip(pdd[k])}",
+                        f"--offsets={trip(m['s'][k])}", f"--axis-vel={trip(m['s_dot'][k])}",
+                        f"--axis-acc={trip(m['s_ddot'][k])}", "--mode", mode, "--json")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                j = json.loads(r.stdout)
+                if isinstance(j, list):
+                    j = j[0]
+                np.testing.assert_allclose(j["tau"], m["tau"][k], rtol=0, atol=1e-9)
+                np.testing.assert_allclose(j["force"], m["force"][k], rtol=0, atol=1e-9)
+
+    def test_no_feasible_offline_design_is_a_result(self):
+        self.assertIn("study 'impossible' online: not run (no feasible offline design)", self.stderr)
+        with h5py.File(self.one, "r") as f:
+            o = f["studies/impossible/online"]
+            self.assertEqual(o.attrs["has_optimum"], 0)
+            self.assertEqual(o.attrs["start_reason"], b"no feasible offline design")
+            self.assertEqual(o.attrs["evaluations"], 0)
+            self.assertTrue(np.isnan(o.attrs["max_torque"]))
+            self.assertTrue(np.isnan(o.attrs["offline_max_torque"]))
+            self.assertNotIn("optimum", o)
+            self.assertNotIn("offline", o)
+
+    def test_summary(self):
+        r = run("summary", self.one, "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        studies = {s["study"]: s for s in json.loads(r.stdout)}
+        with h5py.File(self.one, "r") as f:
+            for name in STUDIES:
+                s, o = studies[name], f["studies"][name]["online"]
+                self.assertEqual(s["strategy"], "online")
+                self.assertEqual(s["offline_max_torque"], o.attrs["offline_max_torque"])
+                self.assertEqual(s["max_torque"], o.attrs["max_torque"])
+                self.assertEqual(s["max_axis_force"], o.attrs["peak_force"])
+                self.assertEqual(s["max_axis_speed"], o.attrs["peak_axis_speed"])
+                self.assertEqual(s["max_axis_acceleration"], o.attrs["peak_axis_acceleration"])
+                self.assertEqual(s["offsets"], list(o["optimum/s"][0]))
+                self.assertLessEqual(s["max_torque"], s["offline_max_torque"])
+        none = studies["impossible"]
+        self.assertEqual(none["strategy"], "online")
+        for key in ["max_torque", "offline_max_torque", "max_axis_force", "max_axis_speed", "max_axis_acceleration",
+                    "offsets"]:
+            self.assertIsNone(none[key], key)
+        self.assertEqual(none["start_reason"], "no feasible offline design")
+        text = run("summary", self.one)
+        self.assertEqual(text.returncode, 0, text.stderr)
+        self.assertIn("online study", text.stdout)
+        self.assertIn("not run: no feasible offline design", text.stdout)
+
+    def test_shards_merged_equal_one_process(self):
+        # 3(P)RRR asks for 2 restarts: shard K of 2 runs the whole offline stage and online
+        # restart K-1; merged they give one process's file for that study.
+        d = os.path.join(self.tmp.name, "shards")
+        for k in (1, 2):
+            r = run("optimise", JOB, "--study", "3(P)RRR", "--shard", f"{k}/2", "-o", d + "/", "-q", "--threads", "2")
+            self.assertEqual(r.returncode, 0, r.stderr)
+        with h5py.File(os.path.join(d, "optimise-2-of-2.h5"), "r") as f:
+            self.assertEqual(f["studies/3(P)RRR/online/restarts/restart"][()].tolist(), [1])
+            self.assertEqual(f["studies/3(P)RRR/restarts/restart"][()].tolist(), [0, 1])
+        merged = os.path.join(self.tmp.name, "merged.h5")
+        r = run("merge", os.path.join(d, "optimise-2-of-2.h5"), os.path.join(d, "optimise-1-of-2.h5"), "-o", merged)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        a, b = datasets(self.one, "studies/3(P)RRR"), datasets(merged, "studies/3(P)RRR")
+        self.assertEqual(sorted(a), sorted(b))
+        for k in a:
+            self.assertEqual(a[k], b[k], k)
+
+
+if __name__ == "__main__":
+    PKMX, SOURCE = sys.argv[1], sys.argv[2]
+    JOB = os.path.join(SOURCE, "tests", "cli", "online.toml")
+    unittest.main(argv=sys.argv[:1], verbosity=2)
