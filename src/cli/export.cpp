@@ -17,6 +17,7 @@ struct ExportCliOptions {
   double rate = 0.0;
   std::string format = "all";
   std::string max_torque, max_speed, max_accel, stroke;
+  std::string axis_max_speed, axis_max_accel, axis_max_force;
   double min_margin = -1.0, axis_speed = 0.0;
   std::string check;
 };
@@ -47,26 +48,38 @@ std::array<double, 3> per_motor(const std::string& option, const std::string& te
   return v;
 }
 
-void print_verification(const Verification& v) {
+void print_verification(const Verification& v, bool online) {
   std::printf("verification: FK max error %.3g m, %.3g rad; rebuilt platform rates max relative error %.3g/%.3g; "
               "inverse dynamics max torque error %.3g N m (%.3g relative); continuity %.3g of its allowance\n",
               v.fk_position_error, v.fk_orientation_error, v.velocity_error, v.acceleration_error, v.torque_error,
               v.torque_error_relative, v.continuity_ratio);
+  if (online) {
+    std::printf("verification (axes): inverse dynamics max force error %.3g N (%.3g relative); axis paths max relative "
+                "error %.3g; axis continuity %.3g of its allowance\n",
+                v.force_error, v.force_error_relative, v.axis_path_error, v.axis_continuity_ratio);
+  }
 }
 
-void print_expected(const ExpectedMetrics& e) {
+void print_expected(const ExpectedMetrics& e, bool online) {
   std::printf("expected: peak torque %.6g N m (motor %d at t = %.6g s); peak speed %.4g/%.4g/%.4g rad/s; "
               "peak acceleration %.4g/%.4g/%.4g rad/s^2; min margins %.4g (Type I), %.4g (Type II)\n",
               e.peak_torque, e.peak_torque_motor + 1, e.peak_torque_time, e.peak_speed[0], e.peak_speed[1],
               e.peak_speed[2], e.peak_acceleration[0], e.peak_acceleration[1], e.peak_acceleration[2],
               e.min_type1_margin, e.min_type2_margin);
+  if (online) {
+    std::printf("expected (axes): peak speed %.4g/%.4g/%.4g m/s; peak acceleration %.4g/%.4g/%.4g m/s^2; "
+                "peak force %.4g/%.4g/%.4g N\n",
+                e.peak_axis_speed[0], e.peak_axis_speed[1], e.peak_axis_speed[2], e.peak_axis_acceleration[0],
+                e.peak_axis_acceleration[1], e.peak_axis_acceleration[2], e.peak_force[0], e.peak_force[1],
+                e.peak_force[2]);
+  }
 }
 
 int run_check(const ExportCliOptions& o) {
   const CheckReport r = check_export(o.check);
   std::printf("pkmx: %s: ok, %zu samples, %zu files with matching SHA-256\n", o.check.c_str(), r.samples, r.files.size());
-  print_verification(r.verification);
-  print_expected(r.expected);
+  print_verification(r.verification, r.online);
+  print_expected(r.expected, r.online);
   return kExitOk;
 }
 
@@ -74,7 +87,8 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
   const bool any_export_option = !o.results.empty() || !o.best.empty() || !o.index.empty() || !o.out.empty() ||
                                  sub.count("--rate") || sub.count("--format") || !o.max_torque.empty() ||
                                  !o.max_speed.empty() || !o.max_accel.empty() || !o.stroke.empty() ||
-                                 sub.count("--min-margin") || sub.count("--axis-speed");
+                                 sub.count("--min-margin") || sub.count("--axis-speed") ||
+                                 !o.axis_max_speed.empty() || !o.axis_max_accel.empty() || !o.axis_max_force.empty();
   if (!o.check.empty()) {
     if (any_export_option) throw UsageError("--check: expected no other argument or option (pkmx export --check DIR)");
     return run_check(o);
@@ -108,6 +122,9 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
   if (!o.max_speed.empty()) req.limits.max_speed = per_motor("--max-speed", o.max_speed, false);
   if (!o.max_accel.empty()) req.limits.max_acceleration = per_motor("--max-accel", o.max_accel, false);
   if (!o.stroke.empty()) req.limits.stroke = per_motor("--stroke", o.stroke, true);
+  if (!o.axis_max_speed.empty()) req.limits.axis_max_speed = per_motor("--axis-max-speed", o.axis_max_speed, false);
+  if (!o.axis_max_accel.empty()) req.limits.axis_max_acceleration = per_motor("--axis-max-accel", o.axis_max_accel, false);
+  if (!o.axis_max_force.empty()) req.limits.axis_max_force = per_motor("--axis-max-force", o.axis_max_force, false);
   if (sub.count("--min-margin")) {
     if (!(o.min_margin >= 0.0 && o.min_margin <= 1.0)) throw UsageError("--min-margin: expected a number in [0, 1]");
     req.limits.min_margin = o.min_margin;
@@ -118,10 +135,15 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
   }
   const ExportReport r = export_design(req);
   for (const std::string& w : r.warnings) std::fprintf(stderr, "pkmx: warning: %s\n", w.c_str());
-  std::printf("pkmx: exported design '%s':%llu (%zu samples) to %s\n", r.study.c_str(),
-              static_cast<unsigned long long>(r.index), r.samples, r.dir.string().c_str());
-  print_verification(r.verification);
-  print_expected(r.expected);
+  if (r.online) {
+    std::printf("pkmx: exported the online optimum of '%s' (moving axes, %zu samples) to %s\n", r.study.c_str(),
+                r.samples, r.dir.string().c_str());
+  } else {
+    std::printf("pkmx: exported design '%s':%llu (%zu samples) to %s\n", r.study.c_str(),
+                static_cast<unsigned long long>(r.index), r.samples, r.dir.string().c_str());
+  }
+  print_verification(r.verification, r.online);
+  print_expected(r.expected, r.online);
   return kExitOk;
 }
 
@@ -145,6 +167,13 @@ Runner add_export(CLI::App& app) {
                                                  "(default: the study's limits)");
   sub->add_option("--stroke", o->stroke, "Travel of the real linear axes, m (one or three values; default: the design's)");
   sub->add_option("--axis-speed", o->axis_speed, "Speed the linear-axis goal is timed for, m/s (default 0.05)");
+  sub->add_option("--axis-max-speed", o->axis_max_speed,
+                  "Online designs: linear-axis speed limit along the motion, m/s (one or three values; "
+                  "default: [machine].axis_max_speed, else the study's [study.online])");
+  sub->add_option("--axis-max-accel", o->axis_max_accel,
+                  "Online designs: linear-axis acceleration limit, m/s^2 (one or three values)");
+  sub->add_option("--axis-max-force", o->axis_max_force,
+                  "Online designs: linear-motor force limit, N (one or three values)");
   sub->add_option("--check", o->check, "Re-read the export in DIR and re-run its verification (nothing else given)");
   return [o, sub] {
     try {

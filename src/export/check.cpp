@@ -44,9 +44,32 @@ CheckReport check(const fs::path& dir, const Json& config) {
     throw ExportRefused("machine.json: 'format' is not '" + std::string(kMachineConfigFormat) + "'");
   }
   const int version = config.at("format_version").get<int>();
-  if (version != kMachineConfigVersion) {
+  if (version != kMachineConfigVersion && version != kMachineConfigOnlineVersion) {
     throw ExportRefused("machine.json: format_version " + std::to_string(version) + " is not supported (this pkmx reads " +
-                        std::to_string(kMachineConfigVersion) + ")");
+                        std::to_string(kMachineConfigVersion) + " and " + std::to_string(kMachineConfigOnlineVersion) + ")");
+  }
+  const bool online = version == kMachineConfigOnlineVersion;
+  std::optional<AxisPathDefinition> axis_paths;
+  if (online) {
+    if (config.value("strategy", "") != "online") throw ExportRefused("machine.json: format_version 2 without strategy \"online\"");
+    const Json& a = config.at("axis_paths");
+    AxisPathDefinition d;
+    d.degree = a.at("degree").get<int>();
+    d.knots = a.at("knots").get<int>();
+    d.duration = a.at("duration").get<double>();
+    d.knot_vector = a.at("knot_vector").get<std::vector<double>>();
+    if (a.at("control").size() != 3) throw ExportRefused("machine.json: axis_paths.control: expected 3 axes");
+    for (std::size_t i = 0; i < 3; ++i) d.control[i] = a.at("control").at(i).get<std::vector<double>>();
+    for (const Json& i : a.at("active")) d.active.push_back(i.get<int>() - 1);
+    d.carriage_mass = *opt3(a.at("carriage_mass"));
+    (void)d.polygon(0);  // throws std::invalid_argument for an inconsistent definition
+    const std::vector<double> knots = AxisPathDefinition::clamped_knots(d.knots, d.duration, d.degree);
+    for (std::size_t j = 0; j < knots.size(); ++j) {
+      if (!(std::abs(d.knot_vector.at(j) - knots[j]) <= 1e-12 * std::max(1.0, d.duration))) {
+        throw ExportRefused("machine.json: axis_paths.knot_vector is not the clamped uniform knot vector of its knots");
+      }
+    }
+    axis_paths = d;
   }
   CheckReport report;
   // Every listed file: present and unchanged.
@@ -81,6 +104,14 @@ CheckReport check(const fs::path& dir, const Json& config) {
   if (!has_csv && ros2.is_null()) throw ExportRefused("machine.json: the export holds neither trajectory.csv nor ros2/");
 
   const Design design = exporter::design_from_json(config.at("design"));
+  if (axis_paths) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (design.legs[i].carriage_mass != axis_paths->carriage_mass[i]) {
+        throw ExportRefused("machine.json: axis_paths.carriage_mass differs from design.legs[" + std::to_string(i) +
+                            "].carriage_mass");
+      }
+    }
+  }
   const int code = config.at("working_mode").at("code").get<int>();
   if (code < 0 || code > 7) throw ExportRefused("machine.json: working_mode.code " + std::to_string(code) + " is not 0..7");
   const WorkingMode mode{static_cast<std::uint8_t>(code)};
@@ -97,6 +128,10 @@ CheckReport check(const fs::path& dir, const Json& config) {
   JointTrajectory joints;
   if (has_csv) {
     joints = exporter::read_joint_csv(member(dir, "trajectory.csv"));
+    if (joints.online() != online) {
+      throw ExportRefused(std::string("trajectory.csv: ") + (online ? "an online export needs the axis columns s1..force3"
+                                                                    : "axis columns in an offline export"));
+    }
     if (joints.size() != samples) {
       throw ExportRefused("trajectory.csv: " + std::to_string(joints.size()) + " samples, machine.json says " +
                           std::to_string(samples) + " (truncated?)");
@@ -110,9 +145,19 @@ CheckReport check(const fs::path& dir, const Json& config) {
     const fs::path motion_file = member(dir, ros2.at("motion_goal").at("file").get<std::string>());
     const exporter::Goal motion = exporter::read_goal_yaml(motion_file);
     const auto motors = names3(ros2.at("motor_joints"));
-    if (motion.joint_names != std::vector<std::string>(motors.begin(), motors.end())) {
-      throw ExportRefused(motion_file.string() + ": joint_names differ from machine.json ros2.motor_joints");
+    std::vector<std::string> expected_names(motors.begin(), motors.end());
+    if (online) {
+      const auto axis_names = names3(ros2.at("axis_joints"));
+      expected_names.insert(expected_names.begin(), axis_names.begin(), axis_names.end());
+      if (ros2.at("motion_joints").get<std::vector<std::string>>() != expected_names) {
+        throw ExportRefused("machine.json: ros2.motion_joints is not axis_joints then motor_joints");
+      }
     }
+    if (motion.joint_names != expected_names) {
+      throw ExportRefused(motion_file.string() + ": joint_names differ from machine.json ros2." +
+                          (online ? "motion_joints" : "motor_joints"));
+    }
+    const std::size_t width = online ? 6 : 3, m0 = online ? 3 : 0;
     if (motion.points.size() != samples) {
       throw ExportRefused(motion_file.string() + ": " + std::to_string(motion.points.size()) +
                           " points, machine.json says " + std::to_string(samples));
@@ -120,8 +165,10 @@ CheckReport check(const fs::path& dir, const Json& config) {
     JointTrajectory from_goal;
     for (std::size_t k = 0; k < samples; ++k) {
       const exporter::GoalPoint& p = motion.points[k];
-      if (p.positions.size() != 3 || p.velocities.size() != 3 || p.accelerations.size() != 3 || p.effort.size() != 3) {
-        throw ExportRefused(motion_file.string() + ": point " + std::to_string(k) + " does not hold 3 values per field");
+      if (p.positions.size() != width || p.velocities.size() != width || p.accelerations.size() != width ||
+          p.effort.size() != width) {
+        throw ExportRefused(motion_file.string() + ": point " + std::to_string(k) + " does not hold " +
+                            std::to_string(width) + " values per field");
       }
       const double t = static_cast<double>(p.time_from_start.sec) + 1e-9 * static_cast<double>(p.time_from_start.nanosec);
       if (!(std::abs(t - path.t[k]) <= 0.5e-9 + 1e-12 * std::abs(path.t[k]))) {
@@ -129,15 +176,24 @@ CheckReport check(const fs::path& dir, const Json& config) {
                             " s, the platform path at " + num(path.t[k]) + " s");
       }
       from_goal.t.push_back(path.t[k]);
-      from_goal.theta.emplace_back(p.positions[0], p.positions[1], p.positions[2]);
-      from_goal.theta_dot.emplace_back(p.velocities[0], p.velocities[1], p.velocities[2]);
-      from_goal.theta_ddot.emplace_back(p.accelerations[0], p.accelerations[1], p.accelerations[2]);
-      from_goal.tau.emplace_back(p.effort[0], p.effort[1], p.effort[2]);
+      auto three = [](const std::vector<double>& v, std::size_t first) { return Vec3(v[first], v[first + 1], v[first + 2]); };
+      from_goal.theta.push_back(three(p.positions, m0));
+      from_goal.theta_dot.push_back(three(p.velocities, m0));
+      from_goal.theta_ddot.push_back(three(p.accelerations, m0));
+      from_goal.tau.push_back(three(p.effort, m0));
+      if (online) {
+        from_goal.s.push_back(three(p.positions, 0));
+        from_goal.s_dot.push_back(three(p.velocities, 0));
+        from_goal.s_ddot.push_back(three(p.accelerations, 0));
+        from_goal.force.push_back(three(p.effort, 0));
+      }
     }
     if (has_csv) {
       for (std::size_t k = 0; k < samples; ++k) {
         if (from_goal.theta[k] != joints.theta[k] || from_goal.theta_dot[k] != joints.theta_dot[k] ||
-            from_goal.theta_ddot[k] != joints.theta_ddot[k] || from_goal.tau[k] != joints.tau[k]) {
+            from_goal.theta_ddot[k] != joints.theta_ddot[k] || from_goal.tau[k] != joints.tau[k] ||
+            (online && (from_goal.s[k] != joints.s[k] || from_goal.s_dot[k] != joints.s_dot[k] ||
+                        from_goal.s_ddot[k] != joints.s_ddot[k] || from_goal.force[k] != joints.force[k]))) {
           throw ExportRefused(motion_file.string() + ": point " + std::to_string(k) + " differs from trajectory.csv");
         }
       }
@@ -166,12 +222,20 @@ CheckReport check(const fs::path& dir, const Json& config) {
     }
   }
 
+  if (online) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (joints.s.front()(static_cast<int>(i)) != design.legs[i].offset) {
+        throw ExportRefused("machine.json: design.legs[" + std::to_string(i) + "].offset differs from the axis path's s(0)");
+      }
+    }
+  }
   report.samples = samples;
-  report.verification = verify_joint_trajectory(design, mode, path, joints);
+  report.online = online;
+  report.verification = verify_joint_trajectory(design, mode, path, joints, {}, axis_paths ? &*axis_paths : nullptr);
   if (report.verification.assembly_sign != config.at("assembly_mode").at("det_Jp_sign").get<int>()) {
     throw ExportRefused("machine.json: assembly_mode.det_Jp_sign differs from the exported motion's");
   }
-  const PathMeasures measures = path_measures(design, path, mode);
+  const PathMeasures measures = path_measures(design, path, mode, &joints);
 
   const Json& l = config.at("limits");
   ResolvedLimits limits;
@@ -182,6 +246,11 @@ CheckReport check(const fs::path& dir, const Json& config) {
   limits.min_type2_margin = l.at("min_type2_margin").get<double>();
   limits.stroke = *opt3(l.at("stroke"));
   limits.axis_speed = l.at("axis_speed").get<double>();
+  if (online) {
+    limits.axis_max_speed = opt3(l.at("axis_max_speed"));
+    limits.axis_max_acceleration = opt3(l.at("axis_max_acceleration"));
+    limits.axis_max_force = opt3(l.at("axis_max_force"));
+  }
   check_limits(design, joints, measures, limits);
 
   report.expected = expected_metrics(joints, measures);
@@ -195,6 +264,17 @@ CheckReport check(const fs::path& dir, const Json& config) {
     expect_close("peak_speed", e.at("peak_speed").at(i).get<double>(), x.peak_speed[i], 1e-12 * (1 + x.peak_speed[i]));
     expect_close("peak_acceleration", e.at("peak_acceleration").at(i).get<double>(), x.peak_acceleration[i],
                  1e-12 * (1 + x.peak_acceleration[i]));
+  }
+  if (online) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      expect_close("peak_axis_speed", e.at("peak_axis_speed").at(i).get<double>(), x.peak_axis_speed[i],
+                   1e-12 * (1 + x.peak_axis_speed[i]));
+      expect_close("peak_axis_acceleration", e.at("peak_axis_acceleration").at(i).get<double>(),
+                   x.peak_axis_acceleration[i], 1e-12 * (1 + x.peak_axis_acceleration[i]));
+      expect_close("peak_force", e.at("peak_force").at(i).get<double>(), x.peak_force[i], 1e-12 * (1 + x.peak_force[i]));
+      expect_close("min_s", e.at("min_s").at(i).get<double>(), x.min_s[i], 1e-15);
+      expect_close("max_s", e.at("max_s").at(i).get<double>(), x.max_s[i], 1e-15);
+    }
   }
   // Margins are recomputed from the path's poses: equal to the exporter's to rounding.
   expect_close("min_type1_margin", e.at("min_type1_margin").get<double>(), x.min_type1_margin, 1e-12);

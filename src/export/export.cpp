@@ -16,6 +16,8 @@
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
 #include "optimise/design_problem.hpp"
+#include "engine/online.hpp"
+#include "storage/online_read.hpp"
 #include "storage/optimise_output.hpp"
 #include "storage/results.hpp"
 
@@ -334,6 +336,142 @@ ChosenDesign choose_optimised(const ExportRequest& req, const Job& job) {
   return c;
 }
 
+// An online study's optimum: what the file stores and its axis paths.
+struct ChosenOnline {
+  StoredOnlineStudy stored;
+  AxisPathDefinition axes;
+};
+
+// The keys of an online export (format_version 2) beside the offline ones.
+void add_online_keys(Json& config, const ChosenOnline& online, const JointTrajectory& joints, const ResolvedLimits& limits,
+                     const ExpectedMetrics& expected, const Verification& v, const VerifyTolerances& tol) {
+  const AxisPathDefinition& a = online.axes;
+  Json active = Json::array();
+  for (const int i : a.active) active.push_back(i + 1);
+  Json control = Json::array();
+  for (const auto& c : a.control) control.push_back(c);
+  config["strategy"] = "online";
+  config["axis_paths"] = {
+      {"kind", "clamped B-spline"},
+      {"degree", a.degree},
+      {"knots", a.knots},
+      {"duration", a.duration},
+      {"knot_vector", a.knot_vector},
+      {"control", control},
+      {"control_polygon", "per axis (v0, v0, v0, v1, ..., v(k-2), v(k-1), v(k-1), v(k-1)): at rest at both ends"},
+      {"active", active},
+      {"carriage_mass", arr3(a.carriage_mass)},
+      {"start", vec3(joints.s.front())},
+      {"end", vec3(joints.s.back())},
+  };
+  Json& l = config["limits"];
+  l["axis_max_speed"] = opt3(limits.axis_max_speed);
+  l["axis_max_acceleration"] = opt3(limits.axis_max_acceleration);
+  l["axis_max_force"] = opt3(limits.axis_max_force);
+  Json& e = config["expected"];
+  e["peak_axis_speed"] = arr3(expected.peak_axis_speed);
+  e["peak_axis_acceleration"] = arr3(expected.peak_axis_acceleration);
+  e["peak_force"] = arr3(expected.peak_force);
+  e["min_s"] = arr3(expected.min_s);
+  e["max_s"] = arr3(expected.max_s);
+  const StoredOnlineStudy& o = online.stored;
+  config["results_online"] = {
+      {"offline_max_torque", o.offline_max_torque}, {"max_torque", o.max_torque},
+      {"peak_force", o.peak_force},                 {"peak_axis_speed", o.peak_axis_speed},
+      {"peak_axis_acceleration", o.peak_axis_acceleration}, {"evaluations", o.evaluations},
+  };
+  Json& ver = config["verification"];
+  ver["id_max_force_error"] = v.force_error;
+  ver["id_max_force_error_relative"] = v.force_error_relative;
+  ver["axis_path_max_error_relative"] = v.axis_path_error;
+  ver["axis_continuity_max_ratio"] = v.axis_continuity_ratio;
+  ver["tolerances"]["axis_relative"] = tol.axis_relative;
+}
+
+// The online optimum of an online study: its stored group read by the layout's names, checked
+// against the job and the offline optimum it started from, as an axis-path definition.
+ChosenOnline choose_online(const ExportRequest& req, const StudySpec& spec, const ChosenDesign& c) {
+  std::optional<StoredOnlineStudy> stored;
+  try {
+    stored = read_online_study(req.results, req.study);
+  } catch (const h5::Error& e) {
+    throw ExportInputError(req.results.string() + ": online study '" + req.study + "': " + e.what());
+  }
+  if (!stored) {
+    throw ExportRefused("unknown design: online study '" + req.study + "' has no group /studies/" + req.study +
+                        "/online in " + req.results.string());
+  }
+  const StoredOnlineStudy& o = *stored;
+  if (!o.has_optimum) {
+    throw ExportRefused("infeasible design: online study '" + req.study + "' has no online optimum (" +
+                        (o.start_reason.empty() ? std::to_string(o.feasible_count) + " feasible of " +
+                                                      std::to_string(o.evaluations) + " evaluations"
+                                                : o.start_reason) + ")");
+  }
+  const std::string name = "'" + req.study + "':online optimum";
+  auto mismatch = [&](const std::string& what) {
+    throw ExportRefused("unknown design: " + name + " of the results file does not match its own job (" + what + ")");
+  };
+  const double T = c.native.duration();
+  if (o.degree != kAxisPathDegree) mismatch("degree " + std::to_string(o.degree) + ", expected 5");
+  if (!spec.online || o.knots != spec.online->knots) mismatch("knots " + std::to_string(o.knots));
+  if (!(std::abs(o.duration - T) <= 1e-12 * std::max(1.0, T))) mismatch("duration " + num(o.duration) + " s, the trajectory's " + num(T) + " s");
+  if (o.active != spec.active) mismatch("active axes");
+  if (o.mode != c.mode.bits) mismatch("working mode " + std::to_string(o.mode) + ", the offline optimum's " + std::to_string(c.mode.bits));
+  const std::vector<double> knots = AxisPathDefinition::clamped_knots(o.knots, o.duration);
+  if (o.knot_vector.size() != knots.size()) mismatch("knot vector of " + std::to_string(o.knot_vector.size()) + " entries");
+  for (std::size_t j = 0; j < knots.size(); ++j)
+    if (!(std::abs(o.knot_vector[j] - knots[j]) <= 1e-12 * std::max(1.0, T))) mismatch("knot vector entry " + std::to_string(j));
+  ChosenOnline out{o, {}};
+  AxisPathDefinition& a = out.axes;
+  a.degree = o.degree;
+  a.knots = o.knots;
+  a.duration = o.duration;
+  a.knot_vector = o.knot_vector;
+  a.active = o.active;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const Leg& leg = c.design.legs[i];
+    a.control[i] = o.control[i];
+    a.carriage_mass[i] = leg.carriage_mass;
+    if (o.carriage_mass[i] != leg.carriage_mass) mismatch("carriage mass of axis " + std::to_string(i + 1));
+    for (const double v : a.control[i])
+      if (!std::isfinite(v)) mismatch("a control value of axis " + std::to_string(i + 1) + " is not finite");
+    const bool active = std::find(o.active.begin(), o.active.end(), static_cast<int>(i)) != o.active.end();
+    if (!active) {
+      for (const double v : a.control[i])
+        if (v != leg.offset) mismatch("inactive axis " + std::to_string(i + 1) + " does not stay at its offset");
+    }
+    if (o.offsets[i] != a.control[i].front()) mismatch("optimum/design/offsets differ from the paths' start");
+  }
+  return out;
+}
+
+// The online optimum's stored peaks must be what this build computes along the trajectory the
+// study was run on.
+void check_online_metrics(const ChosenOnline& online, const ChosenDesign& c, const StudySpec& spec) {
+  const StoredOnlineStudy& o = online.stored;
+  const AxisPathBasis basis(online.axes.knots, online.axes.duration);
+  const AxisPathTable table(basis, c.native.t);
+  AxisPaths paths;
+  paths.table = &table;
+  for (std::size_t i = 0; i < 3; ++i) paths.values[i] = online.axes.control[i];
+  AxisLimits limits;
+  limits.max_speed = spec.online->max_axis_speed;
+  limits.max_acceleration = spec.online->max_axis_acceleration;
+  limits.max_force = spec.online->max_axis_force.value_or(HUGE_VAL);
+  const OnlineMetrics m = evaluate_online(c.design, c.native, c.mode, paths, spec.limits, limits);
+  auto close = [](double a, double b, double scale) { return std::abs(a - b) <= 1e-9 * std::max(scale, std::abs(b)); };
+  if (!m.feasible() || !close(m.design.peak_torque, o.max_torque, 1.0) || !close(m.peak_force, o.peak_force, 1.0) ||
+      !close(m.peak_axis_speed, o.peak_axis_speed, 1.0) || !close(m.peak_axis_acceleration, o.peak_axis_acceleration, 1.0)) {
+    throw ExportRefused("unknown design: recomputing '" + spec.name + "':online optimum gives status " +
+                        to_string(m.design.status) + "/" + to_string(m.axis_status) + ", peak torque " +
+                        num(m.design.peak_torque) + " N m, peak force " + num(m.peak_force) + " N, peak axis speed " +
+                        num(m.peak_axis_speed) + " m/s, acceleration " + num(m.peak_axis_acceleration) +
+                        " m/s^2; the file stores " + num(o.max_torque) + " N m, " + num(o.peak_force) + " N, " +
+                        num(o.peak_axis_speed) + " m/s, " + num(o.peak_axis_acceleration) + " m/s^2");
+  }
+}
+
 }  // namespace
 
 ExportReport export_design(const ExportRequest& req) {
@@ -393,6 +531,16 @@ ExportReport export_design(const ExportRequest& req) {
                         num(stored.min_type2_margin) + " (written by pkmx " + results_version + ")");
   }
 
+  // ---- an online study's optimum: the axes move along its paths ----------------------------
+  // --best of an online study exports the online optimum; --index STUDY:I a row of its offline
+  // trace as for any optimise study.
+  std::optional<ChosenOnline> online;
+  if (optimise_output && spec.strategy == StudyStrategy::online && !req.index) {
+    online = choose_online(req, spec, chosen);
+    check_online_metrics(*online, chosen, spec);
+  }
+  const AxisPathDefinition* axis_paths = online ? &online->axes : nullptr;
+
   // ---- the emitted trajectory -------------------------------------------------------------
   SampledTrajectory path = native;
   if (req.rate) {
@@ -405,11 +553,19 @@ ExportReport export_design(const ExportRequest& req) {
     path = resampled.sample();
   }
   PathMeasures measures;
-  const JointTrajectory joints = joint_trajectory(design, path, mode, &measures);
-  const ResolvedLimits limits = resolve_limits(job_limits, req.limits, spec.limits, design);
+  const JointTrajectory joints =
+      axis_paths ? joint_trajectory(design, path, mode, *axis_paths, &measures) : joint_trajectory(design, path, mode, &measures);
+  const ResolvedLimits limits =
+      resolve_limits(job_limits, req.limits, spec.limits, design, online ? &*spec.online : nullptr);
   check_limits(design, joints, measures, limits);
-  const Verification verification = verify_joint_trajectory(design, mode, path, joints);
+  const VerifyTolerances tol;
+  const Verification verification = verify_joint_trajectory(design, mode, path, joints, tol, axis_paths);
   const ExpectedMetrics expected = expected_metrics(joints, measures);
+  // The machine at t = 0: an online design's axes start at s(0).
+  Design start_design = design;
+  if (online) {
+    for (std::size_t i = 0; i < 3; ++i) start_design.legs[i].offset = joints.s.front()(static_cast<int>(i));
+  }
 
   ExportReport report;
   report.dir = out_dir;
@@ -419,9 +575,15 @@ ExportReport export_design(const ExportRequest& req) {
   report.verification = verification;
   report.expected = expected;
   report.limits = limits;
+  report.online = online.has_value();
   for (const auto& [name, source] : limits.sources) {
     if (source != "not given") continue;
-    const char* flag = name == "max_torque" ? "--max-torque" : name == "max_speed" ? "--max-speed" : "--max-accel";
+    const char* flag = name == "max_torque"              ? "--max-torque"
+                       : name == "max_speed"             ? "--max-speed"
+                       : name == "max_acceleration"      ? "--max-accel"
+                       : name == "axis_max_speed"        ? "--axis-max-speed"
+                       : name == "axis_max_acceleration" ? "--axis-max-accel"
+                                                         : "--axis-max-force";
     report.warnings.push_back(name + " not given (" + flag + " or [machine]." + name + "): not checked");
   }
 
@@ -442,7 +604,7 @@ ExportReport export_design(const ExportRequest& req) {
   std::array<double, 3> offsets{};
   double axes_duration = 0.1;
   for (std::size_t i = 0; i < 3; ++i) {
-    offsets[i] = design.legs[i].offset;
+    offsets[i] = start_design.legs[i].offset;
     // Worst case: the axis starts at the far end of its travel.
     axes_duration = std::max(axes_duration, (std::abs(offsets[i]) + 0.5 * limits.stroke[i]) / limits.axis_speed);
   }
@@ -454,14 +616,22 @@ ExportReport export_design(const ExportRequest& req) {
                                req.results.filename().string() + " (see docs/machine-config.md)";
     const std::string motion_hash = emit(
         "ros2/motion_goal.yaml", "ros2_motion_goal",
-        exporter::motion_goal_yaml(joints, limits.motor_joints,
-                                   "control_msgs/action/FollowJointTrajectory goal: the rotary motors along the motion.\n" +
-                                       source + "\nSend it after ros2/axes_goal.yaml, with the motors at the first point."));
+        online ? exporter::online_motion_goal_yaml(
+                     joints, limits.axis_joints, limits.motor_joints,
+                     "control_msgs/action/FollowJointTrajectory goal: the linear axes (m, N) and the rotary motors "
+                     "(rad, N m) along the motion.\n" + source +
+                         "\nSend it after ros2/axes_goal.yaml, with the axes and motors at the first point.")
+               : exporter::motion_goal_yaml(joints, limits.motor_joints,
+                                            "control_msgs/action/FollowJointTrajectory goal: the rotary motors along the motion.\n" +
+                                                source + "\nSend it after ros2/axes_goal.yaml, with the motors at the first point."));
     const std::string axes_hash = emit(
         "ros2/axes_goal.yaml", "ros2_axes_goal",
         exporter::axes_goal_yaml(offsets, limits.axis_joints, axes_duration,
-                                 "control_msgs/action/FollowJointTrajectory goal: the linear axes to their offsets "
-                                 "(m, 0 = rail centre).\n" + source));
+                                 std::string(online ? "control_msgs/action/FollowJointTrajectory goal: the linear axes to "
+                                                      "their start positions s(0) "
+                                                    : "control_msgs/action/FollowJointTrajectory goal: the linear axes to "
+                                                      "their offsets ") +
+                                     "(m, 0 = rail centre).\n" + source));
     ros2_json = {
         {"action", "control_msgs/action/FollowJointTrajectory"},
         {"motor_joints", names3(limits.motor_joints)},
@@ -469,11 +639,15 @@ ExportReport export_design(const ExportRequest& req) {
         {"axes_goal", {{"file", "ros2/axes_goal.yaml"}, {"sha256", axes_hash}, {"duration", axes_duration}}},
         {"motion_goal", {{"file", "ros2/motion_goal.yaml"}, {"sha256", motion_hash}}},
     };
+    if (online) {
+      ros2_json["motion_joints"] = Json::array({limits.axis_joints[0], limits.axis_joints[1], limits.axis_joints[2],
+                                                limits.motor_joints[0], limits.motor_joints[1], limits.motor_joints[2]});
+    }
   }
 
   Json axes = Json::array();
   for (std::size_t i = 0; i < 3; ++i) {
-    const Leg& leg = design.legs[i];
+    const Leg& leg = start_design.legs[i];
     axes.push_back({
         {"joint", limits.axis_joints[i]},
         {"offset", leg.offset},
@@ -484,10 +658,9 @@ ExportReport export_design(const ExportRequest& req) {
   }
   Json sources = Json::object();
   for (const auto& [name, source] : limits.sources) sources[name] = source;
-  const VerifyTolerances tol;
-  const Json config = {
+  Json config = {
       {"format", kMachineConfigFormat},
-      {"format_version", kMachineConfigVersion},
+      {"format_version", online ? kMachineConfigOnlineVersion : kMachineConfigVersion},
       {"pkmx_version", kVersion},
       {"units", "SI: m, rad, s, kg, N m; angles from the x axis, counter-clockwise; margins unit-free in [0, 1]"},
       {"source",
@@ -498,8 +671,10 @@ ExportReport export_design(const ExportRequest& req) {
         {"study", req.study},
         {"index", index},
         {"selection", req.index ? "index" : "best"}}},
-      {"design", exporter::design_json(design, std::isnan(point.platform_radius) ? job.platform.radius.value_or(NAN)
-                                                                                : point.platform_radius)},
+      {"design", exporter::design_json(start_design,
+                                       std::isnan(point.platform_radius) ? job.platform.radius.value_or(NAN)
+                                                                         : point.platform_radius,
+                                       online.has_value())},
       {"working_mode", {{"code", mode.bits}, {"name", mode.to_string()}}},
       {"assembly_mode",
        {{"det_Jp_sign", verification.assembly_sign},
@@ -557,6 +732,7 @@ ExportReport export_design(const ExportRequest& req) {
           {"torque_relative", tol.torque_relative}}}}},
       {"files", files},
   };
+  if (online) add_online_keys(config, *online, joints, limits, expected, verification, tol);
   exporter::write_file(dir / "machine.json", config.dump(2) + "\n");
   try {
     (void)check_export(dir);

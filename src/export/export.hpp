@@ -33,7 +33,11 @@ namespace pkmx {
 inline constexpr int kExitRefused = 3;
 
 inline constexpr const char* kMachineConfigFormat = "pkmx-machine-config";
+/// format_version of an offline export (the axes stand still during the motion).
 inline constexpr int kMachineConfigVersion = 1;
+/// format_version of an online export: the linear axes move during the motion (axis_paths,
+/// six-joint motion goal, 25-column trajectory.csv). A version-1 reader must refuse it.
+inline constexpr int kMachineConfigOnlineVersion = 2;
 
 /// The export would be unsafe, or could not be verified: nothing was written (exit code 3).
 /// what() names the violated limit or check, the sample time and the value.
@@ -64,7 +68,38 @@ struct JointTrajectory {
   std::vector<Vec3> theta_dot;     ///< rad/s
   std::vector<Vec3> theta_ddot;    ///< rad/s^2
   std::vector<Vec3> tau;           ///< N m, the torque each motor applies to its crank
+  /// Online exports only (empty otherwise): the linear axes along the motion, s_i along +u_i
+  /// from the rail centre A0_i (m, m/s, m/s^2), and F_i, the force each linear motor applies to
+  /// its carriage (N, positive along +u_i).
+  std::vector<Vec3> s, s_dot, s_ddot, force;
   std::size_t size() const { return t.size(); }
+  bool online() const { return !s.empty(); }
+};
+
+/// The axis paths of an online design (core/axis_path.hpp): per axis a clamped B-spline of
+/// `degree` over [0, duration] with `knots` free control values; the full control polygon
+/// repeats the first and the last value three times. An inactive axis has constant values
+/// (its offset).
+struct AxisPathDefinition {
+  int degree = 5;
+  int knots = 0;
+  double duration = 0.0;                          ///< s
+  std::vector<double> knot_vector;                ///< s, clamped, knots + degree - 1 + degree + 1 entries
+  std::array<std::vector<double>, 3> control;     ///< m, the free values v_0 .. v_{k-1} per axis
+  std::vector<int> active;                        ///< 0-based axes that move
+  std::array<double, 3> carriage_mass{};          ///< kg
+
+  /// The clamped knot vector of core/axis_path.hpp for knots values over [0, duration].
+  static std::vector<double> clamped_knots(int knots, double duration, int degree = 5);
+  /// The full control polygon of axis i (knots + 4 points).
+  std::vector<double> polygon(std::size_t axis) const;
+  /// s, sdot, sddot of axis i at t by de Boor's recursion on the polygon and its derivative
+  /// polygons (independent of AxisPathBasis' weight tables). Throws std::invalid_argument for
+  /// an inconsistent definition.
+  std::array<double, 3> state(std::size_t axis, double t) const;
+  /// A bound on |d^3 s_i/dt^3| over [0, T]: the largest |control point| of the third-derivative
+  /// spline (convex hull), m/s^3.
+  double jerk_bound(std::size_t axis) const;
 };
 
 /// Singularity measures along the path, per sample (see Jacobians).
@@ -81,8 +116,16 @@ double unwrap_near(double angle, double reference);
 JointTrajectory joint_trajectory(const Design& design, const SampledTrajectory& path, WorkingMode mode,
                                  PathMeasures* measures = nullptr);
 
+/// The same with the linear axes following `axes` (online): per sample the bases move to s(t),
+/// IK, rates and inverse dynamics include the moving-base terms, and the result carries s,
+/// sdot, sddot and the linear-motor forces F.
+JointTrajectory joint_trajectory(const Design& design, const SampledTrajectory& path, WorkingMode mode,
+                                 const AxisPathDefinition& axes, PathMeasures* measures = nullptr);
+
 /// Singularity measures at the path's poses in `mode` (every pose must be reachable).
-PathMeasures path_measures(const Design& design, const SampledTrajectory& path, WorkingMode mode);
+/// With joints.online(), at the moved bases of each sample.
+PathMeasures path_measures(const Design& design, const SampledTrajectory& path, WorkingMode mode,
+                           const JointTrajectory* joints = nullptr);
 
 /// Tolerances of verify_joint_trajectory.
 struct VerifyTolerances {
@@ -94,6 +137,9 @@ struct VerifyTolerances {
   /// Torques from the Lagrangian route on the rebuilt motion vs the emitted ones, relative to
   /// max(1 N m, the emitted peak |tau|).
   double torque_relative = 1e-8;
+  /// Online: s, sdot, sddot of the emitted columns vs an independent evaluation of the axis
+  /// paths, relative to max(1, peak) of each (m, m/s, m/s^2); linear-motor forces as torques.
+  double axis_relative = 1e-9;
 };
 
 /// What verify_joint_trajectory measured (maxima over the samples).
@@ -107,6 +153,11 @@ struct Verification {
   /// Largest continuity residual as a fraction of its allowance (<= 1 passes), see the .cpp.
   double continuity_ratio = 0.0;
   int assembly_sign = 0;              ///< sign of det J_p, the same at every sample
+  // Online exports only (0 otherwise).
+  double force_error = 0.0;           ///< N: |F_Lagrange - F_emitted|
+  double force_error_relative = 0.0;  ///< force_error / max(1 N, peak |F|)
+  double axis_path_error = 0.0;       ///< relative: emitted s, sdot, sddot vs the path definition
+  double axis_continuity_ratio = 0.0; ///< largest continuity residual of s, sdot, sddot / allowance
 };
 
 /// Checks the emitted joint trajectory against the platform path it was made for, with only the
@@ -115,8 +166,14 @@ struct Verification {
 /// acceleration; the Lagrangian inverse dynamics of that motion (an independent route)
 /// reproduces the emitted torques; theta is continuous (no 2 pi slip, no branch jump); det J_p
 /// keeps its sign (one assembly mode). Throws ExportRefused naming the check, time and value.
+/// Online (joints.online()): FK at each sample's moved bases; the rates are rebuilt with the
+/// axes' rates; the Lagrangian route with (theta, s) actuated reproduces tau and F; s, sdot,
+/// sddot equal `axes` evaluated independently and are continuous (s by the corrected
+/// trapezoid, sdot by the trapezoid of sddot, sddot by the path's jerk bound). `axes` is
+/// required when joints.online().
 Verification verify_joint_trajectory(const Design& design, WorkingMode mode, const SampledTrajectory& path,
-                                     const JointTrajectory& joints, const VerifyTolerances& tol = {});
+                                     const JointTrajectory& joints, const VerifyTolerances& tol = {},
+                                     const AxisPathDefinition* axes = nullptr);
 
 /// The limits an export is checked against, resolved: command line over the job's [machine]
 /// over defaults. An empty optional is a limit that was not given and is not checked.
@@ -130,6 +187,8 @@ struct ResolvedLimits {
   double axis_speed = 0.05;        ///< m/s
   std::array<std::string, 3> motor_joints{"motor_1", "motor_2", "motor_3"};
   std::array<std::string, 3> axis_joints{"axis_1", "axis_2", "axis_3"};
+  /// Online exports: the linear motors' limits along the motion (m/s, m/s^2, N per axis).
+  std::optional<std::array<double, 3>> axis_max_speed, axis_max_acceleration, axis_max_force;
   /// Per limit, where its value came from: "command line", "job", "study limits", "design",
   /// "default" or "not given". Keys: max_torque, max_speed, max_acceleration, min_type1_margin,
   /// min_type2_margin, stroke, axis_speed.
@@ -139,8 +198,10 @@ struct ResolvedLimits {
 /// Default speed of the linear-axis positioning goal, m/s.
 inline constexpr double kDefaultAxisSpeed = 0.05;
 
+/// `online`: the online study's [study.online] (fallback for the axis limits, source "study
+/// online"); nullptr for offline exports, which record no axis limits.
 ResolvedLimits resolve_limits(const std::optional<MachineLimits>& job, const MachineLimits& command_line,
-                              const StudyLimits& study, const Design& design);
+                              const StudyLimits& study, const Design& design, const OnlineSpec* online = nullptr);
 
 /// What the motors will see along the emitted trajectory.
 struct ExpectedMetrics {
@@ -151,13 +212,19 @@ struct ExpectedMetrics {
   std::array<double, 3> peak_speed{};         ///< rad/s, max |thetadot_i|
   std::array<double, 3> peak_acceleration{};  ///< rad/s^2, max |thetaddot_i|
   double min_type1_margin = 1.0, min_type2_margin = 1.0;
+  // Online exports only.
+  std::array<double, 3> peak_axis_speed{};         ///< m/s
+  std::array<double, 3> peak_axis_acceleration{};  ///< m/s^2
+  std::array<double, 3> peak_force{};              ///< N
+  std::array<double, 3> min_s{}, max_s{};          ///< m
 };
 ExpectedMetrics expected_metrics(const JointTrajectory& joints, const PathMeasures& measures);
 
 /// Refuses (ExportRefused) when an axis offset lies outside its stroke, or when at some sample a
 /// margin is below its minimum or a torque, speed or acceleration above its limit; the message
 /// names the first violation in time (limit, motor or axis, sample time, value, limit value)
-/// and the peak of that quantity.
+/// and the peak of that quantity. Online (joints.online()): the stroke at every sample, and the
+/// linear motors' speed, acceleration and force limits (axis_max_*), after the rotary ones.
 void check_limits(const Design& design, const JointTrajectory& joints, const PathMeasures& measures,
                   const ResolvedLimits& limits);
 
@@ -181,6 +248,7 @@ struct ExportReport {
   ExpectedMetrics expected;
   ResolvedLimits limits;
   std::vector<std::string> warnings;  ///< e.g. limits that were not given and so not checked
+  bool online = false;                ///< the online optimum of an online study (moving axes)
 };
 
 /// Exports one design (see the file comment). Throws ExportRefused (nothing written),
@@ -192,6 +260,7 @@ struct CheckReport {
   Verification verification;
   ExpectedMetrics expected;
   std::vector<std::string> files;  ///< the data files whose SHA-256 matched
+  bool online = false;             ///< an online export (format_version 2)
 };
 
 /// Re-reads an export and re-runs the verification: every listed file's SHA-256, the CSV and

@@ -125,6 +125,15 @@ LinkInertia to_link(const Json& j) {
 }  // namespace
 
 std::string joint_csv(const JointTrajectory& j) {
+  if (j.online()) {
+    std::string out = std::string(kOnlineJointCsvHeader) + "\n";
+    out.reserve(j.size() * 25 * 24);
+    for (std::size_t k = 0; k < j.size(); ++k) {
+      append_row(out, {j.t[k]},
+                 {&j.theta[k], &j.theta_dot[k], &j.theta_ddot[k], &j.tau[k], &j.s[k], &j.s_dot[k], &j.s_ddot[k], &j.force[k]});
+    }
+    return out;
+  }
   std::string out = std::string(kJointCsvHeader) + "\n";
   out.reserve(j.size() * 13 * 24);
   for (std::size_t k = 0; k < j.size(); ++k) append_row(out, {j.t[k]}, {&j.theta[k], &j.theta_dot[k], &j.theta_ddot[k], &j.tau[k]});
@@ -139,15 +148,24 @@ std::string path_csv(const SampledTrajectory& p) {
 
 JointTrajectory read_joint_csv(const std::filesystem::path& file) {
   const std::vector<std::string> lines = lines_of(file);
-  if (lines.empty() || lines[0] != kJointCsvHeader) corrupt(file, 1, std::string("expected the header ") + kJointCsvHeader);
+  const bool online = !lines.empty() && lines[0] == kOnlineJointCsvHeader;
+  if (lines.empty() || (lines[0] != kJointCsvHeader && !online)) {
+    corrupt(file, 1, std::string("expected the header ") + kJointCsvHeader + " (or the online export's, with s1..force3)");
+  }
   JointTrajectory j;
   for (std::size_t l = 1; l < lines.size(); ++l) {
-    const std::vector<double> v = parse_numbers(lines[l], file, l + 1, 13);
+    const std::vector<double> v = parse_numbers(lines[l], file, l + 1, online ? 25 : 13);
     j.t.push_back(v[0]);
     j.theta.emplace_back(v[1], v[2], v[3]);
     j.theta_dot.emplace_back(v[4], v[5], v[6]);
     j.theta_ddot.emplace_back(v[7], v[8], v[9]);
     j.tau.emplace_back(v[10], v[11], v[12]);
+    if (online) {
+      j.s.emplace_back(v[13], v[14], v[15]);
+      j.s_dot.emplace_back(v[16], v[17], v[18]);
+      j.s_ddot.emplace_back(v[19], v[20], v[21]);
+      j.force.emplace_back(v[22], v[23], v[24]);
+    }
   }
   return j;
 }
@@ -187,6 +205,27 @@ std::string motion_goal_yaml(const JointTrajectory& j, const std::array<std::str
     out += "      velocities: " + yaml_list(j.theta_dot[k].data(), 3) + "\n";
     out += "      accelerations: " + yaml_list(j.theta_ddot[k].data(), 3) + "\n";
     out += "      effort: " + yaml_list(j.tau[k].data(), 3) + "\n";
+    out += "      time_from_start: {sec: " + std::to_string(d.sec) + ", nanosec: " + std::to_string(d.nanosec) + "}\n";
+  }
+  return out;
+}
+
+std::string online_motion_goal_yaml(const JointTrajectory& j, const std::array<std::string, 3>& axis_names,
+                                    const std::array<std::string, 3>& motor_names, const std::string& comment) {
+  std::string out = comment_lines(comment);
+  const std::vector<std::string> names{axis_names[0], axis_names[1], axis_names[2],
+                                       motor_names[0], motor_names[1], motor_names[2]};
+  out += "trajectory:\n  joint_names: " + Json(names).dump() + "\n  points:\n";
+  auto six = [](const Vec3& axis, const Vec3& motor) {
+    const double v[6] = {axis(0), axis(1), axis(2), motor(0), motor(1), motor(2)};
+    return yaml_list(v, 6);
+  };
+  for (std::size_t k = 0; k < j.size(); ++k) {
+    const RosDuration d = ros_duration(j.t[k]);
+    out += "    - positions: " + six(j.s[k], j.theta[k]) + "\n";
+    out += "      velocities: " + six(j.s_dot[k], j.theta_dot[k]) + "\n";
+    out += "      accelerations: " + six(j.s_ddot[k], j.theta_ddot[k]) + "\n";
+    out += "      effort: " + six(j.force[k], j.tau[k]) + "\n";
     out += "      time_from_start: {sec: " + std::to_string(d.sec) + ", nanosec: " + std::to_string(d.nanosec) + "}\n";
   }
   return out;
@@ -239,10 +278,10 @@ Goal read_goal_yaml(const std::filesystem::path& file) {
   return g;
 }
 
-Json design_json(const Design& d, double platform_radius) {
+Json design_json(const Design& d, double platform_radius, bool with_carriage) {
   Json legs = Json::array();
   for (const Leg& l : d.legs) {
-    legs.push_back({
+    Json& leg = legs.emplace_back(Json{
         {"base0", vec2(l.base0)},
         {"rail", vec2(l.rail)},
         {"offset", l.offset},
@@ -255,6 +294,7 @@ Json design_json(const Design& d, double platform_radius) {
         {"coupler", link(l.coupler)},
         {"rotor_inertia", l.rotor_inertia},
     });
+    if (with_carriage) leg["carriage_mass"] = l.carriage_mass;
   }
   return {
       {"legs", legs},
@@ -284,6 +324,7 @@ Design design_from_json(const Json& j) {
     leg.crank = to_link(l.at("crank"));
     leg.coupler = to_link(l.at("coupler"));
     leg.rotor_inertia = l.at("rotor_inertia").get<double>();
+    if (l.contains("carriage_mass")) leg.carriage_mass = l.at("carriage_mass").get<double>();
   }
   d.platform.mass = j.at("platform").at("mass").get<double>();
   d.platform.inertia = j.at("platform").at("inertia").get<double>();

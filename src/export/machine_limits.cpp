@@ -9,8 +9,9 @@
 namespace pkmx {
 namespace {
 
-constexpr std::string_view kKeys[] = {"max_torque", "max_speed", "max_acceleration", "min_margin",
-                                      "stroke",     "axis_speed", "motor_joints",   "axis_joints"};
+constexpr std::string_view kKeys[] = {"max_torque",     "max_speed",      "max_acceleration",      "min_margin",
+                                      "stroke",         "axis_speed",     "axis_max_speed",        "axis_max_acceleration",
+                                      "axis_max_force", "motor_joints",   "axis_joints"};
 
 std::string join_keys() {
   std::string out;
@@ -91,6 +92,9 @@ MachineLimits MachineLimits::overridden_by(const MachineLimits& over) const {
   if (over.min_margin) m.min_margin = over.min_margin;
   if (over.stroke) m.stroke = over.stroke;
   if (over.axis_speed) m.axis_speed = over.axis_speed;
+  if (over.axis_max_speed) m.axis_max_speed = over.axis_max_speed;
+  if (over.axis_max_acceleration) m.axis_max_acceleration = over.axis_max_acceleration;
+  if (over.axis_max_force) m.axis_max_force = over.axis_max_force;
   if (over.motor_joints) m.motor_joints = over.motor_joints;
   if (over.axis_joints) m.axis_joints = over.axis_joints;
   return m;
@@ -114,6 +118,12 @@ MachineLimits parse_machine_limits(const toml::table& machine, std::string_view 
   if (const auto* n = find("axis_speed")) {
     m.axis_speed = number(*n, join(path, "axis_speed"), "a positive number", 0.0, true, HUGE_VAL);
   }
+  auto positive = [&](const char* key, std::optional<std::array<double, 3>>& out) {
+    if (const auto* n = find(key)) out = per_unit(*n, join(path, key), "positive number", 0.0, true);
+  };
+  positive("axis_max_speed", m.axis_max_speed);
+  positive("axis_max_acceleration", m.axis_max_acceleration);
+  positive("axis_max_force", m.axis_max_force);
   if (const auto* n = find("motor_joints")) m.motor_joints = names(*n, join(path, "motor_joints"));
   if (const auto* n = find("axis_joints")) m.axis_joints = names(*n, join(path, "axis_joints"));
   return m;

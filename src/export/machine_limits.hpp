@@ -30,6 +30,12 @@ struct MachineLimits {
   std::optional<std::array<double, 3>> stroke;
   /// m/s, > 0: the speed the linear-axis positioning goal is timed for. Not given: 0.05 m/s.
   std::optional<double> axis_speed;
+  /// Limits of the linear motors along an online motion (the axes move during it), per axis,
+  /// > 0: |sdot_i| in m/s, |sddot_i| in m/s^2, |F_i| in N. Not given: the online study's own
+  /// [study.online] limits; unchecked for offline exports (the axes stand still).
+  std::optional<std::array<double, 3>> axis_max_speed;
+  std::optional<std::array<double, 3>> axis_max_acceleration;
+  std::optional<std::array<double, 3>> axis_max_force;
   std::optional<std::array<std::string, 3>> motor_joints;  ///< ROS 2 joint names of the motors
   std::optional<std::array<std::string, 3>> axis_joints;   ///< ROS 2 joint names of the linear axes
 

@@ -12,6 +12,7 @@
 #include <numbers>
 #include <random>
 
+#include "core/axis_path.hpp"
 #include "core/kinematics.hpp"
 #include "engine/explore.hpp"
 #include "engine/sweep.hpp"
@@ -190,6 +191,25 @@ TEST(ExportMachineLimits, RejectsBadValuesWithTheirKey) {
   }
 }
 
+TEST(ExportMachineLimits, AxisLimitsOfOnlineMotions) {
+  const toml::table t = toml::parse("axis_max_speed = 2\naxis_max_acceleration = [10.0, 20.0, 30.0]\naxis_max_force = 50.0\n");
+  const MachineLimits m = parse_machine_limits(t);
+  ASSERT_TRUE(m.axis_max_speed && m.axis_max_acceleration && m.axis_max_force);
+  EXPECT_EQ((*m.axis_max_speed)[2], 2.0);
+  EXPECT_EQ((*m.axis_max_acceleration)[1], 20.0);
+  EXPECT_EQ((*m.axis_max_force)[0], 50.0);
+  try {
+    (void)parse_machine_limits(toml::parse("axis_max_force = [1.0, -2.0, 3.0]\n"));
+    ADD_FAILURE() << "negative force accepted";
+  } catch (const MachineConfigError& e) {
+    EXPECT_EQ(e.key(), "machine.axis_max_force[1]");
+  }
+  MachineLimits cli;
+  cli.axis_max_speed = std::array<double, 3>{1.0, 1.0, 1.0};
+  EXPECT_EQ((*m.overridden_by(cli).axis_max_speed)[0], 1.0);
+  EXPECT_EQ((*m.overridden_by(cli).axis_max_force)[0], 50.0);
+}
+
 TEST(ExportMachineLimits, FromJobTextAndOverride) {
   EXPECT_FALSE(machine_limits_from_job_text("[design]\nx = 1\n", "job.toml"));
   const auto m = machine_limits_from_job_text("[design]\n[machine]\nmax_torque = 4\nmin_margin = 0.2\n", "job.toml");
@@ -355,6 +375,147 @@ TEST_F(ExportTrajectory, RefusesAnUnreachablePath) {
     EXPECT_NE(std::string(e.what()).find("out of reach"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("t = 0.15 s (sample 30)"), std::string::npos) << e.what();
   }
+}
+
+// ---- online: the axes move during the motion -------------------------------------------------
+
+AxisPathDefinition paths_for(const Design& d, int knots, double duration, double amplitude) {
+  AxisPathDefinition a;
+  a.knots = knots;
+  a.duration = duration;
+  a.knot_vector = AxisPathDefinition::clamped_knots(knots, duration);
+  a.active = {0, 1, 2};
+  for (std::size_t i = 0; i < 3; ++i) {
+    a.carriage_mass[i] = d.legs[i].carriage_mass;
+    for (int j = 0; j < knots; ++j) {
+      const double sign = i == 1 ? -1.0 : 1.0;
+      a.control[i].push_back(d.legs[i].offset + sign * amplitude * std::sin(kPi * j / (knots - 1)) + 0.01 * j * (i + 1.0));
+    }
+  }
+  return a;
+}
+
+TEST(ExportAxisPaths, DeBoorAgreesWithTheCoreBasisAndEndsAtRest) {
+  Design d;
+  const AxisPathDefinition a = paths_for(d, 7, 1.3, 0.2);
+  const AxisPathBasis basis(7, 1.3);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const double jerk = a.jerk_bound(i);
+    std::array<double, 3> last{};
+    for (int m = 0; m <= 1300; ++m) {
+      const double t = 1.3 * m / 1300.0;
+      const std::array<double, 3> x = a.state(i, t);
+      const AxisState y = basis.evaluate(a.control[i], t);
+      EXPECT_NEAR(x[0], y.s, 1e-14);
+      EXPECT_NEAR(x[1], y.s_dot, 1e-12);
+      EXPECT_NEAR(x[2], y.s_ddot, 1e-11);
+      if (m > 0) {
+        EXPECT_LE(std::abs(x[2] - last[2]), jerk * 0.001 * (1 + 1e-9));  // |d sddot/dt| <= the bound
+      }
+      last = x;
+    }
+    EXPECT_EQ(a.state(i, 0.0)[0], a.control[i].front());
+    EXPECT_NEAR(a.state(i, 1.3)[0], a.control[i].back(), 1e-15);
+    for (const double t : {0.0, 1.3}) {
+      EXPECT_NEAR(a.state(i, t)[1], 0.0, 1e-13);
+      EXPECT_NEAR(a.state(i, t)[2], 0.0, 1e-12);
+    }
+  }
+}
+
+struct ExportOnline : ExportTrajectory {
+  ExportOnline() {
+    design.legs[0].offset = 0.1;
+    for (Leg& leg : design.legs) leg.carriage_mass = 0.4;
+    design.gravity = Vec2(0.0, -9.81);  // gravity acts on the carriages too
+  }
+};
+
+TEST_F(ExportOnline, ConstantPathsGiveTheOfflineTrajectory) {
+  const JointTrajectory offline = joint_trajectory(design, path, mode);
+  AxisPathDefinition constant = paths_for(design, 6, path.duration(), 0.0);
+  for (std::size_t i = 0; i < 3; ++i) constant.control[i].assign(6, design.legs[i].offset);
+  const JointTrajectory j = joint_trajectory(design, path, mode, constant);
+  ASSERT_TRUE(j.online());
+  for (std::size_t k = 0; k < j.size(); ++k) {
+    EXPECT_EQ(j.theta[k], offline.theta[k]) << k;
+    EXPECT_EQ(j.tau[k], offline.tau[k]) << k;
+    EXPECT_EQ(j.s_dot[k], Vec3::Zero());
+  }
+  const Verification v = verify_joint_trajectory(design, mode, path, j, {}, &constant);
+  EXPECT_LT(v.torque_error_relative, 1e-11);
+  EXPECT_LT(v.force_error_relative, 1e-11);
+}
+
+TEST_F(ExportOnline, MovingAxesVerifyAndCorruptionsAreRefused) {
+  const AxisPathDefinition a = paths_for(design, 6, path.duration(), 0.08);
+  PathMeasures m;
+  const JointTrajectory j = joint_trajectory(design, path, mode, a, &m);
+  const Verification v = verify_joint_trajectory(design, mode, path, j, {}, &a);
+  EXPECT_LT(v.fk_position_error, 1e-12);
+  EXPECT_LT(v.torque_error_relative, 1e-11);
+  EXPECT_LT(v.force_error_relative, 1e-11);
+  EXPECT_LT(v.axis_path_error, 1e-13);
+  EXPECT_LE(v.axis_continuity_ratio, 1.0);
+  double peak_force = 0.0;
+  for (const Vec3& f : j.force) peak_force = std::max(peak_force, f.cwiseAbs().maxCoeff());
+  EXPECT_GT(peak_force, 1.0);  // gravity and the carriages' inertia
+  auto refused = [&](JointTrajectory bad, const char* needle) {
+    try {
+      (void)verify_joint_trajectory(design, mode, path, bad, {}, &a);
+      ADD_FAILURE() << needle << ": not refused";
+    } catch (const ExportRefused& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  JointTrajectory bad = j;
+  for (std::size_t k = 120; k < bad.size(); ++k) bad.s[k](1) += 1e-4;
+  refused(bad, "axis 2 position");
+  bad = j;
+  bad.s_ddot[80](0) += 1e-3;
+  refused(bad, "axis 1 acceleration");
+  bad = j;
+  bad.force[50](2) *= 1.001;
+  refused(bad, "linear-motor forces");
+  bad = j;
+  bad.tau[50](0) *= 1.001;
+  refused(bad, "torques");
+  // The offline verification of the same angles fails: the bases have moved.
+  JointTrajectory fixed = j;
+  fixed.s.clear();
+  EXPECT_THROW((void)verify_joint_trajectory(design, mode, path, fixed), ExportRefused);
+}
+
+TEST_F(ExportOnline, RefusesEachAxisLimit) {
+  const AxisPathDefinition a = paths_for(design, 6, path.duration(), 0.08);
+  PathMeasures m;
+  const JointTrajectory j = joint_trajectory(design, path, mode, a, &m);
+  const OnlineSpec online{6, 2.0, 20.0, std::nullopt, 0.0};
+  auto refusal = [&](const MachineLimits& cli) -> std::string {
+    try {
+      check_limits(design, j, m, resolve_limits(std::nullopt, cli, job.studies[0].limits, design, &online));
+    } catch (const ExportRefused& e) {
+      return e.what();
+    }
+    return "(not refused)";
+  };
+  EXPECT_EQ(refusal(MachineLimits{}), "(not refused)");
+  MachineLimits l;
+  l.axis_max_speed = std::array<double, 3>{1.0, 0.05, 1.0};
+  EXPECT_NE(refusal(l).find("axis_max_speed: axis 2 speed"), std::string::npos) << refusal(l);
+  l = {};
+  l.axis_max_acceleration = std::array<double, 3>{0.1, 0.1, 0.1};
+  EXPECT_NE(refusal(l).find("axis_max_acceleration: axis "), std::string::npos) << refusal(l);
+  l = {};
+  l.axis_max_force = std::array<double, 3>{0.5, 0.5, 0.5};
+  EXPECT_NE(refusal(l).find("axis_max_force: axis "), std::string::npos) << refusal(l);
+  l = {};
+  l.stroke = std::array<double, 3>{0.3, 1.0, 1.0};
+  EXPECT_NE(refusal(l).find("stroke: axis 1 position"), std::string::npos) << refusal(l);
+  const ResolvedLimits r = resolve_limits(std::nullopt, MachineLimits{}, job.studies[0].limits, design, &online);
+  ASSERT_TRUE(r.axis_max_speed.has_value());
+  EXPECT_EQ((*r.axis_max_speed)[0], 2.0);
+  EXPECT_FALSE(r.axis_max_force.has_value());  // the study gives none: not checked
 }
 
 TEST_F(ExportTrajectory, CsvAndYamlRoundTrip) {
