@@ -15,12 +15,10 @@ foreach(group RoundTrip Rate Formats Shard Refusals Check)
   set_tests_properties(export_${lower} PROPERTIES TIMEOUT 60 LABELS export)
 endforeach()
 
-# Online designs (the linear axes move during the motion): online_fixture writes an optimise
-# output's /studies/<name>/online group with known axis paths (docs/hdf5-layout.md), the test
-# exports it and checks the files with its own B-spline, FK and force balance.
-add_executable(online_fixture online_fixture.cpp)
-target_link_libraries(online_fixture PRIVATE pkmx_export pkmx_optimise_results pkmx_warnings)
+# Online designs (the linear axes move during the motion): `pkmx optimise` of online_job.toml,
+# exported and checked with an independent B-spline, FK and a Newton-Euler balance with the
+# carriages; each axis refusal; inconsistent files (h5py) refused.
 add_test(NAME export_online
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_export_online.py $<TARGET_FILE:pkmx>
-                 $<TARGET_FILE:online_fixture> ${CMAKE_CURRENT_BINARY_DIR}/work_online)
+                 ${CMAKE_CURRENT_BINARY_DIR}/work_online)
 set_tests_properties(export_online PROPERTIES TIMEOUT 120 LABELS export)

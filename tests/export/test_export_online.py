@@ -1,16 +1,17 @@
 #!/usr/bin/python3
 """Round-trip tests of `pkmx export` for an online design (the linear axes move during the motion).
 
-Usage: test_export_online.py PKMX ONLINE_FIXTURE WORKDIR [unittest arguments]
+Usage: test_export_online.py PKMX WORKDIR [unittest arguments]
 
-tests/export/online_job.toml is optimised offline (its strategy and [study.online] removed) and
-online_fixture writes the study's /studies/online/online group (docs/hdf5-layout.md) with known
-axis paths; the exports are read back with Python's csv, python3-yaml and python3-jsonschema.
+`pkmx optimise tests/export/online_job.toml` writes the study's /studies/online/online group
+(docs/hdf5-layout.md); its online optimum is exported and read back with Python's csv,
+python3-yaml and python3-jsonschema.
 The axis paths are rebuilt from machine.json with a Cox-de Boor basis written here, forward
 kinematics is a Newton solve at the moved bases, and the motor torques and linear-motor forces
 come from a Newton-Euler force balance over every body including the carriages (a formulation
-pkmx does not use). Each refusal (stroke, axis speed, acceleration, force) must exit 3 and leave
-nothing behind; offline exports are covered by test_export.py.
+pkmx does not use). Each refusal (stroke, axis speed, acceleration, force; a file whose online
+group does not reproduce) must exit 3 and leave nothing behind; offline exports are covered by
+test_export.py.
 """
 import csv
 import json
@@ -21,6 +22,7 @@ import subprocess
 import sys
 import unittest
 
+import h5py
 import jsonschema
 import numpy as np
 import yaml
@@ -30,8 +32,8 @@ sys.path.insert(0, HERE)
 import test_export as base  # noqa: E402  (line_path, rot, perp, cross, the schema path)
 
 JOB = os.path.join(HERE, "online_job.toml")
-PKMX = FIXTURE = WORK = None
-OFFLINE = None  # the offline optimise output every fixture starts from
+PKMX = WORK = None
+RESULTS = None  # pkmx optimise of JOB
 
 ONLINE_HEADER = (base.JOINT_HEADER + "s1,s2,s3,sdot1,sdot2,sdot3,sddot1,sddot2,sddot3,force1,force2,force3".split(","))
 
@@ -40,12 +42,19 @@ def run(*args):
     return subprocess.run([*map(str, args)], capture_output=True, text=True, timeout=60)
 
 
-def fixture(name, amplitude, end_shift=0.0):
-    """An optimise output whose online optimum has the fixture's paths (amplitude, end shift in m)."""
+def optimise(name, text):
+    job = os.path.join(WORK, name + ".toml")
+    with open(job, "w") as f:
+        f.write(text)
     out = os.path.join(WORK, name + ".h5")
-    r = run(FIXTURE, OFFLINE, JOB, "online", out, amplitude, end_shift)
+    r = run(PKMX, "optimise", job, "-o", out, "-q")
     assert r.returncode == 0, r.stderr
     return out
+
+
+def job_text():
+    with open(JOB) as f:
+        return f.read()
 
 
 def export(results, name, *args):
@@ -170,25 +179,17 @@ class Machine(base.Machine):
 
 
 def setUpModule():
-    global OFFLINE
+    global RESULTS
     shutil.rmtree(WORK, ignore_errors=True)
     os.makedirs(WORK)
-    with open(JOB) as f:
-        text = f.read()
-    offline = text.replace('strategy = "online"\n', "").split("\n[study.online]")[0] + "\n"
-    job = os.path.join(WORK, "offline.toml")
-    with open(job, "w") as f:
-        f.write(offline)
-    OFFLINE = os.path.join(WORK, "offline.h5")
-    r = run(PKMX, "optimise", job, "-o", OFFLINE, "-q")
-    assert r.returncode == 0, r.stderr
+    RESULTS = optimise("online", job_text())
 
 
 class Online(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.results = fixture("gentle", 0.05, 0.02)
-        cls.out, r = export(cls.results, "gentle", "--max-torque", "10")
+        cls.results = RESULTS
+        cls.out, r = export(cls.results, "best", "--max-torque", "10")
         assert r.returncode == 0, r.stderr
         cls.stdout = r.stdout
         with open(os.path.join(cls.out, "machine.json")) as f:
@@ -230,6 +231,14 @@ class Online(unittest.TestCase):
             self.assertAlmostEqual(self.j[0, 13 + i], v[0], delta=1e-15)
             self.assertAlmostEqual(self.j[-1, 13 + i], v[-1], delta=1e-12)
         self.assertGreater(moved, 0.03)  # the axes really move
+        with h5py.File(self.results) as f:
+            g = f["studies/online/online"]
+            np.testing.assert_array_equal(np.array(a["control"]), g["optimum/control"][:])
+            np.testing.assert_array_equal(np.array(a["knot_vector"]), g["knot_vector"][:])
+            # The export's columns are the optimiser's series.
+            np.testing.assert_allclose(self.j[:, 13:16], g["optimum/s"][:], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(self.j[:, 10:13], g["optimum/tau"][:], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(self.j[:, 22:25], g["optimum/force"][:], rtol=0, atol=1e-12)
         self.assertEqual([leg["offset"] for leg in self.config["design"]["legs"]], list(self.j[0, 13:16]))
 
     def test_fk_and_newton_euler_with_moving_bases(self):
@@ -261,7 +270,7 @@ class Online(unittest.TestCase):
         with open(os.path.join(self.out, "platform_path.csv"), newline="") as f:
             path = np.array([[float(v) for v in r] for r in list(csv.reader(f))[1:]])
         mode = self.config["working_mode"]["name"]
-        job = os.path.join(WORK, "offline.toml")
+        job = JOB
         for k in (0, 37, 100, 163, 200):
             fmt = lambda v: ",".join(repr(float(x)) for x in v)  # noqa: E731
             r = run(PKMX, "inspect", job, "--pose", fmt(path[k, 1:4]), "--vel", fmt(path[k, 4:7]),
@@ -297,6 +306,7 @@ class Online(unittest.TestCase):
         self.assertEqual(e["peak_force"], list(np.max(np.abs(self.j[:, 22:25]), axis=0)))
         self.assertEqual(e["peak_axis_speed"], list(np.max(np.abs(self.j[:, 16:19]), axis=0)))
         self.assertAlmostEqual(c["results_online"]["max_torque"], e["peak_torque"], delta=1e-9)
+        self.assertLess(c["results_online"]["max_torque"], c["results_online"]["offline_max_torque"])
         self.assertEqual(c["ros2"]["motion_joints"], ["axis_1", "axis_2", "axis_3", "motor_1", "motor_2", "motor_3"])
 
     def test_check_and_tampering(self):
@@ -319,7 +329,10 @@ class Online(unittest.TestCase):
     def test_rate_and_ros2_only(self):
         out, r = export(self.results, "rate", "--rate", "400", "--format", "ros2")
         self.assertEqual(r.returncode, 0, r.stderr)
-        self.assertEqual(self.config["axis_paths"]["control"], json.load(open(os.path.join(out, "machine.json")))["axis_paths"]["control"])
+        with open(os.path.join(out, "machine.json")) as f:
+            c = json.load(f)
+        self.assertEqual(c["axis_paths"]["control"], self.config["axis_paths"]["control"])
+        self.assertEqual(c["trajectory"]["samples"], 401)
         r = run(PKMX, "export", "--check", out)
         self.assertEqual(r.returncode, 0, r.stderr)
 
@@ -331,13 +344,17 @@ class Online(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stderr)
         header, j = read_csv(os.path.join(out, "trajectory.csv"))
         self.assertEqual(header, base.JOINT_HEADER)
-        self.assertEqual(json.load(open(os.path.join(out, "machine.json")))["format_version"], 1)
+        with open(os.path.join(out, "machine.json")) as f:
+            self.assertEqual(json.load(f)["format_version"], 1)
 
 
 class Refusals(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.results = fixture("refusals", 0.05, 0.02)
+        cls.results = RESULTS
+        with h5py.File(RESULTS) as f:
+            g = f["studies/online/online"]
+            cls.peak_s = float(np.max(np.abs(g["optimum/s"][:])))
 
     def refused(self, name, args, *needles, results=None):
         out, r = export(results or self.results, name, *args)
@@ -362,35 +379,47 @@ class Refusals(unittest.TestCase):
         self.refused("force", ["--axis-max-force", "0.5"], "axis_max_force: axis ", " N at t = ", "exceeds the limit 0.5 N")
 
     def test_stroke(self):
-        self.refused("stroke", ["--stroke", "0.62"], "stroke: axis ", "position", "is outside its stroke",
-                     "|s| <= 0.31 m", "t = ")
+        stroke = round(2 * self.peak_s - 0.01, 4)
+        self.refused("stroke", ["--stroke", stroke], "stroke: axis ", "position", "is outside its stroke",
+                     f"for a stroke of {stroke:g} m", "t = ")
 
     def test_axis_limits_from_the_machine_section(self):
         """[machine] axis_max_* of the stored job, as for the rotary motors' limits."""
-        with open(JOB) as f:
-            text = f.read()
-        job = os.path.join(WORK, "machine_job.toml")
-        with open(job, "w") as f:
-            f.write(text + "\n[machine]\naxis_max_speed = [2.0, 0.1, 2.0]\n")
-        r = run(FIXTURE, OFFLINE, job, "online", os.path.join(WORK, "machine.h5"), 0.05, 0.02)
-        self.assertEqual(r.returncode, 0, r.stderr)
-        self.refused("machine", [], "axis_max_speed: axis 2", results=os.path.join(WORK, "machine.h5"))
+        results = optimise("machine", job_text() + "\n[machine]\naxis_max_speed = [2.0, 0.1, 2.0]\n")
+        self.refused("machine", [], "axis_max_speed: axis 2", results=results)
+
+    def tampered(self, name, change):
+        results = os.path.join(WORK, name + ".h5")
+        shutil.copyfile(RESULTS, results)
+        with h5py.File(results, "r+") as f:
+            change(f)
+        return results
 
     def test_stored_optimum_beyond_its_study_limits(self):
-        """An online optimum that breaks its own [study.online] limit is not reproduced as feasible."""
-        with open(JOB) as f:
-            text = f.read()
-        job = os.path.join(WORK, "slow_job.toml")
-        with open(job, "w") as f:
-            f.write(text.replace("max_axis_speed = 2.0", "max_axis_speed = 0.1"))
-        results = os.path.join(WORK, "slow.h5")
-        r = run(FIXTURE, OFFLINE, job, "online", results, 0.05, 0.02)
-        self.assertEqual(r.returncode, 0, r.stderr)
-        self.refused("slow", [], "unknown design", "axis_speed", results=results)
+        """A file whose job now forbids the optimum's axis speed: not reproduced as feasible."""
+        def slower(f):
+            f.attrs["job_text"] = job_text().replace("max_axis_speed = 2.0", "max_axis_speed = 0.1")
+        self.refused("slow", [], "unknown design", "axis_speed", results=self.tampered("slow", slower))
+
+    def test_stored_peak_not_reproduced(self):
+        def lower(f):
+            f["studies/online/online"].attrs["peak_force"] *= 0.9
+        self.refused("peak", [], "unknown design", "peak force", results=self.tampered("peak", lower))
+
+    def test_inconsistent_paths(self):
+        def moved(f):
+            c = f["studies/online/online/optimum/control"]
+            c[0, 0] += 0.01  # s(0) no longer the design row's offsets
+        self.refused("moved", [], "unknown design", results=self.tampered("moved", moved))
+
+    def test_no_online_optimum(self):
+        def none(f):
+            f["studies/online/online"].attrs["has_optimum"] = 0
+        self.refused("none", [], "infeasible design", "no online optimum", results=self.tampered("none", none))
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 4:
+    if len(sys.argv) < 3:
         sys.exit(__doc__)
-    PKMX, FIXTURE, WORK = (os.path.abspath(a) for a in sys.argv[1:4])
-    unittest.main(argv=[sys.argv[0], *sys.argv[4:]], verbosity=2)
+    PKMX, WORK = (os.path.abspath(a) for a in sys.argv[1:3])
+    unittest.main(argv=[sys.argv[0], *sys.argv[3:]], verbosity=2)
