@@ -6,9 +6,13 @@ Usage: test_online.py PKMX SOURCE_DIR
 """
 import json
 import os
+import pty
+import select
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 import h5py
@@ -226,6 +230,65 @@ class Online(unittest.TestCase):
         self.assertEqual(sorted(a), sorted(b))
         for k in a:
             self.assertEqual(a[k], b[k], k)
+
+
+class BadInput(unittest.TestCase):
+    def test_online_study_with_several_objectives_is_refused(self):
+        with open(JOB) as f:
+            text = f.read()
+        old = 'variables = ["offsets"]\nalgorithm = "cmaes"\npopulation = 8\ngenerations = 20'
+        self.assertIn(old, text)
+        bad = text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "min_type2_margin"]\n'
+                                'algorithm = "nsga2"\npopulation = 8\ngenerations = 20', 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            job, out = os.path.join(tmp, "bad.toml"), os.path.join(tmp, "out.h5")
+            with open(job, "w") as f:
+                f.write(bad)
+            r = run("optimise", job, "-o", out)
+            self.assertEqual(r.returncode, 2, r.stderr)
+            lines = r.stderr.strip().split("\n")
+            self.assertEqual(len(lines), 1, r.stderr)
+            self.assertIn("study '3(P)RRR': strategy = \"online\" takes one objective", lines[0])
+            self.assertFalse(os.path.exists(out) or os.path.exists(out + ".partial"))
+
+
+class Interrupted(unittest.TestCase):
+    def test_sigterm_during_the_online_stage_leaves_nothing(self):
+        # One single-axis study: its offline search converges within seconds, the online one
+        # (1,000,000 generations, 1 kHz) does not. The progress line (stderr on a terminal) says
+        # when the online stage runs; SIGTERM then: exit 143, nothing written.
+        with open(JOB) as f:
+            text = f.read()
+        first, one = text.index("[[study]]"), text.index('[[study]]\nname = "(P)RRR+2RRR"')
+        last = text.index('[[study]]\nname = "impossible"')
+        job_text = (text[:first] + text[one:last]).replace("generations = 10", "generations = 1000000")
+        job_text = job_text.replace("rate = 100", "rate = 1000")
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "long.toml")
+            with open(job, "w") as f:
+                f.write(job_text)
+            out = os.path.join(tmp, "out.h5")
+            master, slave = pty.openpty()
+            p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "--threads", "2"], stderr=slave,
+                                 stdout=subprocess.DEVNULL)
+            os.close(slave)
+            seen, start = b"", time.monotonic()
+            while b"(online)" not in seen and time.monotonic() - start < 60 and p.poll() is None:
+                if select.select([master], [], [], 0.5)[0]:
+                    seen += os.read(master, 4096)
+            self.assertIn(b"(P)RRR+2RRR (online): restart 1", seen)
+            p.send_signal(signal.SIGTERM)
+            try:
+                while p.poll() is None or select.select([master], [], [], 0.2)[0]:
+                    if select.select([master], [], [], 0.2)[0]:
+                        seen += os.read(master, 4096)
+            except OSError:  # the terminal closed with the process
+                pass
+            os.close(master)
+            self.assertEqual(p.wait(timeout=60), 143)
+            self.assertIn(b"nothing written", seen)
+            self.assertFalse(os.path.exists(out))
+            self.assertFalse(os.path.exists(out + ".partial"))
 
 
 if __name__ == "__main__":
