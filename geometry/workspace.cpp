@@ -2,15 +2,20 @@
 // operations, exact point location, and the conversion of the exact boundary to plain arcs.
 #include "geometry/workspace.hpp"
 
+#include "geometry/ring_filter.hpp"
+
 #include <CGAL/General_polygon_set_2.h>
 #include <CGAL/Gmpq.h>
 #include <CGAL/Gps_circle_segment_traits_2.h>
 #include <CGAL/Simple_cartesian.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
 #include <iterator>
 #include <limits>
+#include <mutex>
 #include <numbers>
 #include <optional>
 #include <utility>
@@ -67,11 +72,12 @@ Polygon circle_polygon(const Vec2& centre, double r, CGAL::Orientation orientati
 }
 
 /// The ring as a polygon with at most one hole; nullopt when it has no interior.
+bool ring_polygon_valid(const Ring& ring) {
+  return ring.r_outer > 0.0 && ring.r_outer > ring.r_inner && std::isfinite(ring.r_outer) && ring.centre.allFinite();
+}
+
 std::optional<PolygonWithHoles> ring_polygon(const Ring& ring) {
-  if (!(ring.r_outer > 0.0) || !(ring.r_outer > ring.r_inner) || !std::isfinite(ring.r_outer) ||
-      !ring.centre.allFinite()) {
-    return std::nullopt;
-  }
+  if (!ring_polygon_valid(ring)) return std::nullopt;
   const Polygon outer = circle_polygon(ring.centre, ring.r_outer, CGAL::COUNTERCLOCKWISE);
   if (ring.r_inner > 0.0) {
     const Polygon hole = circle_polygon(ring.centre, ring.r_inner, CGAL::CLOCKWISE);
@@ -83,19 +89,48 @@ std::optional<PolygonWithHoles> ring_polygon(const Ring& ring) {
 /// One x-monotone boundary piece in doubles: its circle, end points and signed sweep.
 struct Piece {
   Vec2 centre;
-  double r2 = 0.0;  // squared radius, to compare circles
-  double r = 0.0;
+  double r2 = 0.0;  // squared radius, converted
+  double r = 0.0;   // the input radius
+  int circle = -1;  // the input circle (Arc::circle)
   Vec2 p0, p1;
   double sweep = 0.0;  // rad, signed
 };
 
-Piece to_piece(const XCurve& cv) {
+/// One input circle: ring k's outer (id 2 k) or inner (2 k + 1) circle, exactly and in doubles.
+struct InputCircle {
+  FT cx, cy, r2;
+  double r = 0.0;
+  int id = 0;
+};
+
+std::vector<InputCircle> input_circles(std::span<const Ring> rings) {
+  std::vector<InputCircle> out;
+  for (std::size_t k = 0; k < rings.size(); ++k) {
+    const Ring& ring = rings[k];
+    const FT cx(ring.centre.x()), cy(ring.centre.y());
+    const int id = 2 * static_cast<int>(k);
+    out.push_back({cx, cy, FT(ring.r_outer) * FT(ring.r_outer), ring.r_outer, id});
+    if (ring.r_inner > 0.0) out.push_back({cx, cy, FT(ring.r_inner) * FT(ring.r_inner), ring.r_inner, id + 1});
+  }
+  return out;
+}
+
+Piece to_piece(const XCurve& cv, std::span<const InputCircle> inputs) {
   CGAL_assertion(cv.is_circular());  // rings have no straight edges
   Piece piece;
   const Circle circle = cv.supporting_circle();
   piece.centre = {accurate_double(circle.center().x()), accurate_double(circle.center().y())};
   piece.r2 = accurate_double(circle.squared_radius());
   piece.r = std::sqrt(piece.r2);
+  // Every boundary circle is an input circle: its exact centre and squared radius name it (the
+  // first match where rings repeat a circle), and its radius is the input double.
+  for (const InputCircle& in : inputs) {
+    if (in.cx == circle.center().x() && in.cy == circle.center().y() && in.r2 == circle.squared_radius()) {
+      piece.circle = in.id;
+      piece.r = in.r;
+      break;
+    }
+  }
   piece.p0 = to_vec(cv.source());
   piece.p1 = to_vec(cv.target());
   // An x-monotone arc spans at most pi, so the unsigned angle between its end points is
@@ -113,6 +148,10 @@ bool continues(double cx, double cy, double r2, double sweep, const Arc& arc, do
   return cx == arc.cx && cy == arc.cy && r2 == arc_r2 && (sweep >= 0.0) == (arc.sweep() >= 0.0);
 }
 
+std::atomic<std::uint64_t> g_filter_decided{0};
+std::atomic<std::uint64_t> g_filter_fallbacks{0};
+std::array<std::atomic<std::uint64_t>, detail::kFilterOutcomes> g_filter_reasons{};
+
 /// Signed area of the region left of the curve, m^2: chord (shoelace) term about `ref` plus the
 /// circular-segment term (docs/workspace.md). The shoelace sum is translation invariant over a
 /// closed loop; taking coordinates relative to a point near the region keeps it accurate far
@@ -123,33 +162,12 @@ double piece_area(const Piece& piece, const Vec2& ref) {
   return chord + segment;
 }
 
-void include_arc(Box& box, const Arc& arc) {
-  const auto add = [&](double x, double y) {
-    box.x_min = std::min(box.x_min, x);
-    box.x_max = std::max(box.x_max, x);
-    box.y_min = std::min(box.y_min, y);
-    box.y_max = std::max(box.y_max, y);
-  };
-  add(arc.x0, arc.y0);
-  add(arc.x1, arc.y1);
-  constexpr double two_pi = 2.0 * std::numbers::pi;
-  const double sweep = arc.sweep();
-  for (int k = 0; k < 4; ++k) {
-    const double theta = 0.5 * std::numbers::pi * k;
-    // Angle travelled from start to theta in the arc's direction, in [0, 2 pi).
-    double travelled = sweep >= 0.0 ? theta - arc.start : arc.start - theta;
-    travelled = std::fmod(travelled, two_pi);
-    if (travelled < 0.0) travelled += two_pi;
-    if (travelled <= std::abs(sweep)) add(arc.cx + arc.r * std::cos(theta), arc.cy + arc.r * std::sin(theta));
-  }
-}
-
 /// The loop's pieces as merged arcs and its signed area.
-Loop to_loop(const Polygon& pgn, const Vec2& ref) {
+Loop to_loop(const Polygon& pgn, const Vec2& ref, std::span<const InputCircle> inputs) {
   Loop loop;
   std::vector<double> r2s;  // squared radius of each arc, to compare circles exactly as doubles
   for (auto it = pgn.curves_begin(); it != pgn.curves_end(); ++it) {
-    const Piece piece = to_piece(*it);
+    const Piece piece = to_piece(*it, inputs);
     loop.signed_area += piece_area(piece, ref);
     if (!loop.arcs.empty() &&
         continues(piece.centre.x(), piece.centre.y(), piece.r2, piece.sweep, loop.arcs.back(), r2s.back())) {
@@ -163,6 +181,7 @@ Loop to_loop(const Polygon& pgn, const Vec2& ref) {
     arc.cx = piece.centre.x();
     arc.cy = piece.centre.y();
     arc.r = piece.r;
+    arc.circle = piece.circle;
     arc.start = std::atan2(piece.p0.y() - arc.cy, piece.p0.x() - arc.cx);
     arc.end = arc.start + piece.sweep;
     arc.x0 = piece.p0.x();
@@ -190,50 +209,126 @@ Loop to_loop(const Polygon& pgn, const Vec2& ref) {
 
 }  // namespace
 
+namespace {
+
+/// The exact intersection of valid rings (ring_polygon of each is set).
+PolygonSet exact_intersection(std::span<const Ring> rings) {
+  std::vector<PolygonWithHoles> polygons;
+  polygons.reserve(rings.size());
+  for (const Ring& ring : rings) polygons.push_back(*ring_polygon(ring));
+  PolygonSet set(polygons.front());
+  for (std::size_t i = 1; i < polygons.size() && !set.is_empty(); ++i) set.intersection(polygons[i]);
+  return set;
+}
+
+}  // namespace
+
+/// The exact set and the input circles its arcs are named after. A filtered workspace keeps its
+/// rings and builds the set on the first exact query (std::call_once: safe from any thread).
 struct Workspace::Exact {
-  PolygonSet set;
+  std::vector<InputCircle> circles;
+  int ring_count = 0;
+  std::vector<Ring> rings;  // non-empty: the set is still to be built from these
+  mutable std::once_flag once;
+  mutable PolygonSet set;
+
+  const PolygonSet& get() const {
+    std::call_once(once, [this] {
+      if (!rings.empty()) set = exact_intersection(rings);
+    });
+    return set;
+  }
+  /// The circles of a and then b's, b's renumbered after a's rings (intersected, united).
+  static std::vector<InputCircle> joined(const Exact& a, const Exact& b) {
+    std::vector<InputCircle> out = a.circles;
+    for (InputCircle c : b.circles) {
+      c.id += 2 * a.ring_count;
+      out.push_back(std::move(c));
+    }
+    return out;
+  }
 };
 
 Workspace::Workspace() = default;
 
+WorkspaceFilterCounters workspace_filter_counters() {
+  WorkspaceFilterCounters c;
+  c.decided = g_filter_decided.load(std::memory_order_relaxed);
+  c.fallbacks = g_filter_fallbacks.load(std::memory_order_relaxed);
+  static_assert(std::tuple_size_v<decltype(c.by_reason)> == detail::kFilterOutcomes);
+  for (std::size_t k = 0; k < c.by_reason.size(); ++k) c.by_reason[k] = g_filter_reasons[k].load(std::memory_order_relaxed);
+  return c;
+}
+
+void Workspace::set_plain(std::vector<Component> components) {
+  // Canonical order first, then the sums in that order: both routes add the same terms alike.
+  detail::canonicalise(components);
+  area_ = 0.0;
+  box_ = Box{};
+  for (Component& c : components) {
+    c.area = c.outer.signed_area;
+    for (const Loop& hole : c.holes) c.area += hole.signed_area;
+    for (const Arc& arc : c.outer.arcs) detail::include_arc(box_, arc);
+    area_ += c.area;
+  }
+  components_ = std::move(components);
+}
+
 Workspace::Workspace(std::shared_ptr<const Exact> exact) : exact_(std::move(exact)) {
-  if (!exact_ || exact_->set.is_empty()) {
+  if (!exact_ || exact_->get().is_empty()) {
     exact_.reset();
     return;
   }
+  const PolygonSet& set = exact_->get();
   std::vector<PolygonWithHoles> pieces;
-  pieces.reserve(exact_->set.number_of_polygons_with_holes());
-  exact_->set.polygons_with_holes(std::back_inserter(pieces));
+  pieces.reserve(set.number_of_polygons_with_holes());
+  set.polygons_with_holes(std::back_inserter(pieces));
   // A reference point inside the region's extent, for the shoelace sums.
   Vec2 ref = Vec2::Zero();
   {
     const auto it = pieces.front().outer_boundary().curves_begin();
     ref = to_vec(it->source());
   }
+  std::vector<Component> components;
+  components.reserve(pieces.size());
   for (const PolygonWithHoles& pwh : pieces) {
     Component c;
-    c.outer = to_loop(pwh.outer_boundary(), ref);
-    for (auto h = pwh.holes_begin(); h != pwh.holes_end(); ++h) c.holes.push_back(to_loop(*h, ref));
-    c.area = c.outer.signed_area;
-    for (const Loop& hole : c.holes) c.area += hole.signed_area;
-    for (const Arc& arc : c.outer.arcs) include_arc(box_, arc);
-    area_ += c.area;
-    components_.push_back(std::move(c));
+    c.outer = to_loop(pwh.outer_boundary(), ref, exact_->circles);
+    for (auto h = pwh.holes_begin(); h != pwh.holes_end(); ++h) c.holes.push_back(to_loop(*h, ref, exact_->circles));
+    components.push_back(std::move(c));
   }
+  set_plain(std::move(components));
 }
 
-Workspace Workspace::intersection_of(std::span<const Ring> rings) {
+Workspace Workspace::intersection_of(std::span<const Ring> rings, WorkspaceRoute route) {
   if (rings.empty()) return Workspace();
-  std::vector<PolygonWithHoles> polygons;
-  polygons.reserve(rings.size());
   for (const Ring& ring : rings) {
-    std::optional<PolygonWithHoles> pwh = ring_polygon(ring);
-    if (!pwh) return Workspace();
-    polygons.push_back(std::move(*pwh));
+    if (!ring_polygon_valid(ring)) return Workspace();
+  }
+  if (route == WorkspaceRoute::filtered) {
+    std::vector<Component> components;
+    const detail::FilterOutcome outcome = detail::filtered_ring_intersection(rings, components);
+    if (outcome == detail::FilterOutcome::decided) {
+      g_filter_decided.fetch_add(1, std::memory_order_relaxed);
+      Workspace ws;
+      ws.decided_by_filter_ = true;
+      if (components.empty()) return ws;
+      auto exact = std::make_shared<Exact>();
+      exact->circles = input_circles(rings);
+      exact->ring_count = static_cast<int>(rings.size());
+      exact->rings.assign(rings.begin(), rings.end());
+      ws.exact_ = std::move(exact);
+      ws.set_plain(std::move(components));
+      ws.decided_by_filter_ = true;
+      return ws;
+    }
+    g_filter_fallbacks.fetch_add(1, std::memory_order_relaxed);
+    g_filter_reasons[static_cast<std::size_t>(outcome)].fetch_add(1, std::memory_order_relaxed);
   }
   auto exact = std::make_shared<Exact>();
-  exact->set = PolygonSet(polygons.front());
-  for (std::size_t i = 1; i < polygons.size() && !exact->set.is_empty(); ++i) exact->set.intersection(polygons[i]);
+  exact->circles = input_circles(rings);
+  exact->ring_count = static_cast<int>(rings.size());
+  exact->set = exact_intersection(rings);
   return Workspace(std::move(exact));
 }
 
@@ -265,7 +360,7 @@ std::vector<Arc> Workspace::arcs() const {
 Location Workspace::locate(const Vec2& p) const {
   if (!exact_ || !p.allFinite()) return Location::outside;
   const ExactPoint q(CoordNT(FT(p.x())), CoordNT(FT(p.y())));
-  switch (exact_->set.oriented_side(q)) {
+  switch (exact_->get().oriented_side(q)) {
     case CGAL::ON_POSITIVE_SIDE:
       return Location::inside;
     case CGAL::ON_ORIENTED_BOUNDARY:
@@ -296,16 +391,22 @@ std::vector<std::vector<Vec2>> Workspace::polylines(double max_step) const {
 
 Workspace Workspace::intersected(const Workspace& other) const {
   if (!exact_ || !other.exact_) return Workspace();
-  auto exact = std::make_shared<Exact>(*exact_);
-  exact->set.intersection(other.exact_->set);
+  auto exact = std::make_shared<Exact>();
+  exact->circles = Exact::joined(*exact_, *other.exact_);
+  exact->ring_count = exact_->ring_count + other.exact_->ring_count;
+  exact->set = exact_->get();
+  exact->set.intersection(other.exact_->get());
   return Workspace(std::move(exact));
 }
 
 Workspace Workspace::united(const Workspace& other) const {
   if (!exact_) return other;
   if (!other.exact_) return *this;
-  auto exact = std::make_shared<Exact>(*exact_);
-  exact->set.join(other.exact_->set);
+  auto exact = std::make_shared<Exact>();
+  exact->circles = Exact::joined(*exact_, *other.exact_);
+  exact->ring_count = exact_->ring_count + other.exact_->ring_count;
+  exact->set = exact_->get();
+  exact->set.join(other.exact_->get());
   return Workspace(std::move(exact));
 }
 

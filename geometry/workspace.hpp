@@ -57,6 +57,10 @@ bool inside_rings(std::span<const Ring> rings, const Vec2& p, double tol = 0.0);
 /// the exact ones; they join the neighbouring arcs exactly in the exact model.
 struct Arc {
   double cx = 0.0, cy = 0.0, r = 0.0;  ///< m
+  /// The supporting circle among the input rings': 2 k for ring k's outer circle, 2 k + 1 for
+  /// its inner one (rings numbered in input order; for intersected/united results, the rings of
+  /// the left operand first, then the right one's). r is that ring's input radius.
+  std::int32_t circle = -1;
   double start = 0.0, end = 0.0;       ///< rad
   double x0 = 0.0, y0 = 0.0;           ///< m, the point at `start`
   double x1 = 0.0, y1 = 0.0;           ///< m, the point at `end`
@@ -70,13 +74,16 @@ struct Arc {
 };
 
 /// One closed boundary curve: arcs in the order of travel, each ending where the next starts.
-/// Arcs of the same circle that follow each other are merged, so a whole circle is one arc.
+/// Arcs of the same circle that follow each other are merged, so a whole circle is one arc; a
+/// whole circle starts and ends at its leftmost point (start = pi). Canonical order: the loop
+/// starts with its arc of least (circle, start).
 struct Loop {
   std::vector<Arc> arcs;
   double signed_area = 0.0;  ///< m^2: > 0 for an outer boundary, < 0 for a hole
 };
 
-/// One connected piece of a workspace: an outer boundary and the holes inside it.
+/// One connected piece of a workspace: an outer boundary and the holes inside it (holes in the
+/// canonical order of their first arcs; components likewise ordered by their outer loops').
 struct Component {
   Loop outer;
   std::vector<Loop> holes;
@@ -95,6 +102,30 @@ struct Box {
   bool empty() const { return !(x_min <= x_max && y_min <= y_max); }
 };
 
+/// How Workspace::intersection_of computes the plain description (docs/workspace.md, "Filtered
+/// route"). Both give the same components, loops and arcs (circles and order), counts and
+/// topology; end points, angles and areas agree to rounding (documented bound).
+enum class WorkspaceRoute : std::uint8_t {
+  /// The default: the arrangement of the rings' circles in interval arithmetic (certified
+  /// bounds on every intersection point and predicate), falling back to `exact` whenever a
+  /// predicate cannot be decided (tangent, near-tangent or coincident circles, three circles
+  /// through one point, more than three rings, ...).
+  filtered = 0,
+  exact = 1,  ///< always the exact CGAL computation
+};
+
+/// How often the filter decided a ring intersection and how often it fell back to the exact
+/// computation, over the whole process (relaxed atomic counters; any thread).
+struct WorkspaceFilterCounters {
+  std::uint64_t decided = 0;
+  std::uint64_t fallbacks = 0;
+  /// Fallbacks by reason (index = geometry/ring_filter.hpp's FilterOutcome; 0 unused): too many
+  /// rings, coincident circles, tangent circles, wide point, point on a circle, close points,
+  /// arc near a circle, tiny loop, holes of several components, inconsistent.
+  std::array<std::uint64_t, 11> by_reason{};
+};
+WorkspaceFilterCounters workspace_filter_counters();
+
 /// A region bounded by circular arcs, held exactly (CGAL general polygon set over circle-segment
 /// traits with an exact kernel), with its plain-double description computed once. Immutable and
 /// cheap to copy: copies share the exact set. The plain data may be read from any thread; the
@@ -103,6 +134,9 @@ struct Box {
 ///
 /// All regions are regularised (the closure of their interior): a tangency point or a
 /// zero-width sliver where two rings only touch has no area and is not part of the set.
+///
+/// A ring intersection decided by the filter builds its exact set only when an exact query
+/// (locate, intersected, united) first needs it (once, thread-safe).
 class Workspace {
  public:
   /// The empty region.
@@ -111,7 +145,10 @@ class Workspace {
   /// The intersection of the rings. A ring with r_outer <= r_inner, r_outer <= 0 or a
   /// non-finite value has no interior and makes the result empty; r_inner <= 0 is a disk.
   /// Centres and radii are taken as exact doubles; the squared radii are squared exactly.
-  static Workspace intersection_of(std::span<const Ring> rings);
+  static Workspace intersection_of(std::span<const Ring> rings, WorkspaceRoute route = WorkspaceRoute::filtered);
+
+  /// Whether the plain description came from the filter (false: from the exact set).
+  bool decided_by_filter() const { return decided_by_filter_; }
 
   double area() const { return area_; }  ///< m^2, see docs/workspace.md for its accuracy
   bool empty() const { return components_.empty(); }
@@ -140,10 +177,13 @@ class Workspace {
   struct Exact;
   explicit Workspace(std::shared_ptr<const Exact> exact);
 
+  void set_plain(std::vector<Component> components);
+
   std::shared_ptr<const Exact> exact_;
   std::vector<Component> components_;
   double area_ = 0.0;
   Box box_;
+  bool decided_by_filter_ = false;
 };
 
 /// The constant-orientation workspace at orientation phi: the platform centres every leg

@@ -1,6 +1,6 @@
 # Tests of pkmx_geometry (exact workspaces, orientation ranges, containment, singularity-free
 # regions) and, with PKMX_BUILD_BENCHMARKS, the workspace benchmark.
-pkmx_test(test_geometry test_workspace.cpp test_ranges.cpp test_singularity_free.cpp)
+pkmx_test(test_geometry test_workspace.cpp test_workspace_filter.cpp test_ranges.cpp test_singularity_free.cpp)
 target_link_libraries(test_geometry PRIVATE pkmx_geometry pkmx_core)
 
 if(PKMX_BUILD_BENCHMARKS)

@@ -1,5 +1,6 @@
-// Google Benchmark for pkmx_geometry: exact constant-orientation workspaces (the issue's target
-// is >= 1,000 per second per core for three rings), the batch metrics, the double-precision
+// Google Benchmark for pkmx_geometry: exact constant-orientation workspaces by the filtered
+// (default) and the exact route (issue 13's target: >= 2e4 per second per core for three
+// annuli), the batch metrics, the double-precision
 // point test and the singularity-free flood fill. Built with the tests, not run as a test:
 // build/tests/geometry/bench_geometry.
 #include <benchmark/benchmark.h>
@@ -44,6 +45,36 @@ void BM_ConstantOrientationWorkspace_Annuli(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_ConstantOrientationWorkspace_Annuli);
+
+/// The same ring sets by the exact CGAL route alone (WorkspaceRoute::exact): the filter's
+/// "before". Counters: the share of the filtered route's calls that fell back.
+void BM_ConstantOrientationWorkspace_Annuli_Exact(benchmark::State& state) {
+  std::mt19937_64 rng(1);
+  std::vector<Design> designs;
+  for (int k = 0; k < 64; ++k) designs.push_back(test::random_design(rng));
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const std::array<Ring, 3> rings = leg_rings(designs[k % designs.size()], 0.1 * static_cast<double>(k % 7));
+    const Workspace ws = Workspace::intersection_of(rings, WorkspaceRoute::exact);
+    benchmark::DoNotOptimize(ws.area());
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_ConstantOrientationWorkspace_Annuli_Exact);
+
+void BM_ConstantOrientationWorkspace_Disks_Exact(benchmark::State& state) {
+  const Design d = test::cobem_design();
+  double phi = 0.0;
+  for (auto _ : state) {
+    const std::array<Ring, 3> rings = leg_rings(d, phi);
+    const Workspace ws = Workspace::intersection_of(rings, WorkspaceRoute::exact);
+    benchmark::DoNotOptimize(ws.area());
+    phi += 1e-3;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_ConstantOrientationWorkspace_Disks_Exact);
 
 void BM_WorkspaceMetrics(benchmark::State& state) {
   const Design d = test::cobem_design();
