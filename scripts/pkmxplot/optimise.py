@@ -1,7 +1,9 @@
 """The report of a `pkmx optimise` output (docs/hdf5-layout.md, optimise outputs): per study
 the convergence (best feasible objective against evaluations, the grid start's best as a line)
 and, for fronts, the non-dominated set in objective space with chosen designs drawn as
-manipulators (the drawing code of figures.py)."""
+manipulators (the drawing code of figures.py). For online studies also the axis paths, the
+offline vs online torques, the machine at several instants and an animated GIF of the motion
+(online.py)."""
 
 import html
 import json
@@ -14,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from . import figures, style
+from . import figures, online, style
 from .model import BaseGeometry, Design
 
 FORMAT = "pkmx-optimise"
@@ -130,14 +132,52 @@ def front(study, geometry, chosen=3):
     return fig
 
 
-def build(h5_path, out_dir, dpi=style.DPI, log=None):
-    """Writes out_dir/index.html with convergence.png / front.png per study; returns its path."""
+ONLINE_CAPTIONS = {
+    "axis_paths": "Axis paths of the online optimum: position s, speed, acceleration and linear-motor force "
+                  "of each axis against time; dashed: the stroke (per axis colour) and the study's axis limits.",
+    "torque_online": "Rotary torques of the offline optimum (axes parked, dashed) and of the online optimum "
+                     "(axes moving, solid); the peaks are starred.",
+    "snapshots": "The machine at evenly spaced instants of the online motion: carriages on their rails, legs "
+                 "and platform drawn from the stored crank angles and axis positions.",
+    "motion": "The online motion, animated.",
+}
+
+
+def _online_images(study, job, geometry, tmp, safe, dpi, gif_frames, log):
+    """Figures of an online study (none without an online group); returns (images, note)."""
+    if _text(study.g.attrs.get("strategy", b"offline")) != "online" or "online" not in study.g:
+        return [], None
+    r = online.OnlineResult(study.g, job, geometry)
+    if not r.has_optimum:
+        reason = r.start_reason or f"no feasible online design in {r.evaluations} evaluations"
+        return [], f"{study.name}: no online optimum ({reason})."
+    images = []
+    for kind, fig in (("axis_paths", online.axis_paths(r)), ("torque_online", online.torque_offline_online(r)),
+                      ("snapshots", online.snapshots(r))):
+        file = f"{safe}-{kind}.png"
+        style.save(fig, tmp / file, dpi)
+        images.append({"file": file, "kind": kind, "study": study.name})
+        log(f"report: {file}")
+    if gif_frames > 0:
+        file = f"{safe}-motion.gif"
+        online.motion_gif(r, tmp / file, frames=gif_frames)
+        images.append({"file": file, "kind": "motion", "study": study.name})
+        log(f"report: {file}")
+    note = (f"{study.name}: online peak torque {r.max_torque:.4g} N m against {r.offline_max_torque:.4g} N m "
+            f"offline ({r.change:+.1f} %), peak linear-motor force {r.peak_force:.3g} N, "
+            f"{r.evaluations} evaluations.")
+    return images, note
+
+
+def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48):
+    """Writes out_dir/index.html with convergence.png / front.png per study (and, for online
+    studies, the online figures and motion.gif with gif_frames frames; 0: no GIF); returns its path."""
     log = log or (lambda m: None)
     out_dir = Path(out_dir).absolute()
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
-        images = []
+        images, notes = [], []
         with h5py.File(h5_path, "r") as f:
             job = tomllib.loads(_text(f.attrs["job_text"]))
             geometry = BaseGeometry.from_job(job)
@@ -153,7 +193,18 @@ def build(h5_path, out_dir, dpi=style.DPI, log=None):
                     style.save(fig, tmp / file, dpi)
                     images.append({"file": file, "kind": kind, "study": study.name})
                     log(f"report: {file}")
-        body = "\n".join(f"<h2>{html.escape(i['study'])}: {i['kind']}</h2><img src=\"{i['file']}\">" for i in images)
+                extra, note = _online_images(study, job, geometry, tmp, safe, dpi, gif_frames, log)
+                images += extra
+                if note:
+                    notes.append(note)
+
+        def section(i):
+            caption = ONLINE_CAPTIONS.get(i["kind"])
+            fig = f"<img src=\"{i['file']}\" alt=\"{html.escape(i['study'])} {i['kind']}\">"
+            if caption:
+                fig = f"<figure>{fig}<figcaption>{html.escape(caption)}</figcaption></figure>"
+            return f"<h2>{html.escape(i['study'])}: {i['kind']}</h2>{fig}"
+        body = "".join(f"<p>{html.escape(n)}</p>\n" for n in notes) + "\n".join(section(i) for i in images)
         (tmp / "index.html").write_text(f"<!doctype html><meta charset=utf-8><title>pkmx optimise report</title>"
                                         f"<h1>{html.escape(str(h5_path))}</h1>\n{body}\n", encoding="utf-8")
         (tmp / "manifest.json").write_text(json.dumps({"source": str(h5_path), "images": images}, indent=1) + "\n")

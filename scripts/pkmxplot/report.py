@@ -422,13 +422,15 @@ def main(argv=None):
     p.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1,
                    help="figures drawn in parallel (default: all cores)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the report's path")
+    p.add_argument("--gif-frames", type=int, default=48, metavar="N",
+                   help="optimise outputs: frames of each online study's motion GIF (default 48; 0: no GIF)")
     args = p.parse_args(argv)
     start = time.monotonic()
     log = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     try:
         from . import optimise
         if optimise.is_optimise_file(args.h5):
-            index = optimise.build(args.h5, args.output, args.dpi, log)
+            index = optimise.build(args.h5, args.output, args.dpi, log, max(0, args.gif_frames))
         else:
             index = build(args.h5, args.output, args.dpi, args.svg, max(1, args.jobs), log)
     except (LayoutError, ReportError, ValueError, OSError) as error:

@@ -1,6 +1,10 @@
 #!/usr/bin/python3
 """scripts/report on a pkmx optimise output: one convergence figure per study, a front figure for
-fronts (with designs drawn), and the convergence curve ends at the stored optimum.
+fronts (with designs drawn), and the convergence curve ends at the stored optimum. For an online
+study (tests/export/online_job.toml): the axis paths, offline vs online torques and snapshots
+are valid, non-blank PNGs showing the stored series, the motion GIF is a valid GIF with the
+asked number of distinct frames, and the drawn platform (forward kinematics of the stored
+theta and s) lies on the job's trajectory.
 
 Usage: test_optimise_report.py PKMX SOURCE_DIR
 """
@@ -13,6 +17,7 @@ import unittest
 from pathlib import Path
 
 import h5py
+import numpy as np
 
 PY = "/usr/bin/python3"
 PKMX = SOURCE = None
@@ -55,6 +60,86 @@ class OptimiseReport(unittest.TestCase):
             self.assertEqual(min(ends), f["studies/3(P)RRR/optimum/design/objectives"][0])
             grid = [line for line in fig.axes[0].lines if line.get_label().startswith("grid best")]
             self.assertEqual(grid[0].get_ydata()[0], f["studies/3(P)RRR/grid/best/objectives"][0])
+
+
+class OnlineReport(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = Path(tempfile.mkdtemp(prefix="pkmx-online-report-"))
+        cls.h5 = cls.tmp / "online.h5"
+        run([PKMX, "optimise", SOURCE / "tests" / "export" / "online_job.toml", "-o", cls.h5, "-q"])
+        cls.out = cls.tmp / "report"
+        run([PY, SOURCE / "scripts" / "report", cls.h5, "-o", cls.out, "-q", "--dpi", "60", "--gif-frames", "12"])
+        cls.manifest = json.loads((cls.out / "manifest.json").read_text())
+        sys.path.insert(0, str(SOURCE / "scripts"))
+        sys.path.insert(0, str(SOURCE / "tests" / "plots"))
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def test_pngs_valid_and_not_blank(self):
+        import test_report
+        kinds = {i["kind"]: i["file"] for i in self.manifest["images"]}
+        self.assertEqual(sorted(kinds), ["axis_paths", "convergence", "motion", "snapshots", "torque_online"])
+        html = (self.out / "index.html").read_text()
+        self.assertIn("online peak torque", html)
+        for kind in ("axis_paths", "torque_online", "snapshots"):
+            path = self.out / kinds[kind]
+            width, height, _ = test_report.png_info(path)
+            self.assertGreater(width * height, 100_000, kind)
+            std, nonwhite, colours = test_report.pixel_stats(path)
+            self.assertGreater(nonwhite, 0.03, kind)
+            self.assertGreater(colours, 20, kind)
+            self.assertIn(f'src="{kinds[kind]}"', html)
+            self.assertIn("<figcaption>", html)
+
+    def test_gif_has_the_frames(self):
+        from PIL import Image, ImageChops
+        file = next(i["file"] for i in self.manifest["images"] if i["kind"] == "motion")
+        self.assertIn(f'src="{file}"', (self.out / "index.html").read_text())
+        with Image.open(self.out / file) as im:
+            self.assertEqual(im.format, "GIF")
+            self.assertEqual(im.n_frames, 12)
+            self.assertGreater(im.size[0] * im.size[1], 100_000)
+            frames = []
+            for j in range(im.n_frames):
+                im.seek(j)
+                frames.append(im.convert("RGB"))
+        for a, b in zip(frames, frames[1:]):
+            self.assertIsNotNone(ImageChops.difference(a, b).getbbox(), "two equal consecutive frames")
+        extrema = frames[0].convert("L").getextrema()
+        self.assertLess(extrema[0], 60)  # dark strokes on a white page: not blank
+        self.assertGreater(extrema[1], 240)  # (the GIF palette may round white)
+
+    def test_figures_show_the_stored_series(self):
+        from pkmxplot import online
+        from pkmxplot.model import BaseGeometry
+        import tomllib
+        with h5py.File(self.h5, "r") as f:
+            job = tomllib.loads(f.attrs["job_text"].decode() if isinstance(f.attrs["job_text"], bytes) else f.attrs["job_text"])
+            r = online.OnlineResult(f["studies/online"], job, BaseGeometry.from_job(job))
+            s = f["studies/online/online/optimum/s"][()]
+            offline_tau = f["studies/online/online/offline/tau"][()]
+        self.assertTrue(r.has_optimum)
+        self.assertGreater(np.ptp(s), 0.05)  # the axes move
+        fig = online.axis_paths(r)
+        lines = [line for line in fig.axes[0].lines if line.get_label().startswith("axis ")]
+        for i, line in enumerate(lines):
+            np.testing.assert_array_equal(line.get_ydata(), s[:, i])
+        fig = online.torque_offline_online(r)
+        dashed = [line for line in fig.axes[0].lines if line.get_linestyle() == "--" and len(line.get_ydata()) > 2]
+        for i, line in enumerate(dashed):
+            np.testing.assert_array_equal(line.get_ydata(), offline_tau[:, i])
+        # The drawn platform is the job's quintic line: FK of the stored theta at the moved bases.
+        traj = job["trajectory"][0]
+        start, end, T = np.array(traj["start"]), np.array(traj["end"]), traj["duration"]
+        x = np.clip(r.t / T, 0.0, 1.0)[:, None]
+        line_pose = start + (10 * x**3 - 15 * x**4 + 6 * x**5) * (end - start)
+        np.testing.assert_allclose(r.poses(), line_pose, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(r.bases(100), np.array(job["design"]["base"]) + s[100][:, None] *
+                                   np.array(job["design"]["rail"]) / np.linalg.norm(job["design"]["rail"], axis=1)[:, None],
+                                   atol=1e-15)
 
 
 if __name__ == "__main__":
