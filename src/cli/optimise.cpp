@@ -92,7 +92,8 @@ int run(const OptimiseCliOptions& o) {
 
 Runner add_optimise(CLI::App& app) {
   auto o = std::make_shared<OptimiseCliOptions>();
-  CLI::App* sub = app.add_subcommand("optimise", "Continuous optimisation (pagmo2) of the studies with a [study.optimise] table");
+  CLI::App* sub = app.add_subcommand("optimise", "Continuous optimisation (pagmo2) of the studies with a [study.optimise] table; a study with strategy = "
+                  "\"online\" then searches its linear-axis paths from the offline optimum (axes moving during the motion)");
   sub->add_option("job", o->job, "Job file (TOML)")->required();
   sub->add_option("-o,--output", o->out,
                   "Output file (default: the job file's name with .optimise.h5, in the current folder); with --shard "

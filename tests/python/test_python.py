@@ -296,6 +296,22 @@ class ExploreAndSummary(Base):
         with self.assertRaises(ValueError):
             pkmx.optimise(self.write("[design]\n"), self.path("x.h5"))
 
+    def test_online_optimise_and_summary_equal_the_cli(self):
+        # Online studies (strategy = "online") run through the same library call; the summary
+        # (strategy, offline vs online) is the CLI's.
+        job = os.path.join(SOURCE, "tests", "cli", "online.toml")
+        ref = self.path("online-cli.h5")
+        r = cli("optimise", job, "-o", ref, "--quiet", "--threads", "1")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        out = self.path("online-py.h5")
+        self.assertEqual(pkmx.optimise(job, out, threads=2), out)
+        r = cli("summary", ref, "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        summary = pkmx.summary(out)
+        self.assertEqual(summary, json.loads(r.stdout))
+        self.assertEqual([s["strategy"] for s in summary], ["online"] * 3)
+        self.assertLessEqual(summary[0]["max_torque"], summary[0]["offline_max_torque"])
+
     def test_sigint_is_python_s_again_after_explore(self):
         pkmx.explore(SMALL, self.path("a.h5"))
         with self.assertRaises(KeyboardInterrupt):
