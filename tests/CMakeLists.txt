@@ -26,8 +26,8 @@ target_link_libraries(test_axis_path PRIVATE pkmx_core)
 pkmx_test(test_lagrange core/test_lagrange.cpp)
 target_link_libraries(test_lagrange PRIVATE pkmx_core)
 
-pkmx_test(test_job job/test_parse.cpp)
-target_link_libraries(test_job PRIVATE pkmx_job)
+pkmx_test(test_job job/test_parse.cpp job/test_toml_text.cpp)
+target_link_libraries(test_job PRIVATE pkmx_job pkmx_toml)
 
 pkmx_test(test_storage storage/test_h5.cpp)
 target_link_libraries(test_storage PRIVATE pkmx_storage)

@@ -130,6 +130,8 @@ MachineLimits parse_machine_limits(const toml::table& machine, std::string_view 
 }
 
 std::optional<MachineLimits> machine_limits_from_job_text(std::string_view text, std::string_view file) {
+  // As parse_job: text Debian's toml++ 3.3 would mishandle never reaches it (job/toml_text.hpp).
+  if (const auto fault = toml_text::unsafe_text(text)) throw MachineConfigError("", "valid TOML", *fault);
   toml::table root;
   try {
     root = toml::parse(text, file);

@@ -60,6 +60,7 @@ constexpr int kMaxBestK = 10'000;
 constexpr std::size_t kMaxFieldPhi = 1'000;
 constexpr int kMaxFieldResolution = 4'096;
 constexpr double kMaxFieldValues = 1e8;                 // best_k x field_phi x resolution^2
+constexpr std::size_t kMaxJobBytes = 16u << 20;         // a job file's text (16 MiB)
 
 // ---- message text --------------------------------------------------------------------------------
 
@@ -1221,6 +1222,11 @@ SampledTrajectory TrajectorySpec::sample() const {
 
 Job parse_job(const std::string& text, const std::filesystem::path& file) {
   const std::string name = file.string();
+  if (text.size() > kMaxJobBytes) {
+    throw JobError(name, "", "a job file of at most 16 MiB", std::to_string(text.size()) + " bytes");
+  }
+  // Before toml++ sees it: Debian's toml++ 3.3 has undefined behaviour on some non-ASCII input.
+  if (const auto fault = toml_text::unsafe_text(text)) throw JobError(name, "", "valid TOML", *fault);
   toml::table root;
   try {
     root = toml::parse(text, name);
@@ -1262,10 +1268,16 @@ Job load_job(const std::filesystem::path& file) {
     const bool missing = !std::filesystem::exists(file, ec);
     throw JobError(name, "", "", missing ? "cannot read file (it does not exist)" : "cannot read file");
   }
-  std::ostringstream text;
-  text << in.rdbuf();
+  // Read at most one byte past the limit: parse_job refuses the text then, and a huge file (or
+  // a device that never ends) is never read whole.
+  std::string text;
+  char chunk[1 << 16];
+  while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+    text.append(chunk, static_cast<std::size_t>(in.gcount()));
+    if (text.size() > kMaxJobBytes) throw JobError(name, "", "a job file of at most 16 MiB", "a larger file");
+  }
   if (in.bad()) throw JobError(name, "", "", "cannot read file");
-  return parse_job(text.str(), file);
+  return parse_job(text, file);
 }
 
 }  // namespace pkmx

@@ -266,6 +266,45 @@ class AbsurdValues(Base):
                 self.assertFalse(os.path.exists(self.path("o.h5")))
 
 
+class TextFaults(Base):
+    """Job text toml++ 3.3 must not see (docs/hardening.md): refused before parsing, exit 2,
+    one line naming the file and the character's position, for every subcommand reading a job."""
+
+    FINDING = os.path.join(SOURCE, "tests", "fuzz", "regressions", "job", "tomlplusplus-unreachable-whitespace")
+
+    def check(self, job, *needles):
+        for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")],
+                     ["inspect", job, "--pose", "0,0,0"], ["optimise", job, "-o", self.path("p.h5")]):
+            with self.subTest(args=args[0], job=os.path.basename(job)):
+                r = run(*args, timeout=30)
+                self.assert_one_line_error(r, 2, job, "expected valid TOML", *needles)
+        self.assertFalse(os.path.exists(self.path("o.h5")))
+        self.assertFalse(os.path.exists(self.path("p.h5")))
+
+    def test_fuzz_finding_is_refused(self):
+        self.check(self.FINDING, "non-ASCII character U+0322 outside a string or comment at line 31, column 11")
+
+    def test_upstream_example_and_bad_utf8_are_refused(self):
+        with open(SMALL, "rb") as f:
+            good = f.read()
+        cases = [(b's = """\\\n\xc2\xa7"""\n', "U+00A7 right after a backslash in a multi-line string (toml++ mishandles it; write it as a \\u escape) at line 2, column 1"),
+                 (b"x = 1 # \xc3\n", "bytes that are not UTF-8 (0xC3) at line 1, column 9")]
+        for i, (extra, needle) in enumerate(cases):
+            job = self.path(f"text{i}.toml")
+            with open(job, "wb") as f:
+                f.write(extra + good)
+            self.check(job, needle)
+
+    def test_non_ascii_in_comments_and_strings_is_fine(self):
+        with open(SMALL, encoding="utf-8") as f:
+            text = f.read().replace('name = "line"', 'name = "line \u00e9\u00b0" # 30\u00b0, caf\u00e9', 1)
+        job = self.path("accents.toml")
+        with open(job, "w", encoding="utf-8") as f:
+            f.write("# \u00a7 \u3001 \ufb01\n" + text)
+        r = run("explore", job, "--dry-run", timeout=60)
+        self.assertEqual(r.returncode, 0, r.stderr)
+
+
 class Concurrent(Base):
     def test_second_run_on_one_output_is_refused(self):
         with open(SMALL) as f:
