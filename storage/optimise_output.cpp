@@ -289,7 +289,12 @@ void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
   }
 }
 
-OnlineStudyResult read_online(const h5::Group& g) {
+// A damaged online group: an input error (exit 2), naming the file and the group.
+[[noreturn]] void bad_online(const std::string& where, const std::string& what) {
+  throw h5::InputError(where + ": " + what);
+}
+
+OnlineStudyResult read_online(const h5::Group& g, const std::string& where) {
   OnlineStudyResult o;
   o.knots = static_cast<int>(g.read_attribute<std::int64_t>("knots"));
   o.degree = static_cast<int>(g.read_attribute<std::int64_t>("degree"));
@@ -311,12 +316,25 @@ OnlineStudyResult read_online(const h5::Group& g) {
   o.knot_vector = get<double>(g, "knot_vector");
   o.trace = read_trace(g.open_group("trace"), o.info, true);
   o.restarts = read_restarts(g.open_group("restarts"));
+  {
+    const opt::Trace& t = o.trace;
+    const std::size_t n = t.violation.size();
+    if (o.knots < kMinAxisKnots || o.knots > kMaxAxisKnots || o.info.dimension() % static_cast<std::size_t>(o.knots) != 0 ||
+        o.info.lower.size() != o.info.dimension() || o.info.upper.size() != o.info.dimension() ||
+        o.info.objective_count() != 1 || o.info.maximise.size() != 1)
+      bad_online(where, "knots, variables, bounds and objectives do not agree");
+    if (t.x.size() != n * t.dimension || t.f.size() != n * t.objectives || t.extra.size() != n * t.extras ||
+        t.status.size() != n || t.generation.size() != n || t.restart.size() != n)
+      bad_online(where, "trace/: datasets of different lengths");
+    for (const opt::RestartSummary& r : o.restarts)
+      if (r.first_row > n || r.evaluations > n - r.first_row) bad_online(where, "restarts/: rows outside the trace");
+  }
   if (g.exists("optimum")) {
     const h5::Group og = g.open_group("optimum");
     OnlineStudyResult::Optimum m;
     m.control = get<double>(og, "control");
     auto d = read_designs(og.open_group("design"), o.info.dimension(), o.info.objective_count());
-    if (d.size() != 1) throw std::runtime_error("online/optimum/design: expected one row");
+    if (d.size() != 1) bad_online(where, "optimum/design: expected one row, got " + std::to_string(d.size()));
     m.design = d[0];
     m.time = get<double>(og, "time");
     m.series.s = unflat(get<double>(og, "s"));
@@ -328,6 +346,13 @@ OnlineStudyResult read_online(const h5::Group& g) {
     m.series.type1_margin = get<double>(og, "type1_margin");
     m.series.type2_margin = get<double>(og, "type2_margin");
     m.series.det_Jp = get<double>(og, "det_Jp");
+    const std::size_t rows = m.time.size();
+    const auto k = static_cast<std::size_t>(o.knots);
+    if (m.control.size() != 3 * k || m.series.s.size() != rows || m.series.s_dot.size() != rows ||
+        m.series.s_ddot.size() != rows || m.series.tau.size() != rows || m.series.force.size() != rows ||
+        m.series.theta.size() != rows || m.series.type1_margin.size() != rows || m.series.type2_margin.size() != rows ||
+        m.series.det_Jp.size() != rows)
+      bad_online(where, "optimum/: control or series of the wrong size");
     m.peak_force = g.read_attribute<double>("peak_force");
     m.peak_axis_speed = g.read_attribute<double>("peak_axis_speed");
     m.peak_axis_acceleration = g.read_attribute<double>("peak_axis_acceleration");
@@ -341,7 +366,7 @@ OnlineStudyResult read_online(const h5::Group& g) {
     const h5::Group dg = fg.open_group("design");
     const auto xs = get<double>(dg, "x"), fs = get<double>(dg, "objectives");
     auto d = read_designs(dg, xs.size(), fs.size());
-    if (d.size() != 1) throw std::runtime_error("online/offline/design: expected one row");
+    if (d.size() != 1) bad_online(where, "offline/design: expected one row, got " + std::to_string(d.size()));
     f.design = d[0];
     o.offline = std::move(f);
   }
@@ -472,7 +497,7 @@ OptimiseFile read_optimise_file(const std::filesystem::path& path) {
     // Files written before online studies existed have no strategy attribute: offline.
     if (g.has_attribute("strategy") && g.read_attribute<std::string>("strategy") == "online") {
       s.strategy = StudyStrategy::online;
-      if (g.exists("online")) s.online = read_online(g.open_group("online"));
+      if (g.exists("online")) s.online = read_online(g.open_group("online"), path.string() + ": /studies/" + name + "/online");
     }
     out.studies.push_back(std::move(s));
   }

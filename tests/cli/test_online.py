@@ -213,6 +213,27 @@ class Online(unittest.TestCase):
         self.assertIn("online study", text.stdout)
         self.assertIn("not run: no feasible offline design", text.stdout)
 
+    def test_damaged_online_group_is_bad_input(self):
+        import shutil
+        for damage in ["del trace/axis_status", "control", "trace"]:
+            bad = os.path.join(self.tmp.name, "damaged.h5")
+            shutil.copy(self.one, bad)
+            with h5py.File(bad, "r+") as f:
+                o = f["studies/3(P)RRR/online"]
+                if damage == "del trace/axis_status":
+                    del o["trace/axis_status"]
+                elif damage == "control":
+                    del o["optimum/control"]
+                    o["optimum/control"] = np.zeros((2, 3))
+                else:
+                    del o["trace/generation"]
+                    o["trace/generation"] = np.zeros(3, dtype=np.int32)
+            for args in (["summary", bad], ["summary", bad, "--json"]):
+                r = run(*args)
+                self.assertEqual(r.returncode, 2, (damage, r.stderr))
+                self.assertTrue(r.stderr.startswith("pkmx: error: "), r.stderr)
+                self.assertEqual(len(r.stderr.strip().split("\n")), 1, r.stderr)
+
     def test_shards_merged_equal_one_process(self):
         # 3(P)RRR asks for 2 restarts: shard K of 2 runs the whole offline stage and online
         # restart K-1; merged they give one process's file for that study.
