@@ -1,5 +1,6 @@
 #include "engine/explore.hpp"
 
+#include <oneapi/tbb/collaborative_call_once.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
@@ -65,9 +66,21 @@ class BestTracker {
   std::vector<BestDesign> best_;
 };
 
+/// The leg tables of one outer combination, built by the first block that needs them, in the
+/// pipeline's parallel stage (not in its serial input stage): blocks that need them meanwhile
+/// join the build (collaborative_call_once: the nested parallel loop of the build takes their
+/// threads instead of blocking them). The tables are a function of the outer index alone, so
+/// who builds them changes nothing in the results.
+struct LazyTables {
+  std::uint64_t outer = 0;
+  oneapi::tbb::collaborative_once_flag once;
+  std::shared_ptr<const LegTables> tables;
+};
+
 struct Token {
   ResultBlock block;
-  std::vector<std::shared_ptr<const LegTables>> tables;  // for outer indices first_outer, first_outer + 1, ...
+  std::uint64_t end = 0;
+  std::vector<std::shared_ptr<LazyTables>> tables;  // for outer indices first_outer, first_outer + 1, ...
   std::uint64_t first_outer = 0;
 };
 
@@ -123,18 +136,26 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     // the requested size. Values do not depend on the blocking, only the work distribution does.
     const std::uint64_t block_size = std::clamp<std::uint64_t>(range.size() / (8 * concurrency) + 1, 16,
                                                                std::max<std::uint64_t>(16, options.block_size));
-    // Tables of the outer combinations most recently built; blocks hold what they use.
-    std::deque<std::pair<std::uint64_t, std::shared_ptr<const LegTables>>> cache;
+    // Tables of the outer combinations most recently handed out; blocks hold what they use.
+    // The input stage only hands out the (empty) slot; the first block to need it builds it.
+    std::deque<std::shared_ptr<LazyTables>> cache;
     auto tables_for = [&](std::uint64_t outer) {
-      for (const auto& [o, t] : cache)
-        if (o == outer) return t;
-      const DesignPoint p = plan.decode_outer(outer);
-      const Design d = plan.design(p);
-      auto t = std::make_shared<const LegTables>(d, spec.offsets, trajectories[static_cast<std::size_t>(p.trajectory)],
-                                                 spec.modes, spec.limits, true);
-      cache.emplace_back(outer, t);
+      for (const auto& t : cache)
+        if (t->outer == outer) return t;
+      auto t = std::make_shared<LazyTables>();
+      t->outer = outer;
+      cache.push_back(t);
       if (cache.size() > 4) cache.pop_front();
       return t;
+    };
+    auto built = [&](LazyTables& lazy) -> const LegTables& {
+      oneapi::tbb::collaborative_call_once(lazy.once, [&] {
+        const DesignPoint p = plan.decode_outer(lazy.outer);
+        const Design d = plan.design(p);
+        lazy.tables = std::make_shared<const LegTables>(
+            d, spec.offsets, trajectories[static_cast<std::size_t>(p.trajectory)], spec.modes, spec.limits, true);
+      });
+      return *lazy.tables;
     };
     BestTracker best(static_cast<std::size_t>(job.output.best_k));
     std::uint64_t feasible = 0;
@@ -199,10 +220,9 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
               const std::uint64_t end = std::min(range.end, (next / block_size + 1) * block_size);
               token->block.study = plan.study_index();
               token->block.begin = next;
+              token->end = end;
               token->first_outer = next / inner;
               for (std::uint64_t o = token->first_outer; o <= (end - 1) / inner; ++o) token->tables.push_back(tables_for(o));
-              token->block.points.resize(end - next);
-              token->block.metrics.resize(end - next);
               next = end;
               return token;
             }) &
@@ -210,6 +230,8 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 oneapi::tbb::filter_mode::parallel,
                 [&](std::shared_ptr<Token> token) {
                   ResultBlock& b = token->block;
+                  b.points.resize(token->end - b.begin);
+                  b.metrics.resize(token->end - b.begin);
                   std::vector<std::array<std::uint32_t, 3>> index(b.points.size());
                   for (std::size_t j = 0; j < b.points.size(); ++j) {
                     b.points[j] = plan.decode(b.begin + j);
@@ -219,7 +241,7 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                   for (std::size_t j = 0; j < b.points.size();) {
                     std::size_t e = j;
                     while (e < b.points.size() && b.points[e].outer == b.points[j].outer) ++e;
-                    const LegTables& t = *token->tables[b.points[j].outer - token->first_outer];
+                    const LegTables& t = built(*token->tables[b.points[j].outer - token->first_outer]);
                     evaluate_designs_separated(t, std::span(index).subspan(j, e - j), spec.modes, spec.limits,
                                                std::span(b.metrics).subspan(j, e - j));
                     j = e;
