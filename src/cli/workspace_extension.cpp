@@ -1,8 +1,8 @@
 #include "workspace_extension.hpp"
 
-#include <span>
+#include <limits>
 
-#include "geometry/metrics.hpp"
+#include "geometry/singularity_free.hpp"
 #include "geometry/workspace.hpp"
 
 namespace pkmx::cli {
@@ -25,17 +25,27 @@ void WorkspaceExtension::evaluate(const Design& design, const SampledTrajectory&
   options.min_type1_margin = study.limits.min_type1_margin;
   options.min_type2_margin = study.limits.min_type2_margin;
   options.resolution = study.workspace_resolution;
-  const std::span<const Pose> samples(trajectory.p);
   const double phi0 = trajectory.p.empty() ? 0.0 : trajectory.p.front().z();
-  const geometry::WorkspaceMetrics w =
-      geometry::workspace_metrics(design, phi0, samples, WorkingMode{metrics.mode}, options);
-  out[0] = w.area;
-  out[1] = trajectory.p.empty() ? w.area
+  // The parts of geometry::workspace_metrics these columns use, by the same calls (so the same
+  // bits): the workspace at phi0 and the singularity-free region of the start. The trajectory
+  // containment it also computes (an IK-like test per sample) is not stored here, so it is
+  // skipped: it was about a sixth of the paper job's time.
+  const geometry::Workspace ws = geometry::constant_orientation_workspace(design, phi0);
+  out[0] = ws.area();
+  out[1] = trajectory.p.empty() ? ws.area()
                                 : geometry::constant_orientation_workspace(design, trajectory.p.back().z()).area();
-  out[2] = w.components;
-  out[3] = w.holes;
-  out[4] = w.singularity_free_area;
-  out[5] = w.singularity_free_error;
+  out[2] = ws.component_count();
+  out[3] = ws.hole_count();
+  out[4] = std::numeric_limits<double>::quiet_NaN();
+  out[5] = std::numeric_limits<double>::quiet_NaN();
+  if (!trajectory.p.empty()) {
+    options.classify_all = false;
+    const Pose& start = trajectory.p.front();
+    const geometry::SingularityFreeRegion r = geometry::singularity_free_region(
+        design, ws, phi0, {start.x(), start.y()}, WorkingMode{metrics.mode}, options);
+    out[4] = r.area;
+    out[5] = r.error_bound;
+  }
 }
 
 void WorkspaceExtension::best_detail(const Design& design, const SampledTrajectory& trajectory, BestDesign& best) const {
