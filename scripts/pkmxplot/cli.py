@@ -87,7 +87,32 @@ def build_parser():
                    help="orientation of the workspace area [rad] (default: each design's "
                    "trajectory start orientation, where the exact stored areas of studies with "
                    "workspace = true apply)")
+    q = sub.add_parser("online", help="an online study of a pkmx optimise output: axis paths, offline vs "
+                       "online torques, snapshots of the motion, or the motion as a GIF",
+                       description="Figures of an online study's optimum (docs/plots.md): paths "
+                       "(s, sdot, sddot, F against t), torque (offline vs online), snapshots, or "
+                       "motion (an animated GIF; -o must end in .gif).")
+    q.add_argument("h5", help="pkmx optimise output file")
+    q.add_argument("--study", required=True)
+    q.add_argument("--figure", required=True, choices=("paths", "torque", "snapshots", "motion"))
+    q.add_argument("-o", "--output", required=True, help="figure file, .png or .svg (motion: .gif)")
+    q.add_argument("--dpi", type=int, default=style.DPI, help="PNG resolution (150; motion: 80)")
+    q.add_argument("--frames", type=int, default=48, help="motion: frames of the GIF (default 48)")
     return p
+
+
+def online_figure(args):
+    from . import online
+    r = online.load(args.h5, args.study)
+    if args.figure == "motion":
+        if not args.output.lower().endswith(".gif") or args.frames < 2:
+            raise ValueError(f"{args.output}: motion needs a .gif file name and --frames >= 2")
+        return online.motion_gif(r, args.output, frames=args.frames,
+                                 dpi=80 if args.dpi == style.DPI else args.dpi)
+    if not args.output.lower().endswith((".png", ".svg")):
+        raise ValueError(f"{args.output}: expected a .png or .svg file name")
+    make = {"paths": online.axis_paths, "torque": online.torque_offline_online, "snapshots": online.snapshots}
+    return style.save(make[args.figure](r), args.output, args.dpi)
 
 
 def make_figure(ctx, args):
@@ -118,6 +143,13 @@ def make_figure(ctx, args):
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    if args.command == "online":
+        try:
+            print(online_figure(args))
+        except (ValueError, OSError) as error:
+            print(f"plot: error: {error}", file=sys.stderr)
+            return 2
+        return 0
     output = getattr(args, "output", None)
     if output is not None and not output.lower().endswith((".png", ".svg")):
         print(f"plot: error: {output}: expected a .png or .svg file name", file=sys.stderr)

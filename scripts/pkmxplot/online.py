@@ -116,6 +116,29 @@ class OnlineResult:
         raise ValueError(f"study {self.name!r}: forward kinematics does not converge at t = {self.t[k]:g} s")
 
 
+def load(h5_path, study):
+    """The OnlineResult of `study` in a pkmx optimise output (everything is read at once)."""
+    import tomllib
+
+    import h5py
+
+    from .model import BaseGeometry
+    with h5py.File(h5_path, "r") as f:
+        if _text(f.attrs.get("format", b"")) != "pkmx-optimise":
+            raise ValueError(f"{h5_path}: not a pkmx optimise output")
+        names = [_text(n) for n in f["studies"].attrs["names"]]
+        if study not in names:
+            raise ValueError(f"{h5_path}: no study {study!r} (studies: {', '.join(names)})")
+        g = f["studies"][study]
+        if "online" not in g:
+            raise ValueError(f"{h5_path}: study {study!r} is not an online study (no online/ group)")
+        job = tomllib.loads(_text(f.attrs["job_text"]))
+        r = OnlineResult(g, job, BaseGeometry.from_job(job))
+    if not r.has_optimum:
+        raise ValueError(f"{h5_path}: study {study!r} has no online optimum ({r.start_reason or 'none feasible'})")
+    return r
+
+
 def _limit_lines(ax, value, label, colour="#c0392b"):
     if np.isfinite(value):
         for v in (value, -value):

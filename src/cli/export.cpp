@@ -93,7 +93,7 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
     if (any_export_option) throw UsageError("--check: expected no other argument or option (pkmx export --check DIR)");
     return run_check(o);
   }
-  if (o.results.empty()) throw UsageError("expected the explore output OUT.h5 (or --check DIR)");
+  if (o.results.empty()) throw UsageError("expected the explore or optimise output OUT.h5 (or --check DIR)");
   if (o.best.empty() == o.index.empty()) throw UsageError("expected exactly one of --best STUDY and --index STUDY:I");
   if (o.out.empty()) throw UsageError("-o: expected the output folder DIR");
   ExportRequest req;
@@ -154,8 +154,10 @@ Runner add_export(CLI::App& app) {
   CLI::App* sub = app.add_subcommand(
       "export", "Write the machine configuration of one design (machine.json, trajectory.csv, ROS 2 goals), verified; "
                 "exit code 3 when the export is refused as unsafe");
-  sub->add_option("results", o->results, "Output of pkmx explore (.h5)");
-  sub->add_option("--best", o->best, "Export the best feasible design of STUDY (lowest peak torque)");
+  sub->add_option("results", o->results, "Output of pkmx explore or pkmx optimise (.h5)");
+  sub->add_option("--best", o->best,
+                  "Export the best feasible design of STUDY (lowest peak torque; an online study: its online "
+                  "optimum, the axes moving during the motion)");
   sub->add_option("--index", o->index, "Export design point I (0-based) of STUDY, written STUDY:I");
   sub->add_option("-o,--output", o->out, "Output folder DIR (must not exist); written atomically");
   sub->add_option("--rate", o->rate, "Controller rate in Hz (default: the trajectory's own samples)");

@@ -441,7 +441,7 @@ ChosenOnline choose_online(const ExportRequest& req, const StudySpec& spec, cons
       for (const double v : a.control[i])
         if (v != leg.offset) mismatch("inactive axis " + std::to_string(i + 1) + " does not stay at its offset");
     }
-    if (o.offsets[i] != a.control[i].front()) mismatch("optimum/design/offsets differ from the paths' start");
+    if (!(std::abs(o.offsets[i] - a.control[i].front()) <= 1e-12)) mismatch("optimum/design/offsets differ from the paths' start");
   }
   return out;
 }

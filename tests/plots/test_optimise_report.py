@@ -112,6 +112,23 @@ class OnlineReport(unittest.TestCase):
         self.assertLess(extrema[0], 60)  # dark strokes on a white page: not blank
         self.assertGreater(extrema[1], 240)  # (the GIF palette may round white)
 
+    def test_plot_online_one_figure(self):
+        import test_report
+        plot = SOURCE / "scripts" / "plot"
+        png = self.tmp / "paths.png"
+        r = run([PY, plot, "online", self.h5, "--study", "online", "--figure", "paths", "-o", png, "--dpi", "50"])
+        self.assertEqual(r.stdout.strip(), str(png))
+        self.assertEqual(test_report.png_info(png)[:2], (400, 480))  # 8.0 x 9.6 in at 50 dpi
+        gif = self.tmp / "m.gif"
+        run([PY, plot, "online", self.h5, "--study", "online", "--figure", "motion", "--frames", "3", "-o", gif])
+        from PIL import Image
+        with Image.open(gif) as im:
+            self.assertEqual((im.format, im.n_frames), ("GIF", 3))
+        bad = subprocess.run([PY, str(plot), "online", str(self.h5), "--study", "nope", "--figure", "paths",
+                              "-o", str(self.tmp / "x.png")], capture_output=True, text=True)
+        self.assertEqual(bad.returncode, 2)
+        self.assertIn("no study 'nope'", bad.stderr)
+
     def test_figures_show_the_stored_series(self):
         from pkmxplot import online
         from pkmxplot.model import BaseGeometry
