@@ -258,11 +258,14 @@ class AbsurdValues(Base):
                     f.write(text)
                 for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")],
                              ["inspect", job, "--pose", "0,0,0"]):
-                    start = time.monotonic()
+                    # CPU time of the child, not wall time: a refusal does no work, however
+                    # loaded the machine is (the 30 s timeout catches a hang).
+                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
                     r = run(*args, timeout=30)
-                    elapsed = time.monotonic() - start
+                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
                     line = self.assert_one_line_error(r, 2, job, f"key '{key}", "expected")
-                    self.assertLess(elapsed, 1.0, f"{args[0]} took {elapsed:.2f} s: {line}")
+                    self.assertLess(cpu, 0.5, f"{args[0]} used {cpu:.2f} s of CPU: {line}")
                 self.assertFalse(os.path.exists(self.path("o.h5")))
 
 
