@@ -170,12 +170,11 @@ def axis_paths(r):
     axes[0].plot([], [], color="#555555", ls="--", lw=1.0, label=r"stroke $\pm$stroke/2")
     axes[0].legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 1.32))
     for ax in axes[1:]:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend([h for h, lab in zip(*ax.get_legend_handles_labels()) if "limit" in lab],
-                      [lab for lab in ax.get_legend_handles_labels()[1] if "limit" in lab], fontsize=8,
-                      loc="upper right")
+        limits = [(h, lab) for h, lab in zip(*ax.get_legend_handles_labels()) if "limit" in lab]
+        if limits:
+            ax.legend(*zip(*limits), fontsize=8, loc="upper right")
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle(f"{r.name}: axis paths of the online optimum (degree-5 B-splines, {r.knots} control values per axis)")
+    fig.suptitle(f"{r.name}: online axis paths ({r.knots} control values, degree 5)", fontsize=12)
     return fig
 
 
