@@ -2,6 +2,9 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#if defined(__GLIBC__)  // set by the C library headers above
+#include <malloc.h>
+#endif
 
 #include "common.hpp"
 #include "job/job.hpp"
@@ -10,6 +13,15 @@
 
 int main(int argc, char** argv) {
   using namespace pkmx::cli;
+#if defined(__GLIBC__)
+  // Keep freed memory for reuse instead of handing it back to the kernel: the big buffers of a
+  // run (leg tables, result blocks, singularity fields, HDF5 chunks) are allocated and freed
+  // over and over, and with glibc's defaults each one is a fresh mmap whose pages fault in
+  // again (about a tenth of the paper job's CPU time; docs/performance.md). The process then
+  // keeps its peak heap until it exits, which a one-shot command can afford.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
   CLI::App app{"pkmx: design-space explorer for planar 3RRR parallel manipulators and their "
                "kinematically redundant (P)RRR variants"};
   app.set_version_flag("--version", std::string("pkmx ") + pkmx::kVersion);
