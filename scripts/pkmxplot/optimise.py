@@ -95,6 +95,32 @@ def convergence(study):
     return fig
 
 
+def online_convergence(study):
+    """The online search (group online/): best feasible objective so far per restart, with the
+    offline optimum it started from as a dashed line."""
+    g = study.g["online"]
+    fig = style.figure(7.0, 4.2)
+    ax = fig.add_subplot(1, 1, 1)
+    f = np.atleast_2d(g["trace/objectives"][()].T).T[:, 0]
+    ok = g["trace/violation"][()] == 0
+    restart = g["trace/restart"][()]
+    for r in np.unique(restart):
+        rows = np.flatnonzero(restart == r)
+        best = np.minimum.accumulate(np.where(ok[rows], f[rows], np.inf))
+        shown = np.isfinite(best)
+        ax.plot(np.arange(1, len(rows) + 1)[shown], best[shown], lw=1.6, label=f"restart {r + 1}")
+    start = float(g.attrs["offline_max_torque"])
+    ax.axhline(start, color="black", ls="--", lw=1.2, label=f"offline optimum (the start) {start:.4g}")
+    objective = _text(np.atleast_1d(g.attrs["objectives"])[0])
+    weight = float(g.attrs["force_weight"])
+    ax.set_xlabel("evaluations (per restart)")
+    ax.set_ylabel(f"best feasible {objective}" + (f" + {weight:g} x peak force" if weight > 0 else ""))
+    ax.set_title(f"{study.name}: online search (axis paths)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
 def front(study, geometry, chosen=3):
     """The non-dominated set (objectives 0 and 1), every feasible evaluation behind it, and
     `chosen` front members (extremes and middle) drawn as manipulators at the start pose."""
@@ -133,6 +159,8 @@ def front(study, geometry, chosen=3):
 
 
 ONLINE_CAPTIONS = {
+    "online_convergence": "The online search: best feasible objective against the evaluations of each restart, "
+                          "from the offline optimum's constant axis paths (dashed).",
     "axis_paths": "Axis paths of the online optimum: position s, speed, acceleration and linear-motor force "
                   "of each axis against time; dashed: the stroke (per axis colour) and the study's axis limits.",
     "torque_online": "Rotary torques of the offline optimum (axes parked, dashed) and of the online optimum "
@@ -152,7 +180,7 @@ def _online_images(study, job, geometry, tmp, safe, dpi, gif_frames, log):
         reason = r.start_reason or f"no feasible online design in {r.evaluations} evaluations"
         return [], f"{study.name}: no online optimum ({reason})."
     images = []
-    for kind, fig in (("axis_paths", online.axis_paths(r)), ("torque_online", online.torque_offline_online(r)),
+    for kind, fig in (("online_convergence", online_convergence(study)), ("axis_paths", online.axis_paths(r)), ("torque_online", online.torque_offline_online(r)),
                       ("snapshots", online.snapshots(r))):
         file = f"{safe}-{kind}.png"
         style.save(fig, tmp / file, dpi)

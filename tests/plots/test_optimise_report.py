@@ -81,10 +81,11 @@ class OnlineReport(unittest.TestCase):
     def test_pngs_valid_and_not_blank(self):
         import test_report
         kinds = {i["kind"]: i["file"] for i in self.manifest["images"]}
-        self.assertEqual(sorted(kinds), ["axis_paths", "convergence", "motion", "snapshots", "torque_online"])
+        self.assertEqual(sorted(kinds), ["axis_paths", "convergence", "motion", "online_convergence", "snapshots",
+                                         "torque_online"])
         html = (self.out / "index.html").read_text()
         self.assertIn("online peak torque", html)
-        for kind in ("axis_paths", "torque_online", "snapshots"):
+        for kind in ("online_convergence", "axis_paths", "torque_online", "snapshots"):
             path = self.out / kinds[kind]
             width, height, _ = test_report.png_info(path)
             self.assertGreater(width * height, 100_000, kind)
@@ -148,7 +149,15 @@ class OnlineReport(unittest.TestCase):
         dashed = [line for line in fig.axes[0].lines if line.get_linestyle() == "--" and len(line.get_ydata()) > 2]
         for i, line in enumerate(dashed):
             np.testing.assert_array_equal(line.get_ydata(), offline_tau[:, i])
-        # The drawn platform is the job's quintic line: FK of the stored theta at the moved bases.
+        # The online search's curves end at its optimum, never above the offline start.
+        from pkmxplot import optimise as optimise_plots
+        with h5py.File(self.h5, "r") as f:
+            study = optimise_plots.OptimiseStudy(f["studies/online"], job, [])
+            fig = optimise_plots.online_convergence(study)
+            ends = [line.get_ydata()[-1] for line in fig.axes[0].lines if line.get_label().startswith("restart")]
+            self.assertEqual(min(ends), f["studies/online/online/optimum/design/objectives"][0])
+            self.assertLessEqual(max(ends), f["studies/online/online"].attrs["offline_max_torque"])
+                # The drawn platform is the job's quintic line: FK of the stored theta at the moved bases.
         traj = job["trajectory"][0]
         start, end, T = np.array(traj["start"]), np.array(traj["end"]), traj["duration"]
         x = np.clip(r.t / T, 0.0, 1.0)[:, None]
