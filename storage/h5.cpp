@@ -1,4 +1,5 @@
 #include "storage/h5.hpp"
+#include "storage/interrupt.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -565,6 +566,7 @@ std::size_t Dataset::row_values(hsize_t first_row, hsize_t count) const {
 }
 
 void Dataset::write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, const void* data) {
+  throw_if_stopped();  // an interruption point (storage/interrupt.hpp)
   const Where where{file_, path_, input_};
   DataspaceHandle file_space{PKMX_H5(where, H5Dget_space, id())};
   const std::vector<hsize_t> d = extent(where, file_space.get());
@@ -580,6 +582,7 @@ void Dataset::write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, c
 }
 
 void Dataset::write_all_raw(std::size_t count, hid_t mem_type, const void* data) {
+  throw_if_stopped();
   const Where where{file_, path_, input_};
   const std::size_t expected = size();
   if (count != expected) {
@@ -1023,6 +1026,7 @@ void AtomicFile::commit() {
     file_.close();
   }
   fsync_path(partial_, O_RDONLY);
+  throw_if_stopped();  // the last interruption point: after it, PATH is published
   std::error_code ec;
   std::filesystem::rename(partial_, path_, ec);
   if (ec) {

@@ -363,6 +363,8 @@ int run_explore(const ExploreCommand& o) {
   try {
     stats = explore(job, sink, options);
     if (!stats.stopped) writer.commit();
+  } catch (const TrajectoryFileError&) {
+    throw;  // a csv trajectory that is bad input (exit 2), read as the run starts: nothing to keep
   } catch (const std::exception& e) {
     // A write failure (a full disk, a quota): keep the progress made for --resume, durably.
     std::string kept = "no progress to keep";

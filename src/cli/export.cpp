@@ -6,6 +6,7 @@
 
 #include "common.hpp"
 #include "export/export.hpp"
+#include "storage/interrupt.hpp"
 
 namespace pkmx::cli {
 namespace {
@@ -133,6 +134,9 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
     if (!(std::isfinite(o.axis_speed) && o.axis_speed > 0.0)) throw UsageError("--axis-speed: expected a positive number");
     req.limits.axis_speed = o.axis_speed;
   }
+  // SIGINT/SIGTERM: Interrupted at the next file or before the rename, the staging folder
+  // removed, exit 128 + signal (storage/interrupt.hpp).
+  const StopOnSignals stop;
   const ExportReport r = export_design(req);
   for (const std::string& w : r.warnings) std::fprintf(stderr, "pkmx: warning: %s\n", w.c_str());
   if (r.online) {

@@ -9,7 +9,9 @@
 #include "common.hpp"
 #include "job/job.hpp"
 #include "pkmx/version.hpp"
+#include "core/trajectory.hpp"
 #include "storage/h5.hpp"
+#include "storage/interrupt.hpp"
 
 int main(int argc, char** argv) {
   using namespace pkmx::cli;
@@ -56,6 +58,15 @@ int main(int argc, char** argv) {
   } catch (const UsageError& e) {
     std::fprintf(stderr, "pkmx: error: %s\n", e.what());
     return kExitBadInput;
+  } catch (const pkmx::TrajectoryFileError& e) {
+    // A CSV trajectory that is missing, malformed or beyond the limits: bad input.
+    std::fprintf(stderr, "pkmx: error: %s\n", e.what());
+    return kExitBadInput;
+  } catch (const pkmx::Interrupted& e) {
+    // merge, export (storage/interrupt.hpp): stopped at an interruption point, and the unwinding
+    // removed whatever was half written.
+    std::fprintf(stderr, "pkmx: interrupted by signal %d; nothing written\n", e.signal());
+    return 128 + e.signal();
   } catch (const pkmx::h5::InputError& e) {
     // A damaged or unsuitable input file (missing, not HDF5, truncated, bad checksum).
     std::fprintf(stderr, "pkmx: error: %s\n", e.what());

@@ -3,6 +3,7 @@
 
 #include "common.hpp"
 #include "optimise_app.hpp"
+#include "storage/interrupt.hpp"
 #include "storage/merge.hpp"
 #include "storage/optimise_output.hpp"
 
@@ -16,6 +17,8 @@ struct MergeOptions {
 };
 
 int run_merge(const MergeOptions& o) {
+  // SIGINT/SIGTERM: Interrupted at the next write, the partial output removed, exit 128 + signal.
+  const StopOnSignals stop;
   std::vector<std::filesystem::path> paths(o.shards.begin(), o.shards.end());
   // Optimise shards (pkmx optimise --shard) merge by restarts; all files must be of one kind.
   std::size_t optimise = 0;

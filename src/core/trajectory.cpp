@@ -354,8 +354,19 @@ void differentiate(SampledTrajectory& traj, int window) {
 
 SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int window) {
   // Line 0 stands for the file as a whole.
-  if (window < 3 || window % 2 == 0) {
-    fail(path, 0, "an odd differentiation window >= 3", std::to_string(window));
+  if (window < 3 || window % 2 == 0 || window > kMaxCsvWindow) {
+    fail(path, 0, "an odd differentiation window from 3 to " + std::to_string(kMaxCsvWindow), std::to_string(window));
+  }
+  // A bounded input, checked before reading: only a regular file has a size to check (a FIFO or
+  // a device such as /dev/zero could feed a line without end).
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
+    fail(path, 0, "a regular file", std::filesystem::is_directory(status) ? "a directory" : "a special file");
+  }
+  const auto bytes = std::filesystem::file_size(path, ec);
+  if (!ec && bytes > kMaxCsvBytes) {
+    fail(path, 0, "a file of at most " + std::to_string(kMaxCsvBytes >> 20) + " MiB", std::to_string(bytes) + " bytes");
   }
   std::ifstream in(path);
   if (!in) fail(path, 0, "a readable file", "none (cannot open)");
@@ -403,6 +414,15 @@ SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int win
                "a finite number in column '" + std::string(column_names[column]) + "'",
                quoted(field));
         }
+        // The job's bound on any number (jobs/README.md, "Limits"): no overflowing or denormal
+        // derived quantities.
+        const double a = std::abs(values[column]);
+        if (a > kMaxCsvMagnitude || (a != 0.0 && a < std::numeric_limits<double>::min())) {
+          fail(path, line_no,
+               "a number of magnitude at most 1e9 (and not denormal) in column '" + std::string(column_names[column]) +
+                   "'",
+               quoted(field));
+        }
       }
       ++column;
       if (comma == std::string_view::npos) break;
@@ -411,11 +431,20 @@ SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int win
     if (column != 4) {
       fail(path, line_no, "4 columns (t,x,y,phi)", std::to_string(column) + " columns");
     }
-    if (!traj.t.empty() && !(values[0] > traj.t.back())) {
+    if (!traj.t.empty() && !(values[0] >= traj.t.back() + kMinCsvStep)) {
+      // Strictly increasing, at most 1e6 samples per second (the job's rate limit): closer
+      // samples would make the fitted derivatives overflow.
       std::ostringstream expected;
       expected.precision(17);
-      expected << "t > " << traj.t.back() << " (strictly increasing)";
+      expected << "t >= " << traj.t.back() << " + 1e-6 (strictly increasing, at most 1e6 samples per second)";
       fail(path, line_no, expected.str(), quoted(trim(line.substr(0, line.find(',')))));
+    }
+    if (!traj.t.empty() && values[0] - traj.t.front() > kMaxCsvDuration) {
+      fail(path, line_no, "a trajectory of at most 1e6 s", quoted(trim(line.substr(0, line.find(',')))));
+    }
+    if (traj.t.size() >= kMaxCsvSamples) {
+      fail(path, line_no, "at most " + std::to_string(kMaxCsvSamples) + " data rows (the job's limit per trajectory)",
+           "more");
     }
     traj.t.push_back(values[0]);
     traj.p.emplace_back(values[1], values[2], values[3]);

@@ -4,6 +4,8 @@
 /// waypoint paths between poses, and pose trajectories read from CSV. Sampled into
 /// structure-of-arrays form, the layout every evaluator consumes.
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <stdexcept>
@@ -81,9 +83,22 @@ class TrajectoryFileError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Bounds on a CSV trajectory (jobs/README.md, "Limits"), the job's own bounds on a sampled one:
+/// a regular file of at most 128 MiB, at most 1e6 data rows, t rising by at least 1e-6 s per row
+/// and spanning at most 1e6 s, every value of magnitude at most 1e9 and not denormal, an odd
+/// window of at most 1001 samples.
+inline constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t{128} << 20;
+inline constexpr std::size_t kMaxCsvSamples = 1'000'000;
+inline constexpr double kMinCsvStep = 1e-6;
+inline constexpr double kMaxCsvDuration = 1e6;
+inline constexpr double kMaxCsvMagnitude = 1e9;
+inline constexpr int kMaxCsvWindow = 1001;
+
 /// Pose trajectory from CSV with header "t,x,y,phi" (SI units), t strictly increasing.
 /// Velocities and accelerations by local quadratic least-squares fits over `window` samples
-/// (odd, >= 3; window = 3 is exact non-uniform central differencing), see jobs/README.md.
+/// (odd, 3..kMaxCsvWindow; window = 3 is exact non-uniform central differencing), see
+/// jobs/README.md. Throws TrajectoryFileError naming the file and line for any fault, bounds
+/// above included.
 SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int window = 5);
 
 }  // namespace pkmx

@@ -15,6 +15,7 @@
 #include "export/sha256.hpp"
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
+#include "storage/interrupt.hpp"
 #include "optimise/design_problem.hpp"
 #include "engine/online.hpp"
 #include "storage/online_read.hpp"
@@ -43,6 +44,7 @@ const char* kind_name(TrajectorySpec::Kind kind) {
 class Staging {
  public:
   explicit Staging(fs::path final_dir) : final_(std::move(final_dir)) {
+    throw_if_stopped();  // SIGINT/SIGTERM during the computation: nothing written at all
     const fs::path parent = final_.parent_path().empty() ? fs::path(".") : final_.parent_path();
     std::random_device seed;
     for (int attempt = 0; attempt < 100; ++attempt) {
@@ -73,6 +75,7 @@ class Staging {
   void commit() {
     if (fs::exists(path_ / "ros2")) exporter::fsync_path(path_ / "ros2");
     exporter::fsync_path(path_);
+    throw_if_stopped();  // the last interruption point (storage/interrupt.hpp): then DIR exists
     std::error_code ec;
     // rename(2) replaces an empty folder at DIR and fails on a non-empty one, so an export that
     // appeared meanwhile is never overwritten.
@@ -547,6 +550,14 @@ ExportReport export_design(const ExportRequest& req) {
     if (traj_spec.kind == TrajectorySpec::Kind::csv) {
       throw ExportInputError("--rate: trajectory '" + traj_spec.name +
                              "' is read from a CSV file and cannot be resampled; leave --rate out to use its own samples");
+    }
+    // The job's own bounds on a trajectory (jobs/README.md, "Limits"): a rate that would write
+    // gigabytes is refused before any work, as the job parser refuses it.
+    const double duration = native.t.empty() ? 0.0 : native.t.back() - native.t.front();
+    const double samples = duration * *req.rate + 1.0;
+    if (*req.rate > 1e6 || samples > 1e6) {
+      throw ExportInputError("--rate: expected at most 1e6 Hz and 1e6 samples (the job's limits), got " + num(duration) +
+                             " s x " + num(*req.rate) + " Hz = " + num(samples) + " samples");
     }
     TrajectorySpec resampled = traj_spec;
     resampled.rate = *req.rate;

@@ -11,6 +11,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "storage/interrupt.hpp"
+
 namespace pkmx::exporter {
 namespace {
 
@@ -352,6 +354,7 @@ void fsync_path(const std::filesystem::path& path) {
 }
 
 void write_file(const std::filesystem::path& file, const std::string& content) {
+  throw_if_stopped();  // an interruption point (storage/interrupt.hpp)
   // POSIX calls rather than a stream, so a failure says why (a full disk, a quota).
   const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(file.string() + ": cannot open for writing: " + std::strerror(errno));

@@ -670,8 +670,9 @@ TrajectorySpec read_trajectory(const Value& value, const std::filesystem::path& 
     spec.kind = TrajectorySpec::Kind::csv;
     spec.csv = std::filesystem::absolute(job_dir / text).lexically_normal();
     if (const auto window = table.find("window")) {
-      constexpr std::string_view expected = "an odd integer >= 3";
-      spec.window = static_cast<int>(window->integer(3, std::numeric_limits<int>::max(), expected));
+      constexpr std::string_view expected = "an odd integer from 3 to 1001";
+      static_assert(kMaxCsvWindow == 1001);
+      spec.window = static_cast<int>(window->integer(3, kMaxCsvWindow, expected));
       if (spec.window % 2 == 0) window->fail(expected);
     }
     return spec;

@@ -8,6 +8,7 @@ line `pkmx: error: FILE: what`, nothing under a final name unless complete, and 
 failed run gives the file an uninterrupted run gives.
 
 usage: test_faults.py PKMX SOURCE_DIR [unittest args]"""
+import glob
 import os
 import resource
 import shutil
@@ -269,6 +270,53 @@ class AbsurdValues(Base):
                 self.assertFalse(os.path.exists(self.path("o.h5")))
 
 
+class CsvLimits(Base):
+    """A csv trajectory is bad input like the job file: missing, malformed or beyond the job's
+    limits (jobs/README.md, "Limits"), it ends in exit 2 naming the CSV file and line, before any
+    work and with no output, from explore, its dry run and inspect. Also pkmx export --rate
+    beyond the job's limits."""
+
+    def job_with(self, csv_text):
+        with open(EXPORT_JOB) as f:
+            text = f.read()
+        self.assertIn('csv = "small_path.csv"', text)
+        job = self.path("job.toml")
+        with open(job, "w") as f:
+            f.write(text.replace('csv = "small_path.csv"', 'csv = "path.csv"'))
+        if csv_text is not None:
+            with open(self.path("path.csv"), "w") as f:
+                f.write(csv_text)
+        return job
+
+    def test_bad_csv_is_bad_input(self):
+        rows = "".join(f"{k / 100},{k / 1000},0,0\n" for k in range(10))
+        cases = [(None, "path.csv:0: expected a readable file"),
+                 ("t,x,y,phi\n0,0,0,0\n1e-300,0,0,0\n" + rows, "path.csv:3: expected t >= 0 + 1e-6"),
+                 ("t,x,y,phi\n" + rows + "0.5,2e9,0,0\n", "path.csv:12: expected a number of magnitude at most 1e9"),
+                 ("t,x,y,phi\n" + rows + "2e6,0,0,0\n", "path.csv:12: expected a trajectory of at most 1e6 s")]
+        for csv_text, needle in cases:
+            with self.subTest(needle=needle):
+                if os.path.exists(self.path("path.csv")):
+                    os.remove(self.path("path.csv"))
+                job = self.job_with(csv_text)
+                for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")]):
+                    r = run(*args, timeout=60)
+                    self.assert_one_line_error(r, 2, self.path(needle))
+                self.assertFalse(os.path.exists(self.path("o.h5")))
+
+    def test_export_rate_beyond_the_limits(self):
+        results = self.explore("e.h5", job=EXPORT_JOB)
+        with h5py.File(results) as f:
+            study = f["studies"].attrs["names"][0].decode()
+        for rate in ("1e7", "2000000"):
+            with self.subTest(rate=rate):
+                start = time.monotonic()
+                r = run("export", results, "--best", study, "-o", self.path("x"), "--rate", rate, timeout=60)
+                self.assert_one_line_error(r, 2, "--rate: expected at most 1e6 Hz and 1e6 samples")
+                self.assertLess(time.monotonic() - start, 5.0)
+                self.assertFalse(os.path.exists(self.path("x")))
+
+
 class TextFaults(Base):
     """Job text toml++ 3.3 must not see (docs/hardening.md): refused before parsing, exit 2,
     one line naming the file and the character's position, for every subcommand reading a job."""
@@ -306,6 +354,76 @@ class TextFaults(Base):
             f.write("# \u00a7 \u3001 \ufb01\n" + text)
         r = run("explore", job, "--dry-run", timeout=60)
         self.assertEqual(r.returncode, 0, r.stderr)
+
+
+class Signals(Base):
+    """SIGINT/SIGTERM while merge or export writes: exit 130/143 with one line, and neither the
+    output nor its OUT.partial (merge) or staging folder (export) left behind. The signal is sent
+    as soon as the partial output exists, so it lands while the command writes; should the
+    command finish first on a loaded machine (exit 0, a complete output: also correct), the
+    attempt is repeated with a fresh output, up to 5 times."""
+
+    def interrupt(self, args, partial_glob, out, sig):
+        for attempt in range(5):
+            p = subprocess.Popen([PKMX, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            deadline = time.monotonic() + 120
+            while not glob.glob(partial_glob) and p.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.0005)
+            if p.poll() is None:
+                p.send_signal(sig)
+            _, err = p.communicate(timeout=300)
+            if p.returncode == 0:
+                self.assertTrue(os.path.exists(out), err)
+                shutil.rmtree(out) if os.path.isdir(out) else os.remove(out)
+                continue
+            self.assertEqual(p.returncode, 128 + sig, err)
+            lines = err.strip().splitlines()
+            self.assertEqual(lines[-1], f"pkmx: interrupted by signal {int(sig)}; nothing written", err)
+            self.assertNotIn("HDF5-DIAG", err)
+            self.assertFalse(os.path.exists(out), "no output under its final name")
+            self.assertEqual(glob.glob(partial_glob), [], "no partial output left")
+            return
+        self.fail(f"{args[0]} finished before the signal 5 times")
+
+    def test_merge(self):
+        with open(SMALL) as f:
+            text = f.read()
+        # About 70,000 design points at 9 samples each: a merge of about a second.
+        for old, new in (("step = 0.25", "step = 0.04"), ("rate = 200", "rate = 10"),
+                         ("workspace = true\n", ""), ("workspace_resolution = 32\n", ""),
+                         ("details = [499, 0, 7]\n", ""), ("singularity_fields = true", "singularity_fields = false")):
+            self.assertIn(old, text)
+            text = text.replace(old, new)
+        job = self.path("merge.toml")
+        with open(job, "w") as f:
+            f.write(text)
+        shards = self.path("shards")
+        for k in (1, 2):
+            r = run("explore", job, "--shard", f"{k}/2", "-o", shards, "--quiet")
+            self.assertEqual(r.returncode, 0, r.stderr)
+        inputs = [os.path.join(shards, f"shard-{k}-of-2.h5") for k in (1, 2)]
+        out = self.path("merged.h5")
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with self.subTest(signal=sig.name):
+                self.interrupt(["merge", *inputs, "-o", out], out + ".partial", out, sig)
+        r = run("merge", *inputs, "-o", out)  # nothing stale in the way
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(run("summary", out).returncode, 0)
+
+    def test_export(self):
+        results = self.explore("e.h5", job=EXPORT_JOB)
+        with h5py.File(results) as f:
+            study = f["studies"].attrs["names"][0].decode()
+        out = self.path("export")
+        # 20 kHz: about 16 MB of files, written over about a second.
+        args = ["export", results, "--best", study, "-o", out, "--rate", "20000"]
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with self.subTest(signal=sig.name):
+                self.interrupt(args, os.path.join(self.dir, ".export.partial-*"), out, sig)
+        self.assertEqual([f for f in os.listdir(self.dir) if f.startswith(".")], [], "no staging folder left")
+        r = run(*args)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(os.path.exists(os.path.join(out, "machine.json")))
 
 
 class Concurrent(Base):

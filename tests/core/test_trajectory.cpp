@@ -613,5 +613,35 @@ TEST_F(CsvTest, ErrorsNameFileAndLine) {
   EXPECT_NO_THROW(load_csv_trajectory(good, 3));
 }
 
+// Bounded input (jobs/README.md, "Limits"): each bound refused naming file and line, before the
+// work, and the values just inside each bound accepted.
+TEST_F(CsvTest, LimitsAreRefusedNamingFileAndLine) {
+  const std::string ok_rows = "0,0,0,0\n0.1,1,1,1\n0.2,2,2,2\n";
+  const auto good = write("good.csv", "t,x,y,phi\n" + ok_rows);
+  expect_error(good, kMaxCsvWindow + 2, 0, "window from 3 to 1001");
+  expect_error(dir_, 3, 0, "a regular file");
+  if (fs::exists("/dev/zero")) expect_error("/dev/zero", 3, 0, "a regular file");
+  // Samples closer than 1e-6 s would make the fitted accelerations overflow.
+  expect_error(write("close.csv", "t,x,y,phi\n0,0,0,0\n1e-300,1,1,1\n2e-300,2,2,2\n"), 3, 3, "+ 1e-6");
+  const auto close_ok = load_csv_trajectory(write("close_ok.csv", "t,x,y,phi\n0,0,0,0\n1e-6,1e-6,0,0\n2e-6,2e-6,0,0\n"), 3);
+  EXPECT_NEAR(close_ok.pdot[1].x(), 1.0, 1e-6);
+  expect_error(write("long.csv", "t,x,y,phi\n0,0,0,0\n1,1,1,1\n1000002,2,2,2\n"), 3, 4, "at most 1e6 s");
+  expect_error(write("big.csv", "t,x,y,phi\n0,0,0,0\n0.1,2e9,1,1\n0.2,2,2,2\n"), 3, 3, "magnitude at most 1e9");
+  expect_error(write("denormal.csv", "t,x,y,phi\n0,0,0,0\n0.1,1,1e-310,1\n0.2,2,2,2\n"), 3, 3, "not denormal");
+  // Size: a sparse file beyond 128 MiB is refused from its size alone, without being read.
+  {
+    const fs::path huge = write("huge_file.csv", "t,x,y,phi\n");
+    fs::resize_file(huge, kMaxCsvBytes + 1);
+    expect_error(huge, 3, 0, "at most 128 MiB");
+  }
+  // Rows: one more than 1e6 is refused at that row.
+  {
+    std::string text = "t,x,y,phi\n";
+    text.reserve(kMaxCsvSamples * 12);
+    for (std::size_t k = 0; k <= kMaxCsvSamples; ++k) text += std::to_string(k) + "e-5,0,0,0\n";
+    expect_error(write("rows.csv", text), 3, kMaxCsvSamples + 2, "at most 1000000 data rows");
+  }
+}
+
 }  // namespace
 }  // namespace pkmx

@@ -1,4 +1,5 @@
 #include "storage/h5.hpp"
+#include "storage/interrupt.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/resource.h>
@@ -25,6 +26,9 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace h5 = pkmx::h5;
+using pkmx::Interrupted;
+using pkmx::StopOnSignals;
+using pkmx::stop_signal;
 
 static_assert(!std::is_copy_constructible_v<h5::File>);
 static_assert(!std::is_copy_constructible_v<h5::Group>);
@@ -776,6 +780,43 @@ TEST_F(H5Test, WriteFailureOnAFullDiskIsAnErrorAndExitIsClean) {
   ASSERT_TRUE(WIFEXITED(status)) << "the child died by signal " << WTERMSIG(status);
   EXPECT_EQ(WEXITSTATUS(status), 0);
   EXPECT_TRUE(h5::close_failed() == false);  // only the child saw the failure
+}
+
+// A stop request (SIGINT/SIGTERM under StopOnSignals) ends a write at its next dataset write, or
+// at the commit before the rename, and the partial file goes with the unwinding.
+TEST_F(H5Test, StopRequestsEndAWriteWithNothingLeft) {
+  const fs::path path = file("stopped.h5");
+  const fs::path partial = fs::path(path) += ".partial";
+  const std::vector<double> v(64, 1.0);
+  for (const bool at_commit : {false, true}) {
+    {
+      const StopOnSignals scope;
+      EXPECT_EQ(stop_signal(), 0);
+      try {
+        h5::AtomicFile out(path);
+        {
+          h5::Dataset ds = out.file().root().create_dataset<double>("x", {v.size()}, 16, 0);
+          if (!at_commit) std::raise(SIGINT);
+          ds.write_all(v);
+        }
+        EXPECT_TRUE(at_commit) << "the write went on after the stop request";
+        EXPECT_TRUE(fs::exists(partial));
+        std::raise(SIGTERM);
+        out.commit();
+        ADD_FAILURE() << "commit went on after the stop request";
+      } catch (const Interrupted& e) {
+        EXPECT_EQ(e.signal(), at_commit ? SIGTERM : SIGINT);
+      }
+      EXPECT_FALSE(fs::exists(path));
+      EXPECT_FALSE(fs::exists(partial));
+    }
+    EXPECT_EQ(stop_signal(), 0) << "the request ends with the scope";
+  }
+  // Without a request the same write completes.
+  h5::AtomicFile out(path);
+  out.file().root().create_dataset<double>("x", {v.size()}, 16, 0).write_all(v);
+  out.commit();
+  EXPECT_TRUE(fs::exists(path));
 }
 
 }  // namespace
