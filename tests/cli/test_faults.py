@@ -310,10 +310,12 @@ class CsvLimits(Base):
             study = f["studies"].attrs["names"][0].decode()
         for rate in ("1e7", "2000000"):
             with self.subTest(rate=rate):
-                start = time.monotonic()
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 r = run("export", results, "--best", study, "-o", self.path("x"), "--rate", rate, timeout=60)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
                 self.assert_one_line_error(r, 2, "--rate: expected at most 1e6 Hz and 1e6 samples")
-                self.assertLess(time.monotonic() - start, 5.0)
+                cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                self.assertLess(cpu, 2.0, "refused before the work")
                 self.assertFalse(os.path.exists(self.path("x")))
 
 
