@@ -85,37 +85,45 @@ Vec3 platform_task_force(const Design& design, const Vec3& pddot) {
           design.platform.inertia * pddot.z()};
 }
 
-bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, const Vec3& load,
-                             const Vec3& along, Vec3& tau, Vec3& force) {
-  // As torques_from_task_force (same arithmetic for tau), keeping y = J_p^-T F: with
-  // tau_i = J_theta_i y_i, J_theta_i = l1 |n_i| sin(alpha - theta) and dtheta_i/ds_i =
-  // -u(alpha) . u_i / (l1 sin(alpha - theta)), tau_i dtheta_i/ds_i = -y_i n_i . u_i, so
-  // F_i = load_i + y_i n_i . u_i: no division.
+namespace {
+
+/// J_p^T y = F by cofactors: y = cf * inv_det, the cofactor rows of J_p being the rows of
+/// J_p^-T times det (no pivoting). False for a singular J_p.
+bool cofactor_solve(const Mat3& J_p, const Vec3& F, Vec3& cf, double& inv_det) {
   const Vec3 r1 = J_p.row(0).transpose();
   const Vec3 r2 = J_p.row(1).transpose();
   const Vec3 r3 = J_p.row(2).transpose();
   const Vec3 c1 = r2.cross(r3);
   const double det = r1.dot(c1);
   if (!(std::abs(det) > 0.0)) return false;
-  const double inv_det = 1.0 / det;
-  const Vec3 cf(c1.dot(F), r3.cross(r1).dot(F), r1.cross(r2).dot(F));
-  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
-  force = load + (cf * inv_det).cwiseProduct(along);
+  inv_det = 1.0 / det;
+  cf << c1.dot(F), r3.cross(r1).dot(F), r1.cross(r2).dot(F);
   return true;
 }
 
+}  // namespace
+
 bool torques_from_task_force(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, Vec3& tau) {
-  // J^T tau = F with J = J_theta^-1 J_p  =>  J_p^T y = F, tau = J_theta y. The cofactor rows of
-  // J_p are the rows of J_p^-T times det: no pivoting, no division by J_theta.
-  const Vec3 r1 = J_p.row(0).transpose();
-  const Vec3 r2 = J_p.row(1).transpose();
-  const Vec3 r3 = J_p.row(2).transpose();
-  const Vec3 c1 = r2.cross(r3);
-  const double det = r1.dot(c1);
-  if (!(std::abs(det) > 0.0)) return false;
-  const double inv_det = 1.0 / det;
-  tau << J_theta(0) * c1.dot(F) * inv_det, J_theta(1) * r3.cross(r1).dot(F) * inv_det,
-      J_theta(2) * r1.cross(r2).dot(F) * inv_det;
+  // J^T tau = F with J = J_theta^-1 J_p  =>  J_p^T y = F, tau = J_theta y (no division by
+  // J_theta). The product is taken as (J_theta_i cf_i) inv_det, the arithmetic both callers share.
+  Vec3 cf;
+  double inv_det = 0.0;
+  if (!cofactor_solve(J_p, F, cf, inv_det)) return false;
+  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
+  return true;
+}
+
+bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, const Vec3& load,
+                             const Vec3& along, Vec3& tau, Vec3& force) {
+  // As torques_from_task_force (the same arithmetic for tau), keeping y = J_p^-T F: with
+  // tau_i = J_theta_i y_i, J_theta_i = l1 |n_i| sin(alpha - theta) and dtheta_i/ds_i =
+  // -u(alpha) . u_i / (l1 sin(alpha - theta)), tau_i dtheta_i/ds_i = -y_i n_i . u_i, so
+  // F_i = load_i + y_i n_i . u_i: no division.
+  Vec3 cf;
+  double inv_det = 0.0;
+  if (!cofactor_solve(J_p, F, cf, inv_det)) return false;
+  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
+  force = load + (cf * inv_det).cwiseProduct(along);
   return true;
 }
 
