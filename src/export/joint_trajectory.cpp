@@ -261,24 +261,16 @@ PathMeasures path_measures(const Design& design, const SampledTrajectory& path, 
 
 namespace {
 
-// The online half of verify_joint_trajectory: the axis columns against their definition and
-// their continuity, then per sample FK at the moved bases, the rebuilt platform rates and the
-// Lagrangian (theta, s) inverse dynamics.
-Verification verify_online(const Design& design, WorkingMode mode, const SampledTrajectory& path,
-                           const JointTrajectory& joints, const VerifyTolerances& tol, const AxisPathDefinition& axes) {
+// The axis columns of an online trajectory against their definition, and their continuity.
+void verify_axis_columns(const SampledTrajectory& path, const JointTrajectory& joints, const VerifyTolerances& tol,
+                         const AxisPathDefinition& axes, Verification& v) {
   const std::size_t n = path.size();
   if (joints.s.size() != n || joints.s_dot.size() != n || joints.s_ddot.size() != n || joints.force.size() != n) {
     throw ExportRefused("verification failed: the axis columns have " + std::to_string(joints.s.size()) +
                         " samples, the platform path " + std::to_string(n));
   }
-  Verification v;
-  double peak_pdot = 1.0, peak_pddot = 1.0, peak_tau = 1.0, peak_force = 1.0;
   std::array<double, 3> peak_axis{1.0, 1.0, 1.0};
   for (std::size_t k = 0; k < n; ++k) {
-    peak_pdot = std::max(peak_pdot, path.pdot[k].cwiseAbs().maxCoeff());
-    peak_pddot = std::max(peak_pddot, path.pddot[k].cwiseAbs().maxCoeff());
-    peak_tau = std::max(peak_tau, joints.tau[k].cwiseAbs().maxCoeff());
-    peak_force = std::max(peak_force, joints.force[k].cwiseAbs().maxCoeff());
     peak_axis[0] = std::max(peak_axis[0], joints.s[k].cwiseAbs().maxCoeff());
     peak_axis[1] = std::max(peak_axis[1], joints.s_dot[k].cwiseAbs().maxCoeff());
     peak_axis[2] = std::max(peak_axis[2], joints.s_ddot[k].cwiseAbs().maxCoeff());
@@ -327,13 +319,35 @@ Verification verify_online(const Design& design, WorkingMode mode, const Sampled
       }
     }
   }
+}
+
+// Per sample, offline and online alike (offline: the axes fixed at the design's offsets, zero
+// rates): FK from the emitted joint angles at the (moved) bases, the assembly sign and the
+// singularity margins, the platform rates rebuilt from the joint and axis rates, the Lagrangian
+// inverse dynamics ((theta, s) route; with zero axis rates it is the offline route exactly) and
+// the joints' continuity.
+void verify_samples(const Design& design, WorkingMode mode, const SampledTrajectory& path,
+                    const JointTrajectory& joints, const VerifyTolerances& tol, Verification& v) {
+  const std::size_t n = path.size();
+  const bool online = joints.online();
+  double peak_pdot = 1.0, peak_pddot = 1.0, peak_tau = 1.0, peak_force = 1.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    peak_pdot = std::max(peak_pdot, path.pdot[k].cwiseAbs().maxCoeff());
+    peak_pddot = std::max(peak_pddot, path.pddot[k].cwiseAbs().maxCoeff());
+    peak_tau = std::max(peak_tau, joints.tau[k].cwiseAbs().maxCoeff());
+    if (online) peak_force = std::max(peak_force, joints.force[k].cwiseAbs().maxCoeff());
+  }
   Design d = design;
+  AxisMotion rates;  // offline: zero
   Pose guess = path.p[0];
   for (std::size_t k = 0; k < n; ++k) {
-    for (int i = 0; i < 3; ++i) d.legs[static_cast<std::size_t>(i)].offset = joints.s[k](i);
-    AxisMotion rates;
-    rates.s_dot = joints.s_dot[k];
-    rates.s_ddot = joints.s_ddot[k];
+    if (online) {
+      for (int i = 0; i < 3; ++i) d.legs[static_cast<std::size_t>(i)].offset = joints.s[k](i);
+      rates.s_dot = joints.s_dot[k];
+      rates.s_ddot = joints.s_ddot[k];
+    }
+    // Forward kinematics from the previous sample's FK pose: the assembly mode is carried along
+    // the motion rather than taken from the path.
     const std::optional<Pose> fk = forward_kinematics(d, joints.theta[k], guess);
     if (!fk) throw ExportRefused("verification failed: forward kinematics does not converge " + at_sample(path.t, k));
     guess = *fk;
@@ -342,9 +356,11 @@ Verification verify_online(const Design& design, WorkingMode mode, const Sampled
     v.fk_position_error = std::max(v.fk_position_error, pos_err);
     v.fk_orientation_error = std::max(v.fk_orientation_error, ori_err);
     if (!(pos_err <= tol.fk_position) || !(ori_err <= tol.fk_orientation)) {
-      throw ExportRefused("verification failed: forward kinematics at the moved bases misses the platform path by " +
-                          num(pos_err) + " m and " + num(ori_err) + " rad " + at_sample(path.t, k) + " (tolerance " +
-                          num(tol.fk_position) + " m, " + num(tol.fk_orientation) + " rad)");
+      throw ExportRefused(std::string("verification failed: forward kinematics ") +
+                          (online ? "at the moved bases" : "of the emitted joint angles") +
+                          " misses the platform path by " + num(pos_err) + " m and " + num(ori_err) + " rad " +
+                          at_sample(path.t, k) + " (tolerance " + num(tol.fk_position) + " m, " +
+                          num(tol.fk_orientation) + " rad)");
     }
     const IkResult ik = inverse_kinematics(d, *fk, mode);
     if (!ik.reachable) throw ExportRefused("verification failed: FK pose unreachable " + at_sample(path.t, k));
@@ -355,9 +371,9 @@ Verification verify_online(const Design& design, WorkingMode mode, const Sampled
       throw ExportRefused("verification failed: the motion reaches or crosses a singularity (det J_p = " +
                           num(jac.det_Jp) + ") " + at_sample(path.t, k));
     }
-    // Moving bases: J_p pdot = J_theta thetadot + diag(n_i . u_i) sdot, so thetadot is affine in
-    // pdot with the matrix J_theta^-1 J_p; its constant part is the thetadot of pdot = 0 (and
-    // likewise thetaddot in pddot).
+    // Eq. (35) with moving bases: J_p pdot = J_theta thetadot + diag(n_i . u_i) sdot, so
+    // thetadot is affine in pdot with the matrix J_theta^-1 J_p; its constant part is the
+    // thetadot of pdot = 0 (zero offline), and likewise thetaddot in pddot.
     const Eigen::PartialPivLU<Mat3> lu(jac.J_p);
     const Vec3 bias_v = joint_rates(d, *fk, Vec3::Zero(), Vec3::Zero(), ik, rates).theta_dot;
     const Vec3 pdot = lu.solve(jac.J_theta.cwiseProduct(joints.theta_dot[k] - bias_v));
@@ -368,140 +384,30 @@ Verification verify_online(const Design& design, WorkingMode mode, const Sampled
     v.velocity_error = std::max(v.velocity_error, vel_err);
     v.acceleration_error = std::max(v.acceleration_error, acc_err);
     if (!(vel_err <= tol.rates_relative) || !(acc_err <= tol.rates_relative)) {
-      throw ExportRefused("verification failed: the joint and axis rates do not reproduce the platform motion " +
-                          at_sample(path.t, k) + " (relative error " + num(std::max(vel_err, acc_err)) +
-                          ", tolerance " + num(tol.rates_relative) + ")");
+      throw ExportRefused(std::string("verification failed: the joint ") + (online ? "and axis rates" : "rates") +
+                          " do not reproduce the platform motion " + at_sample(path.t, k) + " (relative error " +
+                          num(std::max(vel_err, acc_err)) + ", tolerance " + num(tol.rates_relative) + ")");
     }
     Vec3 force;
     const Vec3 tau = inverse_dynamics_lagrange(d, *fk, pdot, pddot, ik, rates, force);
     const double tau_err = (tau - joints.tau[k]).cwiseAbs().maxCoeff();
-    const double force_err = (force - joints.force[k]).cwiseAbs().maxCoeff();
     v.torque_error = std::max(v.torque_error, tau_err);
     v.torque_error_relative = v.torque_error / peak_tau;
-    v.force_error = std::max(v.force_error, force_err);
-    v.force_error_relative = v.force_error / peak_force;
+    const char* route = online ? " (Lagrangian route, moving axes)" : "";
     if (!(tau_err / peak_tau <= tol.torque_relative)) {
-      throw ExportRefused("verification failed: inverse dynamics (Lagrangian route, moving axes) of the emitted motion "
+      throw ExportRefused(std::string("verification failed: inverse dynamics") + route + " of the emitted motion " +
                           "gives torques " + num(tau_err) + " N m away from the emitted ones " + at_sample(path.t, k) +
                           " (tolerance " + num(tol.torque_relative * peak_tau) + " N m)");
     }
-    if (!(force_err / peak_force <= tol.torque_relative)) {
-      throw ExportRefused("verification failed: inverse dynamics (Lagrangian route, moving axes) of the emitted motion "
-                          "gives linear-motor forces " + num(force_err) + " N away from the emitted ones " +
-                          at_sample(path.t, k) + " (tolerance " + num(tol.torque_relative * peak_force) + " N)");
-    }
-    if (k == 0) continue;
-    const double h = path.t[k] - path.t[k - 1];
-    for (int i = 0; i < 3; ++i) {
-      const double step = joints.theta[k](i) - joints.theta[k - 1](i);
-      const double w0 = joints.theta_dot[k - 1](i), w1 = joints.theta_dot[k](i);
-      const double a0 = joints.theta_ddot[k - 1](i), a1 = joints.theta_ddot[k](i);
-      const double predicted = 0.5 * h * (w0 + w1) + h * h / 12.0 * (a0 - a1);
-      const double allowed = 0.5 * h * h * std::max(std::abs(a0), std::abs(a1)) + 0.1 * std::abs(step) + 1e-9;
-      const double ratio = std::abs(step - predicted) / allowed;
-      v.continuity_ratio = std::max(v.continuity_ratio, ratio);
-      if (!(ratio <= 1.0)) {
-        throw ExportRefused("verification failed: joint " + std::to_string(i + 1) + " jumps by " + num(step) +
-                            " rad between t = " + num(path.t[k - 1]) + " s and t = " + num(path.t[k]) +
-                            " s (sample " + std::to_string(k) + "), where its speed allows " + num(predicted) +
-                            " rad: a branch change or a too low rate");
+    if (online) {
+      const double force_err = (force - joints.force[k]).cwiseAbs().maxCoeff();
+      v.force_error = std::max(v.force_error, force_err);
+      v.force_error_relative = v.force_error / peak_force;
+      if (!(force_err / peak_force <= tol.torque_relative)) {
+        throw ExportRefused(std::string("verification failed: inverse dynamics") + route + " of the emitted motion " +
+                            "gives linear-motor forces " + num(force_err) + " N away from the emitted ones " +
+                            at_sample(path.t, k) + " (tolerance " + num(tol.torque_relative * peak_force) + " N)");
       }
-    }
-  }
-  return v;
-}
-
-}  // namespace
-
-Verification verify_joint_trajectory(const Design& design, WorkingMode mode, const SampledTrajectory& path,
-                                     const JointTrajectory& joints, const VerifyTolerances& tol,
-                                     const AxisPathDefinition* axes) {
-  const std::size_t n = path.size();
-  if (joints.size() != n || joints.theta.size() != n || joints.theta_dot.size() != n ||
-      joints.theta_ddot.size() != n || joints.tau.size() != n) {
-    throw ExportRefused("verification failed: the joint trajectory has " + std::to_string(joints.size()) +
-                        " samples, the platform path " + std::to_string(n));
-  }
-  if (n == 0) throw ExportRefused("verification failed: the trajectory has no samples");
-  if (joints.online() || axes) {
-    if (!axes || !joints.online()) {
-      throw ExportRefused("verification failed: an online trajectory needs its axis paths and axis columns");
-    }
-    for (std::size_t k = 0; k < n; ++k) {
-      const double t_tol = 1e-9 * (1.0 + std::abs(path.t[k]));
-      if (!(std::abs(joints.t[k] - path.t[k]) <= t_tol)) {
-        throw ExportRefused("verification failed: joint trajectory time " + num(joints.t[k]) + " s differs from the path's " +
-                            num(path.t[k]) + " s at sample " + std::to_string(k));
-      }
-      if (k > 0 && !(path.t[k] > path.t[k - 1])) throw ExportRefused("verification failed: time does not increase " + at_sample(path.t, k));
-    }
-    return verify_online(design, mode, path, joints, tol, *axes);
-  }
-  Verification v;
-  double peak_pdot = 1.0, peak_pddot = 1.0, peak_tau = 1.0;
-  for (std::size_t k = 0; k < n; ++k) {
-    peak_pdot = std::max(peak_pdot, path.pdot[k].cwiseAbs().maxCoeff());
-    peak_pddot = std::max(peak_pddot, path.pddot[k].cwiseAbs().maxCoeff());
-    peak_tau = std::max(peak_tau, joints.tau[k].cwiseAbs().maxCoeff());
-  }
-  Pose guess = path.p[0];
-  for (std::size_t k = 0; k < n; ++k) {
-    const double t_tol = 1e-9 * (1.0 + std::abs(path.t[k]));
-    if (!(std::abs(joints.t[k] - path.t[k]) <= t_tol)) {
-      throw ExportRefused("verification failed: joint trajectory time " + num(joints.t[k]) + " s differs from the path's " +
-                          num(path.t[k]) + " s at sample " + std::to_string(k));
-    }
-    if (k > 0 && !(path.t[k] > path.t[k - 1])) {
-      throw ExportRefused("verification failed: time does not increase " + at_sample(path.t, k));
-    }
-    // Forward kinematics from the previous sample's FK pose: the assembly mode is carried along
-    // the motion rather than taken from the path.
-    const std::optional<Pose> fk = forward_kinematics(design, joints.theta[k], guess);
-    if (!fk) {
-      throw ExportRefused("verification failed: forward kinematics does not converge " + at_sample(path.t, k));
-    }
-    guess = *fk;
-    const double pos_err = (fk->head<2>() - path.p[k].head<2>()).norm();
-    const double ori_err = std::abs(std::remainder(fk->z() - path.p[k].z(), kTwoPi));
-    v.fk_position_error = std::max(v.fk_position_error, pos_err);
-    v.fk_orientation_error = std::max(v.fk_orientation_error, ori_err);
-    if (!(pos_err <= tol.fk_position) || !(ori_err <= tol.fk_orientation)) {
-      throw ExportRefused("verification failed: forward kinematics of the emitted joint angles misses the platform path by " +
-                          num(pos_err) + " m and " + num(ori_err) + " rad " + at_sample(path.t, k) + " (tolerance " +
-                          num(tol.fk_position) + " m, " + num(tol.fk_orientation) + " rad)");
-    }
-    const IkResult ik = inverse_kinematics(design, *fk, mode);
-    if (!ik.reachable) throw ExportRefused("verification failed: FK pose unreachable " + at_sample(path.t, k));
-    const Jacobians jac = jacobians(design, *fk, ik);
-    const int sign = jac.det_Jp > 0.0 ? 1 : -1;
-    if (k == 0) v.assembly_sign = sign;
-    if (sign != v.assembly_sign || jac.type1_margin <= kSingularMargin || jac.type2_margin <= kSingularMargin) {
-      throw ExportRefused("verification failed: the motion reaches or crosses a singularity (det J_p = " +
-                          num(jac.det_Jp) + ") " + at_sample(path.t, k));
-    }
-    // Eq. (35): J_p pdot = J_theta thetadot. thetaddot is affine in pddot with the same matrix
-    // (differentiate once more), so its constant part is the thetaddot of pddot = 0.
-    const Eigen::PartialPivLU<Mat3> lu(jac.J_p);
-    const Vec3 pdot = lu.solve(jac.J_theta.cwiseProduct(joints.theta_dot[k]));
-    const Vec3 bias = joint_rates(design, *fk, pdot, Vec3::Zero(), ik).theta_ddot;
-    const Vec3 pddot = lu.solve(jac.J_theta.cwiseProduct(joints.theta_ddot[k] - bias));
-    const double vel_err = (pdot - path.pdot[k]).cwiseAbs().maxCoeff() / peak_pdot;
-    const double acc_err = (pddot - path.pddot[k]).cwiseAbs().maxCoeff() / peak_pddot;
-    v.velocity_error = std::max(v.velocity_error, vel_err);
-    v.acceleration_error = std::max(v.acceleration_error, acc_err);
-    if (!(vel_err <= tol.rates_relative) || !(acc_err <= tol.rates_relative)) {
-      throw ExportRefused("verification failed: the joint rates do not reproduce the platform motion " +
-                          at_sample(path.t, k) + " (relative error " + num(std::max(vel_err, acc_err)) +
-                          ", tolerance " + num(tol.rates_relative) + ")");
-    }
-    const Vec3 tau = inverse_dynamics_lagrange(design, *fk, pdot, pddot, ik);
-    const double tau_err = (tau - joints.tau[k]).cwiseAbs().maxCoeff();
-    v.torque_error = std::max(v.torque_error, tau_err);
-    v.torque_error_relative = v.torque_error / peak_tau;
-    if (!(tau_err / peak_tau <= tol.torque_relative)) {
-      throw ExportRefused("verification failed: inverse dynamics of the emitted motion gives torques " + num(tau_err) +
-                          " N m away from the emitted ones " + at_sample(path.t, k) + " (tolerance " +
-                          num(tol.torque_relative * peak_tau) + " N m)");
     }
     if (k == 0) continue;
     // Continuity: the angle step must match the integral of the emitted speed. The corrected
@@ -527,6 +433,34 @@ Verification verify_joint_trajectory(const Design& design, WorkingMode mode, con
       }
     }
   }
+}
+
+}  // namespace
+
+Verification verify_joint_trajectory(const Design& design, WorkingMode mode, const SampledTrajectory& path,
+                                     const JointTrajectory& joints, const VerifyTolerances& tol,
+                                     const AxisPathDefinition* axes) {
+  const std::size_t n = path.size();
+  if (joints.size() != n || joints.theta.size() != n || joints.theta_dot.size() != n ||
+      joints.theta_ddot.size() != n || joints.tau.size() != n) {
+    throw ExportRefused("verification failed: the joint trajectory has " + std::to_string(joints.size()) +
+                        " samples, the platform path " + std::to_string(n));
+  }
+  if (n == 0) throw ExportRefused("verification failed: the trajectory has no samples");
+  if ((joints.online() || axes) && !(axes && joints.online())) {
+    throw ExportRefused("verification failed: an online trajectory needs its axis paths and axis columns");
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t_tol = 1e-9 * (1.0 + std::abs(path.t[k]));
+    if (!(std::abs(joints.t[k] - path.t[k]) <= t_tol)) {
+      throw ExportRefused("verification failed: joint trajectory time " + num(joints.t[k]) + " s differs from the path's " +
+                          num(path.t[k]) + " s at sample " + std::to_string(k));
+    }
+    if (k > 0 && !(path.t[k] > path.t[k - 1])) throw ExportRefused("verification failed: time does not increase " + at_sample(path.t, k));
+  }
+  Verification v;
+  if (axes) verify_axis_columns(path, joints, tol, *axes, v);
+  verify_samples(design, mode, path, joints, tol, v);
   return v;
 }
 
