@@ -83,13 +83,14 @@ SingularityFreeRegion singularity_free_region(const Design& design, const Worksp
   out.cells.assign(g.size(), Cell::unvisited);
   std::vector<std::int8_t> det_sign(g.size(), 0);
   const std::array<Ring, 3> rings = leg_rings(design, phi);
+  const double cos_phi = std::cos(phi), sin_phi = std::sin(phi);  // one orientation for every cell
 
   // The free test of the batch (engine/evaluate.cpp): a margin below the study's minimum, or at
   // most kSingularMargin, is singular.
   const auto classify_point = [&](const Vec2& c, int& sign) {
     if (!inside_rings(rings, c)) return Cell::outside;
     const Pose p(c.x(), c.y(), phi);
-    const IkResult ik = inverse_kinematics(design, p, mode);
+    const IkResult ik = inverse_kinematics(design, p, mode, cos_phi, sin_phi);
     if (!ik.reachable) return Cell::outside;
     const Jacobians jac = jacobians(design, p, ik);
     sign = jac.det_Jp > 0.0 ? 1 : (jac.det_Jp < 0.0 ? -1 : 0);

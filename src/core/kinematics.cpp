@@ -73,10 +73,13 @@ std::string IkResult::reason() const {
 }
 
 IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode) {
+  return inverse_kinematics(design, p, mode, std::cos(p.z()), std::sin(p.z()));
+}
+
+IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode, double c, double sn) {
   IkResult ik;
   ik.mode = mode;
   ik.reachable = true;
-  const double c = std::cos(p.z()), sn = std::sin(p.z());
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     LegSolution& s = ik.legs[static_cast<std::size_t>(i)];

@@ -55,6 +55,10 @@ struct IkResult {
 };
 
 IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode);
+/// The same with cos(p.z()) and sin(p.z()) given (computed once by a caller that solves many
+/// poses at one orientation, e.g. a grid): the same result, bit for bit, as the call above when
+/// cos_phi = std::cos(p.z()) and sin_phi = std::sin(p.z()).
+IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode, double cos_phi, double sin_phi);
 /// All 8 working modes at once, in code order (WorkingMode{k} at index k).
 std::array<IkResult, 8> inverse_kinematics_all(const Design& design, const Pose& p);
 

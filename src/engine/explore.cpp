@@ -94,11 +94,12 @@ void fill_fields(const Job& job, const Design& design, WorkingMode mode, BestDes
   // Every cell is independent and written to its own slot: parallel and deterministic.
   oneapi::tbb::parallel_for(std::size_t{0}, job.output.field_phi.size() * n, [&](std::size_t row) {
     const double phi = job.output.field_phi[row / n];
+    const double cos_phi = std::cos(phi), sin_phi = std::sin(phi);  // one orientation per row
     const std::size_t iy = row % n;
     for (std::size_t ix = 0; ix < n; ++ix) {
       const std::size_t at = row * n + ix;
       const Pose p(axis[ix], axis[iy], phi);
-      const IkResult ik = inverse_kinematics(design, p, mode);
+      const IkResult ik = inverse_kinematics(design, p, mode, cos_phi, sin_phi);
       if (!ik.reachable) continue;
       const Jacobians jac = jacobians(design, p, ik);
       best.field_det_Jp[at] = jac.det_Jp;
