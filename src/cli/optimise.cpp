@@ -51,12 +51,11 @@ int run(const OptimiseCliOptions& o) {
       const auto now = std::chrono::steady_clock::now();
       if (now - last < std::chrono::milliseconds(200)) return;
       last = now;
-      const double t = std::chrono::duration<double>(now - start).count();
       char best[32] = "none feasible";
       if (p.best < opt::kInfeasiblePenalty) std::snprintf(best, sizeof best, "%.6g", p.best);
       std::fprintf(stderr, "\r%s: restart %d generation %d  best %s  %llu evaluations  %.4g/s   ", study.c_str(),
                    p.restart + 1, p.generation, best, static_cast<unsigned long long>(p.evaluations),
-                   t > 0 ? static_cast<double>(p.evaluations) / t : 0.0);
+                   p.seconds > 0 ? static_cast<double>(p.evaluations) / p.seconds : 0.0);
       std::fflush(stderr);
     };
   }

@@ -3,6 +3,7 @@
 #include <oneapi/tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <mutex>
 #include <nlopt.hpp>
@@ -133,12 +134,14 @@ struct RunState {
   std::mutex mutex;
   std::uint64_t evaluations = 0;
   double best = std::numeric_limits<double>::infinity();
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
 
   void report(int restart, int generation, std::uint64_t new_evaluations, double restart_best) {
     std::lock_guard lock(mutex);
     evaluations += new_evaluations;
     best = std::min(best, restart_best);
-    if (settings.progress) settings.progress(Progress{restart, generation, evaluations, best});
+    if (settings.progress) settings.progress(Progress{restart, generation, evaluations, best,
+                                                     std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()});
   }
 };
 

@@ -31,6 +31,7 @@ struct Progress {
   int generation = 0;
   std::uint64_t evaluations = 0;   ///< over every restart of this run so far
   double best = 0.0;               ///< best penalised objective 0 so far (>= kInfeasiblePenalty: none feasible)
+  double seconds = 0.0;            ///< wall time since this run (optimise() call) began, s
 };
 
 struct DriverSettings {
