@@ -255,11 +255,19 @@ class Interrupted(Base):
             f.write(text)
         return job
 
+    def wait_until_working(self, p, out):
+        """Waits until the run has written its first checkpoint (so it is past start-up and
+        parsing, whatever the machine's load), then checks it is still going."""
+        deadline = time.monotonic() + 60.0
+        while not os.path.exists(out + ".ckpt") and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        self.assertTrue(os.path.exists(out + ".ckpt"), "the run should have written its checkpoint")
+        self.assertIsNone(p.poll(), "the run should still be going")
+
     def test_sigkill_leaves_no_output(self):
         out = self.path("big.h5")
         p = subprocess.Popen([PKMX, "explore", self.big_job(), "-o", out, "--quiet"])
-        time.sleep(1.0)
-        self.assertIsNone(p.poll(), "the run should still be going")
+        self.wait_until_working(p, out)
         p.kill()
         p.wait()
         self.assertFalse(os.path.exists(out))
@@ -268,8 +276,7 @@ class Interrupted(Base):
         out = self.path("big.h5")
         p = subprocess.Popen([PKMX, "explore", self.big_job(), "-o", out, "--quiet"], stderr=subprocess.PIPE,
                              text=True)
-        time.sleep(1.0)
-        self.assertIsNone(p.poll())
+        self.wait_until_working(p, out)
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=60)
         self.assertEqual(p.returncode, 128 + signal.SIGTERM, err)
