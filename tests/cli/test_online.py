@@ -187,6 +187,41 @@ class Online(unittest.TestCase):
             self.assertNotIn("optimum", o)
             self.assertNotIn("offline", o)
 
+    def test_force_weight_enters_the_objective(self):
+        """objective = peak |tau| + force_weight x peak |F|, row by row and at the optimum."""
+        with open(JOB) as f:
+            text = f.read()
+        old = "knots = 5\nmax_axis_speed = 1.0\nmax_axis_acceleration = 10.0\n"
+        self.assertEqual(text.count(old), 1)
+        w = 0.05
+        weighted = text.replace(old, old + "force_weight = %r\n" % w)
+        with tempfile.TemporaryDirectory() as tmp:
+            job, out = os.path.join(tmp, "weighted.toml"), os.path.join(tmp, "out.h5")
+            with open(job, "w") as f:
+                f.write(weighted)
+            r = run("optimise", job, "--study", "(P)RRR+2RRR", "-o", out, "-q")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with h5py.File(out, "r") as f, h5py.File(self.one, "r") as g:
+                o = f["studies/(P)RRR+2RRR/online"]
+                self.assertEqual(o.attrs["force_weight"], w)
+                self.assertEqual(list(o.attrs["objectives"]), [b"peak_torque_plus_weighted_force"])
+                objectives = o["trace/objectives"][()]
+                extra = o["trace/extra"][()]
+                feasible = o["trace/violation"][()] == 0
+                self.assertGreater(feasible.sum(), 1)
+                np.testing.assert_array_equal(objectives[feasible], extra[feasible, 0] + w * extra[feasible, 1])
+                best = o["optimum/design/objectives"][0]
+                self.assertEqual(best, objectives[feasible].min())
+                self.assertEqual(best, o.attrs["max_torque"] + w * o.attrs["peak_force"])
+                self.assertGreater(o.attrs["peak_force"], 0.0)
+                # Never worse than its start (row 0: the offline optimum's constant paths) in the
+                # weighted objective; without a weight the objective is the peak torque alone.
+                self.assertLessEqual(best, objectives[0])
+                self.assertEqual(extra[0, 0], o.attrs["offline_max_torque"])
+                u = g["studies/(P)RRR+2RRR/online"]
+                self.assertEqual(u.attrs["force_weight"], 0.0)
+                self.assertEqual(u["optimum/design/objectives"][0], u.attrs["max_torque"])
+
     def test_summary(self):
         r = run("summary", self.one, "--json")
         self.assertEqual(r.returncode, 0, r.stderr)
