@@ -18,6 +18,9 @@ import unittest
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import optimise_common as common  # noqa: E402  (run, datasets, optimise_once, assert_same_contents)
+
 PKMX = SOURCE = JOB = None
 STUDIES = ["3(P)RRR", "(P)RRR+2RRR"]  # online studies of tests/cli/online.toml that run
 STROKE = 1.0
@@ -25,44 +28,19 @@ MIN_MARGIN = 0.05
 
 
 def run(*args, **kw):
-    return subprocess.run([PKMX, *map(str, args)], capture_output=True, text=True, **kw)
-
-
-def datasets(path, prefix=""):
-    """Every dataset and attribute of a file (under prefix), as {path: bytes}."""
-    out = {}
-    with h5py.File(path, "r") as f:
-        def visit(name, obj):
-            if not name.startswith(prefix):
-                return
-            for k, v in obj.attrs.items():
-                out[name + "@" + k] = np.asarray(v).tobytes()
-            if isinstance(obj, h5py.Dataset):
-                out[name] = obj[()].tobytes() if obj.size else b""
-        if not prefix:
-            for k, v in f.attrs.items():
-                out["/@" + k] = np.asarray(v).tobytes()
-        f.visititems(visit)
-    return out
+    return common.run(PKMX, *args, **kw)
 
 
 class Online(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.TemporaryDirectory()
-        cls.one = os.path.join(cls.tmp.name, "one.h5")
-        r = run("optimise", JOB, "-o", cls.one, "--threads", "1")
-        assert r.returncode == 0, r.stderr
-        cls.stderr = r.stderr
+        common.optimise_once(cls, PKMX, JOB)
 
     def test_threads_give_identical_files(self):
         two = os.path.join(self.tmp.name, "two.h5")
         r = run("optimise", JOB, "-o", two, "--threads", "2", "-q")
         self.assertEqual(r.returncode, 0, r.stderr)
-        a, b = datasets(self.one), datasets(two)
-        self.assertEqual(sorted(a), sorted(b))
-        for k in a:
-            self.assertEqual(a[k], b[k], k)
+        a = common.assert_same_contents(self, self.one, two)
         self.assertTrue(any(k.startswith("studies/3(P)RRR/online/trace") for k in a))
 
     def test_online_never_worse_than_offline(self):
@@ -282,10 +260,7 @@ class Online(unittest.TestCase):
         merged = os.path.join(self.tmp.name, "merged.h5")
         r = run("merge", os.path.join(d, "optimise-2-of-2.h5"), os.path.join(d, "optimise-1-of-2.h5"), "-o", merged)
         self.assertEqual(r.returncode, 0, r.stderr)
-        a, b = datasets(self.one, "studies/3(P)RRR"), datasets(merged, "studies/3(P)RRR")
-        self.assertEqual(sorted(a), sorted(b))
-        for k in a:
-            self.assertEqual(a[k], b[k], k)
+        common.assert_same_contents(self, self.one, merged, "studies/3(P)RRR")
 
 
 class BadInput(unittest.TestCase):

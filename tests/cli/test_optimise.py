@@ -15,46 +15,27 @@ import unittest
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import optimise_common as common  # noqa: E402  (run, datasets, optimise_once, assert_same_contents)
+
 PKMX = SOURCE = None
 JOB = None
 
 
 def run(*args, **kw):
-    return subprocess.run([PKMX, *map(str, args)], capture_output=True, text=True, **kw)
-
-
-def datasets(path):
-    """Every dataset and attribute of a file, as {path: bytes or value}."""
-    out = {}
-    with h5py.File(path, "r") as f:
-        def visit(name, obj):
-            for k, v in obj.attrs.items():
-                out[name + "@" + k] = np.asarray(v).tobytes()
-            if isinstance(obj, h5py.Dataset):
-                out[name] = obj[()].tobytes() if obj.size else b""
-        for k, v in f.attrs.items():
-            out["/@" + k] = np.asarray(v).tobytes()
-        f.visititems(visit)
-    return out
+    return common.run(PKMX, *args, **kw)
 
 
 class Optimise(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.TemporaryDirectory()
-        cls.one = os.path.join(cls.tmp.name, "one.h5")
-        r = run("optimise", JOB, "-o", cls.one, "--threads", "1")
-        assert r.returncode == 0, r.stderr
-        cls.stderr = r.stderr
+        common.optimise_once(cls, PKMX, JOB)
 
     def test_threads_give_identical_files(self):
         two = os.path.join(self.tmp.name, "two.h5")
         r = run("optimise", JOB, "-o", two, "--threads", "2", "-q")
         self.assertEqual(r.returncode, 0, r.stderr)
-        a, b = datasets(self.one), datasets(two)
-        self.assertEqual(sorted(a), sorted(b))
-        for k in a:
-            self.assertEqual(a[k], b[k], k)
+        common.assert_same_contents(self, self.one, two)
 
     def test_optimum_never_worse_than_grid_and_inside_bounds(self):
         with h5py.File(self.one, "r") as f:
@@ -128,7 +109,7 @@ class Optimise(unittest.TestCase):
         shards = [os.path.join(d, f"optimise-{k}-of-2.h5") for k in (2, 1)]
         r = run("merge", *shards, "-o", merged)
         self.assertEqual(r.returncode, 0, r.stderr)
-        a, b = datasets(self.one), datasets(merged)
+        a, b = common.datasets(self.one), common.datasets(merged)
         # Study 3(P)RRR asks for 2 restarts in one process: all of it agrees with the 2 shards merged.
         for k in a:
             if not k.startswith("studies/3(P)RRR"):
