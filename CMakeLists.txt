@@ -48,6 +48,7 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(TBB REQUIRED)
+find_package(ZLIB REQUIRED)  # chunks encoded outside HDF5 (storage/h5.hpp encode_shuffle_deflate)
 find_package(hwy REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(CLI11 REQUIRED)

@@ -3,6 +3,7 @@
 
 #include <fcntl.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <atomic>
@@ -579,6 +580,41 @@ void Dataset::write_rows_raw(hsize_t first_row, hsize_t count, hid_t mem_type, c
   }
   DataspaceHandle mem_space = select_rows(where, file_space.get(), d, first_row, count);
   PKMX_H5(where, H5Dwrite, id(), mem_type, mem_space.get(), file_space.get(), H5P_DEFAULT, data);
+}
+
+void Dataset::write_chunk(hsize_t first_row, const void* bytes, std::size_t size) {
+  throw_if_stopped();
+  const Where where{file_, path_, input_};
+  DataspaceHandle file_space{PKMX_H5(where, H5Dget_space, id())};
+  std::vector<hsize_t> offset(extent(where, file_space.get()).size(), 0);
+  offset[0] = first_row;
+  PKMX_H5(where, H5Dwrite_chunk, id(), H5P_DEFAULT, std::uint32_t{0}, offset.data(), size, bytes);
+}
+
+void encode_shuffle_deflate(const void* data, std::size_t size, std::size_t element_size, int level,
+                            std::vector<unsigned char>& out) {
+  const auto* src = static_cast<const unsigned char*>(data);
+  // HDF5's shuffle filter (H5Zshuffle.c): byte j of element i goes to j * n + i; a trailing
+  // partial element stays as it is; one-byte elements and single elements are left alone.
+  std::vector<unsigned char> shuffled;
+  const std::size_t n = element_size > 0 ? size / element_size : 0;
+  if (element_size > 1 && n > 1) {
+    shuffled.resize(size);
+    for (std::size_t j = 0; j < element_size; ++j) {
+      unsigned char* dst = shuffled.data() + j * n;
+      for (std::size_t i = 0; i < n; ++i) dst[i] = src[i * element_size + j];
+    }
+    std::copy(src + n * element_size, src + size, shuffled.data() + n * element_size);
+    src = shuffled.data();
+  }
+  // HDF5's deflate filter (H5Zdeflate.c): one compress2 call at the dataset's level.
+  uLongf dst_size = compressBound(static_cast<uLong>(size));
+  out.resize(dst_size);
+  const int rc = compress2(out.data(), &dst_size, src, static_cast<uLong>(size), level);
+  if (rc != Z_OK) {
+    throw Error("encode_shuffle_deflate: zlib compress2 failed (code " + std::to_string(rc) + ")");
+  }
+  out.resize(dst_size);
 }
 
 void Dataset::write_all_raw(std::size_t count, hid_t mem_type, const void* data) {

@@ -279,6 +279,12 @@ class Dataset : public Annotated<Dataset> {
   /// Reads a string dataset (fixed- or variable-length) as one string per element.
   [[nodiscard]] std::vector<std::string> read_strings() const;
 
+  /// Stores one chunk as it is, bypassing the filters (H5Dwrite_chunk): first_row is the
+  /// chunk's first row (a multiple of the chunk's rows), bytes what the dataset's filter
+  /// pipeline would have made of the whole chunk (an edge chunk padded to full size with the
+  /// fill value), e.g. encode_shuffle_deflate's output. An interruption point like write_rows.
+  void write_chunk(hsize_t first_row, const void* bytes, std::size_t size);
+
   /// The raw id, for C API calls this layer does not cover; ownership stays here.
   [[nodiscard]] hid_t id() const noexcept { return handle_.get(); }
   /// The file name used in error messages.
@@ -304,6 +310,15 @@ class Dataset : public Annotated<Dataset> {
   std::string path_;
   bool input_ = false;
 };
+
+/// What the filters of create_dataset with deflate_level in 1..9 (HDF5's shuffle, then its
+/// deflate at that level) make of one chunk of `size` bytes of elements of element_size bytes,
+/// computed without HDF5 (byte shuffle, then zlib's compress2, which is what HDF5's deflate
+/// filter calls): byte-for-byte the stored chunk, so chunks can be encoded on any thread and
+/// stored with Dataset::write_chunk. Thread-safe; out is overwritten. Throws Error on a zlib
+/// failure (out of memory).
+void encode_shuffle_deflate(const void* data, std::size_t size, std::size_t element_size, int level,
+                            std::vector<unsigned char>& out);
 
 /// An open group. Names passed to its members are relative to it (an absolute "/a/b" resolves
 /// from the file root, as in HDF5); intermediate groups are never created implicitly.

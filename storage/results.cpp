@@ -1,8 +1,14 @@
 #include "storage/results.hpp"
 
+#include <oneapi/tbb/task_group.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
+#include <deque>
 #include <map>
+#include <memory>
 
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
@@ -62,6 +68,36 @@ std::vector<std::int64_t> as_int64(const std::vector<int>& v, int add = 0) {
   return out;
 }
 
+std::size_t element_size(Kind k) {
+  switch (k) {
+    case Kind::f64: return 8;
+    case Kind::i32: return 4;
+    case Kind::u8:
+    case Kind::i8: break;
+  }
+  return 1;
+}
+
+// One chunk of every per-design dataset of a study, assembled here from the blocks that cover
+// it, then encoded (shuffle + deflate, as the datasets' filters would) by a task off the
+// serial writer and stored with H5Dwrite_chunk.
+struct StagedChunk {
+  hsize_t index = 0;   // chunk number; its first row is index * chunk rows
+  hsize_t rows = 0;    // rows of the dataset in it (fewer in the edge chunk)
+  hsize_t filled = 0;  // rows delivered so far
+  std::vector<std::vector<unsigned char>> raw;      // per column, the whole chunk, fill-padded
+  std::vector<std::vector<unsigned char>> encoded;  // per column, the stored bytes
+  std::atomic<bool> ready{false};
+};
+
+// A per-design dataset as the staging sees it.
+struct StagedColumn {
+  std::string name;
+  std::size_t element_size = 0;
+  std::size_t row_bytes = 0;
+  std::vector<unsigned char> fill_row;  // one row of the fill value
+};
+
 }  // namespace
 
 struct ResultsWriter::Impl {
@@ -81,17 +117,135 @@ struct ResultsWriter::Impl {
   std::string shard;
   std::size_t extra_count = 0;
 
+  // Direct chunk writes (deflate > 0, non-empty study): chunks are assembled in `open` as the
+  // blocks arrive, encoded by `encoders` once complete, and stored in chunk order (then column
+  // order) from `encoding`, whatever the thread count or the blocking: the same HDF5 calls in
+  // the same order, hence the same file.
+  bool direct = false;
+  hsize_t chunk_len = 0;
+  hsize_t study_rows = 0;
+  std::vector<StagedColumn> staged;
+  std::map<hsize_t, std::unique_ptr<StagedChunk>> open;
+  std::deque<std::unique_ptr<StagedChunk>> encoding;
+  oneapi::tbb::task_group encoders;
+
   Impl(std::filesystem::path out, std::uint64_t chunk, int level, std::vector<IndexRange> r, std::string k)
       : file(std::move(out)), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
 
   IndexRange range(int index) const { return ranges.at(static_cast<std::size_t>(index)); }
+
+  void stage_column(const std::string& name, std::size_t size, std::size_t width, Kind kind) {
+    StagedColumn c;
+    c.name = name;
+    c.element_size = size;
+    c.row_bytes = size * width;
+    c.fill_row.resize(c.row_bytes);
+    for (std::size_t i = 0; i < width; ++i) {
+      unsigned char* at = c.fill_row.data() + i * size;
+      switch (kind) {  // the datasets' fill values (h5::fill_value)
+        case Kind::f64: { const double f = h5::fill_value<double>(); std::memcpy(at, &f, 8); break; }
+        case Kind::i32: { const std::int32_t f = h5::fill_value<std::int32_t>(); std::memcpy(at, &f, 4); break; }
+        case Kind::u8: { const std::uint8_t f = h5::fill_value<std::uint8_t>(); std::memcpy(at, &f, 1); break; }
+        case Kind::i8: { const std::int8_t f = h5::fill_value<std::int8_t>(); std::memcpy(at, &f, 1); break; }
+      }
+    }
+    staged.push_back(std::move(c));
+  }
 
   template <class T, class Get>
   void put(const char* name, const ResultBlock& b, int width, std::vector<T>& buf, Get&& get) {
     const std::size_t n = b.points.size();
     buf.resize(n * static_cast<std::size_t>(width));
     for (std::size_t j = 0; j < n; ++j) get(b.points[j], b.metrics[j], &buf[j * static_cast<std::size_t>(width)]);
-    columns.at(name).write_rows(b.begin - range(b.study).begin, n, buf.data());
+    store(name, b.begin - range(b.study).begin, n, buf.data());
+  }
+
+  // Rows [first, first + n) of one column, as contiguous native values.
+  template <class T>
+  void store(const std::string& name, hsize_t first, std::size_t n, const T* data) {
+    if (!direct) {
+      columns.at(name).write_rows(first, n, data);
+      return;
+    }
+    const std::size_t col = column_index(name);
+    const StagedColumn& c = staged[col];
+    const auto* src = reinterpret_cast<const unsigned char*>(data);
+    for (hsize_t row = first; row < first + n;) {
+      StagedChunk& k = chunk(row / chunk_len);
+      const hsize_t in = row - k.index * chunk_len;
+      const hsize_t take = std::min<hsize_t>(first + n - row, k.rows - in);
+      std::memcpy(k.raw[col].data() + in * c.row_bytes, src + (row - first) * c.row_bytes, take * c.row_bytes);
+      row += take;
+    }
+  }
+
+  std::size_t column_index(const std::string& name) const {
+    for (std::size_t i = 0; i < staged.size(); ++i)
+      if (staged[i].name == name) return i;
+    throw std::logic_error("results writer: no column '" + name + "'");
+  }
+
+  StagedChunk& chunk(hsize_t index) {
+    auto it = open.find(index);
+    if (it != open.end()) return *it->second;
+    auto k = std::make_unique<StagedChunk>();
+    k->index = index;
+    k->rows = std::min<hsize_t>(chunk_len, study_rows - index * chunk_len);
+    k->raw.resize(staged.size());
+    k->encoded.resize(staged.size());
+    for (std::size_t c = 0; c < staged.size(); ++c) {
+      k->raw[c].resize(chunk_len * staged[c].row_bytes);
+      for (hsize_t r = 0; r < chunk_len; ++r)
+        std::memcpy(k->raw[c].data() + r * staged[c].row_bytes, staged[c].fill_row.data(), staged[c].row_bytes);
+    }
+    return *open.emplace(index, std::move(k)).first->second;
+  }
+
+  // Counts the rows of a block delivered (every column staged); a chunk now complete goes to
+  // an encoding task. Then stores what is encoded, in order.
+  void delivered(hsize_t first, std::size_t n) {
+    for (hsize_t row = first; row < first + n;) {
+      StagedChunk& k = chunk(row / chunk_len);
+      const hsize_t take = std::min<hsize_t>(first + n - row, k.index * chunk_len + k.rows - row);
+      k.filled += take;
+      row += take;
+      if (k.filled == k.rows) {
+        auto node = open.extract(k.index);
+        StagedChunk* p = node.mapped().get();
+        encoding.push_back(std::move(node.mapped()));
+        encoders.run([this, p] {
+          for (std::size_t c = 0; c < staged.size(); ++c) {
+            h5::encode_shuffle_deflate(p->raw[c].data(), p->raw[c].size(), staged[c].element_size, deflate,
+                                       p->encoded[c]);
+            std::vector<unsigned char>().swap(p->raw[c]);
+          }
+          p->ready.store(true, std::memory_order_release);
+        });
+      }
+    }
+    drain();
+  }
+
+  // Stores the encoded chunks at the front of the queue (all of them, after waiting, when
+  // `all`). With `all`, chunks still incomplete (rows never delivered, which read back as the
+  // fill value) are encoded here and stored after them, in chunk order.
+  void drain(bool all = false) {
+    if (all) encoders.wait();
+    while (!encoding.empty() && encoding.front()->ready.load(std::memory_order_acquire)) {
+      const StagedChunk& k = *encoding.front();
+      for (std::size_t c = 0; c < staged.size(); ++c)
+        columns.at(staged[c].name).write_chunk(k.index * chunk_len, k.encoded[c].data(), k.encoded[c].size());
+      encoding.pop_front();
+    }
+    if (!all) return;
+    std::vector<unsigned char> bytes;
+    for (auto& [index, k] : open) {
+      for (std::size_t c = 0; c < staged.size(); ++c) {
+        h5::encode_shuffle_deflate(k->raw[c].data(), k->raw[c].size(), staged[c].element_size, deflate, bytes);
+        columns.at(staged[c].name).write_chunk(index * chunk_len, bytes.data(), bytes.size());
+      }
+    }
+    open.clear();
   }
 };
 
@@ -100,6 +254,11 @@ ResultsWriter::ResultsWriter(std::filesystem::path out, std::uint64_t chunk_rows
     : impl_(std::make_unique<Impl>(std::move(out), chunk_rows, deflate_level, std::move(ranges), std::move(shard))) {}
 
 ResultsWriter::~ResultsWriter() {
+  // Encoding tasks read the staged chunks: let them end first (a failure no longer matters).
+  try {
+    impl_->encoders.wait();
+  } catch (...) {
+  }
   // Handles must close before the AtomicFile removes (or renames) the partial file.
   impl_->columns.clear();
   impl_->study.reset();
@@ -226,6 +385,7 @@ void ResultsWriter::write(const ResultBlock& b) {
       ds.write_attribute("units", std::string_view(c.units));
       ds.write_attribute("description", std::string_view(c.description));
       m.columns.emplace(c.name, std::move(ds));
+      m.stage_column(c.name, element_size(c.kind), static_cast<std::size_t>(c.width), c.kind);
     }
     std::vector<std::string> extra_names;
     if (b.extra_columns) {
@@ -234,11 +394,15 @@ void ResultsWriter::write(const ResultBlock& b) {
         ds.write_attribute("units", std::string_view(c.units));
         ds.write_attribute("description", std::string_view(c.description));
         m.columns.emplace(c.name, std::move(ds));
+        m.stage_column(c.name, 8, 1, Kind::f64);
         extra_names.push_back(c.name);
       }
     }
     g.write_attribute("extra_columns", extra_names);
     m.extra_count = extra_names.size();
+    m.direct = m.deflate > 0 && rows > 0;
+    m.chunk_len = chunk;
+    m.study_rows = rows;
     m.study.emplace(std::move(g));
   }
   using P = DesignPoint;
@@ -269,8 +433,9 @@ void ResultsWriter::write(const ResultBlock& b) {
   for (std::size_t c = 0; c < n_extra; ++c) {
     m.f64.resize(b.points.size());
     for (std::size_t j = 0; j < b.points.size(); ++j) m.f64[j] = b.extra[j * n_extra + c];
-    m.columns.at((*b.extra_columns)[c].name).write_rows(b.begin - m.range(b.study).begin, b.points.size(), m.f64.data());
+    m.store((*b.extra_columns)[c].name, b.begin - m.range(b.study).begin, b.points.size(), m.f64.data());
   }
+  if (m.direct) m.delivered(b.begin - m.range(b.study).begin, b.points.size());
 }
 
 namespace {
@@ -379,6 +544,9 @@ void ResultsWriter::end_study(const StudyPlan& plan, const StudyEnd& end) {
     empty.begin = m.range(empty.study).begin;
     write(empty);
   }
+  if (m.direct) m.drain(true);
+  m.staged.clear();
+  m.direct = false;
   h5::Group& g = *m.study;
   g.write_attribute("feasible_count", static_cast<std::int64_t>(end.feasible));
   g.write_attribute("best_index",

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -193,6 +194,67 @@ TYPED_TEST(H5Typed, UnwrittenRowsReadAsFill) {
       EXPECT_TRUE(std::isnan(got[i])) << i;
     } else {
       EXPECT_EQ(got[i], T{0}) << i;
+    }
+  }
+}
+
+// Chunks encoded outside HDF5 (encode_shuffle_deflate) and stored with write_chunk are the
+// chunks HDF5's own shuffle + deflate filters store: the same values read back, and the same
+// stored bytes, chunk by chunk (edge chunk included, padded with the fill value), at several
+// levels, shapes and a value mix that compresses (repeats) and one that hardly does.
+TYPED_TEST(H5Typed, DirectChunksEqualFilteredChunks) {
+  using T = TypeParam;
+  const fs::path path = this->file("direct.h5");
+  const hsize_t rows = 1000, chunk = 384;  // chunks of 384, 384 and an edge of 232 rows
+  for (const hsize_t width : {hsize_t{1}, hsize_t{3}}) {
+    for (const int level : {1, 6, 9}) {
+      std::vector<hsize_t> dims{rows};
+      if (width > 1) dims.push_back(width);
+      std::vector<T> values(rows * width);
+      for (std::size_t i = 0; i < values.size(); ++i) values[i] = sample<T>(i % 97 < 50 ? i : i / 7);
+      const std::size_t row_bytes = width * sizeof(T);
+      std::vector<std::vector<unsigned char>> filtered, direct;
+      std::vector<T> read_filtered, read_direct;
+      {
+        h5::File f = h5::File::create(path);
+        h5::Dataset a = f.root().create_dataset<T>("filtered", dims, chunk, level);
+        h5::Dataset b = f.root().create_dataset<T>("direct", dims, chunk, level);
+        a.write_rows(0, rows, values.data());
+        std::vector<unsigned char> raw, encoded;
+        for (hsize_t first = 0; first < rows; first += chunk) {
+          const T fill = h5::fill_value<T>();
+          raw.assign(chunk * row_bytes, 0);
+          for (std::size_t k = 0; k < chunk * width; ++k) std::memcpy(raw.data() + k * sizeof(T), &fill, sizeof(T));
+          const hsize_t n = std::min(chunk, rows - first);
+          std::memcpy(raw.data(), values.data() + first * width, n * row_bytes);
+          h5::encode_shuffle_deflate(raw.data(), raw.size(), sizeof(T), level, encoded);
+          b.write_chunk(first, encoded.data(), encoded.size());
+        }
+        f.flush();
+        for (h5::Dataset* ds : {&a, &b}) {
+          auto& out = ds == &a ? filtered : direct;
+          for (hsize_t first = 0; first < rows; first += chunk) {
+            std::vector<hsize_t> offset(dims.size(), 0);
+            offset[0] = first;
+            hsize_t size = 0;
+            ASSERT_GE(H5Dget_chunk_storage_size(ds->id(), offset.data(), &size), 0);
+            std::vector<unsigned char> bytes(size);
+            std::uint32_t mask = 1;
+            ASSERT_GE(H5Dread_chunk(ds->id(), H5P_DEFAULT, offset.data(), &mask, bytes.data()), 0);
+            EXPECT_EQ(mask, 0U);
+            out.push_back(std::move(bytes));
+          }
+        }
+      }
+      const h5::File f = h5::File::open_read(path);
+      read_filtered = f.root().open_dataset("filtered").read_all<T>();
+      read_direct = f.root().open_dataset("direct").read_all<T>();
+      ASSERT_EQ(read_direct.size(), values.size());
+      EXPECT_EQ(std::memcmp(read_direct.data(), values.data(), values.size() * sizeof(T)), 0);
+      EXPECT_EQ(std::memcmp(read_filtered.data(), values.data(), values.size() * sizeof(T)), 0);
+      ASSERT_EQ(direct.size(), filtered.size());
+      for (std::size_t c = 0; c < direct.size(); ++c)
+        EXPECT_EQ(direct[c], filtered[c]) << "chunk " << c << ", width " << width << ", level " << level;
     }
   }
 }
