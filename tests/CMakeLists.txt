@@ -6,7 +6,8 @@ function(pkmx_test name)
   target_link_libraries(${name} PRIVATE GTest::gtest_main pkmx_warnings)
   target_compile_definitions(${name} PRIVATE PKMX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                                              PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  # Labelled by executable, so that a run can pick whole binaries (scripts/test-sanitize).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
 endfunction()
 
 pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynamics.cpp
