@@ -10,6 +10,8 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <memory>
+#include <mutex>
 #include <stdexcept>
 
 #include "core/kinematics.hpp"
@@ -206,18 +208,28 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
       }
     }
 
+    // The blocks in flight are owned here, not by the pipeline: a pipeline cancelled by an
+    // exception (a failed write in the sink) drops the items it holds without destroying them,
+    // so the filters pass plain pointers and this queue frees whatever is left on unwinding.
+    // Both ends are serial_in_order filters: the writer's block is always the oldest.
+    std::mutex in_flight_mutex;
+    std::deque<std::unique_ptr<Token>> in_flight;
     oneapi::tbb::parallel_pipeline(
         tokens,
-        oneapi::tbb::make_filter<void, std::shared_ptr<Token>>(
+        oneapi::tbb::make_filter<void, Token*>(
             oneapi::tbb::filter_mode::serial_in_order,
-            [&](oneapi::tbb::flow_control& fc) -> std::shared_ptr<Token> {
+            [&](oneapi::tbb::flow_control& fc) -> Token* {
               if (next >= range.end || (options.stop && options.stop->load())) {
                 if (next < range.end) stats.stopped = true;
                 fc.stop();
                 return nullptr;
               }
               // Blocks end on multiples of block_size, whatever the range start.
-              auto token = std::make_shared<Token>();
+              Token* token = nullptr;
+              {
+                const std::lock_guard<std::mutex> lock(in_flight_mutex);
+                token = in_flight.emplace_back(std::make_unique<Token>()).get();
+              }
               const std::uint64_t end = std::min(range.end, (next / block_size + 1) * block_size);
               token->block.study = plan.study_index();
               token->block.begin = next;
@@ -227,9 +239,9 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
               next = end;
               return token;
             }) &
-            oneapi::tbb::make_filter<std::shared_ptr<Token>, std::shared_ptr<Token>>(
+            oneapi::tbb::make_filter<Token*, Token*>(
                 oneapi::tbb::filter_mode::parallel,
-                [&](std::shared_ptr<Token> token) {
+                [&](Token* token) {
                   ResultBlock& b = token->block;
                   b.points.resize(token->end - b.begin);
                   b.metrics.resize(token->end - b.begin);
@@ -260,13 +272,18 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                   token->tables.clear();
                   return token;
                 }) &
-            oneapi::tbb::make_filter<std::shared_ptr<Token>, void>(
-                oneapi::tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Token> token) {
+            oneapi::tbb::make_filter<Token*, void>(
+                oneapi::tbb::filter_mode::serial_in_order, [&](Token* token) {
                   const ResultBlock& b = token->block;
                   for (const DesignPoint& p : b.points)
                     stats.mode_samples += spec.modes.size() * trajectories[static_cast<std::size_t>(p.trajectory)].size();
                   stats.designs += b.points.size();
                   deliver(b);
+                  const std::lock_guard<std::mutex> lock(in_flight_mutex);
+                  if (in_flight.empty() || in_flight.front().get() != token) {
+                    throw std::logic_error("explore pipeline: blocks delivered out of order");
+                  }
+                  in_flight.pop_front();
                 }));
     if (stats.stopped) break;
 
