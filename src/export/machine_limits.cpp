@@ -134,7 +134,7 @@ std::optional<MachineLimits> machine_limits_from_job_text(std::string_view text,
   if (const auto fault = toml_text::unsafe_text(text)) throw MachineConfigError("", "valid TOML", *fault);
   toml::table root;
   try {
-    root = toml::parse(text, file);
+    root = toml_text::parse(text, file);
   } catch (const toml::parse_error& e) {
     throw MachineConfigError("", "valid TOML", "a syntax error: " + std::string(e.description()));
   }

@@ -1230,7 +1230,7 @@ Job parse_job(const std::string& text, const std::filesystem::path& file) {
   if (const auto fault = toml_text::unsafe_text(text)) throw JobError(name, "", "valid TOML", *fault);
   toml::table root;
   try {
-    root = toml::parse(text, name);
+    root = toml_text::parse(text, name);
   } catch (const toml::parse_error& error) {
     const auto& where = error.source().begin;
     throw JobError(name, "", "valid TOML",

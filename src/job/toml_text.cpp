@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <utility>
+#include <vector>
 
 namespace pkmx::toml_text {
 
@@ -86,103 +87,132 @@ std::string code_point(char32_t c) {
   return buf;
 }
 
-/// How many times `quote` repeats from text[i] on.
-std::size_t run_of(std::string_view text, std::size_t i, char quote) {
-  std::size_t n = 0;
-  while (i + n < text.size() && text[i + n] == quote) ++n;
-  return n;
-}
-
-bool blank_or_newline(char32_t c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+/// Where the code points toml++ mishandles are moved while it parses: U+F0000 + c, in the
+/// Supplementary Private Use Area-A, which toml++ classifies correctly (not whitespace, not a
+/// bare-key character, not a control character).
+constexpr char32_t kPlaceholderBase = 0xF0000;
 
 }  // namespace
 
+bool mishandled(char32_t c) {
+  // Mirrors toml++ 3.3's is_non_ascii_horizontal_whitespace: the 64 blocks of 0x3FA code points
+  // from U+00A0 on; blocks 0, 11 and 63 hold a code point it answers for (U+00A0, U+3000,
+  // U+FEFF) and fall through to __builtin_unreachable() for every other one.
+  if (c < 0xA0 || c > 0xFEFF || c == 0xA0 || c == 0x3000 || c == 0xFEFF) return false;
+  const auto block = (static_cast<std::uint64_t>(c) - 0xA0) / 0x3FA;
+  return block == 0 || block == 11 || block == 63;
+}
+
 std::optional<std::string> unsafe_text(std::string_view text) {
-  // A lexer of TOML's strings and comments, no more: toml++ stops at its first error, so where
-  // this and toml++ could disagree about being inside a string (an unterminated one, a stray
-  // quote after a value) toml++ has already stopped before the characters that follow.
-  enum class In { code, comment, basic, literal, ml_basic, ml_literal };
-  In in = In::code;
-  bool escaped = false;   // ml_basic: the character right after a backslash
-  bool skipping = false;  // ml_basic: the blanks and line breaks after a line-ending backslash
   std::size_t line = 1;
   std::size_t column = 0;  // of the current code point, counted in code points as toml++ does
-  std::size_t i = text.starts_with("\xEF\xBB\xBF") ? 3 : 0;  // a UTF-8 byte order mark, as toml++
-  const auto at = [&] { return " at line " + std::to_string(line) + ", column " + std::to_string(column); };
-  while (i < text.size()) {
+  for (std::size_t i = 0; i < text.size();) {
     const auto [c, size] = decode_utf8(text, i);
     ++column;
+    const auto at = [&] { return " at line " + std::to_string(line) + ", column " + std::to_string(column); };
     if (size == 0) {
       char buf[8];
       std::snprintf(buf, sizeof buf, "0x%02X", static_cast<unsigned>(static_cast<std::uint8_t>(text[i])));
       return "bytes that are not UTF-8 (" + std::string(buf) + ")" + at();
     }
-    const bool ascii = c < 0x80;
-    std::size_t next = i + size;
-    switch (in) {
-      case In::code:
-        if (!ascii) return "a non-ASCII character " + code_point(c) + " outside a string or comment" + at();
-        if (c == '#') {
-          in = In::comment;
-        } else if (c == '"' || c == '\'') {
-          const bool multi = run_of(text, i, static_cast<char>(c)) >= 3;
-          if (multi) next = i + 3, column += 2;
-          in = c == '"' ? (multi ? In::ml_basic : In::basic) : (multi ? In::ml_literal : In::literal);
-        }
-        break;
-      case In::comment:
-        if (c == '\n') in = In::code;
-        break;
-      case In::basic:
-        if (c == '\\') {
-          // The escaped character cannot end the string (a line break ends it, as an error).
-          if (next < text.size() && text[next] != '\n' && decode_utf8(text, next).second != 0) {
-            next += decode_utf8(text, next).second, ++column;
-          }
-        } else if (c == '"' || c == '\n') {
-          in = In::code;
-        }
-        break;
-      case In::literal:
-        if (c == '\'' || c == '\n') in = In::code;
-        break;
-      case In::ml_basic:
-      case In::ml_literal: {
-        if (escaped || skipping) {
-          const bool first = escaped;
-          escaped = false;
-          if (blank_or_newline(c)) {
-            skipping = true;
-            break;
-          }
-          if (!ascii) {
-            return "a non-ASCII character " + code_point(c) + " right after a backslash in a multi-line string" +
-                   " (toml++ mishandles it; write it as a \\u escape)" + at();
-          }
-          skipping = false;
-          if (first) break;  // the escaped character itself (\" or \\ included)
-        }
-        const char quote = in == In::ml_basic ? '"' : '\'';
-        if (in == In::ml_basic && c == '\\') {
-          escaped = true;
-        } else if (c == static_cast<char32_t>(quote)) {
-          // Up to two quotes may precede the closing three; toml++ closes at the third to fifth.
-          const std::size_t n = run_of(text, i, quote);
-          if (n >= 3) {
-            next = i + std::min<std::size_t>(n, 5);
-            in = In::code;
-          } else {
-            next = i + n;
-          }
-          column += (next - i) - 1;
-        }
-        break;
-      }
+    if (c >= kPlaceholderBase && c <= kPlaceholderBase + 0xFFFF) {
+      return "a private-use character " + code_point(c) +
+             " (U+F0000..U+FFFFF are reserved by pkmx's TOML reader; write it as a \\U escape)" + at();
     }
     if (c == '\n') ++line, column = 0;
-    i = next;
+    i += size;
   }
   return std::nullopt;
+}
+
+namespace {
+
+void append_utf8(std::string& out, char32_t c) {
+  if (c < 0x80) {
+    out.push_back(static_cast<char>(c));
+  } else if (c < 0x800) {
+    out.push_back(static_cast<char>(0xC0 | (c >> 6)));
+    out.push_back(static_cast<char>(0x80 | (c & 0x3F)));
+  } else if (c < 0x10000) {
+    out.push_back(static_cast<char>(0xE0 | (c >> 12)));
+    out.push_back(static_cast<char>(0x80 | ((c >> 6) & 0x3F)));
+    out.push_back(static_cast<char>(0x80 | (c & 0x3F)));
+  } else {
+    out.push_back(static_cast<char>(0xF0 | (c >> 18)));
+    out.push_back(static_cast<char>(0x80 | ((c >> 12) & 0x3F)));
+    out.push_back(static_cast<char>(0x80 | ((c >> 6) & 0x3F)));
+    out.push_back(static_cast<char>(0x80 | (c & 0x3F)));
+  }
+}
+
+/// `text` (valid UTF-8) with every code point mapped by `map`, or nothing when none changes.
+template <typename Map>
+std::optional<std::string> mapped(std::string_view text, Map map) {
+  std::optional<std::string> out;
+  for (std::size_t i = 0; i < text.size();) {
+    const auto [c, size] = decode_utf8(text, i);
+    const std::size_t n = size == 0 ? 1 : size;  // bytes that are not UTF-8 stay as they are
+    const char32_t to = size == 0 ? c : map(c);
+    if (to != c && !out) out.emplace(text.substr(0, i));
+    if (out) {
+      if (to != c) {
+        append_utf8(*out, to);
+      } else {
+        out->append(text.substr(i, n));
+      }
+    }
+    i += n;
+  }
+  return out;
+}
+
+std::optional<std::string> restored(std::string_view text) {
+  return mapped(text, [](char32_t c) {
+    return c >= kPlaceholderBase && mishandled(c - kPlaceholderBase) ? c - kPlaceholderBase : c;
+  });
+}
+
+void restore(toml::node& node);
+
+void restore(toml::table& table) {
+  std::vector<std::string> renamed;
+  for (auto&& [key, value] : table) {
+    restore(value);
+    if (restored(key.str())) renamed.emplace_back(key.str());
+  }
+  for (const std::string& old : renamed) {
+    const auto it = table.find(old);
+    toml::key key(*restored(old), it->first.source());
+    table.insert_or_assign(std::move(key), std::move(it->second));
+    table.erase(old);
+  }
+}
+
+void restore(toml::node& node) {
+  if (auto* table = node.as_table()) {
+    restore(*table);
+  } else if (auto* array = node.as_array()) {
+    for (toml::node& element : *array) restore(element);
+  } else if (auto* string = node.as_string()) {
+    if (auto original = restored(string->get())) *string = std::move(*original);
+  }
+}
+
+}  // namespace
+
+toml::table parse(std::string_view text, std::string_view source_path) {
+  const auto shielded = mapped(text, [](char32_t c) { return mishandled(c) ? kPlaceholderBase + c : c; });
+  if (!shielded) return toml::parse(text, source_path);
+  toml::table root;
+  try {
+    root = toml::parse(*shielded, source_path);
+  } catch (const toml::parse_error& e) {
+    const auto description = restored(e.description());
+    if (!description) throw;
+    throw toml::parse_error(description->c_str(), e.source());  // the exception copies the text
+  }
+  restore(root);
+  return root;
 }
 
 }  // namespace pkmx::toml_text

@@ -320,33 +320,46 @@ class CsvLimits(Base):
 
 
 class TextFaults(Base):
-    """Job text toml++ 3.3 must not see (docs/hardening.md): refused before parsing, exit 2,
-    one line naming the file and the character's position, for every subcommand reading a job."""
+    """Job text Debian's toml++ 3.3 would mishandle (docs/hardening.md) never reaches it as
+    written: the fuzzer's findings are ordinary syntax errors, bytes that are not UTF-8 and the
+    code points pkmx's reader reserves are refused before parsing; exit 2, one line naming the
+    file and the position, for every subcommand reading a job."""
 
-    FINDING = os.path.join(SOURCE, "tests", "fuzz", "regressions", "job", "tomlplusplus-unreachable-whitespace")
+    FINDINGS = os.path.join(SOURCE, "tests", "fuzz", "regressions", "job")
 
-    def check(self, job, *needles):
+    def check(self, job, *needles, expected="expected valid TOML"):
         for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")],
                      ["inspect", job, "--pose", "0,0,0"], ["optimise", job, "-o", self.path("p.h5")]):
             with self.subTest(args=args[0], job=os.path.basename(job)):
                 r = run(*args, timeout=30)
-                self.assert_one_line_error(r, 2, job, "expected valid TOML", *needles)
+                self.assert_one_line_error(r, 2, job, expected, *needles)
         self.assertFalse(os.path.exists(self.path("o.h5")))
         self.assertFalse(os.path.exists(self.path("p.h5")))
 
-    def test_fuzz_finding_is_refused(self):
-        self.check(self.FINDING, "non-ASCII character U+0322 outside a string or comment at line 31, column 11")
+    def test_fuzz_findings_are_syntax_errors(self):
+        self.check(os.path.join(self.FINDINGS, "tomlplusplus-unreachable-whitespace"),
+                   "a syntax error at line 31, column 11")
+        self.check(os.path.join(self.FINDINGS, "tomlplusplus-unreachable-bare-value"), "a syntax error at line 31")
 
-    def test_upstream_example_and_bad_utf8_are_refused(self):
+    def test_bad_utf8_and_reserved_code_points_are_refused(self):
         with open(SMALL, "rb") as f:
             good = f.read()
-        cases = [(b's = """\\\n\xc2\xa7"""\n', "U+00A7 right after a backslash in a multi-line string (toml++ mishandles it; write it as a \\u escape) at line 2, column 1"),
-                 (b"x = 1 # \xc3\n", "bytes that are not UTF-8 (0xC3) at line 1, column 9")]
+        cases = [(b"x = 1 # \xc3\n", "bytes that are not UTF-8 (0xC3) at line 1, column 9"),
+                 ("# \U000f00e9\n".encode(), "a private-use character U+F00E9")]
         for i, (extra, needle) in enumerate(cases):
             job = self.path(f"text{i}.toml")
             with open(job, "wb") as f:
                 f.write(extra + good)
             self.check(job, needle)
+
+    def test_upstream_example_reaches_the_job_reader(self):
+        # marzer/tomlplusplus#190's text: valid TOML, so the job reader judges it (an unknown key).
+        with open(SMALL, "rb") as f:
+            good = f.read()
+        job = self.path("upstream.toml")
+        with open(job, "wb") as f:
+            f.write(b's = """\\\n\xc2\xa7"""\n' + good)
+        self.check(job, "'s'", expected="")
 
     def test_non_ascii_in_comments_and_strings_is_fine(self):
         with open(SMALL, encoding="utf-8") as f:

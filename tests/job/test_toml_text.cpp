@@ -1,6 +1,6 @@
-// The guard in front of toml++ (toml_text::unsafe_text): what it refuses is exactly what reaches
-// toml++ 3.3's is_non_ascii_horizontal_whitespace, whose lookup executes __builtin_unreachable()
-// for most non-ASCII code points (docs/hardening.md); everything else passes through untouched.
+// The shield in front of toml++ (toml_text::parse, unsafe_text): no code point that toml++ 3.3's
+// is_non_ascii_horizontal_whitespace mishandles (its lookup executes __builtin_unreachable() for
+// 3,019 of them, docs/hardening.md) ever reaches it, and every string and key comes back as written.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -19,60 +19,129 @@ using toml_text::unsafe_text;
 
 std::string fault(std::string_view text) { return unsafe_text(text).value_or("none"); }
 
-TEST(JobTextGuard, NonAsciiInStringsAndCommentsPasses) {
-  // U+00E9 (é), U+00B0 (°), U+3001 (、), U+FB01 (ﬁ): each in one of the lookup's broken ranges.
-  EXPECT_EQ(fault("# 30\u00B0 rotation, caf\u00E9\nname = \"caf\u00E9 \u3001\"\n"), "none");
-  EXPECT_EQ(fault("a = 'lit\u00E9ral'\nb = '''\n\uFB01\n'''\n"), "none");
-  EXPECT_EQ(fault("a = \"\"\"\n\u00E9 \u00B0\n\"\"\" # \u00E9\n"), "none");
-  EXPECT_EQ(fault("\"cl\u00E9\" = 1\n"), "none");                  // a quoted key
-  EXPECT_EQ(fault("a = \"\\\"\u00E9\"\n"), "none");                 // after an escaped quote
-  EXPECT_EQ(fault("a = \"\"\"x\\\\\u00E9\"\"\"\n"), "none");        // after an escaped backslash
-  EXPECT_EQ(fault("a = \"\"\"x\\\n  y\u00E9\"\"\"\n"), "none");     // after a line-ending backslash, not first
-  EXPECT_EQ(fault("a = \"\"\"x\"\"\u00E9\"\"\"\n"), "none");        // two quotes inside
-  EXPECT_EQ(fault("a = '''x''\u00E9'''\n"), "none");
-  EXPECT_EQ(fault("\xEF\xBB\xBF" "a = 1\n"), "none");                   // a byte order mark, as toml++
-  EXPECT_EQ(fault(""), "none");
+/// toml_text::parse's result: "ok", or "error: <description> at L:C".
+std::string parsed(std::string_view text, toml::table* out = nullptr) {
+  try {
+    toml::table t = toml_text::parse(text, "t.toml");
+    if (out) *out = std::move(t);
+    return "ok";
+  } catch (const toml::parse_error& e) {
+    return "error: " + std::string(e.description()) + " at " + std::to_string(e.source().begin.line) + ":" +
+           std::to_string(e.source().begin.column);
+  }
 }
 
-TEST(JobTextGuard, NonAsciiOutsideStringsIsRefusedWithItsPosition) {
-  EXPECT_EQ(fault("a = [\u00E9]\n"), "a non-ASCII character U+00E9 outside a string or comment at line 1, column 6");
-  EXPECT_EQ(fault("x = 1\n\u3001 = 2\n"), "a non-ASCII character U+3001 outside a string or comment at line 2, column 1");
-  EXPECT_EQ(fault("k\u00E9y = 1\n"), "a non-ASCII character U+00E9 outside a string or comment at line 1, column 2");
-  EXPECT_EQ(fault("[t.\u00E9]\n"), "a non-ASCII character U+00E9 outside a string or comment at line 1, column 4");
-  // Columns count characters, not bytes, as toml++'s do.
-  EXPECT_EQ(fault("s = \"\u00E9\u00E9\" \uFB01\n"),
-            "a non-ASCII character U+FB01 outside a string or comment at line 1, column 10");
-  // Every string form ends where toml++ ends it: a line break ends the single-line ones, the
-  // third to fifth quote of a run the multi-line ones.
-  EXPECT_EQ(fault("s = 'x\n\u00E9\n").substr(0, 33), "a non-ASCII character U+00E9 outs");
-  EXPECT_EQ(fault("s = \"x\\\n\u00E9\n").substr(0, 33), "a non-ASCII character U+00E9 outs");
-  EXPECT_EQ(fault("s = \"\"\"x\"\"\"\" \u00E9\n"), "a non-ASCII character U+00E9 outside a string or comment at line 1, column 14");
-  EXPECT_EQ(fault("s = \"\"\"x\"\"\"\"\" \u00E9\n"),
-            "a non-ASCII character U+00E9 outside a string or comment at line 1, column 15");
-  EXPECT_EQ(fault("s = '''x'''' \u00E9\n"), "a non-ASCII character U+00E9 outside a string or comment at line 1, column 14");
-  EXPECT_EQ(fault("# c\u00E9\n\u00E9\n").substr(0, 33), "a non-ASCII character U+00E9 outs");
+std::string utf8(char32_t c) {
+  std::string s;
+  const auto byte = [&](unsigned v) { s.push_back(static_cast<char>(v)); };
+  if (c < 0x80) {
+    byte(c);
+  } else if (c < 0x800) {
+    byte(0xC0 | (c >> 6)), byte(0x80 | (c & 0x3F));
+  } else if (c < 0x10000) {
+    byte(0xE0 | (c >> 12)), byte(0x80 | ((c >> 6) & 0x3F)), byte(0x80 | (c & 0x3F));
+  } else {
+    byte(0xF0 | (c >> 18)), byte(0x80 | ((c >> 12) & 0x3F)), byte(0x80 | ((c >> 6) & 0x3F)), byte(0x80 | (c & 0x3F));
+  }
+  return s;
 }
 
-TEST(JobTextGuard, NonAsciiAfterABackslashInAMultiLineStringIsRefused) {
-  // marzer/tomlplusplus#190's own example: a line-ending backslash, then U+00A7.
-  EXPECT_EQ(fault("s = \"\"\"\\\n\u00A7\"\"\"\n"),
-            "a non-ASCII character U+00A7 right after a backslash in a multi-line string (toml++ mishandles it; "
-            "write it as a \\u escape) at line 2, column 1");
-  EXPECT_NE(fault("s = \"\"\"\\  \n\n   \u00E9\"\"\"\n"), "none");
-  EXPECT_NE(fault("s = \"\"\"\\\u00E9\"\"\"\n"), "none");
-  // Single-line basic strings never ask toml++'s whitespace question after a backslash.
-  EXPECT_EQ(fault("s = \"\\\u00E9\"\n"), "none");
-  // Literal strings have no escapes.
-  EXPECT_EQ(fault("s = '''\\\n\u00E9'''\n"), "none");
+// The predicate is complete: toml++'s lookup is called here for every other code point, which
+// the sanitizer build (UBSan, -fsanitize=unreachable) reports if one of them still reaches
+// __builtin_unreachable(); and the lookup still answers the Unicode whitespace it knows.
+TEST(JobTextGuard, MishandledIsExactlyWhatTheLookupCannotAnswer) {
+  int mishandled = 0;
+  char32_t first = 0, last = 0;
+  int whitespace = 0;
+  for (char32_t c = 0; c <= 0x10FFFF; ++c) {
+    if (toml_text::mishandled(c)) {
+      if (mishandled++ == 0) first = c;
+      last = c;
+    } else if (toml::impl::is_non_ascii_horizontal_whitespace(c)) {
+      ++whitespace;
+    }
+  }
+  EXPECT_EQ(mishandled, 3019);
+  EXPECT_EQ(first, U'\u00A1');
+  EXPECT_EQ(last, U'\uFEFE');
+  EXPECT_EQ(whitespace, 20);  // U+00A0, U+1680, U+180E, U+2000..U+200B, U+202F, U+205F, U+2060, U+3000, U+FEFF
+  EXPECT_TRUE(toml_text::mishandled(U'\u00E9'));
+  EXPECT_TRUE(toml_text::mishandled(U'\u3001'));
+  EXPECT_TRUE(toml_text::mishandled(U'\u2C5E'));
+  EXPECT_FALSE(toml_text::mishandled(U'\u2C5D'));
+  EXPECT_TRUE(toml_text::mishandled(U'\u3057'));
+  EXPECT_FALSE(toml_text::mishandled(U'\u3058'));
+  EXPECT_TRUE(toml_text::mishandled(U'\uFB26'));
+  EXPECT_FALSE(toml_text::mishandled(U'\uFB25'));
 }
 
-TEST(JobTextGuard, BytesThatAreNotUtf8AreRefused) {
+TEST(JobTextGuard, NonAsciiInStringsCommentsAndKeysComesBackUnchanged) {
+  toml::table t;
+  const std::string text =
+      "# 30\u00B0 rotation, caf\u00E9\n"
+      "name = \"caf\u00E9 \u3001\"\n"
+      "lit = 'lit\u00E9ral'\n"
+      "ml = '''\n\uFB01\uFEFE\n'''\n"
+      "mb = \"\"\"\n\u00E9 \u00B0\\\n   \u00A7\"\"\" # \u00E9\n"
+      "\"cl\u00E9\" = 1\n"
+      "[\"t\u00E9\".\"\u0499\"]\n"
+      "k = [\"\u00E9\", {\"\u00E9\" = \"\u00E8\"}]\n";
+  ASSERT_EQ(parsed(text, &t), "ok");
+  EXPECT_EQ(t["name"].value_or(std::string()), "caf\u00E9 \u3001");
+  EXPECT_EQ(t["lit"].value_or(std::string()), "lit\u00E9ral");
+  EXPECT_EQ(t["ml"].value_or(std::string()), "\uFB01\uFEFE\n");
+  EXPECT_EQ(t["mb"].value_or(std::string()), "\u00E9 \u00B0\u00A7");  // the line-ending backslash trims
+  EXPECT_EQ(t["cl\u00E9"].value_or(0), 1);
+  ASSERT_NE(t.get("cl\u00E9"), nullptr);
+  EXPECT_EQ(t.get("cl\u00E9")->source().begin.line, 10U);  // moved under its restored key, source kept
+  EXPECT_EQ(t["t\u00E9"]["\u0499"]["k"][0].value_or(std::string()), "\u00E9");
+  EXPECT_EQ(t["t\u00E9"]["\u0499"]["k"][1]["\u00E9"].value_or(std::string()), "\u00E8");
+  EXPECT_EQ(t.size(), 6U);
+  // Every code point of the BMP from U+00A0 on, in one string and one comment.
+  std::string all;
+  for (char32_t c = 0xA0; c <= 0xFFFF; ++c) {
+    if (c < 0xD800 || c > 0xDFFF) all += utf8(c);
+  }
+  ASSERT_EQ(parsed("s = '" + all + "' # " + all + "\n", &t), "ok");
+  EXPECT_EQ(t["s"].value_or(std::string()), all);
+}
+
+// Where toml++ reads one of them as code (outside strings, inside a bare value it scans ahead,
+// after a line-ending backslash), it now sees a character it classifies correctly: a syntax
+// error, or, after the backslash, the string's content.
+TEST(JobTextGuard, MishandledOutsideStringsIsASyntaxErrorNotUndefinedBehaviour) {
+  for (char32_t c = 0; c <= 0xFFFF; ++c) {
+    if (!toml_text::mishandled(c)) continue;
+    const std::string ch = utf8(c);
+    EXPECT_NE(parsed("x = " + ch + "\n"), "ok");
+    EXPECT_NE(parsed("x = 1" + ch + "\n"), "ok");
+    EXPECT_NE(parsed("x = [[1'" + ch + "'\n"), "ok");  // the form of the fuzzer's second finding
+    EXPECT_NE(parsed(ch + " = 1\n"), "ok");
+    EXPECT_NE(parsed("[t." + ch + "]\n"), "ok");
+    toml::table t;
+    ASSERT_EQ(parsed("s = \"\"\"\\\n" + ch + "\"\"\"\n", &t), "ok");
+    EXPECT_EQ(t["s"].value_or(std::string()), ch);
+  }
+  for (const std::string text : {"x = 1\u00E9\n", "k\u00E9y = 1\n", "x = [[1'\u00E9'\n"}) {
+    const std::string message = parsed(text);
+    EXPECT_EQ(message.find("\xF3\xB0"), std::string::npos) << message;  // no placeholder shown
+  }
+  EXPECT_NE(parsed("k\u00E9y = 1\n").find(" at 1:2"), std::string::npos) << parsed("k\u00E9y = 1\n");
+}
+
+TEST(JobTextGuard, BytesThatAreNotUtf8AndReservedCodePointsAreRefused) {
   EXPECT_EQ(fault("a = 1 # \xC3"), "bytes that are not UTF-8 (0xC3) at line 1, column 9");
   EXPECT_EQ(fault("a = '\xC0\xAF'"), "bytes that are not UTF-8 (0xC0) at line 1, column 6");          // overlong '/'
   EXPECT_EQ(fault("a = '\xED\xA0\x80'"), "bytes that are not UTF-8 (0xED) at line 1, column 6");      // a surrogate
   EXPECT_EQ(fault("a = '\xF4\x90\x80\x80'"), "bytes that are not UTF-8 (0xF4) at line 1, column 6");  // > U+10FFFF
   EXPECT_EQ(fault("a = '\xFF'"), "bytes that are not UTF-8 (0xFF) at line 1, column 6");
+  EXPECT_EQ(fault("\u00E9 = 1\na = '" + utf8(0xF00E9) + "'"),
+            "a private-use character U+F00E9 (U+F0000..U+FFFFF are reserved by pkmx's TOML reader; write it as a "
+            "\\U escape) at line 2, column 6");
   EXPECT_EQ(fault("a = '\xF0\x9F\x98\x80'"), "none");  // U+1F600, four bytes
+  EXPECT_EQ(fault("a = '" + utf8(0x10FFFD) + "'"), "none");
+  EXPECT_EQ(fault("# caf\u00E9 \u3001\nk\u00E9y = 1\n"), "none");  // toml++ judges these now
+  EXPECT_EQ(fault(""), "none");
 }
 
 TEST(JobTextGuard, EveryJobInTheRepositoryPasses) {
@@ -87,7 +156,8 @@ TEST(JobTextGuard, EveryJobInTheRepositoryPasses) {
   }
 }
 
-// The job parser refuses such text before toml++ sees it, with the usual one-line message.
+// The fuzzer's first finding (U+0322 where a value should start) is now toml++'s syntax error,
+// with the usual one-line message.
 TEST(JobTextGuard, ParseJobRefusesTheFuzzFinding) {
   const std::filesystem::path finding =
       std::filesystem::path(PKMX_SOURCE_DIR) / "tests/fuzz/regressions/job/tomlplusplus-unreachable-whitespace";
@@ -100,8 +170,8 @@ TEST(JobTextGuard, ParseJobRefusesTheFuzzFinding) {
     ADD_FAILURE() << "no JobError thrown";
   } catch (const JobError& e) {
     EXPECT_STREQ(e.what(),
-                 "finding.toml: expected valid TOML, got a non-ASCII character U+0322 outside a string or comment "
-                 "at line 31, column 11");
+                 "finding.toml: expected valid TOML, got a syntax error at line 31, column 11: Error while parsing "
+                 "value: could not determine value type");
   }
 }
 
