@@ -55,6 +55,59 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
+find_package(Pagmo REQUIRED)
+
+# Start-up time (docs/performance.md, "Start-up"): the pkmx executable links Debian's static
+# HDF5 and pagmo archives where they exist. Shared, Debian's HDF5 pulls in libcurl, OpenSSL,
+# Kerberos and ~30 more libraries for a network driver pkmx never uses, and libpagmo's static
+# constructors fill the benchmark problems' tables (CEC 2013/2014 data) on every start: together
+# about 80 ms of a run. From the archives the linker takes only the objects pkmx calls. The
+# archives are not position independent, so only executables that set the target property
+# PKMX_STATIC_DEPS get them (pkmx); libraries, tests and the Python module keep the shared
+# libraries. Off under the sanitizers (their suppressions name the shared HDF5).
+option(PKMX_STATIC_DEPS "Link the pkmx executable against the static HDF5, pagmo and Boost.Serialization archives where they exist (ignored under PKMX_SANITIZE / PKMX_FUZZ)" ON)
+set(_pkmx_hdf5_static "")
+set(_pkmx_pagmo_static "")
+if(PKMX_STATIC_DEPS AND NOT PKMX_SANITIZE AND NOT PKMX_FUZZ)
+  foreach(lib IN LISTS HDF5_C_LIBRARIES)
+    if(lib MATCHES "/libhdf5(_serial)?\\.so$")
+      string(REGEX REPLACE "\\.so$" ".a" _a "${lib}")
+      if(EXISTS "${_a}")
+        set(_pkmx_hdf5_static "${_a}")
+      endif()
+    endif()
+  endforeach()
+  find_library(PKMX_SZ_LIBRARY NAMES sz)
+  find_library(PKMX_PAGMO_STATIC NAMES libpagmo.a)
+  find_library(PKMX_BOOST_SERIALIZATION_STATIC NAMES libboost_serialization.a)
+  if(PKMX_PAGMO_STATIC AND PKMX_BOOST_SERIALIZATION_STATIC)
+    set(_pkmx_pagmo_static "${PKMX_PAGMO_STATIC};${PKMX_BOOST_SERIALIZATION_STATIC}")
+  endif()
+endif()
+set(_pkmx_static "$<BOOL:$<TARGET_PROPERTY:PKMX_STATIC_DEPS>>")
+# pkmx_hdf5 / pkmx_pagmo: HDF5::HDF5 / Pagmo::pagmo, or their archives for a PKMX_STATIC_DEPS target.
+add_library(pkmx_hdf5 INTERFACE)
+add_library(pkmx_pagmo INTERFACE)
+if(_pkmx_hdf5_static AND PKMX_SZ_LIBRARY)
+  target_include_directories(pkmx_hdf5 INTERFACE ${HDF5_INCLUDE_DIRS})
+  target_compile_definitions(pkmx_hdf5 INTERFACE ${HDF5_DEFINITIONS})
+  target_link_libraries(pkmx_hdf5 INTERFACE "$<${_pkmx_static}:${_pkmx_hdf5_static};${PKMX_SZ_LIBRARY};ZLIB::ZLIB;m;dl>"
+                                            "$<$<NOT:${_pkmx_static}>:HDF5::HDF5>")
+  message(STATUS "pkmx: the pkmx executable links HDF5 statically (${_pkmx_hdf5_static})")
+else()
+  target_link_libraries(pkmx_hdf5 INTERFACE HDF5::HDF5)
+endif()
+if(_pkmx_pagmo_static)
+  get_target_property(_pagmo_includes Pagmo::pagmo INTERFACE_INCLUDE_DIRECTORIES)
+  if(_pagmo_includes)
+    target_include_directories(pkmx_pagmo INTERFACE ${_pagmo_includes})
+  endif()
+  target_link_libraries(pkmx_pagmo INTERFACE "$<${_pkmx_static}:${_pkmx_pagmo_static};Boost::boost;Eigen3::Eigen;TBB::tbb;Threads::Threads>"
+                                             "$<$<NOT:${_pkmx_static}>:Pagmo::pagmo>")
+  message(STATUS "pkmx: the pkmx executable links pagmo statically (${PKMX_PAGMO_STATIC})")
+else()
+  target_link_libraries(pkmx_pagmo INTERFACE Pagmo::pagmo)
+endif()
 
 if(PKMX_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -44,7 +44,6 @@ set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTION
 
 # pkmx_optimise: continuous optimisation (pagmo2, NLopt) over any Problem, and the design
 # problem; no HDF5, CLI or CGAL here (workspace objectives come in through DesignExtension).
-find_package(Pagmo REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt)
 add_library(pkmx_optimise
@@ -54,7 +53,7 @@ add_library(pkmx_optimise
   optimise/online_problem.cpp
 )
 target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE Pagmo::pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
+target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE pkmx_pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
 
 add_subdirectory(export)
 
