@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <new>
 #include <limits>
 #include <optional>
 
@@ -43,12 +46,14 @@ class Accumulator {
     flagged_ = true;
   }
   /// Takes over lane l of the SIMD kernel's state (evaluate_kernel.hpp), which did this
-  /// accumulator's sample() for every sample from the first.
-  void absorb(const kernel::TileState& st, std::size_t l) {
-    if (st.first_type2[l] >= 0) flag(DesignStatus::type2, static_cast<std::int32_t>(st.first_type2[l]));
-    if (st.first_crossed[l] >= 0) flag(DesignStatus::type2_crossed, static_cast<std::int32_t>(st.first_crossed[l]));
-    if (st.first_torque[l] >= 0) flag(DesignStatus::torque_limit, static_cast<std::int32_t>(st.first_torque[l]));
-    if (st.failed[l] >= 0) undefined_ = true;
+  /// accumulator's sample() for every sample from `start`.
+  void absorb(const kernel::TileState& st, std::size_t l, std::size_t start) {
+    if (st.first_type2[l] < kernel::kNone) flag(DesignStatus::type2, static_cast<std::int32_t>(st.first_type2[l]));
+    if (st.first_crossed[l] < kernel::kNone)
+      flag(DesignStatus::type2_crossed, static_cast<std::int32_t>(st.first_crossed[l]));
+    if (st.first_torque[l] < kernel::kNone)
+      flag(DesignStatus::torque_limit, static_cast<std::int32_t>(st.first_torque[l]));
+    if (st.failed[l] < kernel::kNone) undefined_ = true;
     min_type2_ = st.min_type2[l];
     peak_ = st.peak[l];
     m_.peak_sample = static_cast<std::int32_t>(st.peak_sample[l]);
@@ -58,7 +63,7 @@ class Accumulator {
       peak_motor_[i] = st.peak_motor[i][l];
     }
     last_positive_ = st.last_positive[l] > 0.0;
-    count_ = static_cast<std::int64_t>(st.count[l]);
+    count_ = static_cast<std::int64_t>(st.next[l]) - static_cast<std::int64_t>(start);
   }
 
   /// Some condition of infeasibility holds at some sample seen so far.
@@ -224,13 +229,17 @@ DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTra
   return best_of_modes(modes, [&](WorkingMode m) { return evaluate_mode_direct(design, traj, m, limits); });
 }
 
-LegTable build_leg_table(const Design& design, int leg_index, const SampledTrajectory& traj, int sign,
-                         const StudyLimits& limits) {
+namespace {
+
+// One leg's table: its summary, and field c of sample k written at out[(k * kLegFields + c) * stride]
+// (stride 1: the LegSample array; the offset count: LegTables' structure of arrays). Samples
+// past the first unreachable or singular one are left as they are (zero).
+LegSummary build_leg_samples(const Design& design, int leg_index, const SampledTrajectory& traj, int sign,
+                             const StudyLimits& limits, double* out, std::size_t stride) {
   const Leg& leg = design.legs[static_cast<std::size_t>(leg_index)];
   const Vec2 base = leg.base();
   const double inv_length = 1.0 / design.characteristic_length;
-  LegTable table;
-  table.samples.resize(traj.size());
+  LegSummary table;
   for (std::size_t k = 0; k < traj.size(); ++k) {
     const Pose& p = traj.p[k];
     const auto ks = static_cast<std::int32_t>(k);
@@ -251,55 +260,93 @@ LegTable build_leg_table(const Design& design, int leg_index, const SampledTraje
     Vec2 v_B, a_B;
     platform_joint_motion(arm, traj.pdot[k], traj.pddot[k], v_B, a_B);
     const LegTaskTerms t = leg_task_terms(leg, s, arm, leg_rates(leg, s, v_B, a_B), design.gravity);
-    LegSample& out = table.samples[k];
+    LegSample x;
     for (int c = 0; c < 3; ++c) {
-      out.jp[c] = t.jp_row(c);
-      out.force[c] = t.force(c);
+      x.jp[c] = t.jp_row(c);
+      x.force[c] = t.force(c);
     }
-    out.j_theta = t.j_theta;
-    out.row_norm = Vec3(t.jp_row.x(), t.jp_row.y(), t.jp_row.z() * inv_length).norm();
+    x.j_theta = t.j_theta;
+    x.row_norm = Vec3(t.jp_row.x(), t.jp_row.y(), t.jp_row.z() * inv_length).norm();
+    const double* f = reinterpret_cast<const double*>(&x);
+    for (std::size_t c = 0; c < kLegFields; ++c) out[(k * kLegFields + c) * stride] = f[c];
   }
   return table;
 }
+
+}  // namespace
+
+LegTable build_leg_table(const Design& design, int leg_index, const SampledTrajectory& traj, int sign,
+                         const StudyLimits& limits) {
+  LegTable table;
+  table.samples.resize(traj.size());
+  static_cast<LegSummary&>(table) = build_leg_samples(design, leg_index, traj, sign, limits,
+                                                      reinterpret_cast<double*>(table.samples.data()), 1);
+  return table;
+}
+
+void LegTables::FreeAligned::operator()(double* p) const { std::free(p); }
 
 LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
                      const std::vector<WorkingMode>& modes, const StudyLimits& limits, bool parallel)
     : samples_(traj.size()), characteristic_length_(design.characteristic_length) {
   std::array<std::array<bool, 2>, 3> needed{};
   for (const WorkingMode m : modes)
-    for (int i = 0; i < 3; ++i) needed[static_cast<std::size_t>(i)][m.sign(i) > 0 ? 1 : 0] = true;
+    for (int i = 0; i < 3; ++i) needed[static_cast<std::size_t>(i)][sign_index(m.sign(i))] = true;
   struct Task {
     int leg;
     std::uint32_t offset;
     int sign;
   };
   std::vector<Task> jobs;
-  for (int i = 0; i < 3; ++i) {
-    tables_[static_cast<std::size_t>(i)].resize(offsets[static_cast<std::size_t>(i)].size() * 2);
-    for (std::uint32_t k = 0; k < offsets[static_cast<std::size_t>(i)].size(); ++k)
-      for (int s = 0; s < 2; ++s)
-        if (needed[static_cast<std::size_t>(i)][static_cast<std::size_t>(s)]) jobs.push_back({i, k, s ? +1 : -1});
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::size_t n = offsets[i].size();
+    summaries_[i].resize(n * 2);
+    count_[i] = n;
+    // Rows of whole cache lines (64-byte aligned, stride a multiple of 8 doubles), extended
+    // cyclically by at least kMaxVectorLanes - 1 entries (filled after the build); zero-filled
+    // first: samples a leg does not reach read as zero.
+    stride_[i] = (n + kernel::kMaxVectorLanes - 1 + 7) / 8 * 8;
+    for (std::size_t s = 0; s < 2; ++s) {
+      if (!needed[i][s]) continue;
+      const std::size_t bytes = std::max<std::size_t>(1, samples_ * kLegFields * stride_[i]) * sizeof(double);
+      auto* p = static_cast<double*>(std::aligned_alloc(64, (bytes + 63) / 64 * 64));
+      if (!p) throw std::bad_alloc();
+      std::memset(p, 0, bytes);
+      lanes_[i][s].reset(p);
+      for (std::uint32_t k = 0; k < n; ++k) jobs.push_back({static_cast<int>(i), k, s ? +1 : -1});
+    }
   }
   auto build = [&](std::size_t j) {
     const Task& job = jobs[j];
+    const auto leg = static_cast<std::size_t>(job.leg);
     Design d = design;
-    d.legs[static_cast<std::size_t>(job.leg)].offset = offsets[static_cast<std::size_t>(job.leg)][job.offset];
-    tables_[static_cast<std::size_t>(job.leg)][job.offset * 2 + (job.sign > 0 ? 1 : 0)] =
-        build_leg_table(d, job.leg, traj, job.sign, limits);
+    d.legs[leg].offset = offsets[leg][job.offset];
+    summaries_[leg][job.offset * 2 + sign_index(job.sign)] =
+        build_leg_samples(d, job.leg, traj, job.sign, limits, lanes_[leg][sign_index(job.sign)].get() + job.offset,
+                          stride_[leg]);
   };
   if (parallel) {
     oneapi::tbb::parallel_for(std::size_t{0}, jobs.size(), build);
   } else {
     for (std::size_t j = 0; j < jobs.size(); ++j) build(j);
   }
+  for (std::size_t i = 0; i < 3; ++i)
+    for (const auto& l : lanes_[i]) {
+      if (!l || count_[i] == 0) continue;
+      for (std::size_t row = 0; row < samples_ * kLegFields; ++row) {
+        double* r = l.get() + row * stride_[i];
+        for (std::size_t q = count_[i]; q < stride_[i]; ++q) r[q] = r[q % count_[i]];
+      }
+    }
   platform_force_.resize(traj.size());
   for (std::size_t k = 0; k < traj.size(); ++k) platform_force_[k] = platform_task_force(design, traj.pddot[k]);
 }
 
 std::size_t LegTables::bytes() const {
   std::size_t n = platform_force_.size() * sizeof(Vec3);
-  for (const auto& leg : tables_)
-    for (const LegTable& t : leg) n += t.samples.size() * sizeof(LegSample);
+  for (std::size_t i = 0; i < 3; ++i)
+    for (const auto& l : lanes_[i])
+      if (l) n += samples_ * kLegFields * stride_[i] * sizeof(double);
   return n;
 }
 
@@ -308,18 +355,20 @@ namespace {
 // One mode of one design point being evaluated from leg tables, sample range by sample range.
 struct ModeRun {
   Accumulator acc;
-  const LegTable* t[3] = {nullptr, nullptr, nullptr};
+  const LegSummary* t[3] = {nullptr, nullptr, nullptr};
+  std::array<std::uint32_t, 3> offset{};
+  WorkingMode mode;
   bool active = true;  // false once a sample cannot be evaluated (or the design never could)
   bool unreachable = false;
   bool pruned = false;    // bounded evaluation: can no longer be the design's kept mode
   std::size_t next = 0;   // first sample not yet evaluated
 
-  ModeRun(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index, WorkingMode mode,
+  ModeRun(const LegTables& tables, const std::array<std::uint32_t, 3>& offset_index, WorkingMode run_mode,
           const StudyLimits& limits)
-      : acc(limits, mode) {
+      : acc(limits, run_mode), offset(offset_index), mode(run_mode) {
     double min_type1 = 1.0;
     for (int i = 0; i < 3; ++i) {
-      t[i] = &tables.table(i, offset_index[static_cast<std::size_t>(i)], mode.sign(i));
+      t[i] = &tables.summary(i, offset_index[static_cast<std::size_t>(i)], mode.sign(i));
       min_type1 = std::min(min_type1, t[i]->min_type1_margin);
       if (t[i]->first_unreachable >= 0) {
         acc.fail(DesignStatus::unreachable, t[i]->first_unreachable);
@@ -344,9 +393,7 @@ struct ModeRun {
 
   /// One sample, every metric. False when the sample cannot be evaluated (the run ends).
   bool full_sample(const LegTables& tables, std::size_t k) {
-    const LegSample& a = t[0]->samples[k];
-    const LegSample& b = t[1]->samples[k];
-    const LegSample& c = t[2]->samples[k];
+    const LegSample a = sample(tables, 0, k), b = sample(tables, 1, k), c = sample(tables, 2, k);
     const Vec3 r1(a.jp[0], a.jp[1], a.jp[2]);
     const double det = r1.dot(Vec3(b.jp[0], b.jp[1], b.jp[2]).cross(Vec3(c.jp[0], c.jp[1], c.jp[2])));
     const double type2 =
@@ -369,6 +416,14 @@ struct ModeRun {
     torques_from_task_force(J_p, J_theta, F, tau);
     acc.sample(ks, tau, type2, det);
     return true;
+  }
+
+  LegSample sample(const LegTables& tables, int leg, std::size_t k) const {
+    LegSample x;
+    auto* f = reinterpret_cast<double*>(&x);
+    for (std::size_t c = 0; c < kLegFields; ++c)
+      f[c] = tables.field(leg, offset[static_cast<std::size_t>(leg)], mode.sign(leg), k, c);
+    return x;
   }
 
   /// Finishes an unpruned run stopped by the bounded kernel: every metric, as an uninterrupted run.
@@ -412,21 +467,29 @@ static_assert(kTile == kernel::kTileLanes);
 // Lane d of the kernel state for a fresh run (the Accumulator's initial state).
 void start_lane(kernel::TileInput& in, kernel::TileState& st, std::size_t d, const ModeRun& run, bool live,
                 double bound) {
-  for (int i = 0; i < 3; ++i) in.legs[i][d] = run.t[i]->samples.data();
+  for (std::size_t i = 0; i < 3; ++i) in.index[i][d] = run.offset[i];
   for (int i = 0; i < 3; ++i) st.sum_sq[i][d] = st.peak_motor[i][d] = 0.0;
   st.peak[d] = st.peak_sample[d] = st.peak_motor_index[d] = -1.0;
   st.min_type2[d] = 1.0;
-  st.first_type2[d] = st.first_crossed[d] = st.first_torque[d] = st.failed[d] = -1.0;
+  st.first_type2[d] = st.first_crossed[d] = st.first_torque[d] = st.failed[d] = kernel::kNone;
   st.last_positive[d] = 0.0;
   st.active[d] = live ? 1.0 : 0.0;
-  st.count[d] = 0.0;
   st.bound[d] = bound;
   st.pruned[d] = 0.0;
   st.next[d] = static_cast<double>(run.next);
 }
 
+// The legs' tables of one mode (every lane of a tile runs the same mode).
+void set_mode(kernel::TileInput& in, const LegTables& tables, WorkingMode mode) {
+  for (int i = 0; i < 3; ++i) in.legs[i] = tables.lanes(i, mode.sign(i));
+}
+
 kernel::TileInput tile_input(const LegTables& tables, const StudyLimits& limits) {
   kernel::TileInput in;
+  for (int i = 0; i < 3; ++i) {
+    in.stride[i] = tables.stride(i);
+    in.count[i] = tables.offsets(i);
+  }
   in.platform_force = tables.platform_force().data();
   in.inv_length = 1.0 / tables.characteristic_length();
   in.min_type2_margin = limits.min_type2_margin;
@@ -449,16 +512,18 @@ void evaluate_designs_full(const LegTables& tables, std::span<const std::array<s
     const std::size_t n = std::min(kTile, offset_index.size() - tile);
     feasible.fill(0);
     for (std::size_t m = 0; m < modes.size(); ++m) {
+      set_mode(in, tables, modes[m]);
+      // Lanes past n copy the last design's offsets (so they load what its lane loads) and stay inactive.
       for (std::size_t d = 0; d < kTile; ++d) {
         if (d < n) runs[d].emplace(tables, offset_index[tile + d], modes[m], limits);
-        const ModeRun& run = *runs[d < n ? d : 0];
+        const ModeRun& run = *runs[std::min(d, n - 1)];
         start_lane(in, st, d, run, d < n && run.active, std::numeric_limits<double>::infinity());
       }
       for (std::size_t k = 0; k < samples; k += kChunk) kernel::advance_tile(in, st, n, k, std::min(samples, k + kChunk));
       // The same choice as best_of_modes: candidates in mode order, ties keep the earlier.
       for (std::size_t d = 0; d < n; ++d) {
         ModeRun& run = *runs[d];
-        if (run.active) run.acc.absorb(st, d);
+        if (run.active) run.acc.absorb(st, d, 0);
         const DesignMetrics x = run.finish();
         if (x.feasible()) ++feasible[d];
         if (m == 0 || better_candidate(x, out[tile + d])) out[tile + d] = x;
@@ -488,7 +553,7 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
   const std::size_t samples = tables.samples();
   const std::size_t n_modes = modes.size();
   std::array<std::array<std::optional<ModeRun>, kMaxModes>, kTile> runs;
-  std::array<std::array<std::uint8_t, kMaxModes>, kTile> order{};
+  std::array<std::uint8_t, kMaxModes> order{};
   std::array<double, kTile> bound{};
   std::array<std::uint8_t, kTile> feasible{};
   std::size_t hint = 0;
@@ -497,35 +562,36 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
     for (std::size_t d = 0; d < n; ++d) {
       feasible[d] = 0;
       bound[d] = std::numeric_limits<double>::infinity();
-      // Order of evaluation only, not of choice: the hint first, then the others in mode order.
-      std::size_t r = 0;
-      order[d][r++] = static_cast<std::uint8_t>(hint);
-      for (std::size_t m = 0; m < n_modes; ++m)
-        if (m != hint) order[d][r++] = static_cast<std::uint8_t>(m);
     }
+    // Order of evaluation only, not of choice: the hint first, then the others in mode order;
+    // the same for every design of the tile, so the kernel's lanes run one mode.
+    std::size_t slot = 0;
+    order[slot++] = static_cast<std::uint8_t>(hint);
+    for (std::size_t m = 0; m < n_modes; ++m)
+      if (m != hint) order[slot++] = static_cast<std::uint8_t>(m);
     for (std::size_t r = 0; r < n_modes; ++r) {
-      for (std::size_t d = 0; d < n; ++d) {
-        runs[d][order[d][r]].emplace(tables, offset_index[tile + d], modes[order[d][r]], limits);
-      }
-      // Lanes past n copy design 0's pointers and stay inactive.
+      const std::size_t m = order[r];
+      set_mode(in, tables, modes[m]);
+      for (std::size_t d = 0; d < n; ++d) runs[d][m].emplace(tables, offset_index[tile + d], modes[m], limits);
+      // Lanes past n copy the last design's offsets and stay inactive.
       for (std::size_t d = 0; d < kTile; ++d) {
-        const std::size_t e = d < n ? d : 0;
-        const ModeRun& run = *runs[e][order[e][r]];
+        const std::size_t e = std::min(d, n - 1);
+        const ModeRun& run = *runs[e][m];
         start_lane(in, st, d, run, d < n && run.active && !run.acc.flagged(), bound[e]);
       }
       for (std::size_t k = 0; k < samples; k += kChunk) {
         kernel::advance_tile(in, st, n, k, std::min(samples, k + kChunk), true);
       }
       for (std::size_t d = 0; d < n; ++d) {
-        ModeRun& run = *runs[d][order[d][r]];
+        ModeRun& run = *runs[d][m];
         if (!run.active || run.acc.flagged()) continue;  // never started
-        run.acc.absorb(st, d);
+        run.acc.absorb(st, d, run.next);
         run.pruned = st.pruned[d] > 0.0;
         run.next = static_cast<std::size_t>(st.next[d]);
-        if (st.failed[d] >= 0.0) run.active = false;
+        if (st.failed[d] < kernel::kNone) run.active = false;
       }
       for (std::size_t d = 0; d < n; ++d) {
-        const ModeRun& run = *runs[d][order[d][r]];
+        const ModeRun& run = *runs[d][m];
         if (!run.feasible(samples)) continue;
         ++feasible[d];
         if (!run.pruned) bound[d] = std::min(bound[d], run.acc.peak());
@@ -560,6 +626,13 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
 void evaluate_designs_separated(const LegTables& tables, std::span<const std::array<std::uint32_t, 3>> offset_index,
                                 const std::vector<WorkingMode>& modes, const StudyLimits& limits,
                                 std::span<DesignMetrics> out, bool bound_modes) {
+  if (!(limits.max_torque >= 0.0) && !std::isnan(limits.max_torque)) {
+    // Outside the kernel's contract (it flags the torque limit from the running peak, which
+    // starts at -1): the scalar route, one design at a time. Job files cannot ask for this.
+    for (std::size_t i = 0; i < offset_index.size(); ++i)
+      out[i] = evaluate_design_separated(tables, offset_index[i], modes, limits);
+    return;
+  }
   if (bound_modes && modes.size() > 1 && modes.size() <= kMaxModes) {
     evaluate_designs_bounded(tables, offset_index, modes, limits, out);
   } else {

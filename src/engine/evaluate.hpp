@@ -10,7 +10,9 @@
 /// Both give the same metrics (tested).
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -45,7 +47,7 @@ DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTra
 /// least bad), then the lower peak torque (NaN last). Ties keep b (the earlier candidate).
 bool better_candidate(const DesignMetrics& a, const DesignMetrics& b);
 
-/// One leg's precomputed terms at one sample: 8 doubles, one cache line.
+/// One leg's precomputed terms at one sample: kLegFields doubles, one cache line.
 struct LegSample {
   double jp[3];      ///< row of J_p
   double j_theta;    ///< J_theta_ii
@@ -54,18 +56,30 @@ struct LegSample {
   /// |det J_p| / (L prod_i row_norm_i), so the row of N need not be stored.
   double row_norm;
 };
+inline constexpr std::size_t kLegFields = sizeof(LegSample) / sizeof(double);
+static_assert(kLegFields == 8);
 
-/// A leg at one offset value and mode sign, along the whole trajectory.
-struct LegTable {
-  std::vector<LegSample> samples;
+/// What a leg's samples say about the whole trajectory, at one offset value and mode sign.
+struct LegSummary {
   std::int32_t first_unreachable = -1;  ///< first sample the leg cannot reach; -1 if none
   std::int32_t first_singular = -1;     ///< first sample with |sin(alpha - theta)| <= kSingularMargin
   std::int32_t first_below_type1 = -1;  ///< first sample with |sin(alpha - theta)| < the study's minimum
   double min_type1_margin = 1.0;        ///< min |sin(alpha - theta)| over the samples
 };
 
-/// Leg tables of one outer combination (trajectory, platform, lengths): [leg][offset index][sign],
-/// sign index 0 for '-', 1 for '+'.
+/// A leg at one offset value and mode sign, along the whole trajectory, on its own.
+struct LegTable : LegSummary {
+  std::vector<LegSample> samples;  ///< zero past the last sample the leg reaches without singularity
+};
+
+/// Leg tables of one outer combination (trajectory, platform, lengths), for every leg, offset
+/// index and mode sign (sign index 0 for '-', 1 for '+'). The samples are stored as structure of
+/// arrays, the offsets of a leg innermost: field c of sample k of offset j of leg i is
+/// lanes(i, sign)[(k * kLegFields + c) * stride(i) + j], and the entries q from offsets(i) to
+/// stride(i) - 1 of each such row repeat entry q mod offsets(i) (at least 7 of them). The SIMD
+/// kernel's lanes are consecutive design points, which differ mostly in leg 3's offset, the
+/// innermost axis: it loads a field of a sample for all its lanes with one vector load, also
+/// where leg 3's offsets wrap around.
 class LegTables {
  public:
   /// Builds the tables for `design` (offsets taken from the grids) in parallel when called from a
@@ -73,8 +87,18 @@ class LegTables {
   LegTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
             const std::vector<WorkingMode>& modes, const StudyLimits& limits, bool parallel);
 
-  const LegTable& table(int leg, std::uint32_t offset_index, int sign) const {
-    return tables_[static_cast<std::size_t>(leg)][offset_index * 2 + (sign > 0 ? 1 : 0)];
+  const LegSummary& summary(int leg, std::uint32_t offset_index, int sign) const {
+    return summaries_[static_cast<std::size_t>(leg)][offset_index * 2 + sign_index(sign)];
+  }
+  /// The leg's samples for one mode sign (empty where no mode uses the sign).
+  const double* lanes(int leg, int sign) const { return lanes_[static_cast<std::size_t>(leg)][sign_index(sign)].get(); }
+  /// Offsets of the leg (its grid's size).
+  std::size_t offsets(int leg) const { return count_[static_cast<std::size_t>(leg)]; }
+  /// Distance between a row of offsets and the next (next field or sample), in doubles.
+  std::size_t stride(int leg) const { return stride_[static_cast<std::size_t>(leg)]; }
+  /// Field c of sample k of one leg table.
+  double field(int leg, std::uint32_t offset_index, int sign, std::size_t k, std::size_t c) const {
+    return lanes(leg, sign)[(k * kLegFields + c) * stride(leg) + offset_index];
   }
   std::size_t samples() const { return samples_; }
   /// The platform's own task-space force [m (a_C - g); I phidd] at every sample.
@@ -83,7 +107,14 @@ class LegTables {
   std::size_t bytes() const;
 
  private:
-  std::array<std::vector<LegTable>, 3> tables_;
+  static std::size_t sign_index(int sign) { return sign > 0 ? 1 : 0; }
+  struct FreeAligned {
+    void operator()(double* p) const;
+  };
+  std::array<std::vector<LegSummary>, 3> summaries_;
+  std::array<std::array<std::unique_ptr<double[], FreeAligned>, 2>, 3> lanes_;
+  std::array<std::size_t, 3> count_{};
+  std::array<std::size_t, 3> stride_{};
   std::vector<Vec3> platform_force_;
   std::size_t samples_ = 0;
   double characteristic_length_ = 1.0;

@@ -1,5 +1,5 @@
 // The SIMD kernel of the per-leg-table route, compiled once per Highway target (foreach_target)
-// and dispatched at run time. Every operation is the scalar route's (ModeRun::advance with
+// and dispatched at run time. Every operation is the scalar route's (ModeRun::full_sample with
 // Accumulator::sample in evaluate.cpp), in the same order, on independent lanes: no fused
 // multiply-add (this file is compiled with -ffp-contract=off), compares written as the scalar
 // std::min / std::max / if they stand for, so each target gives the scalar bits.
@@ -8,162 +8,252 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
-#include "engine/evaluate.hpp"
 #include "engine/evaluate_kernel.hpp"
 
 HWY_BEFORE_NAMESPACE();
 namespace pkmx::kernel::HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
+using D = hn::ScalableTag<double>;
+using V = hn::Vec<D>;
+using M = hn::Mask<D>;
+using DI = hn::RebindToSigned<D>;
+static_assert(HWY_MAX_BYTES / sizeof(double) <= kMaxVectorLanes, "LegTables' rows are extended for 8 lanes");
+static_assert(kTileLanes % (HWY_MAX_BYTES / sizeof(double)) == 0);
+
+// How a leg's fields reach the lanes of a group (N consecutive lanes of the tile). Consecutive
+// design points differ mostly in leg 3's offset (the innermost axis), leg 2's changes where leg 3
+// wraps around, leg 1's where leg 2 does, so almost every group is one of the first three kinds:
+enum class Kind {
+  same,    // every lane has the same offset: a broadcast
+  run,     // lane l has offset first + l (cyclically, also past more than one wrap where the grid has
+           // fewer offsets than lanes): one unaligned load (rows are extended cyclically)
+  window,  // lane l has offset first + perm[l] (cyclically), perm[l] < N: one load and a lane permutation
+  gather,  // anything else (design points in no particular order)
+  any,     // decided at run time per leg (groups of no common pattern)
+};
+
+struct LegLoad {
+  const double* base = nullptr;
+  std::size_t stride = 0;
+  std::size_t first = 0;
+  Kind kind = Kind::gather;
+  HWY_ALIGN std::int64_t perm[kMaxVectorLanes] = {};
+  HWY_ALIGN std::int64_t index[kMaxVectorLanes] = {};
+};
+
+LegLoad Classify(const TileInput& in, int leg, std::size_t g, std::size_t N) {
+  LegLoad L;
+  const auto i = static_cast<std::size_t>(leg);
+  L.base = in.legs[i];
+  L.stride = in.stride[i];
+  const auto n = static_cast<std::int64_t>(in.count[i]);
+  const std::int64_t w = in.index[i][g];
+  bool same = true, run = true, window = true;
+  for (std::size_t l = 0; l < N; ++l) {
+    const std::int64_t x = in.index[i][g + l];
+    const std::int64_t o = ((x - w) % n + n) % n;
+    same = same && o == 0;
+    run = run && o == static_cast<std::int64_t>(l) % n;
+    window = window && o < static_cast<std::int64_t>(N);
+    L.perm[l] = o;
+    L.index[l] = x;
+  }
+  const bool fits = static_cast<std::size_t>(w) + N <= L.stride;
+  L.first = static_cast<std::size_t>(w);
+  L.kind = same ? Kind::same : (run && fits) ? Kind::run : (window && fits) ? Kind::window : Kind::gather;
+  return L;
+}
+
+using Idx = decltype(hn::SetTableIndices(D(), static_cast<const std::int64_t*>(nullptr)));
+
+// Field `row` (= sample * 8 + field) of a leg for the group's lanes.
+template <Kind K>
+HWY_INLINE V Field(D d, const LegLoad& L, Idx perm, hn::Vec<DI> index, std::size_t row) {
+  const double* p = L.base + row * L.stride;
+  if constexpr (K == Kind::same) {
+    return hn::Set(d, p[L.first]);
+  } else if constexpr (K == Kind::run) {
+    return hn::LoadU(d, p + L.first);
+  } else if constexpr (K == Kind::window) {
+    return hn::TableLookupLanes(hn::LoadU(d, p + L.first), perm);
+  } else if constexpr (K == Kind::gather) {
+    return hn::GatherIndex(d, p, index);
+  } else {
+    switch (L.kind) {
+      case Kind::same: return Field<Kind::same>(d, L, perm, index, row);
+      case Kind::run: return Field<Kind::run>(d, L, perm, index, row);
+      case Kind::window: return Field<Kind::window>(d, L, perm, index, row);
+      default: return Field<Kind::gather>(d, L, perm, index, row);
+    }
+  }
+}
+
 // (a0 b0 + a1 b1) + a2 b2: Eigen's order for a 3-vector dot product.
-template <class V>
 HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
   return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
 }
 
-void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::size_t k_begin, std::size_t k_end,
-                 bool bounded) {
-  const hn::ScalableTag<double> d;
-  using V = hn::Vec<decltype(d)>;
-  const std::size_t N = hn::Lanes(d);
+// One group of lanes [g, g + N) over samples [k_begin, k_end).
+template <Kind K0, Kind K1, Kind K2>
+HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], std::size_t g,
+                               std::size_t k_begin, std::size_t k_end, bool bounded) {
+  const D d;
+  const DI di;
   const V one = hn::Set(d, 1.0), zero = hn::Zero(d);
   const V inv_length = hn::Set(d, in.inv_length);
   const V min_type2_margin = hn::Set(d, in.min_type2_margin);
   const V max_torque = hn::Set(d, in.max_torque);
   const V singular = hn::Set(d, in.singular_margin);
-  HWY_ALIGN double buf[3][8][kTileLanes];
+  const Idx pa = hn::SetTableIndices(d, L[0].perm), pb = hn::SetTableIndices(d, L[1].perm),
+            pc = hn::SetTableIndices(d, L[2].perm);
+  const hn::Vec<DI> ia = hn::Load(di, L[0].index), ib = hn::Load(di, L[1].index), ic = hn::Load(di, L[2].index);
 
-  for (std::size_t g = 0; g < lanes; g += N) {
-    // Legs whose table is the same in every lane of the group are broadcast, the others gathered.
-    bool uniform[3];
-    for (int i = 0; i < 3; ++i) {
-      uniform[i] = true;
-      for (std::size_t l = 1; l < N; ++l) uniform[i] = uniform[i] && in.legs[i][g + l] == in.legs[i][g];
-    }
-    V sum_sq[3], peak_motor[3];
-    for (int i = 0; i < 3; ++i) {
-      sum_sq[i] = hn::Load(d, &st.sum_sq[i][g]);
-      peak_motor[i] = hn::Load(d, &st.peak_motor[i][g]);
-    }
-    V peak = hn::Load(d, &st.peak[g]);
-    V peak_sample = hn::Load(d, &st.peak_sample[g]);
-    V peak_motor_index = hn::Load(d, &st.peak_motor_index[g]);
-    V min_type2 = hn::Load(d, &st.min_type2[g]);
-    V first_type2 = hn::Load(d, &st.first_type2[g]);
-    V first_crossed = hn::Load(d, &st.first_crossed[g]);
-    V first_torque = hn::Load(d, &st.first_torque[g]);
-    V failed = hn::Load(d, &st.failed[g]);
-    V last_positive = hn::Load(d, &st.last_positive[g]);
-    V active = hn::Load(d, &st.active[g]);
-    V count = hn::Load(d, &st.count[g]);
-    const V bound = hn::Load(d, &st.bound[g]);
-    V pruned = hn::Load(d, &st.pruned[g]);
-    V next = hn::Load(d, &st.next[g]);
-    if (hn::AllFalse(d, hn::Gt(active, zero))) continue;
+  M live = hn::Gt(hn::Load(d, &st.active[g]), zero);
+  if (hn::AllFalse(d, live)) return;
+  V sum_sq[3], peak_motor[3];
+  for (int i = 0; i < 3; ++i) {
+    sum_sq[i] = hn::Load(d, &st.sum_sq[i][g]);
+    peak_motor[i] = hn::Load(d, &st.peak_motor[i][g]);
+  }
+  V peak = hn::Load(d, &st.peak[g]);
+  V peak_sample = hn::Load(d, &st.peak_sample[g]);
+  V peak_motor_index = hn::Load(d, &st.peak_motor_index[g]);
+  V min_type2 = hn::Load(d, &st.min_type2[g]);
+  V first_type2 = hn::Load(d, &st.first_type2[g]);
+  V first_crossed = hn::Load(d, &st.first_crossed[g]);
+  V first_torque = hn::Load(d, &st.first_torque[g]);
+  V failed = hn::Load(d, &st.failed[g]);
+  V next = hn::Load(d, &st.next[g]);
+  V pruned = hn::Load(d, &st.pruned[g]);
+  const V bound = hn::Load(d, &st.bound[g]);
+  M last_positive = hn::Gt(hn::Load(d, &st.last_positive[g]), zero);
 
-    for (std::size_t k = k_begin; k < k_end; ++k) {
-      const auto live = hn::Gt(active, zero);
-      if (hn::AllFalse(d, live)) break;
-      V f[3][8];
-      for (int i = 0; i < 3; ++i) {
-        if (uniform[i]) {
-          const double* s = reinterpret_cast<const double*>(&in.legs[i][g][k]);
-          for (int c = 0; c < 8; ++c) f[i][c] = hn::Set(d, s[c]);
-        } else {
-          for (std::size_t l = 0; l < N; ++l) {
-            const double* s = reinterpret_cast<const double*>(&in.legs[i][g + l][k]);
-            for (int c = 0; c < 8; ++c) buf[i][c][l] = s[c];
-          }
-          for (int c = 0; c < 8; ++c) f[i][c] = hn::Load(d, buf[i][c]);
-        }
-      }
-      // Fields: jp[0..2], j_theta, force[0..2], row_norm (LegSample).
-      const V* a = f[0];
-      const V* b = f[1];
-      const V* c = f[2];
-      // r2 x r3 (Eigen's cross: (y z' - z y', z x' - x z', x y' - y x')).
-      const V c1x = hn::Sub(hn::Mul(b[1], c[2]), hn::Mul(b[2], c[1]));
-      const V c1y = hn::Sub(hn::Mul(b[2], c[0]), hn::Mul(b[0], c[2]));
-      const V c1z = hn::Sub(hn::Mul(b[0], c[1]), hn::Mul(b[1], c[0]));
-      const V det = Dot3(a[0], a[1], a[2], c1x, c1y, c1z);
-      const V ratio = hn::Div(hn::Mul(hn::Abs(det), inv_length), hn::Mul(hn::Mul(a[7], b[7]), c[7]));
-      const V type2 = hn::IfThenElse(hn::Lt(ratio, one), ratio, one);
-      const V ks = hn::Set(d, static_cast<double>(k));
-      // A singular sample ends the lane: recorded, nothing else of it counts.
-      const auto sing = hn::And(live, hn::Le(type2, singular));
+  for (std::size_t k = k_begin; k < k_end; ++k) {
+    const std::size_t r = k * 8;
+    // Fields: jp[0..2], j_theta, force[0..2], row_norm (LegSample). a, b, c: legs 1, 2, 3.
+    const V a0 = Field<K0>(d, L[0], pa, ia, r), a1 = Field<K0>(d, L[0], pa, ia, r + 1),
+            a2 = Field<K0>(d, L[0], pa, ia, r + 2);
+    const V b0 = Field<K1>(d, L[1], pb, ib, r), b1 = Field<K1>(d, L[1], pb, ib, r + 1),
+            b2 = Field<K1>(d, L[1], pb, ib, r + 2);
+    const V c0 = Field<K2>(d, L[2], pc, ic, r), c1 = Field<K2>(d, L[2], pc, ic, r + 1),
+            c2 = Field<K2>(d, L[2], pc, ic, r + 2);
+    // r2 x r3 (Eigen's cross: (y z' - z y', z x' - x z', x y' - y x')).
+    const V c1x = hn::Sub(hn::Mul(b1, c2), hn::Mul(b2, c1));
+    const V c1y = hn::Sub(hn::Mul(b2, c0), hn::Mul(b0, c2));
+    const V c1z = hn::Sub(hn::Mul(b0, c1), hn::Mul(b1, c0));
+    const V det = Dot3(a0, a1, a2, c1x, c1y, c1z);
+    const V norms = hn::Mul(hn::Mul(Field<K0>(d, L[0], pa, ia, r + 7), Field<K1>(d, L[1], pb, ib, r + 7)),
+                            Field<K2>(d, L[2], pc, ic, r + 7));
+    const V ratio = hn::Div(hn::Mul(hn::Abs(det), inv_length), norms);
+    const V type2 = hn::IfThenElse(hn::Lt(ratio, one), ratio, one);  // std::min(1.0, ratio)
+    const V ks = hn::Set(d, static_cast<double>(k));
+    // A singular sample ends the lane: recorded, nothing else of it counts.
+    const M sing = hn::And(live, hn::Le(type2, singular));
+    if (HWY_UNLIKELY(!hn::AllFalse(d, sing))) {
       failed = hn::IfThenElse(sing, ks, failed);
-      first_type2 = hn::IfThenElse(hn::And(sing, hn::Lt(first_type2, zero)), ks, first_type2);
-      active = hn::IfThenElse(sing, zero, active);
-      const auto on = hn::AndNot(sing, live);
-      if (hn::AllFalse(d, on)) continue;
-
-      // F = platform + legs 1, 2, 3, in that order.
-      const Vec3& p = in.platform_force[k];
-      const V Fx = hn::Add(hn::Add(hn::Add(hn::Set(d, p.x()), a[4]), b[4]), c[4]);
-      const V Fy = hn::Add(hn::Add(hn::Add(hn::Set(d, p.y()), a[5]), b[5]), c[5]);
-      const V Fz = hn::Add(hn::Add(hn::Add(hn::Set(d, p.z()), a[6]), b[6]), c[6]);
-      const V inv_det = hn::Div(one, det);
-      // r3 x r1 and r1 x r2.
-      const V c2x = hn::Sub(hn::Mul(c[1], a[2]), hn::Mul(c[2], a[1]));
-      const V c2y = hn::Sub(hn::Mul(c[2], a[0]), hn::Mul(c[0], a[2]));
-      const V c2z = hn::Sub(hn::Mul(c[0], a[1]), hn::Mul(c[1], a[0]));
-      const V c3x = hn::Sub(hn::Mul(a[1], b[2]), hn::Mul(a[2], b[1]));
-      const V c3y = hn::Sub(hn::Mul(a[2], b[0]), hn::Mul(a[0], b[2]));
-      const V c3z = hn::Sub(hn::Mul(a[0], b[1]), hn::Mul(a[1], b[0]));
-      V tau[3];
-      tau[0] = hn::Mul(hn::Mul(a[3], Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
-      tau[1] = hn::Mul(hn::Mul(b[3], Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
-      tau[2] = hn::Mul(hn::Mul(c[3], Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
-
-      // Accumulator::sample.
-      min_type2 = hn::IfThenElse(hn::And(on, hn::Lt(type2, min_type2)), type2, min_type2);
-      first_type2 =
-          hn::IfThenElse(hn::And(on, hn::And(hn::Lt(type2, min_type2_margin), hn::Lt(first_type2, zero))), ks,
-                         first_type2);
-      const V positive = hn::IfThenElse(hn::Gt(det, zero), one, zero);
-      if (k > 0) {
-        const auto crossed = hn::And(on, hn::And(hn::Ne(positive, last_positive), hn::Lt(first_crossed, zero)));
-        first_crossed = hn::IfThenElse(crossed, ks, first_crossed);
-      }
-      last_positive = hn::IfThenElse(on, positive, last_positive);
-      for (int i = 0; i < 3; ++i) {
-        const V abs_tau = hn::Abs(tau[i]);
-        sum_sq[i] = hn::IfThenElse(on, hn::Add(sum_sq[i], hn::Mul(tau[i], tau[i])), sum_sq[i]);
-        peak_motor[i] = hn::IfThenElse(hn::And(on, hn::Lt(peak_motor[i], abs_tau)), abs_tau, peak_motor[i]);
-        const auto higher = hn::And(on, hn::Gt(abs_tau, peak));
-        peak = hn::IfThenElse(higher, abs_tau, peak);
-        peak_sample = hn::IfThenElse(higher, ks, peak_sample);
-        peak_motor_index = hn::IfThenElse(higher, hn::Set(d, static_cast<double>(i)), peak_motor_index);
-        first_torque = hn::IfThenElse(
-            hn::And(on, hn::And(hn::Gt(abs_tau, max_torque), hn::Lt(first_torque, zero))), ks, first_torque);
-      }
-      count = hn::IfThenElse(on, hn::Add(count, one), count);
-      if (bounded) {
-        const auto flagged = hn::And(
-            on, hn::Or(hn::Ge(first_type2, zero), hn::Or(hn::Ge(first_crossed, zero), hn::Ge(first_torque, zero))));
-        next = hn::IfThenElse(flagged, hn::Set(d, static_cast<double>(k + 1)), next);
-        active = hn::IfThenElse(flagged, zero, active);
-        pruned = hn::IfThenElse(hn::And(hn::AndNot(flagged, on), hn::Gt(peak, bound)), one, pruned);
-      }
+      first_type2 = hn::IfThenElse(sing, hn::Min(first_type2, ks), first_type2);
+      next = hn::IfThenElse(sing, ks, next);
+      live = hn::AndNot(sing, live);
+      if (hn::AllFalse(d, live)) break;
     }
-    if (bounded) next = hn::IfThenElse(hn::Gt(active, zero), hn::Set(d, static_cast<double>(k_end)), next);
-    hn::Store(pruned, d, &st.pruned[g]);
-    hn::Store(next, d, &st.next[g]);
+
+    // F = platform + legs 1, 2, 3, in that order.
+    const Vec3& p = in.platform_force[k];
+    const V Fx = hn::Add(hn::Add(hn::Add(hn::Set(d, p.x()), Field<K0>(d, L[0], pa, ia, r + 4)),
+                                 Field<K1>(d, L[1], pb, ib, r + 4)),
+                         Field<K2>(d, L[2], pc, ic, r + 4));
+    const V Fy = hn::Add(hn::Add(hn::Add(hn::Set(d, p.y()), Field<K0>(d, L[0], pa, ia, r + 5)),
+                                 Field<K1>(d, L[1], pb, ib, r + 5)),
+                         Field<K2>(d, L[2], pc, ic, r + 5));
+    const V Fz = hn::Add(hn::Add(hn::Add(hn::Set(d, p.z()), Field<K0>(d, L[0], pa, ia, r + 6)),
+                                 Field<K1>(d, L[1], pb, ib, r + 6)),
+                         Field<K2>(d, L[2], pc, ic, r + 6));
+    const V inv_det = hn::Div(one, det);
+    // r3 x r1 and r1 x r2.
+    const V c2x = hn::Sub(hn::Mul(c1, a2), hn::Mul(c2, a1));
+    const V c2y = hn::Sub(hn::Mul(c2, a0), hn::Mul(c0, a2));
+    const V c2z = hn::Sub(hn::Mul(c0, a1), hn::Mul(c1, a0));
+    const V c3x = hn::Sub(hn::Mul(a1, b2), hn::Mul(a2, b1));
+    const V c3y = hn::Sub(hn::Mul(a2, b0), hn::Mul(a0, b2));
+    const V c3z = hn::Sub(hn::Mul(a0, b1), hn::Mul(a1, b0));
+    V tau[3];
+    tau[0] = hn::Mul(hn::Mul(Field<K0>(d, L[0], pa, ia, r + 3), Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
+    tau[1] = hn::Mul(hn::Mul(Field<K1>(d, L[1], pb, ib, r + 3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
+    tau[2] = hn::Mul(hn::Mul(Field<K2>(d, L[2], pc, ic, r + 3), Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
+
+    // Accumulator::sample. First samples: kNone until set, then min(first, k) keeps the first.
+    min_type2 = hn::IfThenElse(hn::And(live, hn::Lt(type2, min_type2)), type2, min_type2);
+    const M below = hn::And(live, hn::Lt(type2, min_type2_margin));
+    first_type2 = hn::IfThenElse(below, hn::Min(first_type2, ks), first_type2);
+    const M positive = hn::Gt(det, zero);
+    M crossed = hn::FirstN(d, 0);
+    if (k > 0) {
+      crossed = hn::And(live, hn::Xor(positive, last_positive));
+      first_crossed = hn::IfThenElse(crossed, hn::Min(first_crossed, ks), first_crossed);
+    }
+    last_positive = hn::Or(hn::And(live, positive), hn::AndNot(live, last_positive));
     for (int i = 0; i < 3; ++i) {
-      hn::Store(sum_sq[i], d, &st.sum_sq[i][g]);
-      hn::Store(peak_motor[i], d, &st.peak_motor[i][g]);
+      const V abs_tau = hn::Abs(tau[i]);
+      sum_sq[i] = hn::IfThenElse(live, hn::Add(sum_sq[i], hn::Mul(tau[i], tau[i])), sum_sq[i]);
+      peak_motor[i] = hn::IfThenElse(hn::And(live, hn::Lt(peak_motor[i], abs_tau)), abs_tau, peak_motor[i]);
+      const M higher = hn::And(live, hn::Gt(abs_tau, peak));
+      peak = hn::IfThenElse(higher, abs_tau, peak);
+      peak_sample = hn::IfThenElse(higher, ks, peak_sample);
+      peak_motor_index = hn::IfThenElse(higher, hn::Set(d, static_cast<double>(i)), peak_motor_index);
     }
-    hn::Store(peak, d, &st.peak[g]);
-    hn::Store(peak_sample, d, &st.peak_sample[g]);
-    hn::Store(peak_motor_index, d, &st.peak_motor_index[g]);
-    hn::Store(min_type2, d, &st.min_type2[g]);
-    hn::Store(first_type2, d, &st.first_type2[g]);
-    hn::Store(first_crossed, d, &st.first_crossed[g]);
-    hn::Store(first_torque, d, &st.first_torque[g]);
-    hn::Store(failed, d, &st.failed[g]);
-    hn::Store(last_positive, d, &st.last_positive[g]);
-    hn::Store(active, d, &st.active[g]);
-    hn::Store(count, d, &st.count[g]);
+    // Some |tau_i| of this sample is above max_torque exactly when the running peak (over this
+    // and the earlier samples, -1 before: max_torque >= 0 or NaN) is, so the first sample where
+    // the peak is above it is the first where some |tau_i| is.
+    const M over = hn::And(live, hn::Gt(peak, max_torque));
+    first_torque = hn::IfThenElse(over, hn::Min(first_torque, ks), first_torque);
+    if (bounded) {
+      // Some condition of infeasibility appeared at this sample (an earlier one would have
+      // stopped the lane): it stops after it.
+      const M flagged = hn::Or(below, hn::Or(crossed, over));
+      if (!hn::AllFalse(d, flagged)) {
+        next = hn::IfThenElse(flagged, hn::Set(d, static_cast<double>(k + 1)), next);
+        live = hn::AndNot(flagged, live);
+      }
+      pruned = hn::IfThenElse(hn::And(live, hn::Gt(peak, bound)), one, pruned);
+      if (hn::AllFalse(d, live)) break;
+    }
+  }
+  next = hn::IfThenElse(live, hn::Set(d, static_cast<double>(k_end)), next);
+  for (int i = 0; i < 3; ++i) {
+    hn::Store(sum_sq[i], d, &st.sum_sq[i][g]);
+    hn::Store(peak_motor[i], d, &st.peak_motor[i][g]);
+  }
+  hn::Store(peak, d, &st.peak[g]);
+  hn::Store(peak_sample, d, &st.peak_sample[g]);
+  hn::Store(peak_motor_index, d, &st.peak_motor_index[g]);
+  hn::Store(min_type2, d, &st.min_type2[g]);
+  hn::Store(first_type2, d, &st.first_type2[g]);
+  hn::Store(first_crossed, d, &st.first_crossed[g]);
+  hn::Store(first_torque, d, &st.first_torque[g]);
+  hn::Store(failed, d, &st.failed[g]);
+  hn::Store(next, d, &st.next[g]);
+  hn::Store(pruned, d, &st.pruned[g]);
+  hn::Store(hn::IfThenElseZero(last_positive, one), d, &st.last_positive[g]);
+  hn::Store(hn::IfThenElseZero(live, one), d, &st.active[g]);
+}
+
+void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::size_t k_begin, std::size_t k_end,
+                 bool bounded) {
+  const D d;
+  const std::size_t N = hn::Lanes(d);
+  for (std::size_t g = 0; g < lanes; g += N) {
+    const LegLoad L[3] = {Classify(in, 0, g, N), Classify(in, 1, g, N), Classify(in, 2, g, N)};
+    const Kind k0 = L[0].kind, k1 = L[1].kind, k2 = L[2].kind;
+    if (k0 == Kind::same && k1 == Kind::same && k2 == Kind::run) {
+      AdvanceGroup<Kind::same, Kind::same, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+    } else if (k0 == Kind::same && k1 == Kind::window && k2 == Kind::run) {
+      AdvanceGroup<Kind::same, Kind::window, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+    } else if (k0 == Kind::window && k1 == Kind::window && k2 == Kind::run) {
+      AdvanceGroup<Kind::window, Kind::window, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+    } else {
+      AdvanceGroup<Kind::any, Kind::any, Kind::any>(in, st, L, g, k_begin, k_end, bounded);
+    }
   }
 }
 

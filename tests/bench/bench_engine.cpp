@@ -42,6 +42,29 @@ void BM_DesignFromLegTables(benchmark::State& state) {
 }
 BENCHMARK(BM_DesignFromLegTables);
 
+// The tiled SIMD route over a whole 21^3 offset grid at 851 samples, one mode (the shape of
+// tests/bench/offsets21.toml): what the explorer's parallel stage runs per block.
+void BM_DesignsFromLegTables21(benchmark::State& state) {
+  Fixture f;
+  f.traj = pkmx::sample_line(pkmx::Pose(-0.2, -0.2, 0.0), pkmx::Pose(0.2, 0.2, 0.735),
+                             pkmx::TimeScaling(pkmx::Profile::quintic),
+                             pkmx::SegmentTiming{0.85, std::nullopt, std::nullopt}, 1000.0);
+  pkmx::Grid g;
+  for (int k = 0; k <= 20; ++k) g.push_back(-0.5 + 0.05 * k);
+  f.offsets = {g, g, g};
+  const pkmx::LegTables tables(f.design, f.offsets, f.traj, f.modes, f.limits, false);
+  std::vector<std::array<std::uint32_t, 3>> index;
+  for (std::uint32_t i = 0; i < 21 * 21 * 21; ++i) index.push_back({i / 441, i / 21 % 21, i % 21});
+  std::vector<pkmx::DesignMetrics> out(index.size());
+  for (auto _ : state) {
+    pkmx::evaluate_designs_separated(tables, index, f.modes, f.limits, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(index.size() * f.traj.size()));
+  state.SetLabel("items = design-samples");
+}
+BENCHMARK(BM_DesignsFromLegTables21)->Unit(benchmark::kMillisecond);
+
 void BM_LegTableBuild(benchmark::State& state) {
   Fixture f;
   for (auto _ : state) {

@@ -335,34 +335,49 @@ TEST(Evaluate, BoundedModesEqualFullEvaluationOnRandomJobs) {
 }
 
 // The SIMD kernel (every mode in full goes through it) against the scalar one-design route, on
-// every Highway target compiled in and supported by this CPU, each forced in turn.
+// every Highway target compiled in and supported by this CPU, each forced in turn. The grids and
+// orders reach every way the kernel loads a leg's fields into a group of lanes: one offset for all
+// lanes, consecutive offsets (also wrapping around the end of leg 3's grid), a window of offsets
+// permuted (where leg 2's or leg 1's offset changes inside a group), mixed patterns (leg 3 with a
+// single offset, leg 2 then the fast axis) and gathers (design points in shuffled order).
 TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
-  std::vector<Job> jobs{small_job(5), small_job(5, false)};
+  std::vector<Job> jobs{small_job(5), small_job(5, false), small_job(3, false), small_job(3)};
   jobs[0].studies[0].limits.max_torque = 8.0;  // some torque-limited designs too
+  jobs[2].studies[0].offsets[2] = Grid{-0.3, -0.25, -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15, 0.2};
+  jobs[2].studies[0].offsets[1] = Grid{-0.3, 0.0, 0.1, 0.3};
+  jobs[3].studies[0].offsets[2] = Grid{0.1};
+  jobs[3].studies[0].offsets[1] = Grid{-0.3, -0.2, -0.1, 0.0, 0.1, 0.2};
   std::set<std::string> targets;
   std::map<DesignStatus, int> statuses;
+  std::mt19937 rng(7);
   for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
     hwy::SetSupportedTargetsForTest(target);
     const std::string name = kernel::dispatch_target_name();
     EXPECT_EQ(name, hwy::TargetName(target));
     targets.insert(name);
-    for (const Job& job : jobs) {
+    for (std::size_t j = 0; j < jobs.size(); ++j) {
+      const Job& job = jobs[j];
       const StudyPlan plan(job, 0);
       const StudySpec& spec = plan.spec();
       const SampledTrajectory traj = sample_trajectories(job)[0];
       const LegTables tables(plan.design(plan.decode(0)), spec.offsets, traj, spec.modes, spec.limits, false);
       std::vector<std::array<std::uint32_t, 3>> index;
       for (std::uint64_t i = 0; i < plan.count(); ++i) index.push_back(plan.decode(i).offset_index);
-      // Tiles of 32 designs: 125 designs leave a partial last tile (lanes past the end).
-      // Both forms of the kernel: every mode in full, and bounded (several modes).
-      std::vector<DesignMetrics> simd(index.size()), bounded(index.size());
-      evaluate_designs_separated(tables, index, spec.modes, spec.limits, simd, false);
-      evaluate_designs_separated(tables, index, spec.modes, spec.limits, bounded, true);
-      for (std::size_t i = 0; i < index.size(); ++i) {
-        const DesignMetrics scalar = evaluate_design_separated(tables, index[i], spec.modes, spec.limits);
-        expect_every_field_identical(simd[i], scalar, name + " design " + std::to_string(i));
-        expect_every_field_identical(bounded[i], scalar, name + " bounded, design " + std::to_string(i));
-        ++statuses[scalar.status];
+      for (const bool shuffled : {false, true}) {
+        if (shuffled) std::shuffle(index.begin(), index.end(), rng);
+        // Tiles of 32 designs: 125, 132 and 18 designs leave a partial last tile (lanes past the end).
+        // Both forms of the kernel: every mode in full, and bounded (several modes).
+        std::vector<DesignMetrics> simd(index.size()), bounded(index.size());
+        evaluate_designs_separated(tables, index, spec.modes, spec.limits, simd, false);
+        evaluate_designs_separated(tables, index, spec.modes, spec.limits, bounded, true);
+        for (std::size_t i = 0; i < index.size(); ++i) {
+          const DesignMetrics scalar = evaluate_design_separated(tables, index[i], spec.modes, spec.limits);
+          const std::string what = name + " job " + std::to_string(j) + (shuffled ? " shuffled" : "") + " design " +
+                                   std::to_string(i);
+          expect_every_field_identical(simd[i], scalar, what);
+          expect_every_field_identical(bounded[i], scalar, what + " bounded");
+          ++statuses[scalar.status];
+        }
       }
     }
   }
