@@ -1,5 +1,6 @@
 #include "storage/results.hpp"
 
+#include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_group.h>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <deque>
 #include <map>
 #include <memory>
+#include <stdexcept>
 
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
@@ -440,6 +442,67 @@ void ResultsWriter::write(const ResultBlock& b) {
 
 namespace {
 
+// Datasets of a details group with one chunk per design (chunk rows 1: tau, t, arcs and the
+// singularity fields). Their rows are gathered by reference (a field row is the design's own
+// vector, no copy), then, with deflate > 0, every chunk of the group is encoded at once by
+// oneTBB tasks (shuffle + deflate, what the datasets' filters would store:
+// h5::encode_shuffle_deflate) and stored with H5Dwrite_chunk, dataset after dataset and row
+// after row in the serial writer: the same HDF5 calls in the same order for any thread count.
+// With deflate 0 the rows are written as they are.
+class RowChunks {
+ public:
+  explicit RowChunks(int deflate) : deflate_(deflate) {}
+  // A dataset whose rows are `rows` (each `values` doubles); `owned` keeps rows built here alive.
+  void add(h5::Dataset ds, std::vector<const double*> rows, std::size_t values, std::vector<double> owned = {}) {
+    if (values == 0) rows.clear();  // a dataset with no elements (no samples): nothing to store
+    Item item{std::move(ds), std::move(owned), std::move(rows), values, {}};
+    item.encoded.resize(item.rows.size());
+    items_.push_back(std::move(item));
+  }
+  void write() {
+    if (deflate_ > 0) {
+      std::vector<std::pair<std::size_t, std::size_t>> chunks;
+      for (std::size_t i = 0; i < items_.size(); ++i)
+        for (std::size_t r = 0; r < items_[i].rows.size(); ++r) chunks.emplace_back(i, r);
+      oneapi::tbb::parallel_for(std::size_t{0}, chunks.size(), [&](std::size_t c) {
+        Item& item = items_[chunks[c].first];
+        const std::size_t r = chunks[c].second;
+        h5::encode_shuffle_deflate(item.rows[r], item.values * sizeof(double), sizeof(double), deflate_,
+                                   item.encoded[r]);
+      });
+    }
+    for (Item& item : items_) {
+      for (std::size_t r = 0; r < item.rows.size(); ++r) {
+        if (deflate_ > 0) {
+          item.ds.write_chunk(r, item.encoded[r].data(), item.encoded[r].size());
+          std::vector<unsigned char>().swap(item.encoded[r]);
+        } else {
+          item.ds.write_rows(r, 1, item.rows[r]);
+        }
+      }
+    }
+    items_.clear();
+  }
+
+ private:
+  struct Item {
+    h5::Dataset ds;
+    std::vector<double> owned;
+    std::vector<const double*> rows;
+    std::size_t values = 0;
+    std::vector<std::vector<unsigned char>> encoded;
+  };
+  int deflate_;
+  std::vector<Item> items_;
+};
+
+// Row pointers into a k x values array.
+std::vector<const double*> rows_of(const std::vector<double>& all, std::size_t k, std::size_t values) {
+  std::vector<const double*> rows(k);
+  for (std::size_t r = 0; r < k; ++r) rows[r] = all.data() + r * values;
+  return rows;
+}
+
 // A group of per-design details (the best designs, or the study's selected `details`): their
 // indices, torque series, singularity fields and workspace arcs, as the job asks.
 void write_details(h5::Group& parent, const char* name, const std::vector<BestDesign>& best, const char* what,
@@ -447,7 +510,9 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
                    int deflate) {
   h5::Group bg = parent.create_group(name);
   const hsize_t k = best.size();
+  RowChunks chunked(deflate);
   std::vector<std::int64_t> index;
+  index.reserve(k);
   for (const BestDesign& b : best) index.push_back(static_cast<std::int64_t>(b.index));
   h5::Dataset ids = bg.create_dataset<std::int64_t>("index", {k}, std::max<hsize_t>(1, k), 0);
   ids.write_all(index);
@@ -459,6 +524,7 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
     for (const BestDesign& b : best) s_max = std::max(s_max, b.series.tau.size());
     std::vector<double> tau(k * s_max * 3, std::nan("")), t(k * s_max, std::nan(""));
     std::vector<std::int32_t> count;
+    count.reserve(k);
     for (std::size_t r = 0; r < k; ++r) {
       const BestDesign& b = best[r];
       const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
@@ -469,13 +535,15 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
       count.push_back(static_cast<std::int32_t>(b.series.tau.size()));
     }
     h5::Dataset ds = bg.create_dataset<double>("tau", {k, s_max, 3}, 1, deflate);
-    ds.write_all(tau);
     ds.write_attribute("units", std::string_view("N m"));
     ds.write_attribute("description", std::string_view("motor torques per best design and sample, NaN-padded"));
+    std::vector<const double*> tau_rows = rows_of(tau, k, s_max * 3);  // before tau moves
+    chunked.add(std::move(ds), std::move(tau_rows), s_max * 3, std::move(tau));
     h5::Dataset ts = bg.create_dataset<double>("t", {k, s_max}, 1, deflate);
-    ts.write_all(t);
     ts.write_attribute("units", std::string_view("s"));
     ts.write_attribute("description", std::string_view("sample times per best design, NaN-padded"));
+    std::vector<const double*> t_rows = rows_of(t, k, s_max);  // before t moves
+    chunked.add(std::move(ts), std::move(t_rows), s_max, std::move(t));
     h5::Dataset cs = bg.create_dataset<std::int32_t>("samples", {k}, k, 0);
     cs.write_all(count);
     cs.write_attribute("units", std::string_view("1"));
@@ -484,20 +552,22 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
   std::size_t max_arcs = 0;
   for (const BestDesign& b : best) max_arcs = std::max(max_arcs, b.arcs.size() / 5);
   if (extra_count > 0 && k > 0) {
-    std::vector<double> arcs(k * std::max<std::size_t>(max_arcs, 1) * 5, std::nan(""));
+    const std::size_t row = std::max<std::size_t>(max_arcs, 1) * 5;
+    std::vector<double> arcs(k * row, std::nan(""));
     std::vector<std::int32_t> counts;
     std::vector<double> phis;
     for (std::size_t r = 0; r < k; ++r) {
-      std::copy(best[r].arcs.begin(), best[r].arcs.end(), arcs.begin() + static_cast<std::ptrdiff_t>(r * std::max<std::size_t>(max_arcs, 1) * 5));
+      std::copy(best[r].arcs.begin(), best[r].arcs.end(), arcs.begin() + static_cast<std::ptrdiff_t>(r * row));
       counts.push_back(static_cast<std::int32_t>(best[r].arcs.size() / 5));
       phis.push_back(best[r].arcs_phi);
     }
     h5::Dataset ds = bg.create_dataset<double>("arcs", {k, std::max<hsize_t>(max_arcs, 1), 5}, 1, deflate);
-    ds.write_all(arcs);
     ds.write_attribute("units", std::string_view("m, m, m, rad, rad"));
     ds.write_attribute("description",
                        std::string_view("exact workspace boundary at arcs_phi: (cx, cy, r, start, end) per arc, "
                                         "counter-clockwise when end > start; NaN-padded past arc_count"));
+    std::vector<const double*> arcs_rows = rows_of(arcs, k, row);  // before arcs moves
+    chunked.add(std::move(ds), std::move(arcs_rows), row, std::move(arcs));
     h5::Dataset cs = bg.create_dataset<std::int32_t>("arc_count", {k}, k, 0);
     cs.write_all(counts);
     cs.write_attribute("units", std::string_view("1"));
@@ -520,17 +590,27 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
     ap.write_all(job.output.field_phi);
     ap.write_attribute("units", std::string_view("rad"));
     auto field = [&](const char* dataset, std::vector<double> BestDesign::*member, const char* units) {
-      std::vector<double> all;
-      for (const BestDesign& b : best) all.insert(all.end(), (b.*member).begin(), (b.*member).end());
+      const std::size_t values = static_cast<std::size_t>(nphi * n * n);
+      std::vector<const double*> rows;
+      rows.reserve(k);
+      for (const BestDesign& b : best) {
+        if ((b.*member).size() != values) {
+          throw std::logic_error(std::string("results writer: a singularity field '") + dataset + "' of " +
+                                 std::to_string((b.*member).size()) + " values, the grid has " +
+                                 std::to_string(values));
+        }
+        rows.push_back((b.*member).data());
+      }
       h5::Dataset ds = bg.create_dataset<double>(dataset, {k, nphi, n, n}, 1, deflate);
-      ds.write_all(all);
       ds.write_attribute("units", std::string_view(units));
       ds.write_attribute("description", std::string_view("[best][phi][y][x] in the kept mode; NaN where unreachable"));
+      chunked.add(std::move(ds), std::move(rows), values);
     };
     field("det_Jp", &BestDesign::field_det_Jp, "m^4");
     field("type1_margin", &BestDesign::field_type1, "1");
     field("type2_margin", &BestDesign::field_type2, "1");
   }
+  chunked.write();
 }
 
 }  // namespace
