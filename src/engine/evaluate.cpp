@@ -6,9 +6,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <new>
 #include <limits>
+#include <new>
 #include <optional>
+
+#include <sys/mman.h>
 
 #include "core/dynamics.hpp"
 #include "core/evaluate.hpp"
@@ -232,15 +234,16 @@ DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTra
 namespace {
 
 // One leg's table: its summary, and field c of sample k written at out[(k * kLegFields + c) * stride]
-// (stride 1: the LegSample array; the offset count: LegTables' structure of arrays). Samples
-// past the first unreachable or singular one are left as they are (zero).
+// (stride 1: the LegSample array; LegTables' row stride: its structure of arrays). Samples from
+// the first unreachable or singular one on are zero.
 LegSummary build_leg_samples(const Design& design, int leg_index, const SampledTrajectory& traj, int sign,
                              const StudyLimits& limits, double* out, std::size_t stride) {
   const Leg& leg = design.legs[static_cast<std::size_t>(leg_index)];
   const Vec2 base = leg.base();
   const double inv_length = 1.0 / design.characteristic_length;
   LegSummary table;
-  for (std::size_t k = 0; k < traj.size(); ++k) {
+  std::size_t k = 0;
+  for (; k < traj.size(); ++k) {
     const Pose& p = traj.p[k];
     const auto ks = static_cast<std::int32_t>(k);
     // Exactly the arithmetic of inverse_kinematics, so both routes agree to the last bit.
@@ -270,6 +273,8 @@ LegSummary build_leg_samples(const Design& design, int leg_index, const SampledT
     const double* f = reinterpret_cast<const double*>(&x);
     for (std::size_t c = 0; c < kLegFields; ++c) out[(k * kLegFields + c) * stride] = f[c];
   }
+  for (; k < traj.size(); ++k)
+    for (std::size_t c = 0; c < kLegFields; ++c) out[(k * kLegFields + c) * stride] = 0.0;
   return table;
 }
 
@@ -278,13 +283,33 @@ LegSummary build_leg_samples(const Design& design, int leg_index, const SampledT
 LegTable build_leg_table(const Design& design, int leg_index, const SampledTrajectory& traj, int sign,
                          const StudyLimits& limits) {
   LegTable table;
-  table.samples.resize(traj.size());
+  table.samples.resize(traj.size());  // every sample written by build_leg_samples
   static_cast<LegSummary&>(table) = build_leg_samples(design, leg_index, traj, sign, limits,
                                                       reinterpret_cast<double*>(table.samples.data()), 1);
   return table;
 }
 
 void LegTables::FreeAligned::operator()(double* p) const { std::free(p); }
+
+namespace {
+
+// 64-byte aligned; a block of several MB (a large grid's tables) on transparent huge pages where
+// the system offers them on request: a fresh table is first touched as a few 2 MB pages instead
+// of a thousand 4 kB ones (page faults are expensive, in virtual machines even more).
+double* allocate_lanes(std::size_t bytes) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  const bool huge = bytes >= 2 * kHuge;
+  const std::size_t align = huge ? kHuge : 64;
+  const std::size_t size = std::max<std::size_t>(align, (bytes + align - 1) / align * align);
+  void* p = std::aligned_alloc(align, size);
+  if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  if (huge) (void)madvise(p, size, MADV_HUGEPAGE);  // a hint: without it, 4 kB pages
+#endif
+  return static_cast<double*>(p);
+}
+
+}  // namespace
 
 LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
                      const std::vector<WorkingMode>& modes, const StudyLimits& limits, bool parallel)
@@ -302,27 +327,34 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
     const std::size_t n = offsets[i].size();
     summaries_[i].resize(n * 2);
     count_[i] = n;
-    // Rows of whole cache lines (64-byte aligned, stride a multiple of 8 doubles), extended
-    // cyclically by at least kMaxVectorLanes - 1 entries (filled after the build); zero-filled
-    // first: samples a leg does not reach read as zero.
+    // Rows of whole cache lines (stride a multiple of 8 doubles), extended cyclically by at
+    // least kMaxVectorLanes - 1 entries (filled after the build).
     stride_[i] = (n + kernel::kMaxVectorLanes - 1 + 7) / 8 * 8;
     for (std::size_t s = 0; s < 2; ++s) {
       if (!needed[i][s]) continue;
-      const std::size_t bytes = std::max<std::size_t>(1, samples_ * kLegFields * stride_[i]) * sizeof(double);
-      auto* p = static_cast<double*>(std::aligned_alloc(64, (bytes + 63) / 64 * 64));
-      if (!p) throw std::bad_alloc();
-      std::memset(p, 0, bytes);
-      lanes_[i][s].reset(p);
       for (std::uint32_t k = 0; k < n; ++k) jobs.push_back({static_cast<int>(i), k, s ? +1 : -1});
     }
   }
+  // One block for all of them, every entry written by the build (no zero-fill).
+  std::size_t doubles = 0;
+  for (std::size_t i = 0; i < 3; ++i)
+    for (std::size_t s = 0; s < 2; ++s)
+      if (needed[i][s]) doubles += samples_ * kLegFields * stride_[i];
+  block_.reset(allocate_lanes(doubles * sizeof(double)));
+  doubles = 0;
+  for (std::size_t i = 0; i < 3; ++i)
+    for (std::size_t s = 0; s < 2; ++s)
+      if (needed[i][s]) {
+        lanes_[i][s] = block_.get() + doubles;
+        doubles += samples_ * kLegFields * stride_[i];
+      }
   auto build = [&](std::size_t j) {
     const Task& job = jobs[j];
     const auto leg = static_cast<std::size_t>(job.leg);
     Design d = design;
     d.legs[leg].offset = offsets[leg][job.offset];
     summaries_[leg][job.offset * 2 + sign_index(job.sign)] =
-        build_leg_samples(d, job.leg, traj, job.sign, limits, lanes_[leg][sign_index(job.sign)].get() + job.offset,
+        build_leg_samples(d, job.leg, traj, job.sign, limits, lanes_[leg][sign_index(job.sign)] + job.offset,
                           stride_[leg]);
   };
   if (parallel) {
@@ -331,10 +363,10 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
     for (std::size_t j = 0; j < jobs.size(); ++j) build(j);
   }
   for (std::size_t i = 0; i < 3; ++i)
-    for (const auto& l : lanes_[i]) {
+    for (double* l : lanes_[i]) {
       if (!l || count_[i] == 0) continue;
       for (std::size_t row = 0; row < samples_ * kLegFields; ++row) {
-        double* r = l.get() + row * stride_[i];
+        double* r = l + row * stride_[i];
         for (std::size_t q = count_[i]; q < stride_[i]; ++q) r[q] = r[q % count_[i]];
       }
     }
@@ -345,7 +377,7 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
 std::size_t LegTables::bytes() const {
   std::size_t n = platform_force_.size() * sizeof(Vec3);
   for (std::size_t i = 0; i < 3; ++i)
-    for (const auto& l : lanes_[i])
+    for (const double* l : lanes_[i])
       if (l) n += samples_ * kLegFields * stride_[i] * sizeof(double);
   return n;
 }

@@ -91,7 +91,7 @@ class LegTables {
     return summaries_[static_cast<std::size_t>(leg)][offset_index * 2 + sign_index(sign)];
   }
   /// The leg's samples for one mode sign (empty where no mode uses the sign).
-  const double* lanes(int leg, int sign) const { return lanes_[static_cast<std::size_t>(leg)][sign_index(sign)].get(); }
+  const double* lanes(int leg, int sign) const { return lanes_[static_cast<std::size_t>(leg)][sign_index(sign)]; }
   /// Offsets of the leg (its grid's size).
   std::size_t offsets(int leg) const { return count_[static_cast<std::size_t>(leg)]; }
   /// Distance between a row of offsets and the next (next field or sample), in doubles.
@@ -112,7 +112,8 @@ class LegTables {
     void operator()(double* p) const;
   };
   std::array<std::vector<LegSummary>, 3> summaries_;
-  std::array<std::array<std::unique_ptr<double[], FreeAligned>, 2>, 3> lanes_;
+  std::unique_ptr<double[], FreeAligned> block_;
+  std::array<std::array<double*, 2>, 3> lanes_{};
   std::array<std::size_t, 3> count_{};
   std::array<std::size_t, 3> stride_{};
   std::vector<Vec3> platform_force_;

@@ -39,7 +39,7 @@ struct LegLoad {
   std::size_t first = 0;
   Kind kind = Kind::gather;
   HWY_ALIGN std::int64_t perm[kMaxVectorLanes] = {};
-  HWY_ALIGN std::int64_t index[kMaxVectorLanes] = {};
+  HWY_ALIGN std::int64_t index[kMaxVectorLanes] = {};  ///< offset - first
 };
 
 LegLoad Classify(const TileInput& in, int leg, std::size_t g, std::size_t N) {
@@ -57,7 +57,7 @@ LegLoad Classify(const TileInput& in, int leg, std::size_t g, std::size_t N) {
     run = run && o == static_cast<std::int64_t>(l) % n;
     window = window && o < static_cast<std::int64_t>(N);
     L.perm[l] = o;
-    L.index[l] = x;
+    L.index[l] = x - w;
   }
   const bool fits = static_cast<std::size_t>(w) + N <= L.stride;
   L.first = static_cast<std::size_t>(w);
@@ -67,24 +67,23 @@ LegLoad Classify(const TileInput& in, int leg, std::size_t g, std::size_t N) {
 
 using Idx = decltype(hn::SetTableIndices(D(), static_cast<const std::int64_t*>(nullptr)));
 
-// Field `row` (= sample * 8 + field) of a leg for the group's lanes.
+// A field of a leg for the group's lanes; p points at the entry of offset `first` in its row.
 template <Kind K>
-HWY_INLINE V Field(D d, const LegLoad& L, Idx perm, hn::Vec<DI> index, std::size_t row) {
-  const double* p = L.base + row * L.stride;
+HWY_INLINE V Field(D d, Kind kind, const double* p, Idx perm, hn::Vec<DI> index) {
   if constexpr (K == Kind::same) {
-    return hn::Set(d, p[L.first]);
+    return hn::Set(d, *p);
   } else if constexpr (K == Kind::run) {
-    return hn::LoadU(d, p + L.first);
+    return hn::LoadU(d, p);
   } else if constexpr (K == Kind::window) {
-    return hn::TableLookupLanes(hn::LoadU(d, p + L.first), perm);
+    return hn::TableLookupLanes(hn::LoadU(d, p), perm);
   } else if constexpr (K == Kind::gather) {
     return hn::GatherIndex(d, p, index);
   } else {
-    switch (L.kind) {
-      case Kind::same: return Field<Kind::same>(d, L, perm, index, row);
-      case Kind::run: return Field<Kind::run>(d, L, perm, index, row);
-      case Kind::window: return Field<Kind::window>(d, L, perm, index, row);
-      default: return Field<Kind::gather>(d, L, perm, index, row);
+    switch (kind) {
+      case Kind::same: return Field<Kind::same>(d, kind, p, perm, index);
+      case Kind::run: return Field<Kind::run>(d, kind, p, perm, index);
+      case Kind::window: return Field<Kind::window>(d, kind, p, perm, index);
+      default: return Field<Kind::gather>(d, kind, p, perm, index);
     }
   }
 }
@@ -94,10 +93,21 @@ HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
   return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
 }
 
-// One group of lanes [g, g + N) over samples [k_begin, k_end).
-template <Kind K0, Kind K1, Kind K2>
-HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], std::size_t g,
-                               std::size_t k_begin, std::size_t k_end, bool bounded) {
+// The state of a group's lanes (TileState's fields of lanes [g, g + N)) while it runs.
+struct Lanes {
+  V sum_sq[3], peak_motor[3];
+  V peak, peak_sample, peak_motor_index, min_type2;
+  V first_type2, first_crossed, first_torque, failed, next, pruned, bound;
+  M live, last_positive;
+};
+
+// Samples [k, k_end) of a group. With kAllLive (every lane live on entry), lanes are not masked:
+// it returns at the first sample where a lane would stop, before that sample where it is
+// singular (the masked form redoes it), after it where it is flagged (bounded). The masked form
+// runs to k_end or until no lane is live. Returns the first sample not done.
+template <Kind K0, Kind K1, Kind K2, bool kAllLive>
+HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& s, std::size_t k, std::size_t k_end,
+                             bool bounded) {
   const D d;
   const DI di;
   const V one = hn::Set(d, 1.0), zero = hn::Zero(d);
@@ -108,67 +118,51 @@ HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad
   const Idx pa = hn::SetTableIndices(d, L[0].perm), pb = hn::SetTableIndices(d, L[1].perm),
             pc = hn::SetTableIndices(d, L[2].perm);
   const hn::Vec<DI> ia = hn::Load(di, L[0].index), ib = hn::Load(di, L[1].index), ic = hn::Load(di, L[2].index);
+  // Each leg's entry of offset `first` in the row of field 0 of sample k; field c is c strides on.
+  const std::size_t sa = L[0].stride, sb = L[1].stride, sc = L[2].stride;
+  const double* qa = L[0].base + k * 8 * sa + L[0].first;
+  const double* qb = L[1].base + k * 8 * sb + L[1].first;
+  const double* qc = L[2].base + k * 8 * sc + L[2].first;
+  const Kind ka = L[0].kind, kb = L[1].kind, kc = L[2].kind;
+  const auto fa = [&](std::size_t c) { return Field<K0>(d, ka, qa + c * sa, pa, ia); };
+  const auto fb = [&](std::size_t c) { return Field<K1>(d, kb, qb + c * sb, pb, ib); };
+  const auto fc = [&](std::size_t c) { return Field<K2>(d, kc, qc + c * sc, pc, ic); };
+  // `live` where the lanes may differ, nothing (all lanes) in the unmasked form.
+  const auto on = [&](M m) { return kAllLive ? m : hn::And(s.live, m); };
+  const auto keep = [&](V updated, V old) { return kAllLive ? updated : hn::IfThenElse(s.live, updated, old); };
 
-  M live = hn::Gt(hn::Load(d, &st.active[g]), zero);
-  if (hn::AllFalse(d, live)) return;
-  V sum_sq[3], peak_motor[3];
-  for (int i = 0; i < 3; ++i) {
-    sum_sq[i] = hn::Load(d, &st.sum_sq[i][g]);
-    peak_motor[i] = hn::Load(d, &st.peak_motor[i][g]);
-  }
-  V peak = hn::Load(d, &st.peak[g]);
-  V peak_sample = hn::Load(d, &st.peak_sample[g]);
-  V peak_motor_index = hn::Load(d, &st.peak_motor_index[g]);
-  V min_type2 = hn::Load(d, &st.min_type2[g]);
-  V first_type2 = hn::Load(d, &st.first_type2[g]);
-  V first_crossed = hn::Load(d, &st.first_crossed[g]);
-  V first_torque = hn::Load(d, &st.first_torque[g]);
-  V failed = hn::Load(d, &st.failed[g]);
-  V next = hn::Load(d, &st.next[g]);
-  V pruned = hn::Load(d, &st.pruned[g]);
-  const V bound = hn::Load(d, &st.bound[g]);
-  M last_positive = hn::Gt(hn::Load(d, &st.last_positive[g]), zero);
-
-  for (std::size_t k = k_begin; k < k_end; ++k) {
-    const std::size_t r = k * 8;
+  for (; k < k_end; ++k, qa += 8 * sa, qb += 8 * sb, qc += 8 * sc) {
     // Fields: jp[0..2], j_theta, force[0..2], row_norm (LegSample). a, b, c: legs 1, 2, 3.
-    const V a0 = Field<K0>(d, L[0], pa, ia, r), a1 = Field<K0>(d, L[0], pa, ia, r + 1),
-            a2 = Field<K0>(d, L[0], pa, ia, r + 2);
-    const V b0 = Field<K1>(d, L[1], pb, ib, r), b1 = Field<K1>(d, L[1], pb, ib, r + 1),
-            b2 = Field<K1>(d, L[1], pb, ib, r + 2);
-    const V c0 = Field<K2>(d, L[2], pc, ic, r), c1 = Field<K2>(d, L[2], pc, ic, r + 1),
-            c2 = Field<K2>(d, L[2], pc, ic, r + 2);
+    const V a0 = fa(0), a1 = fa(1), a2 = fa(2);
+    const V b0 = fb(0), b1 = fb(1), b2 = fb(2);
+    const V c0 = fc(0), c1 = fc(1), c2 = fc(2);
     // r2 x r3 (Eigen's cross: (y z' - z y', z x' - x z', x y' - y x')).
     const V c1x = hn::Sub(hn::Mul(b1, c2), hn::Mul(b2, c1));
     const V c1y = hn::Sub(hn::Mul(b2, c0), hn::Mul(b0, c2));
     const V c1z = hn::Sub(hn::Mul(b0, c1), hn::Mul(b1, c0));
     const V det = Dot3(a0, a1, a2, c1x, c1y, c1z);
-    const V norms = hn::Mul(hn::Mul(Field<K0>(d, L[0], pa, ia, r + 7), Field<K1>(d, L[1], pb, ib, r + 7)),
-                            Field<K2>(d, L[2], pc, ic, r + 7));
+    const V norms = hn::Mul(hn::Mul(fa(7), fb(7)), fc(7));
     const V ratio = hn::Div(hn::Mul(hn::Abs(det), inv_length), norms);
-    const V type2 = hn::IfThenElse(hn::Lt(ratio, one), ratio, one);  // std::min(1.0, ratio)
+    // std::min(1.0, ratio) = ratio < 1 ? ratio : 1, which is Min(ratio, 1) on every target (x86's
+    // min returns its second operand for NaN and for equal operands, Highway's scalar Min too).
+    const V type2 = hn::Min(ratio, one);
     const V ks = hn::Set(d, static_cast<double>(k));
     // A singular sample ends the lane: recorded, nothing else of it counts.
-    const M sing = hn::And(live, hn::Le(type2, singular));
+    const M sing = on(hn::Le(type2, singular));
     if (HWY_UNLIKELY(!hn::AllFalse(d, sing))) {
-      failed = hn::IfThenElse(sing, ks, failed);
-      first_type2 = hn::IfThenElse(sing, hn::Min(first_type2, ks), first_type2);
-      next = hn::IfThenElse(sing, ks, next);
-      live = hn::AndNot(sing, live);
-      if (hn::AllFalse(d, live)) break;
+      if (kAllLive) return k;
+      s.failed = hn::IfThenElse(sing, ks, s.failed);
+      s.first_type2 = hn::IfThenElse(sing, hn::Min(s.first_type2, ks), s.first_type2);
+      s.next = hn::IfThenElse(sing, ks, s.next);
+      s.live = hn::AndNot(sing, s.live);
+      if (hn::AllFalse(d, s.live)) return k + 1;
     }
 
     // F = platform + legs 1, 2, 3, in that order.
     const Vec3& p = in.platform_force[k];
-    const V Fx = hn::Add(hn::Add(hn::Add(hn::Set(d, p.x()), Field<K0>(d, L[0], pa, ia, r + 4)),
-                                 Field<K1>(d, L[1], pb, ib, r + 4)),
-                         Field<K2>(d, L[2], pc, ic, r + 4));
-    const V Fy = hn::Add(hn::Add(hn::Add(hn::Set(d, p.y()), Field<K0>(d, L[0], pa, ia, r + 5)),
-                                 Field<K1>(d, L[1], pb, ib, r + 5)),
-                         Field<K2>(d, L[2], pc, ic, r + 5));
-    const V Fz = hn::Add(hn::Add(hn::Add(hn::Set(d, p.z()), Field<K0>(d, L[0], pa, ia, r + 6)),
-                                 Field<K1>(d, L[1], pb, ib, r + 6)),
-                         Field<K2>(d, L[2], pc, ic, r + 6));
+    const V Fx = hn::Add(hn::Add(hn::Add(hn::Set(d, p.x()), fa(4)), fb(4)), fc(4));
+    const V Fy = hn::Add(hn::Add(hn::Add(hn::Set(d, p.y()), fa(5)), fb(5)), fc(5));
+    const V Fz = hn::Add(hn::Add(hn::Add(hn::Set(d, p.z()), fa(6)), fb(6)), fc(6));
     const V inv_det = hn::Div(one, det);
     // r3 x r1 and r1 x r2.
     const V c2x = hn::Sub(hn::Mul(c1, a2), hn::Mul(c2, a1));
@@ -178,64 +172,101 @@ HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad
     const V c3y = hn::Sub(hn::Mul(a2, b0), hn::Mul(a0, b2));
     const V c3z = hn::Sub(hn::Mul(a0, b1), hn::Mul(a1, b0));
     V tau[3];
-    tau[0] = hn::Mul(hn::Mul(Field<K0>(d, L[0], pa, ia, r + 3), Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
-    tau[1] = hn::Mul(hn::Mul(Field<K1>(d, L[1], pb, ib, r + 3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
-    tau[2] = hn::Mul(hn::Mul(Field<K2>(d, L[2], pc, ic, r + 3), Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
+    tau[0] = hn::Mul(hn::Mul(fa(3), Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
+    tau[1] = hn::Mul(hn::Mul(fb(3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
+    tau[2] = hn::Mul(hn::Mul(fc(3), Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
 
-    // Accumulator::sample. First samples: kNone until set, then min(first, k) keeps the first.
-    min_type2 = hn::IfThenElse(hn::And(live, hn::Lt(type2, min_type2)), type2, min_type2);
-    const M below = hn::And(live, hn::Lt(type2, min_type2_margin));
-    first_type2 = hn::IfThenElse(below, hn::Min(first_type2, ks), first_type2);
+    // Accumulator::sample. std::min(min, type2) = type2 < min ? type2 : min = Min(type2, min),
+    // neither being NaN. First samples: kNone until set, then min(first, k) keeps the first.
+    s.min_type2 = keep(hn::Min(type2, s.min_type2), s.min_type2);
+    const M below = on(hn::Lt(type2, min_type2_margin));
+    s.first_type2 = hn::IfThenElse(below, hn::Min(s.first_type2, ks), s.first_type2);
     const M positive = hn::Gt(det, zero);
     M crossed = hn::FirstN(d, 0);
     if (k > 0) {
-      crossed = hn::And(live, hn::Xor(positive, last_positive));
-      first_crossed = hn::IfThenElse(crossed, hn::Min(first_crossed, ks), first_crossed);
+      crossed = on(hn::Xor(positive, s.last_positive));
+      s.first_crossed = hn::IfThenElse(crossed, hn::Min(s.first_crossed, ks), s.first_crossed);
     }
-    last_positive = hn::Or(hn::And(live, positive), hn::AndNot(live, last_positive));
+    s.last_positive = kAllLive ? positive : hn::Or(hn::And(s.live, positive), hn::AndNot(s.live, s.last_positive));
     for (int i = 0; i < 3; ++i) {
       const V abs_tau = hn::Abs(tau[i]);
-      sum_sq[i] = hn::IfThenElse(live, hn::Add(sum_sq[i], hn::Mul(tau[i], tau[i])), sum_sq[i]);
-      peak_motor[i] = hn::IfThenElse(hn::And(live, hn::Lt(peak_motor[i], abs_tau)), abs_tau, peak_motor[i]);
-      const M higher = hn::And(live, hn::Gt(abs_tau, peak));
-      peak = hn::IfThenElse(higher, abs_tau, peak);
-      peak_sample = hn::IfThenElse(higher, ks, peak_sample);
-      peak_motor_index = hn::IfThenElse(higher, hn::Set(d, static_cast<double>(i)), peak_motor_index);
+      s.sum_sq[i] = keep(hn::Add(s.sum_sq[i], hn::Mul(tau[i], tau[i])), s.sum_sq[i]);
+      // std::max(peak_i, a) = peak_i < a ? a : peak_i = Max(a, peak_i) (x86: second operand
+      // for NaN and for equal operands; Highway's scalar Max too; peak_i is never NaN).
+      s.peak_motor[i] = keep(hn::Max(abs_tau, s.peak_motor[i]), s.peak_motor[i]);
+      const M higher = on(hn::Gt(abs_tau, s.peak));
+      s.peak = hn::IfThenElse(higher, abs_tau, s.peak);
+      s.peak_sample = hn::IfThenElse(higher, ks, s.peak_sample);
+      s.peak_motor_index = hn::IfThenElse(higher, hn::Set(d, static_cast<double>(i)), s.peak_motor_index);
     }
     // Some |tau_i| of this sample is above max_torque exactly when the running peak (over this
     // and the earlier samples, -1 before: max_torque >= 0 or NaN) is, so the first sample where
     // the peak is above it is the first where some |tau_i| is.
-    const M over = hn::And(live, hn::Gt(peak, max_torque));
-    first_torque = hn::IfThenElse(over, hn::Min(first_torque, ks), first_torque);
+    const M over = on(hn::Gt(s.peak, max_torque));
+    s.first_torque = hn::IfThenElse(over, hn::Min(s.first_torque, ks), s.first_torque);
     if (bounded) {
       // Some condition of infeasibility appeared at this sample (an earlier one would have
       // stopped the lane): it stops after it.
       const M flagged = hn::Or(below, hn::Or(crossed, over));
-      if (!hn::AllFalse(d, flagged)) {
-        next = hn::IfThenElse(flagged, hn::Set(d, static_cast<double>(k + 1)), next);
-        live = hn::AndNot(flagged, live);
+      const bool any = !hn::AllFalse(d, flagged);
+      if (any) {
+        s.next = hn::IfThenElse(flagged, hn::Set(d, static_cast<double>(k + 1)), s.next);
+        s.live = hn::AndNot(flagged, s.live);
       }
-      pruned = hn::IfThenElse(hn::And(live, hn::Gt(peak, bound)), one, pruned);
-      if (hn::AllFalse(d, live)) break;
+      s.pruned = hn::IfThenElse(hn::And(s.live, hn::Gt(s.peak, s.bound)), one, s.pruned);
+      if (any && (kAllLive || hn::AllFalse(d, s.live))) return k + 1;
     }
   }
-  next = hn::IfThenElse(live, hn::Set(d, static_cast<double>(k_end)), next);
+  return k;
+}
+
+// One group of lanes [g, g + N) over samples [k_begin, k_end).
+template <Kind K0, Kind K1, Kind K2>
+HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], std::size_t g,
+                               std::size_t k_begin, std::size_t k_end, bool bounded) {
+  const D d;
+  const V one = hn::Set(d, 1.0), zero = hn::Zero(d);
+  Lanes s;
+  s.live = hn::Gt(hn::Load(d, &st.active[g]), zero);
+  if (hn::AllFalse(d, s.live)) return;
   for (int i = 0; i < 3; ++i) {
-    hn::Store(sum_sq[i], d, &st.sum_sq[i][g]);
-    hn::Store(peak_motor[i], d, &st.peak_motor[i][g]);
+    s.sum_sq[i] = hn::Load(d, &st.sum_sq[i][g]);
+    s.peak_motor[i] = hn::Load(d, &st.peak_motor[i][g]);
   }
-  hn::Store(peak, d, &st.peak[g]);
-  hn::Store(peak_sample, d, &st.peak_sample[g]);
-  hn::Store(peak_motor_index, d, &st.peak_motor_index[g]);
-  hn::Store(min_type2, d, &st.min_type2[g]);
-  hn::Store(first_type2, d, &st.first_type2[g]);
-  hn::Store(first_crossed, d, &st.first_crossed[g]);
-  hn::Store(first_torque, d, &st.first_torque[g]);
-  hn::Store(failed, d, &st.failed[g]);
-  hn::Store(next, d, &st.next[g]);
-  hn::Store(pruned, d, &st.pruned[g]);
-  hn::Store(hn::IfThenElseZero(last_positive, one), d, &st.last_positive[g]);
-  hn::Store(hn::IfThenElseZero(live, one), d, &st.active[g]);
+  s.peak = hn::Load(d, &st.peak[g]);
+  s.peak_sample = hn::Load(d, &st.peak_sample[g]);
+  s.peak_motor_index = hn::Load(d, &st.peak_motor_index[g]);
+  s.min_type2 = hn::Load(d, &st.min_type2[g]);
+  s.first_type2 = hn::Load(d, &st.first_type2[g]);
+  s.first_crossed = hn::Load(d, &st.first_crossed[g]);
+  s.first_torque = hn::Load(d, &st.first_torque[g]);
+  s.failed = hn::Load(d, &st.failed[g]);
+  s.next = hn::Load(d, &st.next[g]);
+  s.pruned = hn::Load(d, &st.pruned[g]);
+  s.bound = hn::Load(d, &st.bound[g]);
+  s.last_positive = hn::Gt(hn::Load(d, &st.last_positive[g]), zero);
+
+  std::size_t k = k_begin;
+  if (hn::AllTrue(d, s.live)) k = Steps<K0, K1, K2, true>(in, L, s, k, k_end, bounded);
+  if (k < k_end && !hn::AllFalse(d, s.live)) Steps<K0, K1, K2, false>(in, L, s, k, k_end, bounded);
+
+  s.next = hn::IfThenElse(s.live, hn::Set(d, static_cast<double>(k_end)), s.next);
+  for (int i = 0; i < 3; ++i) {
+    hn::Store(s.sum_sq[i], d, &st.sum_sq[i][g]);
+    hn::Store(s.peak_motor[i], d, &st.peak_motor[i][g]);
+  }
+  hn::Store(s.peak, d, &st.peak[g]);
+  hn::Store(s.peak_sample, d, &st.peak_sample[g]);
+  hn::Store(s.peak_motor_index, d, &st.peak_motor_index[g]);
+  hn::Store(s.min_type2, d, &st.min_type2[g]);
+  hn::Store(s.first_type2, d, &st.first_type2[g]);
+  hn::Store(s.first_crossed, d, &st.first_crossed[g]);
+  hn::Store(s.first_torque, d, &st.first_torque[g]);
+  hn::Store(s.failed, d, &st.failed[g]);
+  hn::Store(s.next, d, &st.next[g]);
+  hn::Store(s.pruned, d, &st.pruned[g]);
+  hn::Store(hn::IfThenElseZero(s.last_positive, one), d, &st.last_positive[g]);
+  hn::Store(hn::IfThenElseZero(s.live, one), d, &st.active[g]);
 }
 
 void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::size_t k_begin, std::size_t k_end,
