@@ -105,7 +105,7 @@ struct Lanes {
 // it returns at the first sample where a lane would stop, before that sample where it is
 // singular (the masked form redoes it), after it where it is flagged (bounded). The masked form
 // runs to k_end or until no lane is live. Returns the first sample not done.
-template <Kind K0, Kind K1, Kind K2, bool kAllLive>
+template <Kind K0, Kind K1, Kind K2, bool kSameStride, bool kAllLive>
 HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& s, std::size_t k, std::size_t k_end,
                              bool bounded) {
   const D d;
@@ -119,7 +119,8 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& 
             pc = hn::SetTableIndices(d, L[2].perm);
   const hn::Vec<DI> ia = hn::Load(di, L[0].index), ib = hn::Load(di, L[1].index), ic = hn::Load(di, L[2].index);
   // Each leg's entry of offset `first` in the row of field 0 of sample k; field c is c strides on.
-  const std::size_t sa = L[0].stride, sb = L[1].stride, sc = L[2].stride;
+  // With kSameStride the legs share their strides' multiples (fewer registers for addresses).
+  const std::size_t sa = L[0].stride, sb = kSameStride ? sa : L[1].stride, sc = kSameStride ? sa : L[2].stride;
   const double* qa = L[0].base + k * 8 * sa + L[0].first;
   const double* qb = L[1].base + k * 8 * sb + L[1].first;
   const double* qc = L[2].base + k * 8 * sc + L[2].first;
@@ -221,7 +222,7 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& 
 }
 
 // One group of lanes [g, g + N) over samples [k_begin, k_end).
-template <Kind K0, Kind K1, Kind K2>
+template <Kind K0, Kind K1, Kind K2, bool kSameStride>
 HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], std::size_t g,
                                std::size_t k_begin, std::size_t k_end, bool bounded) {
   const D d;
@@ -247,8 +248,8 @@ HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad
   s.last_positive = hn::Gt(hn::Load(d, &st.last_positive[g]), zero);
 
   std::size_t k = k_begin;
-  if (hn::AllTrue(d, s.live)) k = Steps<K0, K1, K2, true>(in, L, s, k, k_end, bounded);
-  if (k < k_end && !hn::AllFalse(d, s.live)) Steps<K0, K1, K2, false>(in, L, s, k, k_end, bounded);
+  if (hn::AllTrue(d, s.live)) k = Steps<K0, K1, K2, kSameStride, true>(in, L, s, k, k_end, bounded);
+  if (k < k_end && !hn::AllFalse(d, s.live)) Steps<K0, K1, K2, kSameStride, false>(in, L, s, k, k_end, bounded);
 
   s.next = hn::IfThenElse(s.live, hn::Set(d, static_cast<double>(k_end)), s.next);
   for (int i = 0; i < 3; ++i) {
@@ -276,14 +277,23 @@ void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::siz
   for (std::size_t g = 0; g < lanes; g += N) {
     const LegLoad L[3] = {Classify(in, 0, g, N), Classify(in, 1, g, N), Classify(in, 2, g, N)};
     const Kind k0 = L[0].kind, k1 = L[1].kind, k2 = L[2].kind;
+    const bool same_stride = in.stride[0] == in.stride[1] && in.stride[1] == in.stride[2];
     if (k0 == Kind::same && k1 == Kind::same && k2 == Kind::run) {
-      AdvanceGroup<Kind::same, Kind::same, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+      if (same_stride) {
+        AdvanceGroup<Kind::same, Kind::same, Kind::run, true>(in, st, L, g, k_begin, k_end, bounded);
+      } else {
+        AdvanceGroup<Kind::same, Kind::same, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
+      }
     } else if (k0 == Kind::same && k1 == Kind::window && k2 == Kind::run) {
-      AdvanceGroup<Kind::same, Kind::window, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+      if (same_stride) {
+        AdvanceGroup<Kind::same, Kind::window, Kind::run, true>(in, st, L, g, k_begin, k_end, bounded);
+      } else {
+        AdvanceGroup<Kind::same, Kind::window, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
+      }
     } else if (k0 == Kind::window && k1 == Kind::window && k2 == Kind::run) {
-      AdvanceGroup<Kind::window, Kind::window, Kind::run>(in, st, L, g, k_begin, k_end, bounded);
+      AdvanceGroup<Kind::window, Kind::window, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
     } else {
-      AdvanceGroup<Kind::any, Kind::any, Kind::any>(in, st, L, g, k_begin, k_end, bounded);
+      AdvanceGroup<Kind::any, Kind::any, Kind::any, false>(in, st, L, g, k_begin, k_end, bounded);
     }
   }
 }
