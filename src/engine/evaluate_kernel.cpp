@@ -8,6 +8,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <algorithm>
+
 #include "engine/evaluate_kernel.hpp"
 
 HWY_BEFORE_NAMESPACE();
@@ -93,6 +95,43 @@ HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
   return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
 }
 
+// The terms of one sample that depend on legs 1 and 2 (and the platform) alone, for groups in
+// which both legs are the same in every lane (most groups: leg 3 is the fast axis): computed once
+// per tile and range of samples, with the operations of the per-lane route in its order, and
+// shared by the groups with those legs.
+struct alignas(64) SharedRow {
+  double a[4];       // leg 1: jp[0..2], j_theta
+  double b[4];       // leg 2: jp[0..2], j_theta
+  double norms_ab;   // row_norm_1 row_norm_2
+  double force[3];   // (platform + F_1) + F_2
+  double c3[3];      // r1 x r2
+  double pad;
+};
+inline constexpr std::size_t kSharedSamples = 128;
+
+void FillShared(const TileInput& in, const LegLoad (&L)[3], std::size_t k_begin, std::size_t k_end, SharedRow* out) {
+  for (std::size_t k = k_begin; k < k_end; ++k) {
+    const double* pa = L[0].base + k * 8 * L[0].stride + L[0].first;
+    const double* pb = L[1].base + k * 8 * L[1].stride + L[1].first;
+    const auto fa = [&](std::size_t c) { return pa[c * L[0].stride]; };
+    const auto fb = [&](std::size_t c) { return pb[c * L[1].stride]; };
+    SharedRow& r = out[k - k_begin];
+    for (std::size_t c = 0; c < 4; ++c) {
+      r.a[c] = fa(c);
+      r.b[c] = fb(c);
+    }
+    r.norms_ab = fa(7) * fb(7);
+    const Vec3& p = in.platform_force[k];
+    r.force[0] = (p.x() + fa(4)) + fb(4);
+    r.force[1] = (p.y() + fa(5)) + fb(5);
+    r.force[2] = (p.z() + fa(6)) + fb(6);
+    r.c3[0] = fa(1) * fb(2) - fa(2) * fb(1);
+    r.c3[1] = fa(2) * fb(0) - fa(0) * fb(2);
+    r.c3[2] = fa(0) * fb(1) - fa(1) * fb(0);
+    r.pad = 0.0;
+  }
+}
+
 // The state of a group's lanes (TileState's fields of lanes [g, g + N)) while it runs.
 struct Lanes {
   V sum_sq[3], peak_motor[3];
@@ -105,9 +144,11 @@ struct Lanes {
 // it returns at the first sample where a lane would stop, before that sample where it is
 // singular (the masked form redoes it), after it where it is flagged (bounded). The masked form
 // runs to k_end or until no lane is live. Returns the first sample not done.
-template <Kind K0, Kind K1, Kind K2, bool kSameStride, bool kAllLive>
-HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& s, std::size_t k, std::size_t k_end,
-                             bool bounded) {
+// With kShared, legs 1 and 2 are the same in every lane and their terms come from `shared`
+// (entry 0 for sample k_shared).
+template <Kind K0, Kind K1, Kind K2, bool kSameStride, bool kShared, bool kAllLive>
+HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], const SharedRow* shared,
+                             std::size_t k_shared, Lanes& s, std::size_t k, std::size_t k_end, bool bounded) {
   const D d;
   const DI di;
   const V one = hn::Set(d, 1.0), zero = hn::Zero(d);
@@ -132,17 +173,22 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& 
   const auto on = [&](M m) { return kAllLive ? m : hn::And(s.live, m); };
   const auto keep = [&](V updated, V old) { return kAllLive ? updated : hn::IfThenElse(s.live, updated, old); };
 
-  for (; k < k_end; ++k, qa += 8 * sa, qb += 8 * sb, qc += 8 * sc) {
+  const SharedRow* sh = kShared ? shared + (k - k_shared) : nullptr;
+  // Leg 1's and leg 2's field c (c < 4), and the terms of legs 1 and 2 alone.
+  const auto ga = [&](std::size_t c) { return kShared ? hn::Set(d, sh->a[c]) : fa(c); };
+  const auto gb = [&](std::size_t c) { return kShared ? hn::Set(d, sh->b[c]) : fb(c); };
+
+  for (; k < k_end; ++k, qa += 8 * sa, qb += 8 * sb, qc += 8 * sc, sh += kShared ? 1 : 0) {
     // Fields: jp[0..2], j_theta, force[0..2], row_norm (LegSample). a, b, c: legs 1, 2, 3.
-    const V a0 = fa(0), a1 = fa(1), a2 = fa(2);
-    const V b0 = fb(0), b1 = fb(1), b2 = fb(2);
+    const V a0 = ga(0), a1 = ga(1), a2 = ga(2);
+    const V b0 = gb(0), b1 = gb(1), b2 = gb(2);
     const V c0 = fc(0), c1 = fc(1), c2 = fc(2);
     // r2 x r3 (Eigen's cross: (y z' - z y', z x' - x z', x y' - y x')).
     const V c1x = hn::Sub(hn::Mul(b1, c2), hn::Mul(b2, c1));
     const V c1y = hn::Sub(hn::Mul(b2, c0), hn::Mul(b0, c2));
     const V c1z = hn::Sub(hn::Mul(b0, c1), hn::Mul(b1, c0));
     const V det = Dot3(a0, a1, a2, c1x, c1y, c1z);
-    const V norms = hn::Mul(hn::Mul(fa(7), fb(7)), fc(7));
+    const V norms = hn::Mul(kShared ? hn::Set(d, sh->norms_ab) : hn::Mul(fa(7), fb(7)), fc(7));
     const V ratio = hn::Div(hn::Mul(hn::Abs(det), inv_length), norms);
     // std::min(1.0, ratio) = ratio < 1 ? ratio : 1, which is Min(ratio, 1) on every target (x86's
     // min returns its second operand for NaN and for equal operands, Highway's scalar Min too).
@@ -161,20 +207,20 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& 
 
     // F = platform + legs 1, 2, 3, in that order.
     const Vec3& p = in.platform_force[k];
-    const V Fx = hn::Add(hn::Add(hn::Add(hn::Set(d, p.x()), fa(4)), fb(4)), fc(4));
-    const V Fy = hn::Add(hn::Add(hn::Add(hn::Set(d, p.y()), fa(5)), fb(5)), fc(5));
-    const V Fz = hn::Add(hn::Add(hn::Add(hn::Set(d, p.z()), fa(6)), fb(6)), fc(6));
+    const V Fx = hn::Add(kShared ? hn::Set(d, sh->force[0]) : hn::Add(hn::Add(hn::Set(d, p.x()), fa(4)), fb(4)), fc(4));
+    const V Fy = hn::Add(kShared ? hn::Set(d, sh->force[1]) : hn::Add(hn::Add(hn::Set(d, p.y()), fa(5)), fb(5)), fc(5));
+    const V Fz = hn::Add(kShared ? hn::Set(d, sh->force[2]) : hn::Add(hn::Add(hn::Set(d, p.z()), fa(6)), fb(6)), fc(6));
     const V inv_det = hn::Div(one, det);
     // r3 x r1 and r1 x r2.
     const V c2x = hn::Sub(hn::Mul(c1, a2), hn::Mul(c2, a1));
     const V c2y = hn::Sub(hn::Mul(c2, a0), hn::Mul(c0, a2));
     const V c2z = hn::Sub(hn::Mul(c0, a1), hn::Mul(c1, a0));
-    const V c3x = hn::Sub(hn::Mul(a1, b2), hn::Mul(a2, b1));
-    const V c3y = hn::Sub(hn::Mul(a2, b0), hn::Mul(a0, b2));
-    const V c3z = hn::Sub(hn::Mul(a0, b1), hn::Mul(a1, b0));
+    const V c3x = kShared ? hn::Set(d, sh->c3[0]) : hn::Sub(hn::Mul(a1, b2), hn::Mul(a2, b1));
+    const V c3y = kShared ? hn::Set(d, sh->c3[1]) : hn::Sub(hn::Mul(a2, b0), hn::Mul(a0, b2));
+    const V c3z = kShared ? hn::Set(d, sh->c3[2]) : hn::Sub(hn::Mul(a0, b1), hn::Mul(a1, b0));
     V tau[3];
-    tau[0] = hn::Mul(hn::Mul(fa(3), Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
-    tau[1] = hn::Mul(hn::Mul(fb(3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
+    tau[0] = hn::Mul(hn::Mul(ga(3), Dot3(c1x, c1y, c1z, Fx, Fy, Fz)), inv_det);
+    tau[1] = hn::Mul(hn::Mul(gb(3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
     tau[2] = hn::Mul(hn::Mul(fc(3), Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
 
     // Accumulator::sample. std::min(min, type2) = type2 < min ? type2 : min = Min(type2, min),
@@ -222,9 +268,9 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], Lanes& 
 }
 
 // One group of lanes [g, g + N) over samples [k_begin, k_end).
-template <Kind K0, Kind K1, Kind K2, bool kSameStride>
-HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], std::size_t g,
-                               std::size_t k_begin, std::size_t k_end, bool bounded) {
+template <Kind K0, Kind K1, Kind K2, bool kSameStride, bool kShared>
+HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad (&L)[3], const SharedRow* shared,
+                               std::size_t g, std::size_t k_begin, std::size_t k_end, bool bounded) {
   const D d;
   const V one = hn::Set(d, 1.0), zero = hn::Zero(d);
   Lanes s;
@@ -248,8 +294,12 @@ HWY_NOINLINE void AdvanceGroup(const TileInput& in, TileState& st, const LegLoad
   s.last_positive = hn::Gt(hn::Load(d, &st.last_positive[g]), zero);
 
   std::size_t k = k_begin;
-  if (hn::AllTrue(d, s.live)) k = Steps<K0, K1, K2, kSameStride, true>(in, L, s, k, k_end, bounded);
-  if (k < k_end && !hn::AllFalse(d, s.live)) Steps<K0, K1, K2, kSameStride, false>(in, L, s, k, k_end, bounded);
+  if (hn::AllTrue(d, s.live)) {
+    k = Steps<K0, K1, K2, kSameStride, kShared, true>(in, L, shared, k_begin, s, k, k_end, bounded);
+  }
+  if (k < k_end && !hn::AllFalse(d, s.live)) {
+    Steps<K0, K1, K2, kSameStride, kShared, false>(in, L, shared, k_begin, s, k, k_end, bounded);
+  }
 
   s.next = hn::IfThenElse(s.live, hn::Set(d, static_cast<double>(k_end)), s.next);
   for (int i = 0; i < 3; ++i) {
@@ -274,26 +324,36 @@ void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::siz
                  bool bounded) {
   const D d;
   const std::size_t N = hn::Lanes(d);
-  for (std::size_t g = 0; g < lanes; g += N) {
-    const LegLoad L[3] = {Classify(in, 0, g, N), Classify(in, 1, g, N), Classify(in, 2, g, N)};
-    const Kind k0 = L[0].kind, k1 = L[1].kind, k2 = L[2].kind;
-    const bool same_stride = in.stride[0] == in.stride[1] && in.stride[1] == in.stride[2];
-    if (k0 == Kind::same && k1 == Kind::same && k2 == Kind::run) {
-      if (same_stride) {
-        AdvanceGroup<Kind::same, Kind::same, Kind::run, true>(in, st, L, g, k_begin, k_end, bounded);
+  const bool same_stride = in.stride[0] == in.stride[1] && in.stride[1] == in.stride[2];
+  HWY_ALIGN SharedRow shared[kSharedSamples];
+  for (std::size_t k0 = k_begin; k0 < k_end; k0 += kSharedSamples) {
+    const std::size_t k1 = std::min(k_end, k0 + kSharedSamples);
+    std::size_t shared_a = ~std::size_t{0}, shared_b = ~std::size_t{0};  // the legs `shared` holds
+    for (std::size_t g = 0; g < lanes; g += N) {
+      const LegLoad L[3] = {Classify(in, 0, g, N), Classify(in, 1, g, N), Classify(in, 2, g, N)};
+      const Kind k0a = L[0].kind, k1a = L[1].kind, k2a = L[2].kind;
+      if (k0a == Kind::same && k1a == Kind::same && k2a == Kind::run) {
+        if (L[0].first != shared_a || L[1].first != shared_b) {
+          FillShared(in, L, k0, k1, shared);
+          shared_a = L[0].first;
+          shared_b = L[1].first;
+        }
+        if (same_stride) {
+          AdvanceGroup<Kind::same, Kind::same, Kind::run, true, true>(in, st, L, shared, g, k0, k1, bounded);
+        } else {
+          AdvanceGroup<Kind::same, Kind::same, Kind::run, false, true>(in, st, L, shared, g, k0, k1, bounded);
+        }
+      } else if (k0a == Kind::same && k1a == Kind::window && k2a == Kind::run) {
+        if (same_stride) {
+          AdvanceGroup<Kind::same, Kind::window, Kind::run, true, false>(in, st, L, nullptr, g, k0, k1, bounded);
+        } else {
+          AdvanceGroup<Kind::same, Kind::window, Kind::run, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
+        }
+      } else if (k0a == Kind::window && k1a == Kind::window && k2a == Kind::run) {
+        AdvanceGroup<Kind::window, Kind::window, Kind::run, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
       } else {
-        AdvanceGroup<Kind::same, Kind::same, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
+        AdvanceGroup<Kind::any, Kind::any, Kind::any, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
       }
-    } else if (k0 == Kind::same && k1 == Kind::window && k2 == Kind::run) {
-      if (same_stride) {
-        AdvanceGroup<Kind::same, Kind::window, Kind::run, true>(in, st, L, g, k_begin, k_end, bounded);
-      } else {
-        AdvanceGroup<Kind::same, Kind::window, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
-      }
-    } else if (k0 == Kind::window && k1 == Kind::window && k2 == Kind::run) {
-      AdvanceGroup<Kind::window, Kind::window, Kind::run, false>(in, st, L, g, k_begin, k_end, bounded);
-    } else {
-      AdvanceGroup<Kind::any, Kind::any, Kind::any, false>(in, st, L, g, k_begin, k_end, bounded);
     }
   }
 }
