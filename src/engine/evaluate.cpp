@@ -317,9 +317,11 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
   std::array<std::array<bool, 2>, 3> needed{};
   for (const WorkingMode m : modes)
     for (int i = 0; i < 3; ++i) needed[static_cast<std::size_t>(i)][sign_index(m.sign(i))] = true;
+  // A task builds up to 8 consecutive offsets of a leg: the 8 doubles of a cache line of each row,
+  // so that tasks run in parallel never write the same line.
   struct Task {
     int leg;
-    std::uint32_t offset;
+    std::uint32_t offset, count;
     int sign;
   };
   std::vector<Task> jobs;
@@ -332,7 +334,8 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
     stride_[i] = (n + kernel::kMaxVectorLanes - 1 + 7) / 8 * 8;
     for (std::size_t s = 0; s < 2; ++s) {
       if (!needed[i][s]) continue;
-      for (std::uint32_t k = 0; k < n; ++k) jobs.push_back({static_cast<int>(i), k, s ? +1 : -1});
+      for (std::uint32_t k = 0; k < n; k += 8)
+        jobs.push_back({static_cast<int>(i), k, std::min<std::uint32_t>(8, static_cast<std::uint32_t>(n) - k), s ? +1 : -1});
     }
   }
   // One block for all of them, every entry written by the build (no zero-fill).
@@ -352,10 +355,11 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
     const Task& job = jobs[j];
     const auto leg = static_cast<std::size_t>(job.leg);
     Design d = design;
-    d.legs[leg].offset = offsets[leg][job.offset];
-    summaries_[leg][job.offset * 2 + sign_index(job.sign)] =
-        build_leg_samples(d, job.leg, traj, job.sign, limits, lanes_[leg][sign_index(job.sign)] + job.offset,
-                          stride_[leg]);
+    for (std::uint32_t o = job.offset; o < job.offset + job.count; ++o) {
+      d.legs[leg].offset = offsets[leg][o];
+      summaries_[leg][o * 2 + sign_index(job.sign)] = build_leg_samples(
+          d, job.leg, traj, job.sign, limits, lanes_[leg][sign_index(job.sign)] + o, stride_[leg]);
+    }
   };
   if (parallel) {
     oneapi::tbb::parallel_for(std::size_t{0}, jobs.size(), build);
