@@ -371,7 +371,8 @@ LegTables::LegTables(const Design& design, const std::array<Grid, 3>& offsets, c
       if (!l || count_[i] == 0) continue;
       for (std::size_t row = 0; row < samples_ * kLegFields; ++row) {
         double* r = l + row * stride_[i];
-        for (std::size_t q = count_[i]; q < stride_[i]; ++q) r[q] = r[q % count_[i]];
+        // r[q] = r[q mod n], filled in increasing q from r[q - n], already final.
+        for (std::size_t q = count_[i]; q < stride_[i]; ++q) r[q] = r[q - count_[i]];
       }
     }
   platform_force_.resize(traj.size());

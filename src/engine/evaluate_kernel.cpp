@@ -351,6 +351,13 @@ void AdvanceTile(const TileInput& in, TileState& st, std::size_t lanes, std::siz
         }
       } else if (k0a == Kind::window && k1a == Kind::window && k2a == Kind::run) {
         AdvanceGroup<Kind::window, Kind::window, Kind::run, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
+      } else if (k0a == Kind::run && k1a == Kind::same && k2a == Kind::same) {
+        // Studies where only leg 1's offset varies, or only leg 2's (below).
+        AdvanceGroup<Kind::run, Kind::same, Kind::same, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
+      } else if (k0a == Kind::same && k1a == Kind::run && k2a == Kind::same) {
+        AdvanceGroup<Kind::same, Kind::run, Kind::same, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
+      } else if (k0a == Kind::window && k1a == Kind::run && k2a == Kind::same) {
+        AdvanceGroup<Kind::window, Kind::run, Kind::same, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
       } else {
         AdvanceGroup<Kind::any, Kind::any, Kind::any, false, false>(in, st, L, nullptr, g, k0, k1, bounded);
       }

@@ -339,14 +339,16 @@ TEST(Evaluate, BoundedModesEqualFullEvaluationOnRandomJobs) {
 // orders reach every way the kernel loads a leg's fields into a group of lanes: one offset for all
 // lanes, consecutive offsets (also wrapping around the end of leg 3's grid), a window of offsets
 // permuted (where leg 2's or leg 1's offset changes inside a group), mixed patterns (leg 3 with a
-// single offset, leg 2 then the fast axis) and gathers (design points in shuffled order).
+// single offset, leg 2 then the fast axis; legs 2 and 3 with one, leg 1 the only axis) and gathers
+// (design points in shuffled order).
 TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
-  std::vector<Job> jobs{small_job(5), small_job(5, false), small_job(3, false), small_job(3)};
+  std::vector<Job> jobs{small_job(5), small_job(5, false), small_job(3, false), small_job(3), small_job(3)};
   jobs[0].studies[0].limits.max_torque = 8.0;  // some torque-limited designs too
   jobs[2].studies[0].offsets[2] = Grid{-0.3, -0.25, -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15, 0.2};
   jobs[2].studies[0].offsets[1] = Grid{-0.3, 0.0, 0.1, 0.3};
   jobs[3].studies[0].offsets[2] = Grid{0.1};
   jobs[3].studies[0].offsets[1] = Grid{-0.3, -0.2, -0.1, 0.0, 0.1, 0.2};
+  jobs[4].studies[0].offsets = {Grid{-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4}, Grid{0.0}, Grid{0.1}};
   std::set<std::string> targets;
   std::map<DesignStatus, int> statuses;
   std::mt19937 rng(7);
@@ -365,7 +367,7 @@ TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
       for (std::uint64_t i = 0; i < plan.count(); ++i) index.push_back(plan.decode(i).offset_index);
       for (const bool shuffled : {false, true}) {
         if (shuffled) std::shuffle(index.begin(), index.end(), rng);
-        // Tiles of 32 designs: 125, 132 and 18 designs leave a partial last tile (lanes past the end).
+        // Tiles of 32 designs: 125, 132, 18 and 9 designs leave a partial last tile (lanes past the end).
         // Both forms of the kernel: every mode in full, and bounded (several modes).
         std::vector<DesignMetrics> simd(index.size()), bounded(index.size());
         evaluate_designs_separated(tables, index, spec.modes, spec.limits, simd, false);
