@@ -1,5 +1,5 @@
-# pkmx_core: the model, kinematics, dynamics and trajectories. Eigen only: no files, threads,
-# CGAL or HDF5 here.
+# pkmx_core: the model, kinematics, dynamics and trajectories. Eigen, and Highway for the
+# per-pose SIMD kernel: no files, threads, CGAL or HDF5 here.
 add_library(pkmx_core
   core/model.cpp
   core/kinematics.cpp
@@ -7,10 +7,13 @@ add_library(pkmx_core
   core/dynamics_lagrange.cpp
   core/trajectory.cpp
   core/evaluate.cpp
+  core/pose_kernel.cpp
   core/axis_path.cpp
 )
 target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_warnings pkmx_arch)
+target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE hwy::hwy pkmx_warnings pkmx_arch)
+# The per-pose kernel must give the scalar route's bits on every target: no contraction into FMA.
+set_source_files_properties(core/pose_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
 # pkmx_toml: how TOML values read in error messages, shared by every job-file reader.
 add_library(pkmx_toml

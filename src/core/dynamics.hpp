@@ -23,7 +23,7 @@ struct LegTaskTerms {
 
 /// Virtual-work terms of one leg with platform arm r = R(phi) cb_i, from its joint rates
 /// (leg_rates). Requires s.sin_gap != 0.
-LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
+inline LegTaskTerms leg_task_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
                             const Vec2& gravity);
 
 /// With a moving base (online redundancy): the leg's task terms plus what it brings to its
@@ -39,21 +39,21 @@ struct LegAxisTerms {
 
 /// rates must be the moving-base rates (leg_rates with v_A, a_A); a_A = sddot_i u_i. With
 /// a_A = 0 the task part equals leg_task_terms' to the last bit.
-LegAxisTerms leg_axis_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
+inline LegAxisTerms leg_axis_terms(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
                             const Vec2& gravity, const Vec2& a_A);
 /// The same with the axis at rest (a_A = 0): the offline arithmetic plus the axis load.
-LegAxisTerms leg_axis_terms_at_rest(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
+inline LegAxisTerms leg_axis_terms_at_rest(const Leg& leg, const LegSolution& s, const Vec2& arm, const LegRates& rates,
                                     const Vec2& gravity);
 
 /// Platform wrench F_platform = [m (a_C - g); I phidd].
-Vec3 platform_task_force(const Design& design, const Vec3& pddot);
+inline Vec3 platform_task_force(const Design& design, const Vec3& pddot);
 
 /// Solves J_p^T y = F, tau = J_theta y (virtual work: tau . thetadot = F . pdot for every pdot).
 /// Returns false (tau untouched) when |det J_p| is zero.
-bool torques_from_task_force(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, Vec3& tau);
+inline bool torques_from_task_force(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, Vec3& tau);
 
 /// torques_from_task_force plus the axis forces F_i = load_i + y_i along_i (LegAxisTerms).
-bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, const Vec3& load,
+inline bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, const Vec3& load,
                              const Vec3& along, Vec3& tau, Vec3& force);
 
 /// Virtual-work (D'Alembert) formulation. Requires reachable IK and no exact singularity.
@@ -89,3 +89,5 @@ double kinetic_energy(const Design& design, const Pose& p, const Vec3& pdot, con
 double potential_energy(const Design& design, const Pose& p, const IkResult& ik);
 
 }  // namespace pkmx
+
+#include "core/dynamics.hxx"

@@ -1,6 +1,10 @@
 #include "core/evaluate.hpp"
 
+#include <algorithm>
+#include <cassert>
+#include <cmath>
 #include <cstdio>
+#include <limits>
 
 namespace pkmx {
 
@@ -70,10 +74,10 @@ inline void leg_loop(const Design& design, const Pose& p, const Vec3& pdot, cons
 
 }  // namespace
 
-PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
-                             WorkingMode mode, bool with_svd, const AxisMotion* axes) {
+PoseEvaluation evaluate_pose_scalar(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                                    WorkingMode mode, bool with_svd, const AxisMotion* axes) {
   PoseEvaluation ev;
-  ev.ik = inverse_kinematics(design, p, mode);
+  ev.ik = inverse_kinematics(design, p, mode, std::cos(p.z()), std::sin(p.z()));
   if (!ev.ik.reachable) {
     ev.status = PoseStatus::unreachable;
     return ev;
@@ -101,6 +105,183 @@ PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pd
   }
   torques_and_axis_forces(ev.jac.J_p, ev.jac.J_theta, F, load, along, ev.tau, ev.force);
   return ev;
+}
+
+
+namespace pose_kernel {
+
+LegLanes pack_legs(const Design& design) {
+  LegLanes lanes;
+  for (std::size_t lane = 0; lane < kLanes; ++lane) {
+    const Leg& leg = design.legs[std::min<std::size_t>(lane, 2)];
+    const double l1 = leg.crank_length;
+    const double l2 = leg.coupler_length;
+    // solve_leg's bounds, tolerance and comparisons: reach_max = r_max + tol, reach_min = r_min - tol.
+    const double r_max = l1 + l2;
+    const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
+    const Vec2 base = leg.base();
+    lanes.base_x[lane] = base.x();
+    lanes.base_y[lane] = base.y();
+    lanes.cb_x[lane] = leg.platform_joint.x();
+    lanes.cb_y[lane] = leg.platform_joint.y();
+    lanes.l1[lane] = l1;
+    lanes.l2[lane] = l2;
+    lanes.reach_max[lane] = r_max + tol;
+    lanes.reach_min[lane] = std::abs(l1 - l2) - tol;
+    lanes.crank_mass[lane] = leg.crank.mass;
+    lanes.crank_c1[lane] = leg.crank.com * l1;
+    lanes.crank_inertia[lane] = leg.crank_inertia_about_base();
+    lanes.coupler_mass[lane] = leg.coupler.mass;
+    lanes.coupler_c2[lane] = leg.coupler.com * l2;
+    lanes.coupler_inertia[lane] = leg.coupler.inertia;
+    lanes.carriage_mass[lane] = leg.carriage_mass;
+    lanes.rail_x[lane] = leg.rail.x();
+    lanes.rail_y[lane] = leg.rail.y();
+  }
+  lanes.gravity_x = design.gravity.x();
+  lanes.gravity_y = design.gravity.y();
+  lanes.inv_length = 1.0 / design.characteristic_length;
+  lanes.platform_mass = design.platform.mass;
+  lanes.platform_inertia = design.platform.inertia;
+  return lanes;
+}
+
+}  // namespace pose_kernel
+
+namespace {
+
+/// evaluate_pose with the axes at rest, through the kernel.
+PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes& lanes, const Pose& p,
+                                const Vec3& pdot, const Vec3& pddot, WorkingMode mode, bool with_svd) {
+  pose_kernel::PoseInput in{{}, p.x(), p.y(), std::cos(p.z()), std::sin(p.z()), pdot.x(), pdot.y(), pdot.z(),
+                            pddot.x(), pddot.y(), pddot.z()};
+  for (int i = 0; i < 3; ++i) in.sigma[i] = static_cast<double>(mode.sign(i));
+  in.sigma[3] = in.sigma[2];
+  pose_kernel::LegOutput out;
+  pose_kernel::evaluate_legs(lanes, in, out);
+  // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
+  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0)
+    return evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
+
+  // What evaluate_pose_scalar computes, assembled from the lanes in its order.
+  PoseEvaluation ev;
+  ev.ik.mode = mode;
+  ev.ik.reachable = true;
+  Mat3 N;
+  double row_norms = 1.0;
+  double type1 = 1.0;
+  for (std::size_t i = 0; i < 3; ++i) {
+    LegSolution& s = ev.ik.legs[i];
+    s.reachable = true;
+    s.base_A = Vec2(lanes.base_x[i], lanes.base_y[i]);
+    s.platform_B = Vec2(out.platform_x[i], out.platform_y[i]);
+    s.elbow_M = Vec2(out.elbow_x[i], out.elbow_y[i]);
+    s.u_theta = Vec2(out.u_theta_x[i], out.u_theta_y[i]);
+    s.u_alpha = Vec2(out.u_alpha_x[i], out.u_alpha_y[i]);
+    s.sin_gap = out.sin_gap[i];
+    const auto r = static_cast<Eigen::Index>(i);
+    ev.jac.J_p.row(r) << out.n_x[i], out.n_y[i], out.jp_phi[i];
+    ev.jac.J_theta(r) = out.j_theta[i];
+    N.row(r) << out.u_alpha_x[i], out.u_alpha_y[i], out.type2_phi[i];
+    row_norms *= out.type2_row_norm[i];
+    type1 = std::min(type1, std::abs(out.sin_gap[i]));
+  }
+  ev.jac.det_Jp = ev.jac.J_p.determinant();
+  ev.jac.type1_margin = type1;
+  ev.jac.type2_margin = std::min(1.0, std::abs(N.determinant()) / row_norms);
+  if (with_svd) ev.jac.type2_inverse_condition = detail::inverse_condition(N);
+  if (ev.jac.type1_margin <= kSingularMargin) {
+    ev.status = PoseStatus::type1_singular;
+    return ev;
+  }
+  if (ev.jac.type2_margin <= kSingularMargin) {
+    ev.status = PoseStatus::type2_singular;
+    return ev;
+  }
+  ev.status = PoseStatus::ok;
+  Vec3 F = platform_task_force(design, pddot);
+  Vec3 load, along;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    ev.rates.theta_dot(r) = out.theta_dot[i];
+    ev.rates.alpha_dot(r) = out.alpha_dot[i];
+    ev.rates.theta_ddot(r) = out.theta_ddot[i];
+    ev.rates.alpha_ddot(r) = out.alpha_ddot[i];
+    F += Vec3(out.force_x[i], out.force_y[i], out.force_phi[i]);
+    load(r) = out.axis_load[i];
+    along(r) = out.along[i];
+  }
+  torques_and_axis_forces(ev.jac.J_p, ev.jac.J_theta, F, load, along, ev.tau, ev.force);
+  return ev;
+}
+
+}  // namespace
+
+PoseEvaluator::PoseEvaluator(const Design& design) : design_(design), lanes_(pose_kernel::pack_legs(design)) {}
+
+PoseEvaluation PoseEvaluator::evaluate(const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
+                                       bool with_svd, const AxisMotion* axes) const {
+  if (axes) return evaluate_pose_scalar(design_, p, pdot, pddot, mode, with_svd, axes);
+  return evaluate_at_rest(design_, lanes_, p, pdot, pddot, mode, with_svd);
+}
+
+void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3* pddot, std::size_t count,
+                                    WorkingMode mode, PoseBrief* out) const {
+  assert(count <= kMaxBatch);
+  if (count == 0) return;
+  pose_kernel::PoseBlock block;
+  block.count = count;
+  // Lanes past count up to the block's end repeat the last pose (evaluated, ignored).
+  for (std::size_t k = 0; k < pose_kernel::kBlock; ++k) {
+    const std::size_t j = std::min(k, count - 1);
+    block.x[k] = p[j].x();
+    block.y[k] = p[j].y();
+    block.cos_phi[k] = std::cos(p[j].z());
+    block.sin_phi[k] = std::sin(p[j].z());
+    block.xd[k] = pdot[j].x();
+    block.yd[k] = pdot[j].y();
+    block.phid[k] = pdot[j].z();
+    block.xdd[k] = pddot[j].x();
+    block.ydd[k] = pddot[j].y();
+    block.phidd[k] = pddot[j].z();
+    if (k + 1 >= count && (k + 1) % 8 == 0) break;
+  }
+  double sigma[3];
+  for (int i = 0; i < 3; ++i) sigma[i] = static_cast<double>(mode.sign(i));
+  pose_kernel::PoseSummary summary;
+  pose_kernel::evaluate_poses(lanes_, sigma, block, summary);
+  for (std::size_t k = 0; k < count; ++k) {
+    PoseBrief& b = out[k];
+    if (summary.regular[k] == 0.0) {
+      const PoseEvaluation ev = evaluate_pose_scalar(design_, p[k], pdot[k], pddot[k], mode);
+      b.status = ev.status;
+      b.type1_margin = ev.jac.type1_margin;
+      b.type2_margin = ev.jac.type2_margin;
+      b.det_Jp = ev.jac.det_Jp;
+      b.tau = ev.tau;
+      continue;
+    }
+    // evaluate_pose's order of precedence.
+    b.type1_margin = summary.type1_margin[k];
+    b.type2_margin = summary.type2_margin[k];
+    b.det_Jp = summary.det_Jp[k];
+    if (b.type1_margin <= kSingularMargin) {
+      b.status = PoseStatus::type1_singular;
+      b.tau = Vec3::Zero();
+    } else if (b.type2_margin <= kSingularMargin) {
+      b.status = PoseStatus::type2_singular;
+      b.tau = Vec3::Zero();
+    } else {
+      b.status = PoseStatus::ok;
+      b.tau = Vec3(summary.tau0[k], summary.tau1[k], summary.tau2[k]);
+    }
+  }
+}
+
+PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                             WorkingMode mode, bool with_svd, const AxisMotion* axes) {
+  if (axes) return evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd, axes);
+  return evaluate_at_rest(design, pose_kernel::pack_legs(design), p, pdot, pddot, mode, with_svd);
 }
 
 }  // namespace pkmx

@@ -9,6 +9,7 @@
 #include "core/dynamics.hpp"
 #include "core/kinematics.hpp"
 #include "core/model.hpp"
+#include "core/pose_kernel.hpp"
 
 namespace pkmx {
 
@@ -45,7 +46,43 @@ struct PoseEvaluation {
 /// with_svd adds the SVD-based Type II measure (Jacobians::type2_inverse_condition).
 /// axes: the linear axes' rates (positions are the legs' offsets); nullptr = at rest, where tau
 /// is bit for bit the offline torque. The rates and torques include the moving-base terms.
+/// The axes at rest go through the SIMD kernel (pose_kernel.hpp), one leg per lane; moving axes
+/// and the special cases of solve_leg through evaluate_pose_scalar, whose bits the kernel gives.
 PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
                              WorkingMode mode, bool with_svd = false, const AxisMotion* axes = nullptr);
+
+/// The reference route of evaluate_pose: the same steps one leg at a time in scalar code.
+PoseEvaluation evaluate_pose_scalar(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                                    WorkingMode mode, bool with_svd = false, const AxisMotion* axes = nullptr);
+
+/// What a batch run keeps of a pose evaluation: status, margins, det J_p and (when ok) tau.
+struct PoseBrief {
+  PoseStatus status = PoseStatus::unreachable;
+  double type1_margin = 0.0;  ///< valid unless unreachable
+  double type2_margin = 0.0;
+  double det_Jp = 0.0;
+  Vec3 tau = Vec3::Zero();    ///< valid when ok
+};
+
+/// evaluate_pose for one design at many poses, with the design's per-leg constants packed for
+/// the kernels once: the same bits.
+class PoseEvaluator {
+ public:
+  /// Poses per call of evaluate_briefs.
+  static constexpr std::size_t kMaxBatch = pose_kernel::kBlock;
+
+  explicit PoseEvaluator(const Design& design);
+  PoseEvaluation evaluate(const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
+                          bool with_svd = false, const AxisMotion* axes = nullptr) const;
+  /// The briefs of evaluate(p[k], pdot[k], pddot[k], mode) for k < count <= kMaxBatch, axes at
+  /// rest, lanes across the poses (the engine's per-pose route along a trajectory).
+  void evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3* pddot, std::size_t count, WorkingMode mode,
+                       PoseBrief* out) const;
+  const Design& design() const { return design_; }
+
+ private:
+  Design design_;
+  pose_kernel::LegLanes lanes_;
+};
 
 }  // namespace pkmx

@@ -38,7 +38,7 @@ struct LegSolution {
 
 /// Solves one leg: base A, target platform joint B, mode sign (+1 or -1). Never NaN: an
 /// unreachable target gives reachable = false with its violation and the nearest crank angle.
-LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B, int sign);
+inline LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B, int sign);
 
 /// Inverse kinematics of the whole machine at pose p for one working mode.
 struct IkResult {
@@ -58,7 +58,7 @@ IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mod
 /// The same with cos(p.z()) and sin(p.z()) given (computed once by a caller that solves many
 /// poses at one orientation, e.g. a grid): the same result, bit for bit, as the call above when
 /// cos_phi = std::cos(p.z()) and sin_phi = std::sin(p.z()).
-IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode, double cos_phi, double sin_phi);
+inline IkResult inverse_kinematics(const Design& design, const Pose& p, WorkingMode mode, double cos_phi, double sin_phi);
 /// All 8 working modes at once, in code order (WorkingMode{k} at index k).
 std::array<IkResult, 8> inverse_kinematics_all(const Design& design, const Pose& p);
 
@@ -96,7 +96,7 @@ struct Jacobians {
 };
 
 /// Jacobians and margins at a reachable IK solution.
-Jacobians jacobians(const Design& design, const Pose& p, const IkResult& ik, bool with_svd = false);
+inline Jacobians jacobians(const Design& design, const Pose& p, const IkResult& ik, bool with_svd = false);
 
 /// Joint rates from platform velocity and acceleration (velocity and acceleration IK).
 struct JointRates {
@@ -111,7 +111,7 @@ struct JointRates {
 struct LegRates {
   double theta_dot, alpha_dot, theta_ddot, alpha_ddot;
 };
-LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B);
+inline LegRates leg_rates(const Leg& leg, const LegSolution& s, const Vec2& v_B, const Vec2& a_B);
 
 /// Motion of the linear axes along their rails (online redundancy): the axis positions s_i are
 /// the legs' offsets (Leg::offset), these are their rates. Zero: the axes are at rest (offline).
@@ -153,3 +153,5 @@ std::optional<Pose> forward_kinematics(const Design& design, const Vec3& theta, 
                                        double tol = 1e-13, int max_iter = 50);
 
 }  // namespace pkmx
+
+#include "core/kinematics.hxx"

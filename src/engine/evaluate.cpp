@@ -170,34 +170,42 @@ namespace {
 
 // evaluate_mode_direct; with stop_if_infeasible it returns at the first sample where some
 // condition of infeasibility holds (the status is then infeasible, the other metrics partial).
-DesignMetrics mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+// The samples go through the kernel in batches (PoseEvaluator::evaluate_briefs), growing from 8
+// so that a mode that fails at once costs little; the accumulator sees them in order.
+DesignMetrics mode_direct(const PoseEvaluator& evaluator, const SampledTrajectory& traj, WorkingMode mode,
                           const StudyLimits& limits, TorqueSeries* series, bool stop_if_infeasible) {
   Accumulator acc(limits, mode);
   if (series) *series = TorqueSeries{};
-  for (std::size_t k = 0; k < traj.size(); ++k) {
-    const auto ks = static_cast<std::int32_t>(k);
-    const PoseEvaluation ev = evaluate_pose(design, traj.p[k], traj.pdot[k], traj.pddot[k], mode);
-    if (ev.status == PoseStatus::unreachable) {
-      acc.fail(DesignStatus::unreachable, ks);
-      break;
+  std::array<PoseBrief, PoseEvaluator::kMaxBatch> briefs;
+  std::size_t batch = 8;
+  for (std::size_t first = 0; first < traj.size(); first += batch, batch = std::min(2 * batch, briefs.size())) {
+    const std::size_t count = std::min(batch, traj.size() - first);
+    evaluator.evaluate_briefs(&traj.p[first], &traj.pdot[first], &traj.pddot[first], count, mode, briefs.data());
+    for (std::size_t j = 0; j < count; ++j) {
+      const PoseBrief& ev = briefs[j];
+      const auto ks = static_cast<std::int32_t>(first + j);
+      if (ev.status == PoseStatus::unreachable) {
+        acc.fail(DesignStatus::unreachable, ks);
+        return acc.finish();
+      }
+      acc.type1_sample(ks, ev.type1_margin);
+      if (ev.status == PoseStatus::type1_singular) {
+        acc.fail(DesignStatus::type1, ks);
+        return acc.finish();
+      }
+      if (ev.status == PoseStatus::type2_singular) {
+        acc.fail(DesignStatus::type2, ks);
+        return acc.finish();
+      }
+      acc.sample(ks, ev.tau, ev.type2_margin, ev.det_Jp);
+      if (series) {
+        series->tau.push_back(ev.tau);
+        series->type1_margin.push_back(ev.type1_margin);
+        series->type2_margin.push_back(ev.type2_margin);
+        series->det_Jp.push_back(ev.det_Jp);
+      }
+      if (stop_if_infeasible && acc.flagged()) return acc.finish();
     }
-    acc.type1_sample(ks, ev.jac.type1_margin);
-    if (ev.status == PoseStatus::type1_singular) {
-      acc.fail(DesignStatus::type1, ks);
-      break;
-    }
-    if (ev.status == PoseStatus::type2_singular) {
-      acc.fail(DesignStatus::type2, ks);
-      break;
-    }
-    acc.sample(ks, ev.tau, ev.jac.type2_margin, ev.jac.det_Jp);
-    if (series) {
-      series->tau.push_back(ev.tau);
-      series->type1_margin.push_back(ev.jac.type1_margin);
-      series->type2_margin.push_back(ev.jac.type2_margin);
-      series->det_Jp.push_back(ev.jac.det_Jp);
-    }
-    if (stop_if_infeasible && acc.flagged()) break;
   }
   return acc.finish();
 }
@@ -206,18 +214,19 @@ DesignMetrics mode_direct(const Design& design, const SampledTrajectory& traj, W
 
 DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                                    const StudyLimits& limits, TorqueSeries* series) {
-  return mode_direct(design, traj, mode, limits, series, false);
+  return mode_direct(PoseEvaluator(design), traj, mode, limits, series, false);
 }
 
 DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
                                      const std::vector<WorkingMode>& modes, const StudyLimits& limits) {
   // As best_of_modes, except that once some mode is feasible a later mode stops at its first
   // infeasible sample: it cannot be kept, and it is not feasible, so nothing stored changes.
+  const PoseEvaluator evaluator(design);
   DesignMetrics best;
   std::uint8_t feasible = 0;
   bool first = true;
   for (const WorkingMode mode : modes) {
-    const DesignMetrics m = mode_direct(design, traj, mode, limits, nullptr, feasible > 0);
+    const DesignMetrics m = mode_direct(evaluator, traj, mode, limits, nullptr, feasible > 0);
     if (m.feasible()) ++feasible;
     if (first || better_candidate(m, best)) best = m;
     first = false;

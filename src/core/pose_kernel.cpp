@@ -1,0 +1,284 @@
+// The per-pose SIMD kernel (pose_kernel.hpp), compiled once per Highway target (foreach_target)
+// and dispatched at run time. Every line mirrors an expression of the scalar route, named in
+// the comment above it, operation for operation: solve_leg and jacobians (kinematics.hxx),
+// platform_joint_motion and leg_rates (kinematics.hpp/.hxx), leg_terms<false, true>
+// (dynamics.hxx). Eigen evaluates a Vec2 expression per component in the order written, a Vec2
+// dot product as x + y, and the norm of a row of a 3x3 matrix as x + (y + z); a scalar product
+// chain such as `a * b * v` as (a b) v. std::clamp and std::max are written as the compares
+// they are. No fused multiply-add: this file is compiled with -ffp-contract=off.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "core/pose_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "core/pose_kernel.hpp"
+
+HWY_BEFORE_NAMESPACE();
+namespace pkmx::pose_kernel::HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// One leg's constants and the pose, as vectors: in EvaluateLegs the legs vary across lanes and
+// the pose is broadcast, in EvaluatePoses the reverse.
+template <class V>
+struct LegIn {
+  V ax, ay, cbx, cby, l1, l2, sigma, reach_max, reach_min;
+  V m1, c1, crank_inertia, m2, c2, coupler_inertia, carriage_mass, ux, uy;
+};
+template <class V>
+struct PoseIn {
+  V x, y, c, sn, xd, yd, phid, xdd, ydd, phidd;
+};
+template <class V>
+struct LegOut {
+  V regular;  // 1 where the leg is regular (LegOutput::regular), else 0
+  V bx, by, mx, my, utx, uty, uax, uay, sin_gap, nx, ny, jp_phi, j_theta, type2_phi, row_norm;
+  V td, ad, tdd, add, fx, fy, f_phi, axis_load, along;
+};
+
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length) {
+  const V zero = hn::Zero(d), one = hn::Set(d, 1.0), minus_one = hn::Set(d, -1.0), two = hn::Set(d, 2.0);
+  const V l1 = leg.l1, l2 = leg.l2;
+  LegOut<V> o;
+  // platform_joint_world: B = (x + (c cbx - s cby), y + (s cbx + c cby)).
+  o.bx = hn::Add(p.x, hn::Sub(hn::Mul(p.c, leg.cbx), hn::Mul(p.sn, leg.cby)));
+  o.by = hn::Add(p.y, hn::Add(hn::Mul(p.sn, leg.cbx), hn::Mul(p.c, leg.cby)));
+  const V bx = o.bx, by = o.by;
+
+  // solve_leg: d = B - A, dist = |d|, the reach test with its tolerance.
+  const V dx = hn::Sub(bx, leg.ax), dy = hn::Sub(by, leg.ay);
+  const V dist = hn::Sqrt(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)));
+  const auto reach = hn::And(hn::Le(dist, leg.reach_max), hn::Ge(dist, leg.reach_min));
+  // cos_delta = clamp((l1 l1 + dist dist - l2 l2) / (2 l1 dist), -1, 1).
+  V cos_delta = hn::Div(hn::Sub(hn::Add(hn::Mul(l1, l1), hn::Mul(dist, dist)), hn::Mul(l2, l2)),
+                        hn::Mul(hn::Mul(two, l1), dist));
+  cos_delta = hn::IfThenElse(hn::Lt(cos_delta, minus_one), minus_one,
+                             hn::IfThenElse(hn::Lt(one, cos_delta), one, cos_delta));
+  // sin_delta = sqrt(max(0, 1 - cos_delta^2)).
+  const V gap = hn::Sub(one, hn::Mul(cos_delta, cos_delta));
+  const V sin_delta = hn::Sqrt(hn::IfThenElse(hn::Lt(zero, gap), gap, zero));
+  const V ugx = hn::Div(dx, dist), ugy = hn::Div(dy, dist);
+  // u_theta = cos_delta u_gamma - (sigma sin_delta) perp(u_gamma).
+  const V ss = hn::Mul(leg.sigma, sin_delta);
+  const V utx = hn::Sub(hn::Mul(cos_delta, ugx), hn::Mul(ss, hn::Neg(ugy)));
+  const V uty = hn::Sub(hn::Mul(cos_delta, ugy), hn::Mul(ss, ugx));
+  // M = A + l1 u_theta; n = B - M; u_alpha = n / |n|; sin_gap = u_theta x u_alpha.
+  const V mx = hn::Add(leg.ax, hn::Mul(l1, utx)), my = hn::Add(leg.ay, hn::Mul(l1, uty));
+  const V nx = hn::Sub(bx, mx), ny = hn::Sub(by, my);
+  const V n_norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Mul(ny, ny)));
+  const V uax = hn::Div(nx, n_norm), uay = hn::Div(ny, n_norm);
+  const V sin_gap = hn::Sub(hn::Mul(utx, uay), hn::Mul(uty, uax));
+  o.regular = hn::IfThenElseZero(hn::And(reach, hn::And(hn::Gt(dist, zero), hn::Gt(n_norm, zero))), one);
+  o.mx = mx, o.my = my, o.utx = utx, o.uty = uty, o.uax = uax, o.uay = uay, o.sin_gap = sin_gap;
+  o.nx = nx, o.ny = ny;
+
+  // jacobians: arm r = B - C, e_r = perp(r); J_p row (n, n . e_r), J_theta = l1 n . perp(u_theta);
+  // N row (u_alpha, (u_alpha . e_r) / L) and its norm.
+  const V rx = hn::Sub(bx, p.x), ry = hn::Sub(by, p.y);
+  const V erx = hn::Neg(ry), ery = rx;
+  const V etx = hn::Neg(uty), ety = utx;  // e_theta = perp(u_theta)
+  const V eax = hn::Neg(uay), eay = uax;  // e_alpha = perp(u_alpha)
+  o.jp_phi = hn::Add(hn::Mul(nx, erx), hn::Mul(ny, ery));
+  o.j_theta = hn::Mul(l1, hn::Add(hn::Mul(nx, etx), hn::Mul(ny, ety)));
+  o.type2_phi = hn::Mul(hn::Add(hn::Mul(uax, erx), hn::Mul(uay, ery)), inv_length);
+  o.row_norm = hn::Sqrt(hn::Add(hn::Mul(uax, uax), hn::Add(hn::Mul(uay, uay), hn::Mul(o.type2_phi, o.type2_phi))));
+
+  // platform_joint_motion: v_B = (xd, yd) + phid e_r; a_B = (xdd, ydd) + phidd e_r - (phid phid) r.
+  const V vx = hn::Add(p.xd, hn::Mul(p.phid, erx)), vy = hn::Add(p.yd, hn::Mul(p.phid, ery));
+  const V w2 = hn::Mul(p.phid, p.phid);
+  const V abx = hn::Sub(hn::Add(p.xdd, hn::Mul(p.phidd, erx)), hn::Mul(w2, rx));
+  const V aby = hn::Sub(hn::Add(p.ydd, hn::Mul(p.phidd, ery)), hn::Mul(w2, ry));
+
+  // leg_rates.
+  const V inv_gap = hn::Div(one, sin_gap);
+  const V td = hn::Div(hn::Mul(hn::Add(hn::Mul(vx, uax), hn::Mul(vy, uay)), inv_gap), l1);
+  const V ad = hn::Div(hn::Mul(hn::Neg(hn::Add(hn::Mul(vx, utx), hn::Mul(vy, uty))), inv_gap), l2);
+  const V k1 = hn::Mul(hn::Mul(l1, td), td), k2 = hn::Mul(hn::Mul(l2, ad), ad);
+  const V hx = hn::Add(hn::Add(abx, hn::Mul(k1, utx)), hn::Mul(k2, uax));
+  const V hy = hn::Add(hn::Add(aby, hn::Mul(k1, uty)), hn::Mul(k2, uay));
+  const V tdd = hn::Div(hn::Mul(hn::Add(hn::Mul(hx, uax), hn::Mul(hy, uay)), inv_gap), l1);
+  const V add = hn::Div(hn::Mul(hn::Neg(hn::Add(hn::Mul(hx, utx), hn::Mul(hy, uty))), inv_gap), l2);
+  o.td = td, o.ad = ad, o.tdd = tdd, o.add = add;
+
+  // leg_terms<false, true>: generalised forces on theta and alpha, the force on B, the axis load.
+  const V m1 = leg.m1, c1 = leg.c1, m2 = leg.m2, c2 = leg.c2;
+  const V g_dot = hn::Add(hn::Mul(gx, hn::Mul(c1, etx)), hn::Mul(gy, hn::Mul(c1, ety)));
+  V q_theta = hn::Sub(hn::Mul(leg.crank_inertia, tdd), hn::Mul(m1, g_dot));
+  const V td2 = hn::Mul(td, td), ad2 = hn::Mul(ad, ad);
+  // Crank and coupler accelerations: tdd e_theta - td^2 u_theta, add e_alpha - ad^2 u_alpha.
+  const V ctx = hn::Sub(hn::Mul(tdd, etx), hn::Mul(td2, utx)), cty = hn::Sub(hn::Mul(tdd, ety), hn::Mul(td2, uty));
+  const V cax = hn::Sub(hn::Mul(add, eax), hn::Mul(ad2, uax)), cay = hn::Sub(hn::Mul(add, eay), hn::Mul(ad2, uay));
+  const V acx = hn::Add(hn::Mul(l1, ctx), hn::Mul(c2, cax)), acy = hn::Add(hn::Mul(l1, cty), hn::Mul(c2, cay));
+  const V wx = hn::Mul(m2, hn::Sub(acx, gx)), wy = hn::Mul(m2, hn::Sub(acy, gy));
+  q_theta = hn::Add(q_theta, hn::Add(hn::Mul(wx, hn::Mul(l1, etx)), hn::Mul(wy, hn::Mul(l1, ety))));
+  const V q_alpha = hn::Add(hn::Add(hn::Mul(wx, hn::Mul(c2, eax)), hn::Mul(wy, hn::Mul(c2, eay))),
+                            hn::Mul(leg.coupler_inertia, add));
+  const V kt = hn::Mul(hn::Div(q_theta, l1), inv_gap), ka = hn::Mul(hn::Div(q_alpha, l2), inv_gap);
+  o.fx = hn::Sub(hn::Mul(kt, uax), hn::Mul(ka, utx));
+  o.fy = hn::Sub(hn::Mul(kt, uay), hn::Mul(ka, uty));
+  o.f_phi = hn::Add(hn::Mul(o.fx, erx), hn::Mul(o.fy, ery));
+  // q_A = (m1 (a_crank - g) + w) - m_carriage g; axis_load = (q_A - f) . u_i; along = n . u_i.
+  const V mc = leg.carriage_mass;
+  const V qax = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, ctx), gx)), wx), hn::Mul(mc, gx));
+  const V qay = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, cty), gy)), wy), hn::Mul(mc, gy));
+  o.axis_load = hn::Add(hn::Mul(hn::Sub(qax, o.fx), leg.ux), hn::Mul(hn::Sub(qay, o.fy), leg.uy));
+  o.along = hn::Add(hn::Mul(nx, leg.ux), hn::Mul(ny, leg.uy));
+  return o;
+}
+
+void EvaluateLegs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
+  const hn::CappedTag<double, kLanes> d;
+  using V = hn::Vec<decltype(d)>;
+  const std::size_t N = hn::Lanes(d);
+  const PoseIn<V> p{hn::Set(d, in.x),  hn::Set(d, in.y),   hn::Set(d, in.cos_phi), hn::Set(d, in.sin_phi),
+                    hn::Set(d, in.xd), hn::Set(d, in.yd),  hn::Set(d, in.phid),    hn::Set(d, in.xdd),
+                    hn::Set(d, in.ydd), hn::Set(d, in.phidd)};
+  const V gx = hn::Set(d, legs.gravity_x), gy = hn::Set(d, legs.gravity_y);
+  const V inv_length = hn::Set(d, legs.inv_length);
+  for (std::size_t g = 0; g < 3; g += N) {
+    const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
+    const LegIn<V> leg{load(legs.base_x),        load(legs.base_y),       load(legs.cb_x),
+                       load(legs.cb_y),          load(legs.l1),           load(legs.l2),
+                       load(in.sigma),           load(legs.reach_max),    load(legs.reach_min),
+                       load(legs.crank_mass),    load(legs.crank_c1),     load(legs.crank_inertia),
+                       load(legs.coupler_mass),  load(legs.coupler_c2),   load(legs.coupler_inertia),
+                       load(legs.carriage_mass), load(legs.rail_x),       load(legs.rail_y)};
+    const LegOut<V> o = SolveLeg(d, leg, p, gx, gy, inv_length);
+    hn::Store(o.regular, d, out.regular + g);
+    hn::Store(o.bx, d, out.platform_x + g);
+    hn::Store(o.by, d, out.platform_y + g);
+    hn::Store(o.mx, d, out.elbow_x + g);
+    hn::Store(o.my, d, out.elbow_y + g);
+    hn::Store(o.utx, d, out.u_theta_x + g);
+    hn::Store(o.uty, d, out.u_theta_y + g);
+    hn::Store(o.uax, d, out.u_alpha_x + g);
+    hn::Store(o.uay, d, out.u_alpha_y + g);
+    hn::Store(o.sin_gap, d, out.sin_gap + g);
+    hn::Store(o.nx, d, out.n_x + g);
+    hn::Store(o.ny, d, out.n_y + g);
+    hn::Store(o.jp_phi, d, out.jp_phi + g);
+    hn::Store(o.j_theta, d, out.j_theta + g);
+    hn::Store(o.type2_phi, d, out.type2_phi + g);
+    hn::Store(o.row_norm, d, out.type2_row_norm + g);
+    hn::Store(o.td, d, out.theta_dot + g);
+    hn::Store(o.ad, d, out.alpha_dot + g);
+    hn::Store(o.tdd, d, out.theta_ddot + g);
+    hn::Store(o.add, d, out.alpha_ddot + g);
+    hn::Store(o.fx, d, out.force_x + g);
+    hn::Store(o.fy, d, out.force_y + g);
+    hn::Store(o.f_phi, d, out.force_phi + g);
+    hn::Store(o.axis_load, d, out.axis_load + g);
+    hn::Store(o.along, d, out.along + g);
+  }
+}
+
+// Eigen's 3x3 determinant (bruteforce_det3_helper): rows (a, b, c),
+// a0 (b1 c2 - b2 c1) - a1 (b0 c2 - b2 c0) + a2 (b0 c1 - b1 c0).
+template <class V>
+HWY_INLINE V Det3(V a0, V a1, V a2, V b0, V b1, V b2, V c0, V c1, V c2) {
+  const V h0 = hn::Mul(a0, hn::Sub(hn::Mul(b1, c2), hn::Mul(b2, c1)));
+  const V h1 = hn::Mul(a1, hn::Sub(hn::Mul(b0, c2), hn::Mul(b2, c0)));
+  const V h2 = hn::Mul(a2, hn::Sub(hn::Mul(b0, c1), hn::Mul(b1, c0)));
+  return hn::Add(hn::Sub(h0, h1), h2);
+}
+
+// (a0 b0 + a1 b1) + a2 b2: Eigen's order for a dot product of two Vec3.
+template <class V>
+HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
+  return hn::Add(hn::Add(hn::Mul(a0, b0), hn::Mul(a1, b1)), hn::Mul(a2, b2));
+}
+
+// std::min(a, b) = b < a ? b : a.
+template <class V>
+HWY_INLINE V StdMin(V a, V b) {
+  return hn::IfThenElse(hn::Lt(b, a), b, a);
+}
+
+void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
+  const hn::ScalableTag<double> d;
+  using V = hn::Vec<decltype(d)>;
+  const std::size_t N = hn::Lanes(d);
+  const V zero = hn::Zero(d), one = hn::Set(d, 1.0);
+  const V gx = hn::Set(d, legs.gravity_x), gy = hn::Set(d, legs.gravity_y);
+  const V inv_length = hn::Set(d, legs.inv_length);
+  LegIn<V> leg[3];
+  for (std::size_t i = 0; i < 3; ++i) {
+    leg[i] = {hn::Set(d, legs.base_x[i]),        hn::Set(d, legs.base_y[i]),       hn::Set(d, legs.cb_x[i]),
+              hn::Set(d, legs.cb_y[i]),          hn::Set(d, legs.l1[i]),           hn::Set(d, legs.l2[i]),
+              hn::Set(d, sigma[i]),              hn::Set(d, legs.reach_max[i]),    hn::Set(d, legs.reach_min[i]),
+              hn::Set(d, legs.crank_mass[i]),    hn::Set(d, legs.crank_c1[i]),     hn::Set(d, legs.crank_inertia[i]),
+              hn::Set(d, legs.coupler_mass[i]),  hn::Set(d, legs.coupler_c2[i]),   hn::Set(d, legs.coupler_inertia[i]),
+              hn::Set(d, legs.carriage_mass[i]), hn::Set(d, legs.rail_x[i]),       hn::Set(d, legs.rail_y[i])};
+  }
+  const V platform_mass = hn::Set(d, legs.platform_mass), platform_inertia = hn::Set(d, legs.platform_inertia);
+  for (std::size_t g = 0; g < in.count; g += N) {
+    const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
+    const PoseIn<V> p{load(in.x),  load(in.y),  load(in.cos_phi), load(in.sin_phi), load(in.xd),
+                      load(in.yd), load(in.phid), load(in.xdd),   load(in.ydd),     load(in.phidd)};
+    const LegOut<V> a = SolveLeg(d, leg[0], p, gx, gy, inv_length);
+    const LegOut<V> b = SolveLeg(d, leg[1], p, gx, gy, inv_length);
+    const LegOut<V> c = SolveLeg(d, leg[2], p, gx, gy, inv_length);
+    // jacobians: type1 = min_i |sin_gap_i| from 1; det J_p; type2 = min(1, |det N| / prod |N_i|).
+    const V type1 = StdMin(StdMin(StdMin(one, hn::Abs(a.sin_gap)), hn::Abs(b.sin_gap)), hn::Abs(c.sin_gap));
+    const V det_Jp = Det3(a.nx, a.ny, a.jp_phi, b.nx, b.ny, b.jp_phi, c.nx, c.ny, c.jp_phi);
+    const V det_N = Det3(a.uax, a.uay, a.type2_phi, b.uax, b.uay, b.type2_phi, c.uax, c.uay, c.type2_phi);
+    const V type2 = StdMin(one, hn::Div(hn::Abs(det_N), hn::Mul(hn::Mul(a.row_norm, b.row_norm), c.row_norm)));
+    // F = platform_task_force + F_1 + F_2 + F_3.
+    V fx = hn::Mul(platform_mass, hn::Sub(p.xdd, gx));
+    V fy = hn::Mul(platform_mass, hn::Sub(p.ydd, gy));
+    V fz = hn::Mul(platform_inertia, p.phidd);
+    fx = hn::Add(hn::Add(hn::Add(fx, a.fx), b.fx), c.fx);
+    fy = hn::Add(hn::Add(hn::Add(fy, a.fy), b.fy), c.fy);
+    fz = hn::Add(hn::Add(hn::Add(fz, a.f_phi), b.f_phi), c.f_phi);
+    // cofactor_solve with rows r1 = a, r2 = b, r3 = c: c1 = r2 x r3, det = r1 . c1,
+    // cf = (c1 . F, (r3 x r1) . F, (r1 x r2) . F); tau_i = (J_theta_i cf_i) / det as
+    // (J_theta_i cf_i) inv_det; tau stays 0 where det = 0.
+    const V c1x = hn::Sub(hn::Mul(b.ny, c.jp_phi), hn::Mul(b.jp_phi, c.ny));
+    const V c1y = hn::Sub(hn::Mul(b.jp_phi, c.nx), hn::Mul(b.nx, c.jp_phi));
+    const V c1z = hn::Sub(hn::Mul(b.nx, c.ny), hn::Mul(b.ny, c.nx));
+    const V c2x = hn::Sub(hn::Mul(c.ny, a.jp_phi), hn::Mul(c.jp_phi, a.ny));
+    const V c2y = hn::Sub(hn::Mul(c.jp_phi, a.nx), hn::Mul(c.nx, a.jp_phi));
+    const V c2z = hn::Sub(hn::Mul(c.nx, a.ny), hn::Mul(c.ny, a.nx));
+    const V c3x = hn::Sub(hn::Mul(a.ny, b.jp_phi), hn::Mul(a.jp_phi, b.ny));
+    const V c3y = hn::Sub(hn::Mul(a.jp_phi, b.nx), hn::Mul(a.nx, b.jp_phi));
+    const V c3z = hn::Sub(hn::Mul(a.nx, b.ny), hn::Mul(a.ny, b.nx));
+    const V det = Dot3(a.nx, a.ny, a.jp_phi, c1x, c1y, c1z);
+    const auto solvable = hn::Gt(hn::Abs(det), zero);
+    const V inv_det = hn::Div(one, det);
+    const V tau0 = hn::Mul(hn::Mul(a.j_theta, Dot3(c1x, c1y, c1z, fx, fy, fz)), inv_det);
+    const V tau1 = hn::Mul(hn::Mul(b.j_theta, Dot3(c2x, c2y, c2z, fx, fy, fz)), inv_det);
+    const V tau2 = hn::Mul(hn::Mul(c.j_theta, Dot3(c3x, c3y, c3z, fx, fy, fz)), inv_det);
+    hn::Store(hn::Mul(hn::Mul(a.regular, b.regular), c.regular), d, out.regular + g);
+    hn::Store(type1, d, out.type1_margin + g);
+    hn::Store(type2, d, out.type2_margin + g);
+    hn::Store(det_Jp, d, out.det_Jp + g);
+    hn::Store(hn::IfThenElseZero(solvable, tau0), d, out.tau0 + g);
+    hn::Store(hn::IfThenElseZero(solvable, tau1), d, out.tau1 + g);
+    hn::Store(hn::IfThenElseZero(solvable, tau2), d, out.tau2 + g);
+  }
+}
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+}  // namespace pkmx::pose_kernel::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace pkmx::pose_kernel {
+
+HWY_EXPORT(EvaluateLegs);
+HWY_EXPORT(EvaluatePoses);
+HWY_EXPORT(TargetName);
+
+void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
+  HWY_DYNAMIC_DISPATCH(EvaluateLegs)(legs, in, out);
+}
+
+void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
+  HWY_DYNAMIC_DISPATCH(EvaluatePoses)(legs, sigma, in, out);
+}
+
+const char* dispatch_target_name() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+}  // namespace pkmx::pose_kernel
+#endif

@@ -1,0 +1,97 @@
+#pragma once
+/// @file pose_kernel.hpp
+/// The SIMD kernel of the per-pose route (evaluate_pose with the axes at rest): the three legs'
+/// inverse kinematics, Jacobian rows, Type II rows, joint rates and virtual-work terms with one
+/// leg per lane. Each lane does exactly the scalar route's operations (kinematics.hxx,
+/// dynamics.hxx) in the scalar order, with no fused multiply-add (the kernel is compiled with
+/// -ffp-contract=off), so every dispatch target gives the scalar bits. Built with Highway for
+/// every target it supports and dispatched at run time, as the per-leg-table kernel is
+/// (engine/evaluate_kernel.hpp). What the lanes buy: the divisions and square roots, which
+/// dominate a pose, are issued once for three legs instead of once per leg.
+
+#include <cstddef>
+
+#include "core/model.hpp"
+
+namespace pkmx::pose_kernel {
+
+/// Lanes of every array: legs 0, 1, 2 and a copy of leg 2 (never read back).
+inline constexpr std::size_t kLanes = 4;
+
+/// One design's legs, one per lane, with the per-leg constants the scalar route computes from
+/// the Leg (same expressions, so the same bits). Built once per design (pack_legs).
+struct alignas(32) LegLanes {
+  double base_x[kLanes], base_y[kLanes];  ///< A_i = leg.base()
+  double cb_x[kLanes], cb_y[kLanes];      ///< cb_i
+  double l1[kLanes], l2[kLanes];
+  double reach_max[kLanes];  ///< l1 + l2 + tol (solve_leg's bounds with its tolerance)
+  double reach_min[kLanes];  ///< |l1 - l2| - tol
+  double crank_mass[kLanes], crank_c1[kLanes], crank_inertia[kLanes];  ///< c1 = com l1; inertia about A_i
+  double coupler_mass[kLanes], coupler_c2[kLanes], coupler_inertia[kLanes];
+  double carriage_mass[kLanes];
+  double rail_x[kLanes], rail_y[kLanes];
+  double gravity_x = 0.0, gravity_y = 0.0;
+  double inv_length = 1.0;  ///< 1 / characteristic length
+  double platform_mass = 0.0, platform_inertia = 0.0;
+};
+
+LegLanes pack_legs(const Design& design);
+
+/// The pose and its rates, with cos and sin of phi.
+struct alignas(32) PoseInput {
+  double sigma[kLanes];  ///< mode sign of each leg, +1 or -1
+  double x, y, cos_phi, sin_phi;
+  double xd, yd, phid;
+  double xdd, ydd, phidd;
+};
+
+/// Per leg (lane): everything the scalar route computes for it. Valid in lanes where regular
+/// is 1: the leg reaches B_i (solve_leg's test), |A_i B_i| > 0 and |M_i B_i| > 0; elsewhere
+/// the caller takes the scalar route. Rates and forces are meaningless where sin_gap = 0.
+struct alignas(32) LegOutput {
+  double regular[kLanes];
+  double platform_x[kLanes], platform_y[kLanes];  ///< B_i
+  double elbow_x[kLanes], elbow_y[kLanes];        ///< M_i
+  double u_theta_x[kLanes], u_theta_y[kLanes];
+  double u_alpha_x[kLanes], u_alpha_y[kLanes];
+  double sin_gap[kLanes];
+  double n_x[kLanes], n_y[kLanes], jp_phi[kLanes];  ///< row i of J_p: n_i = B_i - M_i, n_i . E R cb_i
+  double j_theta[kLanes];
+  double type2_phi[kLanes], type2_row_norm[kLanes];  ///< row i of N: (u_alpha, u_alpha . E R cb / L), |row|
+  double theta_dot[kLanes], alpha_dot[kLanes], theta_ddot[kLanes], alpha_ddot[kLanes];
+  double force_x[kLanes], force_y[kLanes], force_phi[kLanes];  ///< F_i (LegTaskTerms::force)
+  double axis_load[kLanes], along[kLanes];                     ///< LegAxisTerms
+};
+
+/// Evaluates the three legs at one pose (lanes 0..2 of out).
+void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out);
+
+/// Poses per block of evaluate_poses: a multiple of every target's lane count.
+inline constexpr std::size_t kBlock = 32;
+
+/// A block of poses along a trajectory, one per lane. Lanes from count up to the next multiple
+/// of 8 must hold a valid pose (e.g. a copy of the last): they are evaluated and ignored.
+struct alignas(64) PoseBlock {
+  double x[kBlock], y[kBlock], cos_phi[kBlock], sin_phi[kBlock];
+  double xd[kBlock], yd[kBlock], phid[kBlock];
+  double xdd[kBlock], ydd[kBlock], phidd[kBlock];
+  std::size_t count = 0;
+};
+
+/// Per pose of a block: what a batch run keeps of evaluate_pose (the margins, det J_p and tau),
+/// bit for bit, where regular is 1 (every leg regular, LegOutput::regular); elsewhere the caller
+/// takes the scalar route. tau is meaningful only where both margins exceed kSingularMargin.
+struct alignas(64) PoseSummary {
+  double regular[kBlock];
+  double type1_margin[kBlock], type2_margin[kBlock], det_Jp[kBlock];
+  double tau0[kBlock], tau1[kBlock], tau2[kBlock];
+};
+
+/// Evaluates the poses of a block in one working mode (sigma: the three legs' mode signs),
+/// lanes across the poses: the same bits as evaluate_legs and the scalar route.
+void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out);
+
+/// Name of the target evaluate_legs dispatches to now (e.g. "AVX2").
+const char* dispatch_target_name();
+
+}  // namespace pkmx::pose_kernel

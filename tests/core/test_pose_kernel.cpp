@@ -1,0 +1,153 @@
+// The per-pose SIMD kernel (core/pose_kernel.hpp) against the scalar reference route, on every
+// Highway target compiled in and supported by this CPU, each forced in turn: every field of the
+// evaluation, bit for bit.
+#include <gtest/gtest.h>
+#include <hwy/targets.h>
+
+#include <cstring>
+#include <map>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "core/evaluate.hpp"
+#include "core/pose_kernel.hpp"
+#include "test_designs.hpp"
+
+namespace pkmx {
+namespace {
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+template <class M>
+bool same_bits(const M& a, const M& b) {
+  for (Eigen::Index k = 0; k < a.size(); ++k)
+    if (!same_bits(a.data()[k], b.data()[k])) return false;
+  return true;
+}
+
+void expect_identical(const PoseEvaluation& a, const PoseEvaluation& b, const std::string& where) {
+  ASSERT_EQ(a.status, b.status) << where;
+  EXPECT_EQ(a.ik.reachable, b.ik.reachable) << where;
+  EXPECT_EQ(a.ik.failed_leg, b.ik.failed_leg) << where;
+  EXPECT_TRUE(same_bits(a.ik.violation, b.ik.violation)) << where;
+  EXPECT_EQ(a.ik.mode, b.ik.mode) << where;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const LegSolution &s = a.ik.legs[i], &t = b.ik.legs[i];
+    const std::string leg = where + " leg " + std::to_string(i);
+    EXPECT_EQ(s.reachable, t.reachable) << leg;
+    EXPECT_EQ(s.too_far, t.too_far) << leg;
+    EXPECT_TRUE(same_bits(s.violation, t.violation)) << leg;
+    EXPECT_TRUE(same_bits(s.base_A, t.base_A)) << leg;
+    EXPECT_TRUE(same_bits(s.elbow_M, t.elbow_M)) << leg;
+    EXPECT_TRUE(same_bits(s.platform_B, t.platform_B)) << leg;
+    EXPECT_TRUE(same_bits(s.u_theta, t.u_theta)) << leg;
+    EXPECT_TRUE(same_bits(s.u_alpha, t.u_alpha)) << leg;
+    EXPECT_TRUE(same_bits(s.sin_gap, t.sin_gap)) << leg;
+  }
+  EXPECT_TRUE(same_bits(a.jac.J_p, b.jac.J_p)) << where;
+  EXPECT_TRUE(same_bits(a.jac.J_theta, b.jac.J_theta)) << where;
+  EXPECT_TRUE(same_bits(a.jac.det_Jp, b.jac.det_Jp)) << where;
+  EXPECT_TRUE(same_bits(a.jac.type1_margin, b.jac.type1_margin)) << where;
+  EXPECT_TRUE(same_bits(a.jac.type2_margin, b.jac.type2_margin)) << where;
+  EXPECT_TRUE(same_bits(a.jac.type2_inverse_condition, b.jac.type2_inverse_condition)) << where;
+  EXPECT_TRUE(same_bits(a.rates.theta_dot, b.rates.theta_dot)) << where;
+  EXPECT_TRUE(same_bits(a.rates.alpha_dot, b.rates.alpha_dot)) << where;
+  EXPECT_TRUE(same_bits(a.rates.theta_ddot, b.rates.theta_ddot)) << where;
+  EXPECT_TRUE(same_bits(a.rates.alpha_ddot, b.rates.alpha_ddot)) << where;
+  EXPECT_TRUE(same_bits(a.tau, b.tau)) << where;
+  EXPECT_TRUE(same_bits(a.force, b.force)) << where;
+}
+
+/// A random machine around the paper's, with gravity in the plane and carriages on some.
+Design random_design(std::mt19937_64& rng, int k) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  Design d = test::paper_like_design();
+  for (Leg& leg : d.legs) {
+    leg.base0 += 0.1 * Vec2(u(rng), u(rng));
+    const double a = 3 * u(rng);
+    leg.rail = Vec2(std::cos(a), std::sin(a));
+    leg.offset = 0.3 * u(rng);
+    leg.crank_length = 1.0 + 0.3 * u(rng);
+    leg.coupler_length = k % 17 == 0 ? leg.crank_length : 1.0 + 0.3 * u(rng);
+    leg.platform_joint = 0.25 * Vec2(u(rng), u(rng));
+    leg.crank = {0.4 + 0.1 * u(rng), 0.5 + 0.3 * u(rng), 0.03 + 0.01 * u(rng)};
+    leg.coupler = {0.35 + 0.1 * u(rng), 0.5 + 0.3 * u(rng), 0.03 + 0.01 * u(rng)};
+    leg.carriage_mass = k % 3 == 0 ? 0.0 : 1 + u(rng);
+  }
+  d.gravity = k % 2 ? Vec2(0, -9.81) : Vec2(0.3 * u(rng), 0.3 * u(rng));
+  d.characteristic_length = platform_circumradius(d);
+  return d;
+}
+
+TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
+  std::set<std::string> targets;
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    const std::string name = pose_kernel::dispatch_target_name();
+    EXPECT_EQ(name, hwy::TargetName(target));
+    targets.insert(name);
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::map<PoseStatus, int> statuses, batch_statuses;
+    for (int k = 0; k < 3000; ++k) {
+      Design d = random_design(rng, k);
+      const double reach = k % 5 == 0 ? 2.0 : 0.6;  // some poses out of reach
+      Pose p(reach * u(rng), reach * u(rng), 2 * u(rng));
+      if (k % 23 == 0) p = Pose(0, 0, 0);
+      if (k % 29 == 0) {  // one leg exactly stretched: Type I
+        Leg& leg = d.legs[static_cast<std::size_t>(k % 3)];
+        leg.coupler_length = std::max(0.1, (platform_joint_world(leg, p) - leg.base()).norm() - leg.crank_length);
+      }
+      Vec3 v(u(rng), u(rng), 3 * u(rng)), a(5 * u(rng), 5 * u(rng), 10 * u(rng));
+      if (k % 11 == 0) v.setZero(), a.setZero();
+      const WorkingMode mode{static_cast<std::uint8_t>(k % 8)};
+      const bool svd = k % 4 == 3;
+      const PoseEvaluation scalar = evaluate_pose_scalar(d, p, v, a, mode, svd);
+      const std::string where = name + " case " + std::to_string(k);
+      expect_identical(evaluate_pose(d, p, v, a, mode, svd), scalar, where);
+      const PoseEvaluator evaluator(d);
+      expect_identical(evaluator.evaluate(p, v, a, mode, svd), scalar, where + " (evaluator)");
+      ++statuses[scalar.status];
+      // A batch of poses near p through the lanes-across-poses kernel, 1 to kMaxBatch of them.
+      const std::size_t count = 1 + static_cast<std::size_t>(k) % PoseEvaluator::kMaxBatch;
+      std::vector<Pose> ps(count);
+      std::vector<Vec3> vs(count), as(count);
+      for (std::size_t j = 0; j < count; ++j) {
+        ps[j] = p + 0.05 * Vec3(u(rng), u(rng), u(rng));
+        vs[j] = v + Vec3(u(rng), u(rng), u(rng));
+        as[j] = a + Vec3(u(rng), u(rng), u(rng));
+      }
+      if (k % 29 == 0) ps[count / 2] = p;  // the Type I pose inside a batch
+      std::vector<PoseBrief> briefs(count);
+      evaluator.evaluate_briefs(ps.data(), vs.data(), as.data(), count, mode, briefs.data());
+      for (std::size_t j = 0; j < count; ++j) {
+        const PoseEvaluation e = evaluate_pose_scalar(d, ps[j], vs[j], as[j], mode);
+        const std::string at = where + " batch pose " + std::to_string(j);
+        ASSERT_EQ(briefs[j].status, e.status) << at;
+        EXPECT_TRUE(same_bits(briefs[j].type1_margin, e.jac.type1_margin)) << at;
+        EXPECT_TRUE(same_bits(briefs[j].type2_margin, e.jac.type2_margin)) << at;
+        EXPECT_TRUE(same_bits(briefs[j].det_Jp, e.jac.det_Jp)) << at;
+        EXPECT_TRUE(same_bits(briefs[j].tau, e.tau)) << at;
+        ++batch_statuses[e.status];
+      }
+    }
+    EXPECT_GE(batch_statuses[PoseStatus::ok], 10000) << name;
+    EXPECT_GE(batch_statuses[PoseStatus::unreachable], 1000) << name;
+    EXPECT_GE(batch_statuses[PoseStatus::type1_singular], 10) << name;
+    EXPECT_GE(statuses[PoseStatus::ok], 1000) << name;
+    EXPECT_GE(statuses[PoseStatus::unreachable], 100) << name;
+    EXPECT_GE(statuses[PoseStatus::type1_singular], 10) << name;
+  }
+  hwy::SetSupportedTargetsForTest(0);
+  std::string all;
+  for (const std::string& t : targets) all += t + " ";
+  RecordProperty("targets", all);
+  std::printf("dispatch targets compared: %s\n", all.c_str());
+#if HWY_ARCH_X86
+  EXPECT_GE(targets.size(), 2u) << all;
+#endif
+}
+
+}  // namespace
+}  // namespace pkmx
