@@ -204,7 +204,10 @@ class Interrupted(unittest.TestCase):
     def test_sigterm_leaves_nothing(self):
         with tempfile.TemporaryDirectory() as tmp:
             with open(JOB) as f:
+                # Long enough whatever the machine's speed: CMA-ES may still stop early, NSGA-II
+                # runs every generation.
                 text = f.read().replace("generations = 30", "generations = 1000000\nftol = 0\nxtol = 0")
+                text = text.replace("generations = 4", "generations = 1000000")
             job = os.path.join(tmp, "long.toml")
             with open(job, "w") as f:
                 f.write(text)
