@@ -226,7 +226,8 @@ PoseEvaluation PoseEvaluator::evaluate(const Pose& p, const Vec3& pdot, const Ve
 }
 
 void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3* pddot, std::size_t count,
-                                    WorkingMode mode, PoseBrief* out) const {
+                                    WorkingMode mode, PoseBrief* out, const double* cos_phi,
+                                    const double* sin_phi) const {
   assert(count <= kMaxBatch);
   if (count == 0) return;
   pose_kernel::PoseBlock block;
@@ -236,8 +237,8 @@ void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3*
     const std::size_t j = std::min(k, count - 1);
     block.x[k] = p[j].x();
     block.y[k] = p[j].y();
-    block.cos_phi[k] = std::cos(p[j].z());
-    block.sin_phi[k] = std::sin(p[j].z());
+    block.cos_phi[k] = cos_phi ? cos_phi[j] : std::cos(p[j].z());
+    block.sin_phi[k] = sin_phi ? sin_phi[j] : std::sin(p[j].z());
     block.xd[k] = pdot[j].x();
     block.yd[k] = pdot[j].y();
     block.phid[k] = pdot[j].z();

@@ -75,9 +75,11 @@ class PoseEvaluator {
   PoseEvaluation evaluate(const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
                           bool with_svd = false, const AxisMotion* axes = nullptr) const;
   /// The briefs of evaluate(p[k], pdot[k], pddot[k], mode) for k < count <= kMaxBatch, axes at
-  /// rest, lanes across the poses (the engine's per-pose route along a trajectory).
+  /// rest, lanes across the poses (the engine's per-pose route along a trajectory). cos_phi and
+  /// sin_phi, when given, hold std::cos and std::sin of each p[k].z() (computed once by a caller
+  /// that evaluates several modes along one trajectory).
   void evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3* pddot, std::size_t count, WorkingMode mode,
-                       PoseBrief* out) const;
+                       PoseBrief* out, const double* cos_phi = nullptr, const double* sin_phi = nullptr) const;
   const Design& design() const { return design_; }
 
  private:

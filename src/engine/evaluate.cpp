@@ -168,19 +168,31 @@ bool better_candidate(const DesignMetrics& a, const DesignMetrics& b) {
 
 namespace {
 
+// cos and sin of every sample's orientation, computed once for all the modes of a design.
+struct OrientationTrig {
+  std::vector<double> cos_phi, sin_phi;
+  explicit OrientationTrig(const SampledTrajectory& traj) : cos_phi(traj.size()), sin_phi(traj.size()) {
+    for (std::size_t k = 0; k < traj.size(); ++k) {
+      cos_phi[k] = std::cos(traj.p[k].z());
+      sin_phi[k] = std::sin(traj.p[k].z());
+    }
+  }
+};
+
 // evaluate_mode_direct; with stop_if_infeasible it returns at the first sample where some
 // condition of infeasibility holds (the status is then infeasible, the other metrics partial).
 // The samples go through the kernel in batches (PoseEvaluator::evaluate_briefs), growing from 8
 // so that a mode that fails at once costs little; the accumulator sees them in order.
-DesignMetrics mode_direct(const PoseEvaluator& evaluator, const SampledTrajectory& traj, WorkingMode mode,
-                          const StudyLimits& limits, TorqueSeries* series, bool stop_if_infeasible) {
+DesignMetrics mode_direct(const PoseEvaluator& evaluator, const SampledTrajectory& traj, const OrientationTrig& trig,
+                          WorkingMode mode, const StudyLimits& limits, TorqueSeries* series, bool stop_if_infeasible) {
   Accumulator acc(limits, mode);
   if (series) *series = TorqueSeries{};
   std::array<PoseBrief, PoseEvaluator::kMaxBatch> briefs;
   std::size_t batch = 8;
   for (std::size_t first = 0; first < traj.size(); first += batch, batch = std::min(2 * batch, briefs.size())) {
     const std::size_t count = std::min(batch, traj.size() - first);
-    evaluator.evaluate_briefs(&traj.p[first], &traj.pdot[first], &traj.pddot[first], count, mode, briefs.data());
+    evaluator.evaluate_briefs(&traj.p[first], &traj.pdot[first], &traj.pddot[first], count, mode, briefs.data(),
+                              &trig.cos_phi[first], &trig.sin_phi[first]);
     for (std::size_t j = 0; j < count; ++j) {
       const PoseBrief& ev = briefs[j];
       const auto ks = static_cast<std::int32_t>(first + j);
@@ -214,7 +226,7 @@ DesignMetrics mode_direct(const PoseEvaluator& evaluator, const SampledTrajector
 
 DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                                    const StudyLimits& limits, TorqueSeries* series) {
-  return mode_direct(PoseEvaluator(design), traj, mode, limits, series, false);
+  return mode_direct(PoseEvaluator(design), traj, OrientationTrig(traj), mode, limits, series, false);
 }
 
 DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
@@ -222,11 +234,12 @@ DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajecto
   // As best_of_modes, except that once some mode is feasible a later mode stops at its first
   // infeasible sample: it cannot be kept, and it is not feasible, so nothing stored changes.
   const PoseEvaluator evaluator(design);
+  const OrientationTrig trig(traj);
   DesignMetrics best;
   std::uint8_t feasible = 0;
   bool first = true;
   for (const WorkingMode mode : modes) {
-    const DesignMetrics m = mode_direct(evaluator, traj, mode, limits, nullptr, feasible > 0);
+    const DesignMetrics m = mode_direct(evaluator, traj, trig, mode, limits, nullptr, feasible > 0);
     if (m.feasible()) ++feasible;
     if (first || better_candidate(m, best)) best = m;
     first = false;
