@@ -108,8 +108,12 @@ struct ResultsWriter::Impl {
   int deflate;
   const Job* job = nullptr;
   const std::vector<SampledTrajectory>* trajectories = nullptr;
-  std::optional<h5::Group> study;
+  std::optional<h5::Group> study;  // the study whose blocks arrive now (index `current`)
+  int current = -1;
   std::map<std::string, h5::Dataset> columns;
+  // Studies whose blocks are all written and columns closed, waiting for their end_study (the
+  // engine ends a study while the next one runs): their groups and extra-column counts.
+  std::map<int, std::pair<h5::Group, std::size_t>> awaiting_end;
   std::vector<double> f64;
   std::vector<std::int32_t> i32;
   std::vector<std::uint8_t> u8;
@@ -135,6 +139,19 @@ struct ResultsWriter::Impl {
       : file(std::move(out)), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
 
   IndexRange range(int index) const { return ranges.at(static_cast<std::size_t>(index)); }
+
+  // The current study's blocks are all in: store its last chunks, close its per-design datasets
+  // and keep its group for end_study.
+  void close_columns() {
+    if (!study) return;
+    if (direct) drain(true);
+    staged.clear();
+    direct = false;
+    columns.clear();
+    awaiting_end.emplace(current, std::make_pair(std::move(*study), extra_count));
+    study.reset();
+    current = -1;
+  }
 
   void stage_column(const std::string& name, std::size_t size, std::size_t width, Kind kind) {
     StagedColumn c;
@@ -264,6 +281,7 @@ ResultsWriter::~ResultsWriter() {
   // Handles must close before the AtomicFile removes (or renames) the partial file.
   impl_->columns.clear();
   impl_->study.reset();
+  impl_->awaiting_end.clear();
 }
 
 void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
@@ -336,6 +354,7 @@ void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
 
 void ResultsWriter::write(const ResultBlock& b) {
   Impl& m = *impl_;
+  if (m.study && m.current != b.study) m.close_columns();  // the previous study's blocks are all in
   if (!m.study) {
     // First block of a study: create its group and datasets.
     const StudySpec& spec = m.job->studies[static_cast<std::size_t>(b.study)];
@@ -406,6 +425,7 @@ void ResultsWriter::write(const ResultBlock& b) {
     m.chunk_len = chunk;
     m.study_rows = rows;
     m.study.emplace(std::move(g));
+    m.current = b.study;
   }
   using P = DesignPoint;
   using M = DesignMetrics;
@@ -617,26 +637,25 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
 
 void ResultsWriter::end_study(const StudyPlan& plan, const StudyEnd& end) {
   Impl& m = *impl_;
-  if (!m.study) {
+  const int index = plan.study_index();
+  if (m.current != index && !m.awaiting_end.count(index)) {
     // A study with no design points still gets its (empty) group.
     ResultBlock empty;
-    empty.study = plan.study_index();
+    empty.study = index;
     empty.begin = m.range(empty.study).begin;
     write(empty);
   }
-  if (m.direct) m.drain(true);
-  m.staged.clear();
-  m.direct = false;
-  h5::Group& g = *m.study;
+  if (m.current == index) m.close_columns();
+  auto node = m.awaiting_end.extract(index);
+  h5::Group& g = node.mapped().first;
+  const std::size_t extra_count = node.mapped().second;
   g.write_attribute("feasible_count", static_cast<std::int64_t>(end.feasible));
   g.write_attribute("best_index",
                     end.best.empty() ? std::int64_t{-1} : static_cast<std::int64_t>(end.best.front().index));
   write_details(g, "best", end.best, "design-point indices of the best designs, best first", m.job, *m.trajectories,
-                m.extra_count, m.deflate);
+                extra_count, m.deflate);
   write_details(g, "selected", end.selected, "design-point indices of the study's `details`, in index order", m.job,
-                *m.trajectories, m.extra_count, m.deflate);
-  m.columns.clear();
-  m.study.reset();
+                *m.trajectories, extra_count, m.deflate);
 }
 
 void ResultsWriter::finish() { impl_->file.file().flush(); }
@@ -644,6 +663,7 @@ void ResultsWriter::finish() { impl_->file.file().flush(); }
 void ResultsWriter::commit() {
   impl_->columns.clear();
   impl_->study.reset();
+  impl_->awaiting_end.clear();
   impl_->file.commit();
 }
 

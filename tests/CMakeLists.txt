@@ -33,6 +33,9 @@ target_link_libraries(test_job PRIVATE pkmx_job pkmx_toml)
 pkmx_test(test_storage storage/test_h5.cpp)
 target_link_libraries(test_storage PRIVATE pkmx_storage)
 
+pkmx_test(test_results storage/test_results.cpp)
+target_link_libraries(test_results PRIVATE pkmx_results)
+
 if(PKMX_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_core bench/bench_core.cpp)

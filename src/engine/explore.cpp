@@ -5,6 +5,7 @@
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
 #include <oneapi/tbb/task_arena.h>
+#include <oneapi/tbb/task_group.h>
 
 #include <algorithm>
 #include <chrono>
@@ -12,6 +13,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 
 #include "core/kinematics.hpp"
@@ -79,6 +81,13 @@ struct LazyTables {
   std::shared_ptr<const LegTables> tables;
 };
 
+// A study's end whose details are being computed (or are ready) while the next study runs.
+struct PendingEnd {
+  const StudyPlan* plan = nullptr;
+  const DesignExtension* extension = nullptr;
+  StudyEnd end;
+};
+
 struct Token {
   ResultBlock block;
   std::uint64_t end = 0;
@@ -129,6 +138,10 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
   const std::size_t concurrency = static_cast<std::size_t>(oneapi::tbb::this_task_arena::max_concurrency());
   const std::size_t tokens = 2 * concurrency + 2;
   std::uint64_t done = 0;
+  // The end of the last finished study, its details computed by `details` (declared after it:
+  // a run that throws waits for the task before the end it fills goes away).
+  std::optional<PendingEnd> computing;
+  oneapi::tbb::task_group details;
 
   for (const StudyPlan& plan : plans) {
     const StudySpec& spec = plan.spec();
@@ -287,26 +300,38 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                 }));
     if (stats.stopped) break;
 
-    // The best and the selected designs' details, one task each (fill_fields nests its own
-    // parallel loop).
-    StudyEnd end;
-    end.best = std::move(best.best());
-    end.selected = std::move(selected);
-    end.feasible = feasible;
-    std::vector<BestDesign*> detailed;
-    for (BestDesign& b : end.best) detailed.push_back(&b);
-    for (BestDesign& b : end.selected) detailed.push_back(&b);
-    oneapi::tbb::parallel_for(std::size_t{0}, detailed.size(), [&](std::size_t r) {
-      BestDesign& b = *detailed[r];
-      const Design d = plan.design(b.point);
-      const WorkingMode mode{b.metrics.mode};
-      const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
-      if (job.output.torque_series) evaluate_mode_direct(d, traj, mode, spec.limits, &b.series);
-      if (job.output.singularity_fields) fill_fields(job, d, mode, b);
-      if (extension) extension->best_detail(d, traj, b);
+    // This study's end: the best and the selected designs' details are computed by a task (one
+    // parallel loop over them; fill_fields nests its own) while the next study runs, and handed
+    // to the sink after that study's pipeline, in study order. Meanwhile the previous study's
+    // end, computed while this study ran, goes to the sink now (beside this study's details).
+    details.wait();
+    std::optional<PendingEnd> ready = std::move(computing);
+    computing.reset();
+    PendingEnd& now = computing.emplace();
+    now.plan = &plan;
+    now.extension = extension;
+    now.end.best = std::move(best.best());
+    now.end.selected = std::move(selected);
+    now.end.feasible = feasible;
+    details.run([&job, &trajectories, &now] {
+      std::vector<BestDesign*> detailed;
+      for (BestDesign& b : now.end.best) detailed.push_back(&b);
+      for (BestDesign& b : now.end.selected) detailed.push_back(&b);
+      const StudySpec& study = now.plan->spec();
+      oneapi::tbb::parallel_for(std::size_t{0}, detailed.size(), [&](std::size_t r) {
+        BestDesign& b = *detailed[r];
+        const Design d = now.plan->design(b.point);
+        const WorkingMode mode{b.metrics.mode};
+        const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(b.point.trajectory)];
+        if (job.output.torque_series) evaluate_mode_direct(d, traj, mode, study.limits, &b.series);
+        if (job.output.singularity_fields) fill_fields(job, d, mode, b);
+        if (now.extension) now.extension->best_detail(d, traj, b);
+      });
     });
-    sink.end_study(plan, end);
+    if (ready) sink.end_study(*ready->plan, ready->end);
   }
+  details.wait();
+  if (!stats.stopped && computing) sink.end_study(*computing->plan, computing->end);
   if (!stats.stopped) sink.finish();
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return stats;

@@ -68,7 +68,10 @@ struct StudyEnd {
   std::uint64_t feasible = 0;        ///< feasible rows in this run's range
 };
 
-/// Receives results in index order from one thread at a time.
+/// Receives results in index order from one thread at a time: a study's blocks in index order,
+/// studies in order. end_study(s) comes once per study, in study order, after its blocks and
+/// possibly after blocks of study s + 1 (explore computes a study's details while the next
+/// study runs).
 class ResultSink {
  public:
   virtual ~ResultSink() = default;
