@@ -499,9 +499,12 @@ struct ModeRun {
   }
 };
 
-// Design points per tile and samples per chunk: a tile's tables for one chunk (at most
-// 3 x kTile x kChunk x 64 bytes) stay in cache while every design of the tile consumes them.
-constexpr std::size_t kTile = 32;
+// Design points per tile and samples per chunk: the tables a tile reads for one chunk stay in
+// cache while every design of the tile consumes them, and the terms that legs 1 and 2 alone
+// give are computed once per tile, chunk and pair of their offsets (evaluate_kernel.cpp): tiles
+// of several rows of leg 3's offsets amortise that (tiles of 128 designs rather than 32: the
+// kernel's benchmark about 25 % faster; 16 to 128 samples per chunk made no difference).
+constexpr std::size_t kTile = 128;
 constexpr std::size_t kChunk = 128;
 
 }  // namespace

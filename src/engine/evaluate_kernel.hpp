@@ -16,7 +16,7 @@
 namespace pkmx::kernel {
 
 /// Designs per tile: a multiple of every target's lane count.
-inline constexpr std::size_t kTileLanes = 32;
+inline constexpr std::size_t kTileLanes = 128;
 /// The widest vector of doubles of any target compiled in (AVX-512: 8). LegTables extends each
 /// row of offsets cyclically by kMaxVectorLanes - 1 entries for it.
 inline constexpr std::size_t kMaxVectorLanes = 8;

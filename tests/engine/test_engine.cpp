@@ -367,7 +367,8 @@ TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
       for (std::uint64_t i = 0; i < plan.count(); ++i) index.push_back(plan.decode(i).offset_index);
       for (const bool shuffled : {false, true}) {
         if (shuffled) std::shuffle(index.begin(), index.end(), rng);
-        // Tiles of 32 designs: 125, 132, 18 and 9 designs leave a partial last tile (lanes past the end).
+        // Tiles of kernel::kTileLanes (128) designs: 125, 132, 18 and 9 designs leave a partial last
+        // tile (lanes past the end).
         // Both forms of the kernel: every mode in full, and bounded (several modes).
         std::vector<DesignMetrics> simd(index.size()), bounded(index.size());
         evaluate_designs_separated(tables, index, spec.modes, spec.limits, simd, false);
