@@ -153,23 +153,75 @@ namespace {
 /// evaluate_pose with the axes at rest, through the kernel.
 PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes& lanes, const Pose& p,
                                 const Vec3& pdot, const Vec3& pddot, WorkingMode mode, bool with_svd) {
-  pose_kernel::PoseInput in{{}, p.x(), p.y(), std::cos(p.z()), std::sin(p.z()), pdot.x(), pdot.y(), pdot.z(),
-                            pddot.x(), pddot.y(), pddot.z()};
-  for (int i = 0; i < 3; ++i) in.sigma[i] = static_cast<double>(mode.sign(i));
-  in.sigma[3] = in.sigma[2];
+  const pose_kernel::PoseInput in{pose_kernel::kModeSigns[mode.bits & 7U],
+                                  p.x(),
+                                  p.y(),
+                                  std::cos(p.z()),
+                                  std::sin(p.z()),
+                                  pdot.x(),
+                                  pdot.y(),
+                                  pdot.z(),
+                                  pddot.x(),
+                                  pddot.y(),
+                                  pddot.z()};
   pose_kernel::LegOutput out;
   pose_kernel::evaluate_legs(lanes, in, out);
   // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
   if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0)
     return evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
 
-  // What evaluate_pose_scalar computes, assembled from the lanes in its order.
+  // What evaluate_pose_scalar computes, from the lanes in its order, in plain doubles: Eigen's
+  // 3x3 determinant (bruteforce_det3_helper) and cross and dot products as cofactor_solve and
+  // torques_and_axis_forces take them. (Eigen matrices filled element by element and read
+  // back two elements at a time made each read wait for the stores: 30-50 ns a pose.)
+  const auto det3 = [](double a0, double a1, double a2, double b0, double b1, double b2, double c0, double c1,
+                       double c2) {
+    return a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0);
+  };
+  const double* nx = out.n_x;
+  const double* ny = out.n_y;
+  const double* nz = out.jp_phi;
+  const double* ux = out.u_alpha_x;
+  const double* uy = out.u_alpha_y;
+  const double* uz = out.type2_phi;
+  const double row_norms = ((1.0 * out.type2_row_norm[0]) * out.type2_row_norm[1]) * out.type2_row_norm[2];
+  const double type1 =
+      std::min(std::min(std::min(1.0, std::abs(out.sin_gap[0])), std::abs(out.sin_gap[1])), std::abs(out.sin_gap[2]));
+  const double det_Jp = det3(nx[0], ny[0], nz[0], nx[1], ny[1], nz[1], nx[2], ny[2], nz[2]);
+  const double type2 =
+      std::min(1.0, std::abs(det3(ux[0], uy[0], uz[0], ux[1], uy[1], uz[1], ux[2], uy[2], uz[2])) / row_norms);
+  double tau[3] = {0.0, 0.0, 0.0}, force[3] = {0.0, 0.0, 0.0};
+  if (type1 > kSingularMargin && type2 > kSingularMargin) {
+    const Vec3 Fp = platform_task_force(design, pddot);
+    double F[3] = {Fp.x(), Fp.y(), Fp.z()};
+    for (std::size_t i = 0; i < 3; ++i) {
+      F[0] += out.force_x[i];
+      F[1] += out.force_y[i];
+      F[2] += out.force_phi[i];
+    }
+    // cofactor_solve: rows r_i = (nx, ny, nz)[i], c1 = r2 x r3, det = r1 . c1,
+    // cf = (c1 . F, (r3 x r1) . F, (r1 x r2) . F).
+    double cf[3], det = 0.0;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const std::size_t j = (i + 1) % 3, k = (i + 2) % 3;
+      const double cx = ny[j] * nz[k] - nz[j] * ny[k];
+      const double cy = nz[j] * nx[k] - nx[j] * nz[k];
+      const double cz = nx[j] * ny[k] - ny[j] * nx[k];
+      cf[i] = (cx * F[0] + cy * F[1]) + cz * F[2];
+      if (i == 0) det = (nx[0] * cx + ny[0] * cy) + nz[0] * cz;
+    }
+    if (std::abs(det) > 0.0) {
+      const double inv_det = 1.0 / det;
+      for (std::size_t i = 0; i < 3; ++i) {
+        tau[i] = out.j_theta[i] * cf[i] * inv_det;
+        force[i] = out.axis_load[i] + cf[i] * inv_det * out.along[i];
+      }
+    }
+  }
+
   PoseEvaluation ev;
   ev.ik.mode = mode;
   ev.ik.reachable = true;
-  Mat3 N;
-  double row_norms = 1.0;
-  double type1 = 1.0;
   for (std::size_t i = 0; i < 3; ++i) {
     LegSolution& s = ev.ik.legs[i];
     s.reachable = true;
@@ -179,39 +231,36 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
     s.u_theta = Vec2(out.u_theta_x[i], out.u_theta_y[i]);
     s.u_alpha = Vec2(out.u_alpha_x[i], out.u_alpha_y[i]);
     s.sin_gap = out.sin_gap[i];
-    const auto r = static_cast<Eigen::Index>(i);
-    ev.jac.J_p.row(r) << out.n_x[i], out.n_y[i], out.jp_phi[i];
-    ev.jac.J_theta(r) = out.j_theta[i];
-    N.row(r) << out.u_alpha_x[i], out.u_alpha_y[i], out.type2_phi[i];
-    row_norms *= out.type2_row_norm[i];
-    type1 = std::min(type1, std::abs(out.sin_gap[i]));
   }
-  ev.jac.det_Jp = ev.jac.J_p.determinant();
-  ev.jac.type1_margin = type1;
-  ev.jac.type2_margin = std::min(1.0, std::abs(N.determinant()) / row_norms);
-  if (with_svd) ev.jac.type2_inverse_condition = detail::inverse_condition(N);
-  if (ev.jac.type1_margin <= kSingularMargin) {
-    ev.status = PoseStatus::type1_singular;
-    return ev;
-  }
-  if (ev.jac.type2_margin <= kSingularMargin) {
-    ev.status = PoseStatus::type2_singular;
-    return ev;
-  }
-  ev.status = PoseStatus::ok;
-  Vec3 F = platform_task_force(design, pddot);
-  Vec3 load, along;
   for (std::size_t i = 0; i < 3; ++i) {
     const auto r = static_cast<Eigen::Index>(i);
-    ev.rates.theta_dot(r) = out.theta_dot[i];
-    ev.rates.alpha_dot(r) = out.alpha_dot[i];
-    ev.rates.theta_ddot(r) = out.theta_ddot[i];
-    ev.rates.alpha_ddot(r) = out.alpha_ddot[i];
-    F += Vec3(out.force_x[i], out.force_y[i], out.force_phi[i]);
-    load(r) = out.axis_load[i];
-    along(r) = out.along[i];
+    ev.jac.J_p.row(r) << nx[i], ny[i], nz[i];
+    ev.jac.J_theta(r) = out.j_theta[i];
   }
-  torques_and_axis_forces(ev.jac.J_p, ev.jac.J_theta, F, load, along, ev.tau, ev.force);
+  ev.jac.det_Jp = det_Jp;
+  ev.jac.type1_margin = type1;
+  ev.jac.type2_margin = type2;
+  if (with_svd) {
+    Mat3 N;
+    for (std::size_t i = 0; i < 3; ++i) N.row(static_cast<Eigen::Index>(i)) << ux[i], uy[i], uz[i];
+    ev.jac.type2_inverse_condition = detail::inverse_condition(N);
+  }
+  if (type1 <= kSingularMargin) {
+    ev.status = PoseStatus::type1_singular;
+  } else if (type2 <= kSingularMargin) {
+    ev.status = PoseStatus::type2_singular;
+  } else {
+    ev.status = PoseStatus::ok;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto r = static_cast<Eigen::Index>(i);
+      ev.rates.theta_dot(r) = out.theta_dot[i];
+      ev.rates.alpha_dot(r) = out.alpha_dot[i];
+      ev.rates.theta_ddot(r) = out.theta_ddot[i];
+      ev.rates.alpha_ddot(r) = out.alpha_ddot[i];
+    }
+    ev.tau = Vec3(tau[0], tau[1], tau[2]);
+    ev.force = Vec3(force[0], force[1], force[2]);
+  }
   return ev;
 }
 
@@ -247,10 +296,8 @@ void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3*
     block.phidd[k] = pddot[j].z();
     if (k + 1 >= count && (k + 1) % 8 == 0) break;
   }
-  double sigma[3];
-  for (int i = 0; i < 3; ++i) sigma[i] = static_cast<double>(mode.sign(i));
   pose_kernel::PoseSummary summary;
-  pose_kernel::evaluate_poses(lanes_, sigma, block, summary);
+  pose_kernel::evaluate_poses(lanes_, pose_kernel::kModeSigns[mode.bits & 7U], block, summary);
   for (std::size_t k = 0; k < count; ++k) {
     PoseBrief& b = out[k];
     if (summary.regular[k] == 0.0) {

@@ -37,9 +37,15 @@ struct alignas(32) LegLanes {
 
 LegLanes pack_legs(const Design& design);
 
+/// The legs' mode signs (+1 or -1, WorkingMode::sign) in lanes, per mode code: a constant the
+/// kernel loads directly (no vector load of values just stored one by one).
+alignas(32) inline constexpr double kModeSigns[8][kLanes] = {
+    {-1, -1, -1, -1}, {+1, -1, -1, -1}, {-1, +1, -1, -1}, {+1, +1, -1, -1},
+    {-1, -1, +1, +1}, {+1, -1, +1, +1}, {-1, +1, +1, +1}, {+1, +1, +1, +1}};
+
 /// The pose and its rates, with cos and sin of phi.
-struct alignas(32) PoseInput {
-  double sigma[kLanes];  ///< mode sign of each leg, +1 or -1
+struct PoseInput {
+  const double* sigma;  ///< kModeSigns[mode]
   double x, y, cos_phi, sin_phi;
   double xd, yd, phid;
   double xdd, ydd, phidd;
