@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <exception>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -134,7 +135,28 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     if (ranges.size() <= static_cast<std::size_t>(s)) ranges.push_back({0, plans.back().count()});
     total += ranges[static_cast<std::size_t>(s)].size();
   }
-  sink.begin(job, plans, trajectories);
+  // The sink's begin (for the results writer: the file's attributes, the design and the
+  // trajectories) runs as a task beside the first blocks' evaluation; whatever reaches the sink
+  // first waits for it (or runs it), so it still comes before every other call.
+  oneapi::tbb::collaborative_once_flag begun;
+  std::exception_ptr begin_error;
+  auto begin_sink = [&] {
+    oneapi::tbb::collaborative_call_once(begun, [&] {
+      try {
+        sink.begin(job, plans, trajectories);
+      } catch (...) {
+        begin_error = std::current_exception();
+      }
+    });
+    if (begin_error) std::rethrow_exception(begin_error);
+  };
+  oneapi::tbb::task_group beginning;  // after what its task uses: a run that throws waits for it
+  beginning.run([&] {
+    try {
+      begin_sink();
+    } catch (...) {  // kept in begin_error, thrown where the sink is next needed
+    }
+  });
   const std::size_t concurrency = static_cast<std::size_t>(oneapi::tbb::this_task_arena::max_concurrency());
   const std::size_t tokens = 2 * concurrency + 2;
   std::uint64_t done = 0;
@@ -183,6 +205,7 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     const std::vector<ExtraColumn>* extra_columns = extension ? &extension->columns() : nullptr;
     // The sink's side of a finished block: identical for evaluated and restored blocks.
     auto deliver = [&](const ResultBlock& b) {
+      begin_sink();
       sink.write(b);
       for (std::size_t j = 0; j < b.points.size(); ++j) {
         best.offer(b.points[j], b.metrics[j]);
@@ -328,9 +351,12 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
         if (now.extension) now.extension->best_detail(d, traj, b);
       });
     });
+    begin_sink();
     if (ready) sink.end_study(*ready->plan, ready->end);
   }
   details.wait();
+  beginning.wait();
+  begin_sink();
   if (!stats.stopped && computing) sink.end_study(*computing->plan, computing->end);
   if (!stats.stopped) sink.finish();
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
