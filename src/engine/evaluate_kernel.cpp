@@ -98,8 +98,10 @@ HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
 // The terms of one sample that depend on legs 1 and 2 (and the platform) alone, for groups in
 // which both legs are the same in every lane (most groups: leg 3 is the fast axis): computed once
 // per tile and range of samples, with the operations of the per-lane route in its order, and
-// shared by the groups with those legs.
-struct alignas(64) SharedRow {
+// shared by the groups with those legs. The buffer of rows is declared HWY_ALIGN (cache lines);
+// the type itself asks for no more than its doubles, as GCC's AddressSanitizer frames do not
+// always give a 16 KiB local array more than 32-byte alignment (UBSan then reports every use).
+struct SharedRow {
   double a[4];       // leg 1: jp[0..2], j_theta
   double b[4];       // leg 2: jp[0..2], j_theta
   double norms_ab;   // row_norm_1 row_norm_2
