@@ -58,17 +58,43 @@ pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(Pagmo REQUIRED)
 
 # Start-up time (docs/performance.md, "Start-up"): the pkmx executable links Debian's static
-# HDF5 and pagmo archives where they exist. Shared, Debian's HDF5 pulls in libcurl, OpenSSL,
+# archives where they exist, and no libhwy.so. Shared, Debian's HDF5 pulls in libcurl, OpenSSL,
 # Kerberos and ~30 more libraries for a network driver pkmx never uses, and libpagmo's static
 # constructors fill the benchmark problems' tables (CEC 2013/2014 data) on every start: together
-# about 80 ms of a run. From the archives the linker takes only the objects pkmx calls. The
-# archives are not position independent, so only executables that set the target property
-# PKMX_STATIC_DEPS get them (pkmx); libraries, tests and the Python module keep the shared
-# libraries. Off under the sanitizers (their suppressions name the shared HDF5).
-option(PKMX_STATIC_DEPS "Link the pkmx executable against the static HDF5, pagmo and Boost.Serialization archives where they exist (ignored under PKMX_SANITIZE / PKMX_FUZZ)" ON)
+# about 80 ms of a run. From the archives the linker takes only the objects pkmx calls; GMP,
+# MPFR, zlib and libaec come static too (each shared library costs its loading and relocation,
+# 0.3-1 ms apiece on the project's VM). Debian's libhwy.so runs a timer calibration on every
+# start (3-5 ms); pkmx carries the two functions of it that Highway's dispatch needs instead
+# (src/cli/hwy_runtime.cpp). The archives are not position independent, so only executables
+# that set the target property PKMX_STATIC_DEPS get them (pkmx); libraries, tests and the Python
+# module keep the shared libraries. Off under the sanitizers (their suppressions name the shared
+# HDF5).
+option(PKMX_STATIC_DEPS "Link the pkmx executable against the static HDF5, pagmo, Boost.Serialization, GMP, MPFR, zlib and libaec archives where they exist, and without libhwy.so (ignored under PKMX_SANITIZE / PKMX_FUZZ)" ON)
+set(PKMX_STATIC_ENABLED OFF)
+if(PKMX_STATIC_DEPS AND NOT PKMX_SANITIZE AND NOT PKMX_FUZZ)
+  set(PKMX_STATIC_ENABLED ON)
+endif()
+set(_pkmx_static "$<BOOL:$<TARGET_PROPERTY:PKMX_STATIC_DEPS>>")
+# pkmx_static_or_shared(OUT lib...): each library path libX.so becomes "libX.a for a
+# PKMX_STATIC_DEPS target, libX.so otherwise" where libX.a exists; other items pass unchanged.
+function(pkmx_static_or_shared out)
+  set(result "")
+  foreach(lib IN LISTS ARGN)
+    set(item "${lib}")
+    if(PKMX_STATIC_ENABLED AND lib MATCHES "^/.*\\.so$")
+      string(REGEX REPLACE "\\.so$" ".a" archive "${lib}")
+      if(EXISTS "${archive}")
+        set(item "$<IF:${_pkmx_static},${archive},${lib}>")
+      endif()
+    endif()
+    list(APPEND result "${item}")
+  endforeach()
+  set(${out} "${result}" PARENT_SCOPE)
+endfunction()
+
 set(_pkmx_hdf5_static "")
 set(_pkmx_pagmo_static "")
-if(PKMX_STATIC_DEPS AND NOT PKMX_SANITIZE AND NOT PKMX_FUZZ)
+if(PKMX_STATIC_ENABLED)
   foreach(lib IN LISTS HDF5_C_LIBRARIES)
     if(lib MATCHES "/libhdf5(_serial)?\\.so$")
       string(REGEX REPLACE "\\.so$" ".a" _a "${lib}")
@@ -78,20 +104,28 @@ if(PKMX_STATIC_DEPS AND NOT PKMX_SANITIZE AND NOT PKMX_FUZZ)
     endif()
   endforeach()
   find_library(PKMX_SZ_LIBRARY NAMES sz)
+  find_library(PKMX_AEC_LIBRARY NAMES aec)
   find_library(PKMX_PAGMO_STATIC NAMES libpagmo.a)
   find_library(PKMX_BOOST_SERIALIZATION_STATIC NAMES libboost_serialization.a)
   if(PKMX_PAGMO_STATIC AND PKMX_BOOST_SERIALIZATION_STATIC)
     set(_pkmx_pagmo_static "${PKMX_PAGMO_STATIC};${PKMX_BOOST_SERIALIZATION_STATIC}")
   endif()
 endif()
-set(_pkmx_static "$<BOOL:$<TARGET_PROPERTY:PKMX_STATIC_DEPS>>")
+# pkmx_zlib: ZLIB::ZLIB, or its archive for a PKMX_STATIC_DEPS target.
+add_library(pkmx_zlib INTERFACE)
+get_target_property(_zlib_location ZLIB::ZLIB LOCATION)
+pkmx_static_or_shared(_zlib "${_zlib_location}")
+target_include_directories(pkmx_zlib INTERFACE ${ZLIB_INCLUDE_DIRS})
+target_link_libraries(pkmx_zlib INTERFACE ${_zlib})
 # pkmx_hdf5 / pkmx_pagmo: HDF5::HDF5 / Pagmo::pagmo, or their archives for a PKMX_STATIC_DEPS target.
 add_library(pkmx_hdf5 INTERFACE)
 add_library(pkmx_pagmo INTERFACE)
-if(_pkmx_hdf5_static AND PKMX_SZ_LIBRARY)
+if(_pkmx_hdf5_static AND PKMX_SZ_LIBRARY AND PKMX_AEC_LIBRARY)
+  pkmx_static_or_shared(_sz "${PKMX_SZ_LIBRARY}")
+  pkmx_static_or_shared(_aec "${PKMX_AEC_LIBRARY}")
   target_include_directories(pkmx_hdf5 INTERFACE ${HDF5_INCLUDE_DIRS})
   target_compile_definitions(pkmx_hdf5 INTERFACE ${HDF5_DEFINITIONS})
-  target_link_libraries(pkmx_hdf5 INTERFACE "$<${_pkmx_static}:${_pkmx_hdf5_static};${PKMX_SZ_LIBRARY};ZLIB::ZLIB;m;dl>"
+  target_link_libraries(pkmx_hdf5 INTERFACE "$<${_pkmx_static}:${_pkmx_hdf5_static};${_sz};${_aec};pkmx_zlib;m;dl>"
                                             "$<$<NOT:${_pkmx_static}>:HDF5::HDF5>")
   message(STATUS "pkmx: the pkmx executable links HDF5 statically (${_pkmx_hdf5_static})")
 else()
@@ -107,6 +141,16 @@ if(_pkmx_pagmo_static)
   message(STATUS "pkmx: the pkmx executable links pagmo statically (${PKMX_PAGMO_STATIC})")
 else()
   target_link_libraries(pkmx_pagmo INTERFACE Pagmo::pagmo)
+endif()
+# pkmx_hwy: Highway's headers, and libhwy.so for every target but a PKMX_STATIC_DEPS one, which
+# links src/cli/hwy_runtime.cpp instead.
+add_library(pkmx_hwy INTERFACE)
+target_include_directories(pkmx_hwy INTERFACE $<TARGET_PROPERTY:hwy::hwy,INTERFACE_INCLUDE_DIRECTORIES>)
+target_compile_definitions(pkmx_hwy INTERFACE $<TARGET_PROPERTY:hwy::hwy,INTERFACE_COMPILE_DEFINITIONS>)
+if(PKMX_STATIC_ENABLED)
+  target_link_libraries(pkmx_hwy INTERFACE "$<$<NOT:${_pkmx_static}>:hwy::hwy>")
+else()
+  target_link_libraries(pkmx_hwy INTERFACE hwy::hwy)
 endif()
 
 if(PKMX_FUZZ)

@@ -3,6 +3,16 @@
 # regions. CGAL stays inside workspace.cpp and ring_filter.cpp (interval numbers only); the
 # public headers use plain doubles.
 find_package(CGAL REQUIRED)
+# GMP and MPFR from their archives for the pkmx executable (start-up: the top-level CMakeLists.txt).
+get_target_property(_cgal_target CGAL::CGAL ALIASED_TARGET)
+if(NOT _cgal_target)
+  set(_cgal_target CGAL::CGAL)
+endif()
+get_target_property(_cgal_libraries ${_cgal_target} INTERFACE_LINK_LIBRARIES)
+if(_cgal_libraries)
+  pkmx_static_or_shared(_cgal_libraries "${_cgal_libraries}")
+  set_target_properties(${_cgal_target} PROPERTIES INTERFACE_LINK_LIBRARIES "${_cgal_libraries}")
+endif()
 
 add_library(pkmx_geometry
   workspace.cpp

@@ -9,9 +9,10 @@ add_library(pkmx_core
   core/evaluate.cpp
   core/pose_kernel.cpp
   core/axis_path.cpp
+  core/simd_targets.cpp
 )
 target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE hwy::hwy pkmx_warnings pkmx_arch)
+target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_hwy pkmx_warnings pkmx_arch)
 # The per-pose kernel must give the scalar route's bits on every target: no contraction into FMA.
 set_source_files_properties(core/pose_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 
@@ -41,7 +42,7 @@ add_library(pkmx_engine
   engine/online.cpp
 )
 target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb hwy::hwy PRIVATE pkmx_warnings pkmx_arch)
+target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)
 # The SIMD kernel must give the scalar route's bits on every target: no contraction into FMA.
 set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 

@@ -4,7 +4,7 @@ add_library(pkmx_storage
   interrupt.cpp
 )
 target_include_directories(pkmx_storage PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(pkmx_storage PUBLIC pkmx_hdf5 PRIVATE ZLIB::ZLIB pkmx_warnings)
+target_link_libraries(pkmx_storage PUBLIC pkmx_hdf5 PRIVATE pkmx_zlib pkmx_warnings)
 
 # pkmx_results: the explore output layout (docs/hdf5-layout.md) on top of the HDF5 layer.
 add_library(pkmx_results

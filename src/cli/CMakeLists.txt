@@ -20,5 +20,9 @@ target_link_libraries(pkmx_app PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_result
 add_executable(pkmx main.cpp)
 target_include_directories(pkmx PRIVATE ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(pkmx PRIVATE pkmx_app pkmx_warnings)
-# Static HDF5 and pagmo for this executable (start-up time; the top-level CMakeLists.txt).
+# Static archives and no libhwy.so for this executable (start-up time; the top-level CMakeLists.txt).
 set_target_properties(pkmx PROPERTIES PKMX_STATIC_DEPS ON)
+if(PKMX_STATIC_ENABLED)
+  target_sources(pkmx PRIVATE hwy_runtime.cpp)
+  target_link_libraries(pkmx PRIVATE pkmx_hwy)
+endif()

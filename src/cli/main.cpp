@@ -9,6 +9,7 @@
 #include "common.hpp"
 #include "job/job.hpp"
 #include "pkmx/version.hpp"
+#include "core/pose_kernel.hpp"
 #include "core/trajectory.hpp"
 #include "storage/h5.hpp"
 #include "storage/interrupt.hpp"
@@ -26,7 +27,10 @@ int main(int argc, char** argv) {
 #endif
   CLI::App app{"pkmx: design-space explorer for planar 3RRR parallel manipulators and their "
                "kinematically redundant (P)RRR variants"};
-  app.set_version_flag("--version", std::string("pkmx ") + pkmx::kVersion);
+  // The version, and the SIMD target the kernels dispatch to on this CPU (docs/performance.md).
+  app.set_version_flag("--version", [] {
+    return std::string("pkmx ") + pkmx::kVersion + " (SIMD: " + pkmx::pose_kernel::dispatch_target_name() + ")";
+  });
   app.require_subcommand(1);
   std::map<CLI::App*, Runner> runners;
   const auto add = [&](auto adder) {

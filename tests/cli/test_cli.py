@@ -32,6 +32,36 @@ def run(*args, **kw):
     return subprocess.run([PKMX, *args], capture_output=True, text=True, **kw)
 
 
+class Version(unittest.TestCase):
+    """pkmx --version names the SIMD target its kernels dispatch to. The executable carries its
+    own copy of Highway's CPU detection (src/cli/hwy_runtime.cpp): checked here against the
+    CPU flags the kernel reports, independently of Highway."""
+
+    def test_version_names_the_dispatch_target(self):
+        r = run("--version")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        m = re.fullmatch(r"pkmx \d+\.\d+\.\d+ \(SIMD: (\w+)\)\n", r.stdout)
+        self.assertIsNotNone(m, r.stdout)
+        target = m.group(1)
+        self.assertIn(target, ["SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3"])
+        try:
+            flags = set(re.search(r"^flags\s*:(.*)$", read("/proc/cpuinfo"), re.M).group(1).split())
+        except (OSError, AttributeError):
+            self.skipTest("no /proc/cpuinfo flags")
+        # The extensions Highway 1.0 compiles each target with (HWY_TARGET_STR in
+        # hwy/ops/set_macros-inl.h), by the kernel's names. (Highway's own check also asks for
+        # LZCNT with AVX2; some virtual machines' kernels do not list it, "abm", though CPUID has it.)
+        groups = [("SSSE3", {"sse2", "ssse3"}), ("SSE4", {"sse4_1", "sse4_2", "pclmulqdq", "aes"}),
+                  ("AVX2", {"avx", "avx2", "bmi1", "bmi2", "fma", "f16c"}),
+                  ("AVX3", {"avx512f", "avx512vl", "avx512dq", "avx512bw"})]
+        expected = "SCALAR"
+        for name, needs in groups:
+            if not needs <= flags:
+                break
+            expected = name
+        self.assertEqual(target, expected)
+
+
 class Base(unittest.TestCase):
     def setUp(self):
         self.dir = tempfile.mkdtemp(prefix="pkmx-cli-")

@@ -13,6 +13,7 @@
 
 #include "core/evaluate.hpp"
 #include "core/pose_kernel.hpp"
+#include "core/simd_targets.hpp"
 #include "test_designs.hpp"
 
 namespace pkmx {
@@ -78,6 +79,19 @@ Design random_design(std::mt19937_64& rng, int k) {
   d.gravity = k % 2 ? Vec2(0, -9.81) : Vec2(0.3 * u(rng), 0.3 * u(rng));
   d.characteristic_length = platform_circumradius(d);
   return d;
+}
+
+// The pkmx executable links src/cli/hwy_runtime.cpp instead of libhwy.so: its CPU detection must
+// give libhwy's own answer (this binary links libhwy.so), target for target among those compiled.
+TEST(SimdTargets, DetectionAgreesWithHighwaysLibrary) {
+  hwy::SetSupportedTargetsForTest(0);  // libhwy's detection, no test override
+  const std::int64_t ours = simd::detect_targets() & HWY_TARGETS;
+  const std::int64_t theirs = hwy::SupportedTargets() & HWY_TARGETS;
+  for (std::int64_t bits = HWY_TARGETS; bits != 0; bits &= bits - 1) {
+    const std::int64_t target = bits & -bits;
+    EXPECT_EQ((ours & target) != 0, (theirs & target) != 0) << hwy::TargetName(target);
+  }
+  EXPECT_NE(ours & HWY_SCALAR, 0);  // the fallback is always there
 }
 
 TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
