@@ -988,22 +988,27 @@ int lock_partial(const std::filesystem::path& path, const std::filesystem::path&
 
 }  // namespace
 
-AtomicFile::AtomicFile(std::filesystem::path path)
+// Should create() throw, the destructor runs (the delegated-to constructor has completed) and
+// removes PATH.partial.
+AtomicFile::AtomicFile(std::filesystem::path path) : AtomicFile(std::move(path), Deferred{}) { create(); }
+
+AtomicFile::AtomicFile(std::filesystem::path path, Deferred)
     : path_(std::move(path)), partial_(std::filesystem::path(path_) += ".partial") {
-  silence_hdf5_error_printing();
   lock_fd_ = lock_partial(partial_, path_);
-  try {
-    // Semi close degree makes H5Fclose fail instead of deferring the close while objects are
-    // open, so commit() can never rename a file that is still being written to.
-    file_ = File::create_with(partial_, H5F_CLOSE_SEMI);
-  } catch (...) {
-    std::error_code ignored;
-    std::filesystem::remove(partial_, ignored);
-    if (lock_fd_ >= 0) ::close(lock_fd_);
-    lock_fd_ = -1;
-    throw;
+  armed_ = true;  // lock_partial created PATH.partial (or found a stale one): ours to remove
+}
+
+void AtomicFile::create() {
+  if (created_) return;
+  if (!armed_) {
+    const std::string name = partial_.string();
+    fail(Where{name, "/"}, "create: this AtomicFile was moved from");
   }
-  armed_ = true;
+  silence_hdf5_error_printing();
+  // Semi close degree makes H5Fclose fail instead of deferring the close while objects are
+  // open, so commit() can never rename a file that is still being written to.
+  file_ = File::create_with(partial_, H5F_CLOSE_SEMI);
+  created_ = true;
 }
 
 AtomicFile::~AtomicFile() { discard(); }
@@ -1014,6 +1019,7 @@ AtomicFile::AtomicFile(AtomicFile&& other) noexcept
       file_(std::move(other.file_)),
       lock_fd_(std::exchange(other.lock_fd_, -1)),
       armed_(std::exchange(other.armed_, false)),
+      created_(std::exchange(other.created_, false)),
       committed_(other.committed_) {}
 
 AtomicFile& AtomicFile::operator=(AtomicFile&& other) noexcept {
@@ -1024,6 +1030,7 @@ AtomicFile& AtomicFile::operator=(AtomicFile&& other) noexcept {
     file_ = std::move(other.file_);
     lock_fd_ = std::exchange(other.lock_fd_, -1);
     armed_ = std::exchange(other.armed_, false);
+    created_ = std::exchange(other.created_, false);
     committed_ = other.committed_;
   }
   return *this;
@@ -1047,7 +1054,7 @@ void AtomicFile::discard() noexcept {
 void AtomicFile::commit() {
   const std::string name = partial_.string();
   const Where where{name, "/"};
-  if (!armed_) {
+  if (!armed_ || !created_) {
     fail(where, committed_ ? "commit: already committed" : "commit: nothing to commit");
   }
   if (file_.is_open()) {

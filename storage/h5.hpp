@@ -450,8 +450,16 @@ class File {
 /// must not outlive the AtomicFile either. One writer per PATH at a time.
 class AtomicFile {
  public:
+  /// Tag of the constructor that leaves the HDF5 file's creation to create().
+  struct Deferred {};
+
   /// Creates (truncating) PATH.partial.
   explicit AtomicFile(std::filesystem::path path);
+  /// Takes PATH.partial as the constructor above does (creates it, locks it: a missing or
+  /// unwritable folder and another run on PATH fail here) but creates the HDF5 file in it only
+  /// when create() is called, e.g. by a task beside the first computations instead of on a
+  /// program's start-up path (HDF5's initialisation and the file's creation take milliseconds).
+  AtomicFile(std::filesystem::path path, Deferred);
   /// Discards PATH.partial unless committed; never throws.
   ~AtomicFile();
   AtomicFile(AtomicFile&& other) noexcept;
@@ -460,7 +468,10 @@ class AtomicFile {
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
 
-  /// The file being written (its path() is PATH.partial). Closed after commit().
+  /// Creates the HDF5 file (truncating PATH.partial) of a deferred AtomicFile; a no-op once it
+  /// exists. Throws Error on failure, after which the destructor removes PATH.partial.
+  void create();
+  /// The file being written (its path() is PATH.partial), once created. Closed after commit().
   [[nodiscard]] File& file() noexcept { return file_; }
   /// The final PATH.
   [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
@@ -468,7 +479,7 @@ class AtomicFile {
   [[nodiscard]] const std::filesystem::path& partial_path() const noexcept { return partial_; }
   /// Publishes the file at PATH (see the class comment). Throws Error on failure, after which
   /// the destructor removes PATH.partial, except when objects are still open (then nothing has
-  /// happened and commit() may be retried). Throws when called twice.
+  /// happened and commit() may be retried). Throws when called twice, or before create().
   void commit();
   /// True once the rename has happened.
   [[nodiscard]] bool committed() const noexcept { return committed_; }
@@ -481,6 +492,7 @@ class AtomicFile {
   File file_;
   int lock_fd_ = -1;    // holds the OFD lock on PATH.partial
   bool armed_ = false;  // this object owns PATH.partial and must remove it if not committed
+  bool created_ = false;  // the HDF5 file exists in PATH.partial
   bool committed_ = false;
 };
 

@@ -136,7 +136,7 @@ struct ResultsWriter::Impl {
   oneapi::tbb::task_group encoders;
 
   Impl(std::filesystem::path out, std::uint64_t chunk, int level, std::vector<IndexRange> r, std::string k)
-      : file(std::move(out)), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
+      : file(std::move(out), h5::AtomicFile::Deferred{}), chunk_rows(chunk), deflate(level), ranges(std::move(r)), shard(std::move(k)) {}
 
   IndexRange range(int index) const { return ranges.at(static_cast<std::size_t>(index)); }
 
@@ -286,6 +286,7 @@ ResultsWriter::~ResultsWriter() {
 
 void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
                           const std::vector<SampledTrajectory>& trajectories) {
+  impl_->file.create();
   impl_->job = &job;
   impl_->trajectories = &trajectories;
   for (std::size_t s = impl_->ranges.size(); s < plans.size(); ++s) impl_->ranges.push_back({0, plans[s].count()});

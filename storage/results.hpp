@@ -19,6 +19,9 @@ inline constexpr const char* kResultsFormat = "pkmx-explore";
 inline constexpr std::int64_t kResultsFormatVersion = 1;
 
 /// Writes one explore run. commit() makes OUT.h5 appear; destroying it uncommitted leaves none.
+/// The constructor takes OUT.h5.partial (a missing or unwritable folder, or another run writing
+/// OUT.h5, fails there); begin() creates the HDF5 file in it, so that HDF5's initialisation and
+/// the file's creation can run beside the first evaluations (explore calls begin from a task).
 class ResultsWriter : public ResultSink {
  public:
   /// deflate_level 0..9 (0: no compression). ranges: per study the rows this file holds

@@ -806,6 +806,45 @@ TEST_F(H5Test, AtomicFileRefusesASecondWriterAndLeavesTheFirstIntact) {
   third.commit();
 }
 
+// A deferred AtomicFile takes PATH.partial (created, locked) at once and the HDF5 file only in
+// create(): a second writer is refused before it, nothing is published without it, and
+// destruction before or after it leaves nothing behind.
+TEST_F(H5Test, DeferredAtomicFileLocksFirstAndCreatesLater) {
+  const fs::path path = file("out.h5");
+  {
+    h5::AtomicFile af(path, h5::AtomicFile::Deferred{});
+    EXPECT_TRUE(fs::exists(af.partial_path()));
+    EXPECT_EQ(fs::file_size(af.partial_path()), 0u);  // not yet an HDF5 file
+    EXPECT_FALSE(af.file().is_open());
+    EXPECT_THROW(h5::AtomicFile second(path), h5::LockedError);
+    const std::string m = message_of([&] { af.commit(); });
+    EXPECT_NE(m.find("nothing to commit"), std::string::npos) << m;
+    EXPECT_FALSE(fs::exists(path));
+  }
+  EXPECT_FALSE(fs::exists(path));
+  EXPECT_FALSE(fs::exists(file("out.h5.partial")));
+
+  {
+    h5::AtomicFile af(path, h5::AtomicFile::Deferred{});
+    af.create();
+    af.create();  // a no-op once created
+    af.file().root().write_attribute("v", 1);
+  }
+  EXPECT_FALSE(fs::exists(path));
+  EXPECT_FALSE(fs::exists(file("out.h5.partial")));
+
+  // A stale partial file of a killed run is taken over and truncated.
+  std::ofstream(file("out.h5.partial")) << "left by a run killed with -9";
+  h5::AtomicFile af(path, h5::AtomicFile::Deferred{});
+  std::optional<h5::AtomicFile> moved;
+  moved.emplace(std::move(af));
+  moved->create();
+  moved->file().root().write_attribute("v", 2);
+  moved->commit();
+  EXPECT_FALSE(fs::exists(file("out.h5.partial")));
+  EXPECT_EQ(h5::File::open_read(path).root().read_attribute<std::int64_t>("v"), 2);
+}
+
 // A full disk, as RLIMIT_FSIZE makes it (EFBIG), in a child process: the write fails with an
 // Error naming the file and the cause, the partial file goes, and the process then exits
 // normally. (HDF5 1.10's exit-time clean-up used to crash on the file whose close had failed.)
