@@ -166,9 +166,13 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
                                   pddot.z()};
   pose_kernel::LegOutput out;
   pose_kernel::evaluate_legs(lanes, in, out);
+  // One object returned on every path (named return value: no copy of the ~700 bytes).
+  PoseEvaluation ev;
   // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
-  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0)
-    return evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
+  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0) {
+    ev = evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
+    return ev;
+  }
 
   // What evaluate_pose_scalar computes, from the lanes in its order, in plain doubles: Eigen's
   // 3x3 determinant (bruteforce_det3_helper) and cross and dot products as cofactor_solve and
@@ -219,7 +223,6 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
     }
   }
 
-  PoseEvaluation ev;
   ev.ik.mode = mode;
   ev.ik.reachable = true;
   for (std::size_t i = 0; i < 3; ++i) {
