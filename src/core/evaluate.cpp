@@ -113,30 +113,24 @@ namespace pose_kernel {
 LegLanes pack_legs(const Design& design) {
   LegLanes lanes;
   for (std::size_t lane = 0; lane < kLanes; ++lane) {
-    const Leg& leg = design.legs[std::min<std::size_t>(lane, 2)];
-    const double l1 = leg.crank_length;
-    const double l2 = leg.coupler_length;
-    // solve_leg's bounds, tolerance and comparisons: reach_max = r_max + tol, reach_min = r_min - tol.
-    const double r_max = l1 + l2;
-    const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
-    const Vec2 base = leg.base();
-    lanes.base_x[lane] = base.x();
-    lanes.base_y[lane] = base.y();
-    lanes.cb_x[lane] = leg.platform_joint.x();
-    lanes.cb_y[lane] = leg.platform_joint.y();
-    lanes.l1[lane] = l1;
-    lanes.l2[lane] = l2;
-    lanes.reach_max[lane] = r_max + tol;
-    lanes.reach_min[lane] = std::abs(l1 - l2) - tol;
-    lanes.crank_mass[lane] = leg.crank.mass;
-    lanes.crank_c1[lane] = leg.crank.com * l1;
-    lanes.crank_inertia[lane] = leg.crank_inertia_about_base();
-    lanes.coupler_mass[lane] = leg.coupler.mass;
-    lanes.coupler_c2[lane] = leg.coupler.com * l2;
-    lanes.coupler_inertia[lane] = leg.coupler.inertia;
-    lanes.carriage_mass[lane] = leg.carriage_mass;
-    lanes.rail_x[lane] = leg.rail.x();
-    lanes.rail_y[lane] = leg.rail.y();
+    const LegConstants c = leg_constants(design.legs[std::min<std::size_t>(lane, 2)]);
+    lanes.base_x[lane] = c.base_x;
+    lanes.base_y[lane] = c.base_y;
+    lanes.cb_x[lane] = c.cb_x;
+    lanes.cb_y[lane] = c.cb_y;
+    lanes.l1[lane] = c.l1;
+    lanes.l2[lane] = c.l2;
+    lanes.reach_max[lane] = c.reach_max;
+    lanes.reach_min[lane] = c.reach_min;
+    lanes.crank_mass[lane] = c.crank_mass;
+    lanes.crank_c1[lane] = c.crank_c1;
+    lanes.crank_inertia[lane] = c.crank_inertia;
+    lanes.coupler_mass[lane] = c.coupler_mass;
+    lanes.coupler_c2[lane] = c.coupler_c2;
+    lanes.coupler_inertia[lane] = c.coupler_inertia;
+    lanes.carriage_mass[lane] = c.carriage_mass;
+    lanes.rail_x[lane] = c.rail_x;
+    lanes.rail_y[lane] = c.rail_y;
   }
   lanes.gravity_x = design.gravity.x();
   lanes.gravity_y = design.gravity.y();
@@ -150,8 +144,9 @@ LegLanes pack_legs(const Design& design) {
 
 namespace {
 
-/// evaluate_pose with the axes at rest, through the kernel.
-PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes& lanes, const Pose& p,
+/// evaluate_pose with the axes at rest, through the kernel: with the design packed once
+/// (PoseEvaluator), or, lanes = nullptr, with its constants put in lanes by the kernel.
+PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes* lanes, const Pose& p,
                                 const Vec3& pdot, const Vec3& pddot, WorkingMode mode, bool with_svd) {
   const pose_kernel::PoseInput in{pose_kernel::kModeSigns[mode.bits & 7U],
                                   p.x(),
@@ -165,7 +160,11 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
                                   pddot.y(),
                                   pddot.z()};
   pose_kernel::LegOutput out;
-  pose_kernel::evaluate_legs(lanes, in, out);
+  if (lanes) {
+    pose_kernel::evaluate_legs(*lanes, in, out);
+  } else {
+    pose_kernel::evaluate_legs(design, in, out);
+  }
   // One object returned on every path (named return value: no copy of the ~700 bytes).
   PoseEvaluation ev;
   // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
@@ -228,7 +227,7 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
   for (std::size_t i = 0; i < 3; ++i) {
     LegSolution& s = ev.ik.legs[i];
     s.reachable = true;
-    s.base_A = Vec2(lanes.base_x[i], lanes.base_y[i]);
+    s.base_A = lanes ? Vec2(lanes->base_x[i], lanes->base_y[i]) : design.legs[i].base();
     s.platform_B = Vec2(out.platform_x[i], out.platform_y[i]);
     s.elbow_M = Vec2(out.elbow_x[i], out.elbow_y[i]);
     s.u_theta = Vec2(out.u_theta_x[i], out.u_theta_y[i]);
@@ -274,7 +273,7 @@ PoseEvaluator::PoseEvaluator(const Design& design) : design_(design), lanes_(pos
 PoseEvaluation PoseEvaluator::evaluate(const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
                                        bool with_svd, const AxisMotion* axes) const {
   if (axes) return evaluate_pose_scalar(design_, p, pdot, pddot, mode, with_svd, axes);
-  return evaluate_at_rest(design_, lanes_, p, pdot, pddot, mode, with_svd);
+  return evaluate_at_rest(design_, &lanes_, p, pdot, pddot, mode, with_svd);
 }
 
 void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3* pddot, std::size_t count,
@@ -332,7 +331,7 @@ void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3*
 PoseEvaluation evaluate_pose(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
                              WorkingMode mode, bool with_svd, const AxisMotion* axes) {
   if (axes) return evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd, axes);
-  return evaluate_at_rest(design, pose_kernel::pack_legs(design), p, pdot, pddot, mode, with_svd);
+  return evaluate_at_rest(design, nullptr, p, pdot, pddot, mode, with_svd);
 }
 
 }  // namespace pkmx

@@ -126,6 +126,35 @@ HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx
   return o;
 }
 
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE void StoreLegs(D d, const LegOut<V>& o, LegOutput& out, std::size_t g) {
+  hn::Store(o.regular, d, out.regular + g);
+  hn::Store(o.bx, d, out.platform_x + g);
+  hn::Store(o.by, d, out.platform_y + g);
+  hn::Store(o.mx, d, out.elbow_x + g);
+  hn::Store(o.my, d, out.elbow_y + g);
+  hn::Store(o.utx, d, out.u_theta_x + g);
+  hn::Store(o.uty, d, out.u_theta_y + g);
+  hn::Store(o.uax, d, out.u_alpha_x + g);
+  hn::Store(o.uay, d, out.u_alpha_y + g);
+  hn::Store(o.sin_gap, d, out.sin_gap + g);
+  hn::Store(o.nx, d, out.n_x + g);
+  hn::Store(o.ny, d, out.n_y + g);
+  hn::Store(o.jp_phi, d, out.jp_phi + g);
+  hn::Store(o.j_theta, d, out.j_theta + g);
+  hn::Store(o.type2_phi, d, out.type2_phi + g);
+  hn::Store(o.row_norm, d, out.type2_row_norm + g);
+  hn::Store(o.td, d, out.theta_dot + g);
+  hn::Store(o.ad, d, out.alpha_dot + g);
+  hn::Store(o.tdd, d, out.theta_ddot + g);
+  hn::Store(o.add, d, out.alpha_ddot + g);
+  hn::Store(o.fx, d, out.force_x + g);
+  hn::Store(o.fy, d, out.force_y + g);
+  hn::Store(o.f_phi, d, out.force_phi + g);
+  hn::Store(o.axis_load, d, out.axis_load + g);
+  hn::Store(o.along, d, out.along + g);
+}
+
 void EvaluateLegs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
   const hn::CappedTag<double, kLanes> d;
   using V = hn::Vec<decltype(d)>;
@@ -143,32 +172,52 @@ void EvaluateLegs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
                        load(legs.crank_mass),    load(legs.crank_c1),     load(legs.crank_inertia),
                        load(legs.coupler_mass),  load(legs.coupler_c2),   load(legs.coupler_inertia),
                        load(legs.carriage_mass), load(legs.rail_x),       load(legs.rail_y)};
-    const LegOut<V> o = SolveLeg(d, leg, p, gx, gy, inv_length);
-    hn::Store(o.regular, d, out.regular + g);
-    hn::Store(o.bx, d, out.platform_x + g);
-    hn::Store(o.by, d, out.platform_y + g);
-    hn::Store(o.mx, d, out.elbow_x + g);
-    hn::Store(o.my, d, out.elbow_y + g);
-    hn::Store(o.utx, d, out.u_theta_x + g);
-    hn::Store(o.uty, d, out.u_theta_y + g);
-    hn::Store(o.uax, d, out.u_alpha_x + g);
-    hn::Store(o.uay, d, out.u_alpha_y + g);
-    hn::Store(o.sin_gap, d, out.sin_gap + g);
-    hn::Store(o.nx, d, out.n_x + g);
-    hn::Store(o.ny, d, out.n_y + g);
-    hn::Store(o.jp_phi, d, out.jp_phi + g);
-    hn::Store(o.j_theta, d, out.j_theta + g);
-    hn::Store(o.type2_phi, d, out.type2_phi + g);
-    hn::Store(o.row_norm, d, out.type2_row_norm + g);
-    hn::Store(o.td, d, out.theta_dot + g);
-    hn::Store(o.ad, d, out.alpha_dot + g);
-    hn::Store(o.tdd, d, out.theta_ddot + g);
-    hn::Store(o.add, d, out.alpha_ddot + g);
-    hn::Store(o.fx, d, out.force_x + g);
-    hn::Store(o.fy, d, out.force_y + g);
-    hn::Store(o.f_phi, d, out.force_phi + g);
-    hn::Store(o.axis_load, d, out.axis_load + g);
-    hn::Store(o.along, d, out.along + g);
+    StoreLegs(d, SolveLeg(d, leg, p, gx, gy, inv_length), out, g);
+  }
+}
+
+// Lanes g .. g + N - 1 of (v0, v1, v2, v2), built in registers (no store of the lanes read
+// back as a vector, which the store buffer could not forward).
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE V LegLanesOf(D d, std::size_t g, double v0, double v1, double v2) {
+#if HWY_TARGET == HWY_SCALAR
+  return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
+#else
+  constexpr std::size_t N = hn::MaxLanes(D());
+  if constexpr (N >= 4) {
+    return hn::ConcatUpperLower(d, hn::Set(d, v2), hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)));
+  } else if constexpr (N == 2) {
+    return g == 0 ? hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)) : hn::Set(d, v2);
+  } else {
+    return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
+  }
+#endif
+}
+
+void EvaluateLegsOfDesign(const Design& design, const PoseInput& in, LegOutput& out) {
+  const hn::CappedTag<double, kLanes> d;
+  using V = hn::Vec<decltype(d)>;
+  const std::size_t N = hn::Lanes(d);
+  const PoseIn<V> p{hn::Set(d, in.x),  hn::Set(d, in.y),   hn::Set(d, in.cos_phi), hn::Set(d, in.sin_phi),
+                    hn::Set(d, in.xd), hn::Set(d, in.yd),  hn::Set(d, in.phid),    hn::Set(d, in.xdd),
+                    hn::Set(d, in.ydd), hn::Set(d, in.phidd)};
+  const V gx = hn::Set(d, design.gravity.x()), gy = hn::Set(d, design.gravity.y());
+  const V inv_length = hn::Set(d, 1.0 / design.characteristic_length);
+  const LegConstants c0 = leg_constants(design.legs[0]);
+  const LegConstants c1 = leg_constants(design.legs[1]);
+  const LegConstants c2 = leg_constants(design.legs[2]);
+  for (std::size_t g = 0; g < 3; g += N) {
+    const auto lanes = [&](double LegConstants::*field) { return LegLanesOf(d, g, c0.*field, c1.*field, c2.*field); };
+    const LegIn<V> leg{lanes(&LegConstants::base_x),        lanes(&LegConstants::base_y),
+                       lanes(&LegConstants::cb_x),          lanes(&LegConstants::cb_y),
+                       lanes(&LegConstants::l1),            lanes(&LegConstants::l2),
+                       hn::Load(d, in.sigma + g),           lanes(&LegConstants::reach_max),
+                       lanes(&LegConstants::reach_min),     lanes(&LegConstants::crank_mass),
+                       lanes(&LegConstants::crank_c1),      lanes(&LegConstants::crank_inertia),
+                       lanes(&LegConstants::coupler_mass),  lanes(&LegConstants::coupler_c2),
+                       lanes(&LegConstants::coupler_inertia), lanes(&LegConstants::carriage_mass),
+                       lanes(&LegConstants::rail_x),        lanes(&LegConstants::rail_y)};
+    StoreLegs(d, SolveLeg(d, leg, p, gx, gy, inv_length), out, g);
   }
 }
 
@@ -267,11 +316,16 @@ HWY_AFTER_NAMESPACE();
 namespace pkmx::pose_kernel {
 
 HWY_EXPORT(EvaluateLegs);
+HWY_EXPORT(EvaluateLegsOfDesign);
 HWY_EXPORT(EvaluatePoses);
 HWY_EXPORT(TargetName);
 
 void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
   HWY_DYNAMIC_DISPATCH(EvaluateLegs)(legs, in, out);
+}
+
+void evaluate_legs(const Design& design, const PoseInput& in, LegOutput& out) {
+  HWY_DYNAMIC_DISPATCH(EvaluateLegsOfDesign)(design, in, out);
 }
 
 void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {

@@ -9,7 +9,9 @@
 /// (engine/evaluate_kernel.hpp). What the lanes buy: the divisions and square roots, which
 /// dominate a pose, are issued once for three legs instead of once per leg.
 
+#include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "core/model.hpp"
 
@@ -36,6 +38,39 @@ struct alignas(32) LegLanes {
 };
 
 LegLanes pack_legs(const Design& design);
+
+/// One leg's entries of LegLanes: the per-leg constants solve_leg and leg_terms compute from
+/// the Leg, with the same expressions (same bits). pack_legs and the kernel share it.
+struct LegConstants {
+  double base_x, base_y, cb_x, cb_y, l1, l2, reach_max, reach_min;
+  double crank_mass, crank_c1, crank_inertia, coupler_mass, coupler_c2, coupler_inertia;
+  double carriage_mass, rail_x, rail_y;
+};
+inline LegConstants leg_constants(const Leg& leg) {
+  const double l1 = leg.crank_length;
+  const double l2 = leg.coupler_length;
+  // solve_leg's bounds, tolerance and comparisons: reach_max = r_max + tol, reach_min = r_min - tol.
+  const double r_max = l1 + l2;
+  const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
+  const Vec2 base = leg.base();
+  return {base.x(),
+          base.y(),
+          leg.platform_joint.x(),
+          leg.platform_joint.y(),
+          l1,
+          l2,
+          r_max + tol,
+          std::abs(l1 - l2) - tol,
+          leg.crank.mass,
+          leg.crank.com * l1,
+          leg.crank_inertia_about_base(),
+          leg.coupler.mass,
+          leg.coupler.com * l2,
+          leg.coupler.inertia,
+          leg.carriage_mass,
+          leg.rail.x(),
+          leg.rail.y()};
+}
 
 /// The legs' mode signs (+1 or -1, WorkingMode::sign) in lanes, per mode code: a constant the
 /// kernel loads directly (no vector load of values just stored one by one).
@@ -71,6 +106,10 @@ struct alignas(32) LegOutput {
 
 /// Evaluates the three legs at one pose (lanes 0..2 of out).
 void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out);
+/// The same with the design's constants put in lanes in registers (leg_constants), for a single
+/// pose of a design not packed before: pack_legs' stores, read back at once as vectors, could
+/// not be forwarded to the loads, which then waited for the stores to reach the cache.
+void evaluate_legs(const Design& design, const PoseInput& in, LegOutput& out);
 
 /// Poses per block of evaluate_poses: a multiple of every target's lane count.
 inline constexpr std::size_t kBlock = 32;
