@@ -140,39 +140,7 @@ LegLanes pack_legs(const Design& design) {
   return lanes;
 }
 
-}  // namespace pose_kernel
-
-namespace {
-
-/// evaluate_pose with the axes at rest, through the kernel: with the design packed once
-/// (PoseEvaluator), or, lanes = nullptr, with its constants put in lanes by the kernel.
-PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes* lanes, const Pose& p,
-                                const Vec3& pdot, const Vec3& pddot, WorkingMode mode, bool with_svd) {
-  const pose_kernel::PoseInput in{pose_kernel::kModeSigns[mode.bits & 7U],
-                                  p.x(),
-                                  p.y(),
-                                  std::cos(p.z()),
-                                  std::sin(p.z()),
-                                  pdot.x(),
-                                  pdot.y(),
-                                  pdot.z(),
-                                  pddot.x(),
-                                  pddot.y(),
-                                  pddot.z()};
-  pose_kernel::LegOutput out;
-  if (lanes) {
-    pose_kernel::evaluate_legs(*lanes, in, out);
-  } else {
-    pose_kernel::evaluate_legs(design, in, out);
-  }
-  // One object returned on every path (named return value: no copy of the ~700 bytes).
-  PoseEvaluation ev;
-  // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
-  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0) {
-    ev = evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
-    return ev;
-  }
-
+void assemble(const Design& design, const Vec3& pddot, const LegOutput& out, PoseEvaluation& ev) {
   // What evaluate_pose_scalar computes, from the lanes in its order, in plain doubles: Eigen's
   // 3x3 determinant (bruteforce_det3_helper) and cross and dot products as cofactor_solve and
   // torques_and_axis_forces take them. (Eigen matrices filled element by element and read
@@ -222,12 +190,11 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
     }
   }
 
-  ev.ik.mode = mode;
   ev.ik.reachable = true;
   for (std::size_t i = 0; i < 3; ++i) {
     LegSolution& s = ev.ik.legs[i];
     s.reachable = true;
-    s.base_A = lanes ? Vec2(lanes->base_x[i], lanes->base_y[i]) : design.legs[i].base();
+    s.base_A = design.legs[i].base();
     s.platform_B = Vec2(out.platform_x[i], out.platform_y[i]);
     s.elbow_M = Vec2(out.elbow_x[i], out.elbow_y[i]);
     s.u_theta = Vec2(out.u_theta_x[i], out.u_theta_y[i]);
@@ -242,11 +209,6 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
   ev.jac.det_Jp = det_Jp;
   ev.jac.type1_margin = type1;
   ev.jac.type2_margin = type2;
-  if (with_svd) {
-    Mat3 N;
-    for (std::size_t i = 0; i < 3; ++i) N.row(static_cast<Eigen::Index>(i)) << ux[i], uy[i], uz[i];
-    ev.jac.type2_inverse_condition = detail::inverse_condition(N);
-  }
   if (type1 <= kSingularMargin) {
     ev.status = PoseStatus::type1_singular;
   } else if (type2 <= kSingularMargin) {
@@ -262,6 +224,35 @@ PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLane
     }
     ev.tau = Vec3(tau[0], tau[1], tau[2]);
     ev.force = Vec3(force[0], force[1], force[2]);
+  }
+}
+
+}  // namespace pose_kernel
+
+namespace {
+
+/// evaluate_pose with the axes at rest, through the kernel: with the design packed once
+/// (PoseEvaluator), or, lanes = nullptr, with its constants put in lanes by the kernel.
+PoseEvaluation evaluate_at_rest(const Design& design, const pose_kernel::LegLanes* lanes, const Pose& p,
+                                const Vec3& pdot, const Vec3& pddot, WorkingMode mode, bool with_svd) {
+  const pose_kernel::PoseInput in{pose_kernel::kModeSigns[mode.bits & 7U], &p, &pdot, &pddot};
+  // One object returned on every path (named return value: no copy of the ~700 bytes).
+  PoseEvaluation ev = pose_kernel::evaluate_pose(design, lanes, in, std::cos(p.z()), std::sin(p.z()));
+  if (!ev.ik.reachable) {
+    // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
+    ev = evaluate_pose_scalar(design, p, pdot, pddot, mode, with_svd);
+    return ev;
+  }
+  ev.ik.mode = mode;
+  if (with_svd) {
+    // N as jacobians builds it, from the kernel's legs (the same bits).
+    Mat3 N;
+    const double inv_length = 1.0 / design.characteristic_length;
+    for (int i = 0; i < 3; ++i) {
+      const LegSolution& s = ev.ik.legs[static_cast<std::size_t>(i)];
+      N.row(i) << s.u_alpha.x(), s.u_alpha.y(), s.u_alpha.dot(perp(platform_arm(s, p))) * inv_length;
+    }
+    ev.jac.type2_inverse_condition = detail::inverse_condition(N);
   }
   return ev;
 }

@@ -11,6 +11,11 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "core/evaluate.hpp"
 #include "core/pose_kernel.hpp"
 
 HWY_BEFORE_NAMESPACE();
@@ -155,72 +160,6 @@ HWY_INLINE void StoreLegs(D d, const LegOut<V>& o, LegOutput& out, std::size_t g
   hn::Store(o.along, d, out.along + g);
 }
 
-void EvaluateLegs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
-  const hn::CappedTag<double, kLanes> d;
-  using V = hn::Vec<decltype(d)>;
-  const std::size_t N = hn::Lanes(d);
-  const PoseIn<V> p{hn::Set(d, in.x),  hn::Set(d, in.y),   hn::Set(d, in.cos_phi), hn::Set(d, in.sin_phi),
-                    hn::Set(d, in.xd), hn::Set(d, in.yd),  hn::Set(d, in.phid),    hn::Set(d, in.xdd),
-                    hn::Set(d, in.ydd), hn::Set(d, in.phidd)};
-  const V gx = hn::Set(d, legs.gravity_x), gy = hn::Set(d, legs.gravity_y);
-  const V inv_length = hn::Set(d, legs.inv_length);
-  for (std::size_t g = 0; g < 3; g += N) {
-    const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
-    const LegIn<V> leg{load(legs.base_x),        load(legs.base_y),       load(legs.cb_x),
-                       load(legs.cb_y),          load(legs.l1),           load(legs.l2),
-                       load(in.sigma),           load(legs.reach_max),    load(legs.reach_min),
-                       load(legs.crank_mass),    load(legs.crank_c1),     load(legs.crank_inertia),
-                       load(legs.coupler_mass),  load(legs.coupler_c2),   load(legs.coupler_inertia),
-                       load(legs.carriage_mass), load(legs.rail_x),       load(legs.rail_y)};
-    StoreLegs(d, SolveLeg(d, leg, p, gx, gy, inv_length), out, g);
-  }
-}
-
-// Lanes g .. g + N - 1 of (v0, v1, v2, v2), built in registers (no store of the lanes read
-// back as a vector, which the store buffer could not forward).
-template <class D, class V = hn::Vec<D>>
-HWY_INLINE V LegLanesOf(D d, std::size_t g, double v0, double v1, double v2) {
-#if HWY_TARGET == HWY_SCALAR
-  return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
-#else
-  constexpr std::size_t N = hn::MaxLanes(D());
-  if constexpr (N >= 4) {
-    return hn::ConcatUpperLower(d, hn::Set(d, v2), hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)));
-  } else if constexpr (N == 2) {
-    return g == 0 ? hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)) : hn::Set(d, v2);
-  } else {
-    return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
-  }
-#endif
-}
-
-void EvaluateLegsOfDesign(const Design& design, const PoseInput& in, LegOutput& out) {
-  const hn::CappedTag<double, kLanes> d;
-  using V = hn::Vec<decltype(d)>;
-  const std::size_t N = hn::Lanes(d);
-  const PoseIn<V> p{hn::Set(d, in.x),  hn::Set(d, in.y),   hn::Set(d, in.cos_phi), hn::Set(d, in.sin_phi),
-                    hn::Set(d, in.xd), hn::Set(d, in.yd),  hn::Set(d, in.phid),    hn::Set(d, in.xdd),
-                    hn::Set(d, in.ydd), hn::Set(d, in.phidd)};
-  const V gx = hn::Set(d, design.gravity.x()), gy = hn::Set(d, design.gravity.y());
-  const V inv_length = hn::Set(d, 1.0 / design.characteristic_length);
-  const LegConstants c0 = leg_constants(design.legs[0]);
-  const LegConstants c1 = leg_constants(design.legs[1]);
-  const LegConstants c2 = leg_constants(design.legs[2]);
-  for (std::size_t g = 0; g < 3; g += N) {
-    const auto lanes = [&](double LegConstants::*field) { return LegLanesOf(d, g, c0.*field, c1.*field, c2.*field); };
-    const LegIn<V> leg{lanes(&LegConstants::base_x),        lanes(&LegConstants::base_y),
-                       lanes(&LegConstants::cb_x),          lanes(&LegConstants::cb_y),
-                       lanes(&LegConstants::l1),            lanes(&LegConstants::l2),
-                       hn::Load(d, in.sigma + g),           lanes(&LegConstants::reach_max),
-                       lanes(&LegConstants::reach_min),     lanes(&LegConstants::crank_mass),
-                       lanes(&LegConstants::crank_c1),      lanes(&LegConstants::crank_inertia),
-                       lanes(&LegConstants::coupler_mass),  lanes(&LegConstants::coupler_c2),
-                       lanes(&LegConstants::coupler_inertia), lanes(&LegConstants::carriage_mass),
-                       lanes(&LegConstants::rail_x),        lanes(&LegConstants::rail_y)};
-    StoreLegs(d, SolveLeg(d, leg, p, gx, gy, inv_length), out, g);
-  }
-}
-
 // Eigen's 3x3 determinant (bruteforce_det3_helper): rows (a, b, c),
 // a0 (b1 c2 - b2 c1) - a1 (b0 c2 - b2 c0) + a2 (b0 c1 - b1 c0).
 template <class V>
@@ -241,6 +180,209 @@ HWY_INLINE V Dot3(V a0, V a1, V a2, V b0, V b1, V b2) {
 template <class V>
 HWY_INLINE V StdMin(V a, V b) {
   return hn::IfThenElse(hn::Lt(b, a), b, a);
+}
+
+// Lanes g .. g + N - 1 of (v0, v1, v2, v2), built in registers (no store of the lanes read
+// back as a vector, which the store buffer could not forward).
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE V LegLanesOf(D d, std::size_t g, double v0, double v1, double v2) {
+#if HWY_TARGET == HWY_SCALAR
+  return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
+#else
+  constexpr std::size_t N = hn::MaxLanes(D());
+  if constexpr (N >= 4) {
+    return hn::ConcatUpperLower(d, hn::Set(d, v2), hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)));
+  } else if constexpr (N == 2) {
+    return g == 0 ? hn::InterleaveLower(d, hn::Set(d, v0), hn::Set(d, v1)) : hn::Set(d, v2);
+  } else {
+    return hn::Set(d, g == 0 ? v0 : g == 1 ? v1 : v2);
+  }
+#endif
+}
+
+// Lanes g .. g + N - 1 of the legs: from the packed design, or from the design itself.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE LegIn<V> LoadLegs(D d, std::size_t g, const Design& design, const LegLanes* packed,
+                             const double* sigma) {
+  if (packed) {
+    const LegLanes& legs = *packed;
+    const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
+    return {load(legs.base_x),        load(legs.base_y),      load(legs.cb_x),
+            load(legs.cb_y),          load(legs.l1),          load(legs.l2),
+            load(sigma),              load(legs.reach_max),   load(legs.reach_min),
+            load(legs.crank_mass),    load(legs.crank_c1),    load(legs.crank_inertia),
+            load(legs.coupler_mass),  load(legs.coupler_c2),  load(legs.coupler_inertia),
+            load(legs.carriage_mass), load(legs.rail_x),      load(legs.rail_y)};
+  }
+  const LegConstants c0 = leg_constants(design.legs[0]);
+  const LegConstants c1 = leg_constants(design.legs[1]);
+  const LegConstants c2 = leg_constants(design.legs[2]);
+  const auto lanes = [&](double LegConstants::*field) { return LegLanesOf(d, g, c0.*field, c1.*field, c2.*field); };
+  return {lanes(&LegConstants::base_x),        lanes(&LegConstants::base_y),
+          lanes(&LegConstants::cb_x),          lanes(&LegConstants::cb_y),
+          lanes(&LegConstants::l1),            lanes(&LegConstants::l2),
+          hn::Load(d, sigma + g),              lanes(&LegConstants::reach_max),
+          lanes(&LegConstants::reach_min),     lanes(&LegConstants::crank_mass),
+          lanes(&LegConstants::crank_c1),      lanes(&LegConstants::crank_inertia),
+          lanes(&LegConstants::coupler_mass),  lanes(&LegConstants::coupler_c2),
+          lanes(&LegConstants::coupler_inertia), lanes(&LegConstants::carriage_mass),
+          lanes(&LegConstants::rail_x),        lanes(&LegConstants::rail_y)};
+}
+
+#if HWY_TARGET != HWY_SCALAR
+// Legs 0, 1, 2 of four lanes: the lane of leg i + 1 and of leg i + 2 (mod 3) in lane i.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE V NextLeg(D d, V v) {
+  alignas(32) static constexpr std::int64_t kNext[4] = {1, 2, 0, 3};
+  return hn::TableLookupLanes(v, hn::SetTableIndices(d, kNext));
+}
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE V LegAfterNext(D d, V v) {
+  alignas(32) static constexpr std::int64_t kAfterNext[4] = {2, 0, 1, 3};
+  return hn::TableLookupLanes(v, hn::SetTableIndices(d, kAfterNext));
+}
+
+// The three legs' lanes as doubles.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE void LegValues(D d, V v, double& v0, double& v1, double& v2) {
+  const hn::Half<D> dh;
+  const hn::Half<decltype(dh)> dq;
+  const auto lo = hn::LowerHalf(dh, v);
+  v0 = hn::GetLane(lo);
+  v1 = hn::GetLane(hn::UpperHalf(dq, lo));
+  v2 = hn::GetLane(hn::UpperHalf(dh, v));
+}
+
+// Vec3 p = lanes 0..2 of v.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE void StoreLegs3(D d, V v, double* p) {
+  const hn::Half<D> dh;
+  hn::StoreU(hn::LowerHalf(dh, v), dh, p);
+  p[2] = hn::GetLane(hn::UpperHalf(dh, v));
+}
+
+// Vec2 of leg i = (lane i of x, lane i of y), i = 0, 1, 2.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE void StoreLegs2(D d, V x, V y, double* p0, double* p1, double* p2) {
+  const hn::Half<D> dh;
+  const V lo = hn::InterleaveLower(d, x, y);  // x0 y0 x2 y2
+  const V hi = hn::InterleaveUpper(d, x, y);  // x1 y1 x3 y3
+  hn::StoreU(hn::LowerHalf(dh, lo), dh, p0);
+  hn::StoreU(hn::LowerHalf(dh, hi), dh, p1);
+  hn::StoreU(hn::UpperHalf(dh, lo), dh, p2);
+}
+
+// Lane 0 of Det3 with rows r_0, r_1, r_2 = the legs (columns x, y, z): Eigen's
+// a0 (b1 c2 - b2 c1) - a1 (b0 c2 - b2 c0) + a2 (b0 c1 - b1 c0), with b, c the next legs.
+template <class V>
+HWY_INLINE V LegsDet3(V x, V y, V z, V x1, V y1, V z1, V x2, V y2, V z2) {
+  const V h0 = hn::Mul(x, hn::Sub(hn::Mul(y1, z2), hn::Mul(z1, y2)));
+  const V h1 = hn::Mul(y, hn::Sub(hn::Mul(x1, z2), hn::Mul(z1, x2)));
+  const V h2 = hn::Mul(z, hn::Sub(hn::Mul(x1, y2), hn::Mul(y1, x2)));
+  return hn::Add(hn::Sub(h0, h1), h2);
+}
+#endif
+
+PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
+                            double sin_phi) {
+  const hn::CappedTag<double, kLanes> d;
+  using V = hn::Vec<decltype(d)>;
+  const Pose& pose = *in.pose;
+  const Vec3 &pdot = *in.pdot, &pddot = *in.pddot;
+  const PoseIn<V> p{hn::Set(d, pose.x()),  hn::Set(d, pose.y()),  hn::Set(d, cos_phi),    hn::Set(d, sin_phi),
+                    hn::Set(d, pdot.x()),  hn::Set(d, pdot.y()),  hn::Set(d, pdot.z()),  hn::Set(d, pddot.x()),
+                    hn::Set(d, pddot.y()), hn::Set(d, pddot.z())};
+  const V gx = hn::Set(d, design.gravity.x()), gy = hn::Set(d, design.gravity.y());
+  const V inv_length = hn::Set(d, 1.0 / design.characteristic_length);
+#if HWY_TARGET != HWY_SCALAR
+  if constexpr (hn::MaxLanes(decltype(d)()) >= 4) {
+    // The three legs in one vector; then evaluate_pose_scalar's steps after the legs in lanes.
+    const LegIn<V> leg = LoadLegs(d, 0, design, packed, in.sigma);
+    const LegOut<V> o = SolveLeg(d, leg, p, gx, gy, inv_length);
+    // Out of reach, or a leg on its base or folded onto B (lane 3 is leg 2 again): the caller
+    // takes the scalar route.
+    if (!hn::AllTrue(d, hn::Eq(o.regular, hn::Set(d, 1.0)))) return PoseEvaluation{};
+    double sin_gap[3], row_norm[3];
+    LegValues(d, o.sin_gap, sin_gap[0], sin_gap[1], sin_gap[2]);
+    LegValues(d, o.row_norm, row_norm[0], row_norm[1], row_norm[2]);
+    // jacobians: type1 = min_i |sin_gap_i| from 1; det J_p; type2 = min(1, |det N| / prod |N_i|),
+    // the product from 1 (1 * |N_0| = |N_0|).
+    const double type1 =
+        std::min(std::min(std::min(1.0, std::abs(sin_gap[0])), std::abs(sin_gap[1])), std::abs(sin_gap[2]));
+    const double row_norms = (row_norm[0] * row_norm[1]) * row_norm[2];
+    const V nx = o.nx, ny = o.ny, nz = o.jp_phi;
+    const V nx1 = NextLeg(d, nx), ny1 = NextLeg(d, ny), nz1 = NextLeg(d, nz);
+    const V nx2 = LegAfterNext(d, nx), ny2 = LegAfterNext(d, ny), nz2 = LegAfterNext(d, nz);
+    const double det_Jp = hn::GetLane(LegsDet3(nx, ny, nz, nx1, ny1, nz1, nx2, ny2, nz2));
+    const V ux = o.uax, uy = o.uay, uz = o.type2_phi;
+    const V det_N = LegsDet3(ux, uy, uz, NextLeg(d, ux), NextLeg(d, uy), NextLeg(d, uz), LegAfterNext(d, ux),
+                             LegAfterNext(d, uy), LegAfterNext(d, uz));
+    const double type2 = std::min(1.0, std::abs(hn::GetLane(det_N)) / row_norms);
+
+    PoseEvaluation ev;
+    ev.ik.reachable = true;
+    LegSolution* s = ev.ik.legs.data();
+    for (std::size_t i = 0; i < 3; ++i) s[i].reachable = true, s[i].sin_gap = sin_gap[i];
+    StoreLegs2(d, leg.ax, leg.ay, s[0].base_A.data(), s[1].base_A.data(), s[2].base_A.data());
+    StoreLegs2(d, o.bx, o.by, s[0].platform_B.data(), s[1].platform_B.data(), s[2].platform_B.data());
+    StoreLegs2(d, o.mx, o.my, s[0].elbow_M.data(), s[1].elbow_M.data(), s[2].elbow_M.data());
+    StoreLegs2(d, o.utx, o.uty, s[0].u_theta.data(), s[1].u_theta.data(), s[2].u_theta.data());
+    StoreLegs2(d, o.uax, o.uay, s[0].u_alpha.data(), s[1].u_alpha.data(), s[2].u_alpha.data());
+    // J_p, column-major: column j holds component j of the three rows.
+    StoreLegs3(d, nx, ev.jac.J_p.data());
+    StoreLegs3(d, ny, ev.jac.J_p.data() + 3);
+    StoreLegs3(d, nz, ev.jac.J_p.data() + 6);
+    StoreLegs3(d, o.j_theta, ev.jac.J_theta.data());
+    ev.jac.det_Jp = det_Jp;
+    ev.jac.type1_margin = type1;
+    ev.jac.type2_margin = type2;
+    if (type1 <= kSingularMargin) {
+      ev.status = PoseStatus::type1_singular;
+      return ev;
+    }
+    if (type2 <= kSingularMargin) {
+      ev.status = PoseStatus::type2_singular;
+      return ev;
+    }
+    ev.status = PoseStatus::ok;
+    StoreLegs3(d, o.td, ev.rates.theta_dot.data());
+    StoreLegs3(d, o.ad, ev.rates.alpha_dot.data());
+    StoreLegs3(d, o.tdd, ev.rates.theta_ddot.data());
+    StoreLegs3(d, o.add, ev.rates.alpha_ddot.data());
+    // F = platform_task_force + F_1 + F_2 + F_3, in that order.
+    double fx[3], fy[3], fz[3];
+    LegValues(d, o.fx, fx[0], fx[1], fx[2]);
+    LegValues(d, o.fy, fy[0], fy[1], fy[2]);
+    LegValues(d, o.f_phi, fz[0], fz[1], fz[2]);
+    const double m = design.platform.mass;
+    const double F0 = ((m * (pddot.x() - design.gravity.x()) + fx[0]) + fx[1]) + fx[2];
+    const double F1 = ((m * (pddot.y() - design.gravity.y()) + fy[0]) + fy[1]) + fy[2];
+    const double F2 = ((design.platform.inertia * pddot.z() + fz[0]) + fz[1]) + fz[2];
+    // cofactor_solve, lane i for row i: c_i = r_(i+1) x r_(i+2) (c_0 = r2 x r3, c_1 = r3 x r1,
+    // c_2 = r1 x r2), det = r_0 . c_0, cf_i = c_i . F; tau_i = (J_theta_i cf_i) inv_det,
+    // force_i = load_i + (cf_i inv_det) along_i; tau and force stay 0 where det = 0.
+    const V cx = hn::Sub(hn::Mul(ny1, nz2), hn::Mul(nz1, ny2));
+    const V cy = hn::Sub(hn::Mul(nz1, nx2), hn::Mul(nx1, nz2));
+    const V cz = hn::Sub(hn::Mul(nx1, ny2), hn::Mul(ny1, nx2));
+    const double det = hn::GetLane(Dot3(nx, ny, nz, cx, cy, cz));
+    if (!(std::abs(det) > 0.0)) return ev;
+    const V inv_det = hn::Set(d, 1.0 / det);
+    const V cf = Dot3(cx, cy, cz, hn::Set(d, F0), hn::Set(d, F1), hn::Set(d, F2));
+    StoreLegs3(d, hn::Mul(hn::Mul(o.j_theta, cf), inv_det), ev.tau.data());
+    StoreLegs3(d, hn::Add(o.axis_load, hn::Mul(hn::Mul(cf, inv_det), o.along)), ev.force.data());
+    return ev;
+  }
+#endif
+  // Fewer than four lanes: the legs in groups, the rest in plain doubles.
+  const std::size_t N = hn::Lanes(d);
+  LegOutput out;
+  for (std::size_t g = 0; g < 3; g += N) {
+    StoreLegs(d, SolveLeg(d, LoadLegs(d, g, design, packed, in.sigma), p, gx, gy, inv_length), out, g);
+  }
+  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0) return PoseEvaluation{};
+  PoseEvaluation ev;
+  assemble(design, pddot, out, ev);
+  return ev;
 }
 
 void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
@@ -315,17 +457,13 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace pkmx::pose_kernel {
 
-HWY_EXPORT(EvaluateLegs);
-HWY_EXPORT(EvaluateLegsOfDesign);
+HWY_EXPORT(EvaluatePose);
 HWY_EXPORT(EvaluatePoses);
 HWY_EXPORT(TargetName);
 
-void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out) {
-  HWY_DYNAMIC_DISPATCH(EvaluateLegs)(legs, in, out);
-}
-
-void evaluate_legs(const Design& design, const PoseInput& in, LegOutput& out) {
-  HWY_DYNAMIC_DISPATCH(EvaluateLegsOfDesign)(design, in, out);
+PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
+                             double sin_phi) {
+  return HWY_DYNAMIC_DISPATCH(EvaluatePose)(design, packed, in, cos_phi, sin_phi);
 }
 
 void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {

@@ -15,6 +15,10 @@
 
 #include "core/model.hpp"
 
+namespace pkmx {
+struct PoseEvaluation;
+}
+
 namespace pkmx::pose_kernel {
 
 /// Lanes of every array: legs 0, 1, 2 and a copy of leg 2 (never read back).
@@ -78,12 +82,16 @@ alignas(32) inline constexpr double kModeSigns[8][kLanes] = {
     {-1, -1, -1, -1}, {+1, -1, -1, -1}, {-1, +1, -1, -1}, {+1, +1, -1, -1},
     {-1, -1, +1, +1}, {+1, -1, +1, +1}, {-1, +1, +1, +1}, {+1, +1, +1, +1}};
 
-/// The pose and its rates, with cos and sin of phi.
+/// The pose and its rates, read where they are, with cos and sin of phi by value: each value
+/// is loaded alone, so that one just stored is forwarded from the store buffer. (A copy into
+/// a struct here let the compiler move two doubles at once, e.g. cos and sin from sincos'
+/// two stores: a load spanning two stores cannot be forwarded and waits for them to reach
+/// the cache, which stalls the pipeline behind everything before.)
 struct PoseInput {
   const double* sigma;  ///< kModeSigns[mode]
-  double x, y, cos_phi, sin_phi;
-  double xd, yd, phid;
-  double xdd, ydd, phidd;
+  const Pose* pose;
+  const Vec3* pdot;
+  const Vec3* pddot;
 };
 
 /// Per leg (lane): everything the scalar route computes for it. Valid in lanes where regular
@@ -104,12 +112,19 @@ struct alignas(32) LegOutput {
   double axis_load[kLanes], along[kLanes];                     ///< LegAxisTerms
 };
 
-/// Evaluates the three legs at one pose (lanes 0..2 of out).
-void evaluate_legs(const LegLanes& legs, const PoseInput& in, LegOutput& out);
-/// The same with the design's constants put in lanes in registers (leg_constants), for a single
-/// pose of a design not packed before: pack_legs' stores, read back at once as vectors, could
-/// not be forwarded to the loads, which then waited for the stores to reach the cache.
-void evaluate_legs(const Design& design, const PoseInput& in, LegOutput& out);
+/// evaluate_pose with the axes at rest at one pose (in), the legs in lanes: every field of the
+/// evaluation, the scalar route's bits, but ik.mode and the SVD measure (the caller's). packed:
+/// the design's lanes (pack_legs), or nullptr to have the kernel put them in registers
+/// (leg_constants): pack_legs' scalar stores, read back at once as vectors, could not be
+/// forwarded by the store buffer. A default PoseEvaluation (ik.reachable false) where a leg is
+/// not regular (LegOutput::regular): the caller then takes the scalar route.
+PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
+                             double sin_phi);
+
+/// The part of evaluate_pose after the legs in plain doubles from the legs' lanes, all of them
+/// regular (for targets with fewer than four lanes of doubles): fills ev but ik.mode and the
+/// SVD measure.
+void assemble(const Design& design, const Vec3& pddot, const LegOutput& out, PoseEvaluation& ev);
 
 /// Poses per block of evaluate_poses: a multiple of every target's lane count.
 inline constexpr std::size_t kBlock = 32;
