@@ -22,7 +22,7 @@ HWY_BEFORE_NAMESPACE();
 namespace pkmx::pose_kernel::HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// One leg's constants and the pose, as vectors: in EvaluateLegs the legs vary across lanes and
+// One leg's constants and the pose, as vectors: in EvaluatePose the legs vary across lanes and
 // the pose is broadcast, in EvaluatePoses the reverse.
 template <class V>
 struct LegIn {

@@ -2,9 +2,10 @@
 /// @file pose_kernel.hpp
 /// The SIMD kernel of the per-pose route (evaluate_pose with the axes at rest): the three legs'
 /// inverse kinematics, Jacobian rows, Type II rows, joint rates and virtual-work terms with one
-/// leg per lane. Each lane does exactly the scalar route's operations (kinematics.hxx,
-/// dynamics.hxx) in the scalar order, with no fused multiply-add (the kernel is compiled with
-/// -ffp-contract=off), so every dispatch target gives the scalar bits. Built with Highway for
+/// leg per lane, and on four-lane targets the rest of the pose too (margins, torque solve).
+/// Each lane does exactly the scalar route's operations (kinematics.hxx, dynamics.hxx) in the
+/// scalar order, with no fused multiply-add (the kernel is compiled with -ffp-contract=off), so
+/// every dispatch target gives the scalar bits. Built with Highway for
 /// every target it supports and dispatched at run time, as the per-leg-table kernel is
 /// (engine/evaluate_kernel.hpp). What the lanes buy: the divisions and square roots, which
 /// dominate a pose, are issued once for three legs instead of once per leg.
@@ -148,10 +149,10 @@ struct alignas(64) PoseSummary {
 };
 
 /// Evaluates the poses of a block in one working mode (sigma: the three legs' mode signs),
-/// lanes across the poses: the same bits as evaluate_legs and the scalar route.
+/// lanes across the poses: the same bits as evaluate_pose and the scalar route.
 void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out);
 
-/// Name of the target evaluate_legs dispatches to now (e.g. "AVX2").
+/// Name of the target evaluate_pose dispatches to now (e.g. "AVX2").
 const char* dispatch_target_name();
 
 }  // namespace pkmx::pose_kernel
