@@ -8,9 +8,11 @@
 #include <cmath>
 #include <cstring>
 #include <deque>
+#include <exception>
 #include <map>
 #include <memory>
 #include <stdexcept>
+#include <thread>
 
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
@@ -81,15 +83,38 @@ std::size_t element_size(Kind k) {
 }
 
 // One chunk of every per-design dataset of a study, assembled here from the blocks that cover
-// it, then encoded (shuffle + deflate, as the datasets' filters would) by a task off the
-// serial writer and stored with H5Dwrite_chunk.
+// it, then encoded column by column (shuffle + deflate, as the datasets' filters would) off the
+// serial writer and stored with H5Dwrite_chunk. Whoever encodes a column first claims it
+// (`next`): the tasks started when the chunk is complete, or the writer itself while it waits
+// for the chunk at a study's end. The bytes do not depend on who encodes them.
 struct StagedChunk {
   hsize_t index = 0;   // chunk number; its first row is index * chunk rows
   hsize_t rows = 0;    // rows of the dataset in it (fewer in the edge chunk)
   hsize_t filled = 0;  // rows delivered so far
+  int level = 0;       // deflate level
+  std::vector<std::size_t> element_size;            // per column
   std::vector<std::vector<unsigned char>> raw;      // per column, the whole chunk, fill-padded
   std::vector<std::vector<unsigned char>> encoded;  // per column, the stored bytes
-  std::atomic<bool> ready{false};
+  std::vector<std::exception_ptr> error;            // per column, a failed encoding
+  std::unique_ptr<std::atomic<bool>[]> done;        // per column: encoded (or failed)
+  std::atomic<std::size_t> next{0};                 // the first column nobody has claimed
+  std::size_t stored = 0;                           // columns stored so far (the writer's)
+
+  std::size_t columns() const { return raw.size(); }
+
+  // Claims the next unclaimed column and encodes it; false when every column is claimed.
+  bool encode_next() {
+    const std::size_t c = next.fetch_add(1, std::memory_order_relaxed);
+    if (c >= columns()) return false;
+    try {
+      h5::encode_shuffle_deflate(raw[c].data(), raw[c].size(), element_size[c], level, encoded[c]);
+      std::vector<unsigned char>().swap(raw[c]);
+    } catch (...) {
+      error[c] = std::current_exception();
+    }
+    done[c].store(true, std::memory_order_release);
+    return true;
+  }
 };
 
 // A per-design dataset as the staging sees it.
@@ -131,8 +156,8 @@ struct ResultsWriter::Impl {
   hsize_t chunk_len = 0;
   hsize_t study_rows = 0;
   std::vector<StagedColumn> staged;
-  std::map<hsize_t, std::unique_ptr<StagedChunk>> open;
-  std::deque<std::unique_ptr<StagedChunk>> encoding;
+  std::map<hsize_t, std::shared_ptr<StagedChunk>> open;
+  std::deque<std::shared_ptr<StagedChunk>> encoding;  // complete, in chunk order; tasks share them
   oneapi::tbb::task_group encoders;
 
   Impl(std::filesystem::path out, std::uint64_t chunk, int level, std::vector<IndexRange> r, std::string k)
@@ -207,12 +232,16 @@ struct ResultsWriter::Impl {
   StagedChunk& chunk(hsize_t index) {
     auto it = open.find(index);
     if (it != open.end()) return *it->second;
-    auto k = std::make_unique<StagedChunk>();
+    auto k = std::make_shared<StagedChunk>();
     k->index = index;
     k->rows = std::min<hsize_t>(chunk_len, study_rows - index * chunk_len);
+    k->level = deflate;
     k->raw.resize(staged.size());
     k->encoded.resize(staged.size());
+    k->error.resize(staged.size());
+    k->done = std::make_unique<std::atomic<bool>[]>(staged.size());
     for (std::size_t c = 0; c < staged.size(); ++c) {
+      k->element_size.push_back(staged[c].element_size);
       k->raw[c].resize(chunk_len * staged[c].row_bytes);
       for (hsize_t r = 0; r < chunk_len; ++r)
         std::memcpy(k->raw[c].data() + r * staged[c].row_bytes, staged[c].fill_row.data(), staged[c].row_bytes);
@@ -220,8 +249,9 @@ struct ResultsWriter::Impl {
     return *open.emplace(index, std::move(k)).first->second;
   }
 
-  // Counts the rows of a block delivered (every column staged); a chunk now complete goes to
-  // an encoding task. Then stores what is encoded, in order.
+  // Counts the rows of a block delivered (every column staged); a chunk now complete gets one
+  // encoding task per column (the columns' sizes differ, 1 to 24 bytes a row, so the threads
+  // share a chunk's work evenly). Then stores what is encoded, in order.
   void delivered(hsize_t first, std::size_t n) {
     for (hsize_t row = first; row < first + n;) {
       StagedChunk& k = chunk(row / chunk_len);
@@ -229,32 +259,44 @@ struct ResultsWriter::Impl {
       k.filled += take;
       row += take;
       if (k.filled == k.rows) {
-        auto node = open.extract(k.index);
-        StagedChunk* p = node.mapped().get();
-        encoding.push_back(std::move(node.mapped()));
-        encoders.run([this, p] {
-          for (std::size_t c = 0; c < staged.size(); ++c) {
-            h5::encode_shuffle_deflate(p->raw[c].data(), p->raw[c].size(), staged[c].element_size, deflate,
-                                       p->encoded[c]);
-            std::vector<unsigned char>().swap(p->raw[c]);
-          }
-          p->ready.store(true, std::memory_order_release);
-        });
+        std::shared_ptr<StagedChunk> p = std::move(open.extract(k.index).mapped());
+        for (std::size_t c = 0; c < p->columns(); ++c) encoders.run([p] { p->encode_next(); });
+        encoding.push_back(std::move(p));
       }
     }
     drain();
   }
 
-  // Stores the encoded chunks at the front of the queue (all of them, after waiting, when
-  // `all`). With `all`, chunks still incomplete (rows never delivered, which read back as the
-  // fill value) are encoded here and stored after them, in chunk order.
+  // Stores the encoded columns at the front of the queue, in chunk order, then column order;
+  // with `all`, every one of them, encoding unclaimed columns here meanwhile (a task that was
+  // not started yet then finds its column taken). With `all`, chunks still incomplete (rows
+  // never delivered, which read back as the fill value) are encoded here and stored after
+  // them, in chunk order.
   void drain(bool all = false) {
-    if (all) encoders.wait();
-    while (!encoding.empty() && encoding.front()->ready.load(std::memory_order_acquire)) {
-      const StagedChunk& k = *encoding.front();
-      for (std::size_t c = 0; c < staged.size(); ++c)
+    while (!encoding.empty()) {
+      StagedChunk& k = *encoding.front();
+      while (k.stored < k.columns() && k.done[k.stored].load(std::memory_order_acquire)) {
+        const std::size_t c = k.stored;
+        if (k.error[c]) std::rethrow_exception(k.error[c]);
         columns.at(staged[c].name).write_chunk(k.index * chunk_len, k.encoded[c].data(), k.encoded[c].size());
-      encoding.pop_front();
+        std::vector<unsigned char>().swap(k.encoded[c]);
+        ++k.stored;
+      }
+      if (k.stored == k.columns()) {
+        encoding.pop_front();
+        continue;
+      }
+      if (!all) return;
+      // The next column to store is being encoded elsewhere: encode another one meanwhile, or
+      // wait (columns take well under a millisecond).
+      bool helped = false;
+      for (const auto& other : encoding) {
+        if (other->encode_next()) {
+          helped = true;
+          break;
+        }
+      }
+      if (!helped) std::this_thread::yield();
     }
     if (!all) return;
     std::vector<unsigned char> bytes;
