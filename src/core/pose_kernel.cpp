@@ -294,6 +294,9 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
                     hn::Set(d, pddot.y()), hn::Set(d, pddot.z())};
   const V gx = hn::Set(d, design.gravity.x()), gy = hn::Set(d, design.gravity.y());
   const V inv_length = hn::Set(d, 1.0 / design.characteristic_length);
+  // One object returned on every path (named return value, built in the caller's place); as
+  // constructed (ik.reachable false) where a leg is not regular.
+  PoseEvaluation ev;
 #if HWY_TARGET != HWY_SCALAR
   if constexpr (hn::MaxLanes(decltype(d)()) >= 4) {
     // The three legs in one vector; then evaluate_pose_scalar's steps after the legs in lanes.
@@ -301,7 +304,7 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
     const LegOut<V> o = SolveLeg(d, leg, p, gx, gy, inv_length);
     // Out of reach, or a leg on its base or folded onto B (lane 3 is leg 2 again): the caller
     // takes the scalar route.
-    if (!hn::AllTrue(d, hn::Eq(o.regular, hn::Set(d, 1.0)))) return PoseEvaluation{};
+    if (!hn::AllTrue(d, hn::Eq(o.regular, hn::Set(d, 1.0)))) return ev;
     double sin_gap[3], row_norm[3];
     LegValues(d, o.sin_gap, sin_gap[0], sin_gap[1], sin_gap[2]);
     LegValues(d, o.row_norm, row_norm[0], row_norm[1], row_norm[2]);
@@ -319,7 +322,6 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
                              LegAfterNext(d, uy), LegAfterNext(d, uz));
     const double type2 = std::min(1.0, std::abs(hn::GetLane(det_N)) / row_norms);
 
-    PoseEvaluation ev;
     ev.ik.reachable = true;
     LegSolution* s = ev.ik.legs.data();
     for (std::size_t i = 0; i < 3; ++i) s[i].reachable = true, s[i].sin_gap = sin_gap[i];
@@ -379,8 +381,7 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
   for (std::size_t g = 0; g < 3; g += N) {
     StoreLegs(d, SolveLeg(d, LoadLegs(d, g, design, packed, in.sigma), p, gx, gy, inv_length), out, g);
   }
-  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0) return PoseEvaluation{};
-  PoseEvaluation ev;
+  if (out.regular[0] == 0.0 || out.regular[1] == 0.0 || out.regular[2] == 0.0) return ev;
   assemble(design, pddot, out, ev);
   return ev;
 }
