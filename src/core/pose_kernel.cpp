@@ -13,7 +13,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
+#include <limits>
+#include <type_traits>
 
 #include "core/evaluate.hpp"
 #include "core/pose_kernel.hpp"
@@ -230,6 +233,75 @@ HWY_INLINE LegIn<V> LoadLegs(D d, std::size_t g, const Design& design, const Leg
 }
 
 #if HWY_TARGET != HWY_SCALAR
+// The Leg as 18 consecutive doubles (standard layout): its raw fields by index.
+namespace leg_layout {
+constexpr std::size_t at(std::size_t byte_offset) { return byte_offset / sizeof(double); }
+constexpr std::size_t kBase0 = at(offsetof(Leg, base0)), kRail = at(offsetof(Leg, rail)),
+                      kOffset = at(offsetof(Leg, offset)), kL1 = at(offsetof(Leg, crank_length)),
+                      kL2 = at(offsetof(Leg, coupler_length)), kCb = at(offsetof(Leg, platform_joint)),
+                      kCrank = at(offsetof(Leg, crank)), kCoupler = at(offsetof(Leg, coupler)),
+                      kRotor = at(offsetof(Leg, rotor_inertia)), kCarriage = at(offsetof(Leg, carriage_mass));
+static_assert(std::is_standard_layout_v<Leg> && sizeof(Leg) == 18 * sizeof(double));
+static_assert(kBase0 == 0 && kRail == 2 && kOffset == 4 && kL1 == 6 && kL2 == 7 && kCb == 8 && kCrank == 10 &&
+                  kCoupler == 13 && kRotor == 16 && kCarriage == 17,
+              "LoadLegsTransposed reads the Leg in chunks of four doubles: update it with the Leg");
+static_assert(offsetof(LinkInertia, mass) == 0 && offsetof(LinkInertia, com) == 8 &&
+              offsetof(LinkInertia, inertia) == 16);
+static_assert(offsetof(Design, legs) == 0 && sizeof(Design::legs) == 3 * sizeof(Leg));
+}  // namespace leg_layout
+
+// Four-lane targets, the design not packed: each leg's fields read as rows of four doubles and
+// transposed in registers (the legs in lanes, lane 3 = leg 2), then leg_constants' expressions
+// in lanes (the same operations, so the same bits as pack_legs): fewer operations than
+// building each lane from scalars, and no store read back.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE LegIn<V> LoadLegsTransposed(D d, const Design& design, const double* sigma) {
+  const double* leg0 = reinterpret_cast<const double*>(&design.legs[0]);
+  constexpr std::size_t kStride = sizeof(Leg) / sizeof(double);
+  constexpr std::size_t kChunk[5] = {0, 4, 8, 12, 14};
+  V cols[5][4];  // cols[c][j]: field kChunk[c] + j
+  for (std::size_t c = 0; c < 5; ++c) {
+    const V r0 = hn::LoadU(d, leg0 + kChunk[c]);
+    const V r1 = hn::LoadU(d, leg0 + kStride + kChunk[c]);
+    const V r2 = hn::LoadU(d, leg0 + 2 * kStride + kChunk[c]);
+    const V t0 = hn::InterleaveLower(d, r0, r1), t1 = hn::InterleaveUpper(d, r0, r1);  // r0[0] r1[0] r0[2] r1[2]
+    const V t2 = hn::InterleaveLower(d, r2, r2), t3 = hn::InterleaveUpper(d, r2, r2);
+    cols[c][0] = hn::ConcatLowerLower(d, t2, t0);
+    cols[c][1] = hn::ConcatLowerLower(d, t3, t1);
+    cols[c][2] = hn::ConcatUpperUpper(d, t2, t0);
+    cols[c][3] = hn::ConcatUpperUpper(d, t3, t1);
+  }
+  const auto field = [&](std::size_t k) { return k >= 16 ? cols[4][k - 14] : cols[k / 4][k % 4]; };
+  using namespace leg_layout;
+  const V l1 = field(kL1), l2 = field(kL2), offset = field(kOffset);
+  // leg.base() = base0 + offset rail; r_max = l1 + l2, tol = (4 eps) r_max.
+  const V ax = hn::Add(field(kBase0), hn::Mul(offset, field(kRail)));
+  const V ay = hn::Add(field(kBase0 + 1), hn::Mul(offset, field(kRail + 1)));
+  const V r_max = hn::Add(l1, l2);
+  const V tol = hn::Mul(hn::Set(d, 4.0 * std::numeric_limits<double>::epsilon()), r_max);
+  // crank_inertia_about_base: (inertia + (mass r) r) + rotor, r = com l1.
+  const V crank_mass = field(kCrank), r = hn::Mul(field(kCrank + 1), l1);
+  const V crank_inertia = hn::Add(hn::Add(field(kCrank + 2), hn::Mul(hn::Mul(crank_mass, r), r)), field(kRotor));
+  return {ax,
+          ay,
+          field(kCb),
+          field(kCb + 1),
+          l1,
+          l2,
+          hn::Load(d, sigma),
+          hn::Add(r_max, tol),
+          hn::Sub(hn::Abs(hn::Sub(l1, l2)), tol),
+          crank_mass,
+          r,
+          crank_inertia,
+          field(kCoupler),
+          hn::Mul(field(kCoupler + 1), l2),
+          field(kCoupler + 2),
+          field(kCarriage),
+          field(kRail),
+          field(kRail + 1)};
+}
+
 // Legs 0, 1, 2 of four lanes: the lane of leg i + 1 and of leg i + 2 (mod 3) in lane i.
 template <class D, class V = hn::Vec<D>>
 HWY_INLINE V NextLeg(D d, V v) {
@@ -300,7 +372,7 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
 #if HWY_TARGET != HWY_SCALAR
   if constexpr (hn::MaxLanes(decltype(d)()) >= 4) {
     // The three legs in one vector; then evaluate_pose_scalar's steps after the legs in lanes.
-    const LegIn<V> leg = LoadLegs(d, 0, design, packed, in.sigma);
+    const LegIn<V> leg = packed ? LoadLegs(d, 0, design, packed, in.sigma) : LoadLegsTransposed(d, design, in.sigma);
     const LegOut<V> o = SolveLeg(d, leg, p, gx, gy, inv_length);
     // Out of reach, or a leg on its base or folded onto B (lane 3 is leg 2 again): the caller
     // takes the scalar route.
