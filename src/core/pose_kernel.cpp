@@ -316,7 +316,7 @@ HWY_INLINE V LegAfterNext(D d, V v) {
 
 // The three legs' lanes as doubles.
 template <class D, class V = hn::Vec<D>>
-HWY_INLINE void LegValues(D d, V v, double& v0, double& v1, double& v2) {
+HWY_INLINE void LegValues(D /* d */, V v, double& v0, double& v1, double& v2) {
   const hn::Half<D> dh;
   const hn::Half<decltype(dh)> dq;
   const auto lo = hn::LowerHalf(dh, v);
@@ -327,7 +327,7 @@ HWY_INLINE void LegValues(D d, V v, double& v0, double& v1, double& v2) {
 
 // Vec3 p = lanes 0..2 of v.
 template <class D, class V = hn::Vec<D>>
-HWY_INLINE void StoreLegs3(D d, V v, double* p) {
+HWY_INLINE void StoreLegs3(D /* d */, V v, double* p) {
   const hn::Half<D> dh;
   hn::StoreU(hn::LowerHalf(dh, v), dh, p);
   p[2] = hn::GetLane(hn::UpperHalf(dh, v));
