@@ -5,10 +5,10 @@
 /// leg per lane, and on four-lane targets the rest of the pose too (margins, torque solve).
 /// Each lane does exactly the scalar route's operations (kinematics.hxx, dynamics.hxx) in the
 /// scalar order, with no fused multiply-add (the kernel is compiled with -ffp-contract=off), so
-/// every dispatch target gives the scalar bits. Built with Highway for
-/// every target it supports and dispatched at run time, as the per-leg-table kernel is
-/// (engine/evaluate_kernel.hpp). What the lanes buy: the divisions and square roots, which
-/// dominate a pose, are issued once for three legs instead of once per leg.
+/// every dispatch target gives the scalar bits. Built with Highway for every target it supports
+/// and dispatched at run time, as the per-leg-table kernel is (engine/evaluate_kernel.hpp). What
+/// the lanes buy: the divisions and square roots, which dominate a pose, are issued once for
+/// three legs instead of once per leg.
 
 #include <cmath>
 #include <cstddef>
@@ -115,10 +115,11 @@ struct alignas(32) LegOutput {
 
 /// evaluate_pose with the axes at rest at one pose (in), the legs in lanes: every field of the
 /// evaluation, the scalar route's bits, but ik.mode and the SVD measure (the caller's). packed:
-/// the design's lanes (pack_legs), or nullptr to have the kernel put them in registers
-/// (leg_constants): pack_legs' scalar stores, read back at once as vectors, could not be
-/// forwarded by the store buffer. A default PoseEvaluation (ik.reachable false) where a leg is
-/// not regular (LegOutput::regular): the caller then takes the scalar route.
+/// the design's lanes (pack_legs), or nullptr to have the kernel read the design's legs and put
+/// them in lanes in registers (leg_constants' expressions): pack_legs' scalar stores, read back
+/// at once as vectors, could not be forwarded by the store buffer. A default PoseEvaluation
+/// (ik.reachable false) where a leg is not regular (LegOutput::regular): the caller then takes
+/// the scalar route.
 PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
                              double sin_phi);
 
