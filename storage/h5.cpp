@@ -6,6 +6,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <memory>
 #include <atomic>
 #include <cerrno>
 #include <cstdlib>
@@ -594,27 +595,38 @@ void Dataset::write_chunk(hsize_t first_row, const void* bytes, std::size_t size
 void encode_shuffle_deflate(const void* data, std::size_t size, std::size_t element_size, int level,
                             std::vector<unsigned char>& out) {
   const auto* src = static_cast<const unsigned char*>(data);
+  // Scratch buffers per thread, kept between calls and never zero-filled: fresh memory costs a
+  // page fault per 4 KiB on first touch (expensive on a VM), and compressBound's worst case is
+  // mostly never written.
+  thread_local std::unique_ptr<unsigned char[]> shuffled, packed;
+  thread_local std::size_t shuffled_size = 0, packed_size = 0;
+  const auto reserve = [](std::unique_ptr<unsigned char[]>& buffer, std::size_t& have, std::size_t need) {
+    if (have < need) {
+      buffer.reset(new unsigned char[need]);  // default-initialised: no zero fill
+      have = need;
+    }
+    return buffer.get();
+  };
   // HDF5's shuffle filter (H5Zshuffle.c): byte j of element i goes to j * n + i; a trailing
   // partial element stays as it is; one-byte elements and single elements are left alone.
-  std::vector<unsigned char> shuffled;
   const std::size_t n = element_size > 0 ? size / element_size : 0;
   if (element_size > 1 && n > 1) {
-    shuffled.resize(size);
+    unsigned char* to = reserve(shuffled, shuffled_size, size);
     for (std::size_t j = 0; j < element_size; ++j) {
-      unsigned char* dst = shuffled.data() + j * n;
+      unsigned char* dst = to + j * n;
       for (std::size_t i = 0; i < n; ++i) dst[i] = src[i * element_size + j];
     }
-    std::copy(src + n * element_size, src + size, shuffled.data() + n * element_size);
-    src = shuffled.data();
+    std::copy(src + n * element_size, src + size, to + n * element_size);
+    src = to;
   }
   // HDF5's deflate filter (H5Zdeflate.c): one compress2 call at the dataset's level.
   uLongf dst_size = compressBound(static_cast<uLong>(size));
-  out.resize(dst_size);
-  const int rc = compress2(out.data(), &dst_size, src, static_cast<uLong>(size), level);
+  unsigned char* dst = reserve(packed, packed_size, dst_size);
+  const int rc = compress2(dst, &dst_size, src, static_cast<uLong>(size), level);
   if (rc != Z_OK) {
     throw Error("encode_shuffle_deflate: zlib compress2 failed (code " + std::to_string(rc) + ")");
   }
-  out.resize(dst_size);
+  out.assign(dst, dst + dst_size);
 }
 
 void Dataset::write_all_raw(std::size_t count, hid_t mem_type, const void* data) {
