@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <fstream>
@@ -89,10 +90,20 @@ CheckpointWriter::CheckpointWriter(std::filesystem::path path, const CheckpointH
     const auto b = header_bytes(header);
     write_all(fd_, b.data(), b.size(), path_);
   }
-  sync();
+  last_sync_ = now_seconds();
+  first_sync_ = std::async(std::launch::async, [fd = fd_] { return ::fsync(fd) == 0 ? 0 : errno; });
+}
+
+void CheckpointWriter::wait_first_sync(bool report) {
+  if (!first_sync_.valid()) return;
+  const int e = first_sync_.get();
+  if (report && e != 0) {
+    throw std::runtime_error(path_.string() + ": cannot fsync checkpoint: " + std::strerror(e));
+  }
 }
 
 CheckpointWriter::~CheckpointWriter() {
+  wait_first_sync(false);
   if (fd_ >= 0) {
     ::fsync(fd_);
     ::close(fd_);
@@ -126,6 +137,7 @@ void CheckpointWriter::append(const ResultBlock& block) {
 }
 
 void CheckpointWriter::sync() {
+  wait_first_sync(true);
   if (fd_ >= 0 && ::fsync(fd_) != 0) {
     throw std::runtime_error(path_.string() + ": cannot fsync checkpoint: " + std::strerror(errno));
   }
@@ -133,6 +145,7 @@ void CheckpointWriter::sync() {
 }
 
 void CheckpointWriter::remove() {
+  wait_first_sync(false);  // the log goes: whether it reached the disk no longer matters
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
   std::error_code ec;

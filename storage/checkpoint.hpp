@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <future>
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,7 +31,10 @@ struct CheckpointHeader {
 class CheckpointWriter {
  public:
   /// Creates (truncates) the log and writes the header, or, with resume_at set, opens an
-  /// existing log and truncates it to resume_at bytes (the end of its valid prefix).
+  /// existing log and truncates it to resume_at bytes (the end of its valid prefix). The
+  /// fsync that follows runs on a helper thread (it waits for the disk, 1-3 ms on a VM, and the
+  /// caller is the engine's writer stage); records may be appended meanwhile, and sync(),
+  /// remove() and the destructor wait for it first (sync() reports its failure).
   CheckpointWriter(std::filesystem::path path, const CheckpointHeader& header,
                    std::optional<std::uint64_t> resume_at = std::nullopt);
   ~CheckpointWriter();
@@ -44,8 +48,11 @@ class CheckpointWriter {
   void remove();
 
  private:
+  void wait_first_sync(bool report);
+
   std::filesystem::path path_;
   int fd_ = -1;
+  std::future<int> first_sync_;  // errno of the opening fsync, 0 when it succeeded
   std::vector<unsigned char> buf_;
   double last_sync_ = 0.0;
 };
