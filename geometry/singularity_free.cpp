@@ -3,6 +3,7 @@
 #include "geometry/singularity_free.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -98,12 +99,55 @@ SingularityFreeRegion singularity_free_region(const Design& design, const Worksp
                       jac.type2_margin > kSingularMargin && jac.type2_margin >= options.min_type2_margin;
     return free ? Cell::free : Cell::singular;
   };
+  // The cells are classified a row block of kBatch cells at a time, when the flood fill first
+  // needs one of them, through the kernel's batch route (poses in lanes): classify_point's test
+  // on the same bits (the kernel gives those of inverse_kinematics + jacobians, test_pose_kernel).
+  // A cell's class is a function of the cell alone, so the block's other cells are kept in
+  // `cached` until the flood fill asks for them: out.cells marks only the cells it visits.
+  constexpr std::size_t kBatch = PoseEvaluator::kMaxBatch;
+  const PoseEvaluator evaluator(design);
+  std::vector<Cell> cached(g.size(), Cell::unvisited);
+  std::array<Pose, kBatch> poses;
+  std::array<Vec3, kBatch> rest;
+  std::array<double, kBatch> cosines, sines;
+  std::array<std::size_t, kBatch> slots;
+  std::array<PoseBrief, kBatch> briefs;
+  rest.fill(Vec3::Zero());
+  cosines.fill(cos_phi);
+  sines.fill(sin_phi);
+  const auto classify_block = [&](int first, int iy) {
+    const int last = std::min(g.nx, first + static_cast<int>(kBatch));
+    std::size_t count = 0;
+    for (int ix = first; ix < last; ++ix) {
+      const std::size_t i = g.index(ix, iy);
+      const Vec2 c = g.centre(ix, iy);
+      if (!inside_rings(rings, c)) {
+        cached[i] = Cell::outside;
+        continue;
+      }
+      poses[count] = Pose(c.x(), c.y(), phi);
+      slots[count++] = i;
+    }
+    evaluator.evaluate_briefs(poses.data(), rest.data(), rest.data(), count, mode, briefs.data(), cosines.data(),
+                              sines.data());
+    for (std::size_t k = 0; k < count; ++k) {
+      const PoseBrief& b = briefs[k];
+      const std::size_t i = slots[k];
+      if (b.status == PoseStatus::unreachable) {
+        cached[i] = Cell::outside;
+        continue;
+      }
+      det_sign[i] = static_cast<std::int8_t>(b.det_Jp > 0.0 ? 1 : (b.det_Jp < 0.0 ? -1 : 0));
+      const bool free = b.type1_margin > kSingularMargin && b.type1_margin >= options.min_type1_margin &&
+                        b.type2_margin > kSingularMargin && b.type2_margin >= options.min_type2_margin;
+      cached[i] = free ? Cell::free : Cell::singular;
+    }
+  };
   const auto classify = [&](int ix, int iy) {
     const std::size_t i = g.index(ix, iy);
     if (out.cells[i] == Cell::unvisited) {
-      int sign = 0;
-      out.cells[i] = classify_point(g.centre(ix, iy), sign);
-      det_sign[i] = static_cast<std::int8_t>(sign);
+      if (cached[i] == Cell::unvisited) classify_block(ix - ix % static_cast<int>(kBatch), iy);
+      out.cells[i] = cached[i];
     }
     return out.cells[i];
   };

@@ -294,6 +294,17 @@ void PoseEvaluator::evaluate_briefs(const Pose* p, const Vec3* pdot, const Vec3*
   for (std::size_t k = 0; k < count; ++k) {
     PoseBrief& b = out[k];
     if (summary.regular[k] == 0.0) {
+      // Out of reach (most such lanes on a grid of cells): in_reach says so without solving the
+      // legs, as the scalar route's inverse_kinematics would (block.cos_phi and sin_phi are
+      // std::cos and std::sin of p[k].z()); the brief is evaluate_pose_scalar's for such a pose.
+      if (!in_reach(design_, p[k], block.cos_phi[k], block.sin_phi[k])) {
+        b = PoseBrief{};
+        b.status = PoseStatus::unreachable;
+        b.type1_margin = Jacobians{}.type1_margin;
+        b.type2_margin = Jacobians{}.type2_margin;
+        b.det_Jp = Jacobians{}.det_Jp;
+        continue;
+      }
       const PoseEvaluation ev = evaluate_pose_scalar(design_, p[k], pdot[k], pddot[k], mode);
       b.status = ev.status;
       b.type1_margin = ev.jac.type1_margin;

@@ -39,6 +39,11 @@ struct LegSolution {
 /// Solves one leg: base A, target platform joint B, mode sign (+1 or -1). Never NaN: an
 /// unreachable target gives reachable = false with its violation and the nearest crank angle.
 inline LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B, int sign);
+/// solve_leg's reach test: a platform joint at distance dist from the base (NaN: out of reach).
+inline bool leg_in_reach(const Leg& leg, double dist);
+/// inverse_kinematics(design, p, mode, cos_phi, sin_phi).reachable (in any mode) without solving
+/// the legs: the same test on the same distances.
+inline bool in_reach(const Design& design, const Pose& p, double cos_phi, double sin_phi);
 
 /// Inverse kinematics of the whole machine at pose p for one working mode.
 struct IkResult {

@@ -10,6 +10,26 @@
 
 namespace pkmx {
 
+inline bool leg_in_reach(const Leg& leg, double dist) {
+  const double l1 = leg.crank_length;
+  const double l2 = leg.coupler_length;
+  const double r_min = std::abs(l1 - l2);
+  const double r_max = l1 + l2;
+  // A tolerance of a few ulps of the leg's size keeps exactly stretched legs (dist = l1 + l2
+  // computed with rounding) reachable; they are then Type I singular, which is what they are.
+  const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
+  // Written so that a NaN distance (a NaN pose) is unreachable, not silently reachable.
+  return dist <= r_max + tol && dist >= r_min - tol;
+}
+
+inline bool in_reach(const Design& design, const Pose& p, double cos_phi, double sin_phi) {
+  bool reach = true;
+  for (const Leg& leg : design.legs) {
+    reach &= leg_in_reach(leg, (platform_joint_world(leg, p, cos_phi, sin_phi) - leg.base()).norm());
+  }
+  return reach;
+}
+
 inline LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& platform_B, int sign) {
   LegSolution s;
   s.base_A = base_A;
@@ -20,11 +40,7 @@ inline LegSolution solve_leg(const Leg& leg, const Vec2& base_A, const Vec2& pla
   const double dist = d.norm();
   const double r_min = std::abs(l1 - l2);
   const double r_max = l1 + l2;
-  // A tolerance of a few ulps of the leg's size keeps exactly stretched legs (dist = l1 + l2
-  // computed with rounding) reachable; they are then Type I singular, which is what they are.
-  const double tol = 4.0 * std::numeric_limits<double>::epsilon() * r_max;
-  // Written so that a NaN distance (a NaN pose) is unreachable, not silently reachable.
-  if (!(dist <= r_max + tol && dist >= r_min - tol)) {
+  if (!leg_in_reach(leg, dist)) {
     const double gamma = dist > 0.0 ? std::atan2(d.y(), d.x()) : 0.0;
     s.reachable = false;
     s.too_far = dist > r_max;

@@ -8,6 +8,7 @@
 #include <oneapi/tbb/task_group.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -17,6 +18,7 @@
 #include <optional>
 #include <stdexcept>
 
+#include "core/evaluate.hpp"
 #include "core/kinematics.hpp"
 
 namespace pkmx {
@@ -103,20 +105,36 @@ void fill_fields(const Job& job, const Design& design, WorkingMode mode, BestDes
   best.field_det_Jp.assign(total, std::nan(""));
   best.field_type1.assign(total, std::nan(""));
   best.field_type2.assign(total, std::nan(""));
+  // The cells of a row, kMaxBatch at a time, through the kernel's batch route (poses in lanes,
+  // at rest): the bits of inverse_kinematics + jacobians, which it gives (test_pose_kernel), and
+  // unreachable exactly where inverse_kinematics says so.
+  constexpr std::size_t kBatch = PoseEvaluator::kMaxBatch;
+  const PoseEvaluator evaluator(design);
   // Every cell is independent and written to its own slot: parallel and deterministic.
   oneapi::tbb::parallel_for(std::size_t{0}, job.output.field_phi.size() * n, [&](std::size_t row) {
     const double phi = job.output.field_phi[row / n];
     const double cos_phi = std::cos(phi), sin_phi = std::sin(phi);  // one orientation per row
     const std::size_t iy = row % n;
-    for (std::size_t ix = 0; ix < n; ++ix) {
-      const std::size_t at = row * n + ix;
-      const Pose p(axis[ix], axis[iy], phi);
-      const IkResult ik = inverse_kinematics(design, p, mode, cos_phi, sin_phi);
-      if (!ik.reachable) continue;
-      const Jacobians jac = jacobians(design, p, ik);
-      best.field_det_Jp[at] = jac.det_Jp;
-      best.field_type1[at] = jac.type1_margin;
-      best.field_type2[at] = jac.type2_margin;
+    std::array<Pose, kBatch> poses;
+    std::array<Vec3, kBatch> rest;
+    std::array<double, kBatch> cosines, sines;
+    std::array<PoseBrief, kBatch> briefs;
+    rest.fill(Vec3::Zero());
+    cosines.fill(cos_phi);
+    sines.fill(sin_phi);
+    for (std::size_t first = 0; first < n; first += kBatch) {
+      const std::size_t count = std::min(kBatch, n - first);
+      for (std::size_t k = 0; k < count; ++k) poses[k] = Pose(axis[first + k], axis[iy], phi);
+      evaluator.evaluate_briefs(poses.data(), rest.data(), rest.data(), count, mode, briefs.data(), cosines.data(),
+                                sines.data());
+      for (std::size_t k = 0; k < count; ++k) {
+        const PoseBrief& b = briefs[k];
+        if (b.status == PoseStatus::unreachable) continue;
+        const std::size_t at = row * n + first + k;
+        best.field_det_Jp[at] = b.det_Jp;
+        best.field_type1[at] = b.type1_margin;
+        best.field_type2[at] = b.type2_margin;
+      }
     }
   });
 }

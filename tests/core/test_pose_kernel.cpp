@@ -94,6 +94,31 @@ TEST(SimdTargets, DetectionAgreesWithHighwaysLibrary) {
   EXPECT_NE(ours & HWY_SCALAR, 0);  // the fallback is always there
 }
 
+// in_reach (the batch route's test for lanes out of reach) is inverse_kinematics' verdict, on
+// poses in and out of reach and on legs exactly stretched or folded (both reachable).
+TEST(InReach, AgreesWithInverseKinematics) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int in = 0, out = 0;
+  for (int k = 0; k < 20000; ++k) {
+    Design d = random_design(rng, k);
+    const double reach = k % 3 == 0 ? 2.5 : 0.8;
+    const Pose p(reach * u(rng), reach * u(rng), 2 * u(rng));
+    if (k % 13 == 0) {  // one leg exactly stretched (or, with equal lengths, folded onto its base)
+      Leg& leg = d.legs[static_cast<std::size_t>(k % 3)];
+      leg.coupler_length = std::max(0.1, (platform_joint_world(leg, p) - leg.base()).norm() - leg.crank_length);
+    }
+    const WorkingMode mode{static_cast<std::uint8_t>(k % 8)};
+    const bool ik = inverse_kinematics(d, p, mode).reachable;
+    ASSERT_EQ(in_reach(d, p, std::cos(p.z()), std::sin(p.z())), ik) << "case " << k;
+    (ik ? in : out) += 1;
+  }
+  EXPECT_GE(in, 2000);
+  EXPECT_GE(out, 2000);
+  const Pose nan_pose(std::nan(""), 0.0, 0.0);
+  EXPECT_FALSE(in_reach(test::paper_like_design(), nan_pose, 1.0, 0.0));
+}
+
 TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
   std::set<std::string> targets;
   for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
