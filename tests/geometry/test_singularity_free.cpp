@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "core/evaluate.hpp"
@@ -139,6 +140,30 @@ TEST(SingularityFree, RegionCellsAreFreeAndOfOneSign) {
         other_sign_free = true;
       }
     }
+    // Without classify_all, the cells marked are exactly those the flood fill visits: the
+    // region and its 4-neighbours (cells classified ahead, a row block at a time, stay unvisited
+    // until the fill asks for them), with the same region.
+    SingularityFreeOptions fill_only = o;
+    fill_only.classify_all = false;
+    const SingularityFreeRegion f = singularity_free_region(d, ws, phi, start, mode, fill_only);
+    ASSERT_EQ(f.cells.size(), r.cells.size());
+    EXPECT_EQ(f.region_cells, r.region_cells);
+    int unvisited = 0;
+    for (std::size_t i = 0; i < f.cells.size(); ++i) {
+      const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx)), iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
+      bool next_to_region = false;
+      for (const auto [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+        const int jx = ix + dx, jy = iy + dy;
+        if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+        next_to_region |= f.cells[static_cast<std::size_t>(jy * f.nx + jx)] == Cell::region;
+      }
+      EXPECT_EQ(f.cells[i] == Cell::region, r.cells[i] == Cell::region) << i;
+      if (f.cells[i] == Cell::region) continue;
+      EXPECT_EQ(f.cells[i] != Cell::unvisited, next_to_region) << i;
+      if (f.cells[i] != Cell::unvisited) EXPECT_EQ(f.cells[i], r.cells[i]) << i;
+      unvisited += f.cells[i] == Cell::unvisited ? 1 : 0;
+    }
+    EXPECT_GT(unvisited, 0);
     split_by_type2 += other_sign_free ? 1 : 0;
     EXPECT_LE(r.area, ws.area() + r.error_bound);
     ++checked;
