@@ -153,9 +153,9 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     if (ranges.size() <= static_cast<std::size_t>(s)) ranges.push_back({0, plans.back().count()});
     total += ranges[static_cast<std::size_t>(s)].size();
   }
-  // The sink's begin (for the results writer: the file's attributes, the design and the
-  // trajectories) runs as a task beside the first blocks' evaluation; whatever reaches the sink
-  // first waits for it (or runs it), so it still comes before every other call.
+  // The sink's begin (for the results writer: the HDF5 file's creation, its attributes, the
+  // design and the trajectories) runs as a task beside the first blocks' evaluation; whatever
+  // reaches the sink first waits for it (or runs it), so it still comes before every other call.
   oneapi::tbb::collaborative_once_flag begun;
   std::exception_ptr begin_error;
   auto begin_sink = [&] {
