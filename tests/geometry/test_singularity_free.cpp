@@ -150,9 +150,10 @@ TEST(SingularityFree, RegionCellsAreFreeAndOfOneSign) {
     EXPECT_EQ(f.region_cells, r.region_cells);
     int unvisited = 0;
     for (std::size_t i = 0; i < f.cells.size(); ++i) {
-      const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx)), iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
+      const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx));
+      const int iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
       bool next_to_region = false;
-      for (const auto [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
+      for (const auto& [dx, dy] : {std::pair{1, 0}, {-1, 0}, {0, 1}, {0, -1}}) {
         const int jx = ix + dx, jy = iy + dy;
         if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
         next_to_region |= f.cells[static_cast<std::size_t>(jy * f.nx + jx)] == Cell::region;
@@ -160,7 +161,9 @@ TEST(SingularityFree, RegionCellsAreFreeAndOfOneSign) {
       EXPECT_EQ(f.cells[i] == Cell::region, r.cells[i] == Cell::region) << i;
       if (f.cells[i] == Cell::region) continue;
       EXPECT_EQ(f.cells[i] != Cell::unvisited, next_to_region) << i;
-      if (f.cells[i] != Cell::unvisited) EXPECT_EQ(f.cells[i], r.cells[i]) << i;
+      if (f.cells[i] != Cell::unvisited) {
+        EXPECT_EQ(f.cells[i], r.cells[i]) << i;
+      }
       unvisited += f.cells[i] == Cell::unvisited ? 1 : 0;
     }
     EXPECT_GT(unvisited, 0);
