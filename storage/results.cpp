@@ -169,7 +169,7 @@ struct ResultsWriter::Impl {
   // and keep its group for end_study.
   void close_columns() {
     if (!study) return;
-    if (direct) drain(true);
+    if (direct) drain(Drain::all);
     staged.clear();
     direct = false;
     columns.clear();
@@ -267,12 +267,13 @@ struct ResultsWriter::Impl {
     drain();
   }
 
-  // Stores the encoded columns at the front of the queue, in chunk order, then column order;
-  // with `all`, every one of them, encoding unclaimed columns here meanwhile (a task that was
-  // not started yet then finds its column taken). With `all`, chunks still incomplete (rows
-  // never delivered, which read back as the fill value) are encoded here and stored after
-  // them, in chunk order.
-  void drain(bool all = false) {
+  // Stores the encoded columns at the front of the queue, in chunk order, then column order:
+  // `ready`, those encoded by now; `complete`, every complete chunk's, encoding unclaimed
+  // columns here meanwhile (a task that was not started yet then finds its column taken);
+  // `all`, those, then the chunks still incomplete (rows never delivered, which read back as
+  // the fill value), encoded here, in chunk order.
+  enum class Drain { ready, complete, all };
+  void drain(Drain mode = Drain::ready) {
     while (!encoding.empty()) {
       StagedChunk& k = *encoding.front();
       while (k.stored < k.columns() && k.done[k.stored].load(std::memory_order_acquire)) {
@@ -286,7 +287,7 @@ struct ResultsWriter::Impl {
         encoding.pop_front();
         continue;
       }
-      if (!all) return;
+      if (mode == Drain::ready) return;
       // The next column to store is being encoded elsewhere: encode another one meanwhile, or
       // wait (columns take well under a millisecond).
       bool helped = false;
@@ -298,7 +299,7 @@ struct ResultsWriter::Impl {
       }
       if (!helped) std::this_thread::yield();
     }
-    if (!all) return;
+    if (mode != Drain::all) return;
     std::vector<unsigned char> bytes;
     for (auto& [index, k] : open) {
       for (std::size_t c = 0; c < staged.size(); ++c) {
@@ -681,6 +682,11 @@ void write_details(h5::Group& parent, const char* name, const std::vector<BestDe
 void ResultsWriter::end_study(const StudyPlan& plan, const StudyEnd& end) {
   Impl& m = *impl_;
   const int index = plan.study_index();
+  // The end of an earlier study while this one's chunks are stored as they get encoded (the
+  // engine ends a study while the next one runs): first store every complete chunk, so that
+  // what precedes the end's HDF5 calls is a function of the rows delivered, not of how far the
+  // encoders got (the file's layout, every object's offset, stays the same for any thread count).
+  if (m.study && m.current != index && m.direct) m.drain(Impl::Drain::complete);
   if (m.current != index && !m.awaiting_end.count(index)) {
     // A study with no design points still gets its (empty) group.
     ResultBlock empty;

@@ -87,6 +87,25 @@ class Explore(Base):
         r = subprocess.run(["h5diff", "-r", one, two], capture_output=True, text=True)
         self.assertEqual(r.returncode, 0, r.stdout[-2000:])
 
+    def test_threads_give_the_same_file_layout(self):
+        """Not only the same values: the same file, every object and every stored chunk at the
+        same byte offset (only the objects' modification times may differ). Small chunks (7
+        rows) and two studies make the writer store chunks while a study's end is written."""
+        def layout(path):
+            out = {"size": os.path.getsize(path)}
+            with h5py.File(path, "r") as f:
+                def visit(name, obj):
+                    out[name] = h5py.h5o.get_info(obj.id).addr
+                    if isinstance(obj, h5py.Dataset) and obj.chunks is not None:
+                        n = obj.id.get_num_chunks()
+                        out[name] = (out[name], [obj.id.get_chunk_info(i).byte_offset for i in range(n)])
+                f.visititems(visit)
+            return out
+        one = layout(self.explore(SMALL, "one.h5", "--threads", "1", "--block", "7"))
+        for k in range(4):
+            two = layout(self.explore(SMALL, f"two{k}.h5", "--threads", "2", "--block", "7"))
+            self.assertEqual(one, two, f"run {k} at 2 threads")
+
     def test_h5dump_reads_the_file(self):
         out = self.explore()
         if shutil.which("h5dump") is None:
