@@ -2,7 +2,25 @@
 
 #include <hwy/detect_targets.h>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <cpuid.h>
+#endif
+
 namespace pkmx::simd {
+
+#if defined(__x86_64__) || defined(__i386__)
+namespace {
+
+// CPUID bit `bit` of register ECX of `leaf` (F16C: leaf 1, bit 29; LZCNT: leaf 0x80000001,
+// bit 5), for the extensions clang's __builtin_cpu_supports has no name for. Neither needs
+// register state of its own beyond AVX's, which __builtin_cpu_supports("avx") checks.
+bool cpuid_ecx(unsigned leaf, unsigned bit) {
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  return __get_cpuid(leaf, &a, &b, &c, &d) != 0 && ((c >> bit) & 1u) != 0;
+}
+
+}  // namespace
+#endif
 
 std::int64_t detect_targets() {
   std::int64_t targets = HWY_SCALAR;
@@ -17,8 +35,8 @@ std::int64_t detect_targets() {
   }
   targets |= HWY_SSE4;
   if (!(__builtin_cpu_supports("avx") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("bmi") &&
-        __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("f16c") &&
-        __builtin_cpu_supports("lzcnt"))) {
+        __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("fma") && cpuid_ecx(1, 29) &&
+        cpuid_ecx(0x80000001u, 5))) {
     return targets;
   }
   targets |= HWY_AVX2;
