@@ -39,6 +39,26 @@ def run(*args, limit=None, **kw):
                           preexec_fn=file_size_limit(limit) if limit else None, **kw)
 
 
+def cpu_of(*args, **kw):
+    """The run and the CPU time (user + system) it cost."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r = run(*args, **kw)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+_start_cpu = []
+
+
+def start_cpu():
+    """The CPU time of a run that does no work (pkmx --version, least of 3): the process's own
+    start and exit, 10-20 ms in a release build, 0.3-0.5 s under the sanitizers (the shared
+    HDF5's 47 libraries, instrumented). Refusals are checked against it."""
+    if not _start_cpu:
+        _start_cpu.append(min(cpu_of("--version", timeout=60)[1] for _ in range(3)))
+    return _start_cpu[0]
+
+
 def h5diff(a, b):
     return subprocess.run(["h5diff", "-r", a, b], capture_output=True, text=True)
 
@@ -260,13 +280,13 @@ class AbsurdValues(Base):
                 for args in (["explore", job, "--dry-run"], ["explore", job, "-o", self.path("o.h5")],
                              ["inspect", job, "--pose", "0,0,0"]):
                     # CPU time of the child, not wall time: a refusal does no work, however
-                    # loaded the machine is (the 30 s timeout catches a hang).
-                    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    r = run(*args, timeout=30)
-                    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                    # loaded the machine is (the 30 s timeout catches a hang); beyond the
+                    # process's own start, at most 0.5 s (the work these values ask for would
+                    # take hours).
+                    r, cpu = cpu_of(*args, timeout=30)
                     line = self.assert_one_line_error(r, 2, job, f"key '{key}", "expected")
-                    self.assertLess(cpu, 0.5, f"{args[0]} used {cpu:.2f} s of CPU: {line}")
+                    self.assertLess(cpu - start_cpu(), 0.5,
+                                    f"{args[0]} used {cpu:.2f} s of CPU (a run doing nothing {start_cpu():.2f} s): {line}")
                 self.assertFalse(os.path.exists(self.path("o.h5")))
 
 
@@ -310,12 +330,9 @@ class CsvLimits(Base):
             study = f["studies"].attrs["names"][0].decode()
         for rate in ("1e7", "2000000"):
             with self.subTest(rate=rate):
-                before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                r = run("export", results, "--best", study, "-o", self.path("x"), "--rate", rate, timeout=60)
-                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                r, cpu = cpu_of("export", results, "--best", study, "-o", self.path("x"), "--rate", rate, timeout=60)
                 self.assert_one_line_error(r, 2, "--rate: expected at most 1e6 Hz and 1e6 samples")
-                cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-                self.assertLess(cpu, 2.0, "refused before the work")
+                self.assertLess(cpu - start_cpu(), 2.0, "refused before the work")
                 self.assertFalse(os.path.exists(self.path("x")))
 
 
