@@ -343,16 +343,6 @@ HWY_INLINE void StoreLegs2(D d, V x, V y, double* p0, double* p1, double* p2) {
   hn::StoreU(hn::LowerHalf(dh, hi), dh, p1);
   hn::StoreU(hn::UpperHalf(dh, lo), dh, p2);
 }
-
-// Lane 0 of Det3 with rows r_0, r_1, r_2 = the legs (columns x, y, z): Eigen's
-// a0 (b1 c2 - b2 c1) - a1 (b0 c2 - b2 c0) + a2 (b0 c1 - b1 c0), with b, c the next legs.
-template <class V>
-HWY_INLINE V LegsDet3(V x, V y, V z, V x1, V y1, V z1, V x2, V y2, V z2) {
-  const V h0 = hn::Mul(x, hn::Sub(hn::Mul(y1, z2), hn::Mul(z1, y2)));
-  const V h1 = hn::Mul(y, hn::Sub(hn::Mul(x1, z2), hn::Mul(z1, x2)));
-  const V h2 = hn::Mul(z, hn::Sub(hn::Mul(x1, y2), hn::Mul(y1, x2)));
-  return hn::Add(hn::Sub(h0, h1), h2);
-}
 #endif
 
 PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
@@ -388,10 +378,11 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
     const V nx = o.nx, ny = o.ny, nz = o.jp_phi;
     const V nx1 = NextLeg(d, nx), ny1 = NextLeg(d, ny), nz1 = NextLeg(d, nz);
     const V nx2 = LegAfterNext(d, nx), ny2 = LegAfterNext(d, ny), nz2 = LegAfterNext(d, nz);
-    const double det_Jp = hn::GetLane(LegsDet3(nx, ny, nz, nx1, ny1, nz1, nx2, ny2, nz2));
+    // Lane 0 of Det3 with the legs as rows (the next leg's values in b, the one after in c).
+    const double det_Jp = hn::GetLane(Det3(nx, ny, nz, nx1, ny1, nz1, nx2, ny2, nz2));
     const V ux = o.uax, uy = o.uay, uz = o.type2_phi;
-    const V det_N = LegsDet3(ux, uy, uz, NextLeg(d, ux), NextLeg(d, uy), NextLeg(d, uz), LegAfterNext(d, ux),
-                             LegAfterNext(d, uy), LegAfterNext(d, uz));
+    const V det_N = Det3(ux, uy, uz, NextLeg(d, ux), NextLeg(d, uy), NextLeg(d, uz), LegAfterNext(d, ux),
+                         LegAfterNext(d, uy), LegAfterNext(d, uz));
     const double type2 = std::min(1.0, std::abs(hn::GetLane(det_N)) / row_norms);
 
     ev.ik.reachable = true;

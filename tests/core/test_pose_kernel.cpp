@@ -15,6 +15,7 @@
 #include "core/pose_kernel.hpp"
 #include "core/simd_targets.hpp"
 #include "test_designs.hpp"
+#include "../support/dispatch_targets.hpp"
 
 namespace pkmx {
 namespace {
@@ -178,14 +179,7 @@ TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
     EXPECT_GE(statuses[PoseStatus::unreachable], 100) << name;
     EXPECT_GE(statuses[PoseStatus::type1_singular], 10) << name;
   }
-  hwy::SetSupportedTargetsForTest(0);
-  std::string all;
-  for (const std::string& t : targets) all += t + " ";
-  RecordProperty("targets", all);
-  std::printf("dispatch targets compared: %s\n", all.c_str());
-#if HWY_ARCH_X86
-  EXPECT_GE(targets.size(), 2u) << all;
-#endif
+  test::end_of_forced_targets(targets);
 }
 
 }  // namespace

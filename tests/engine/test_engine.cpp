@@ -14,6 +14,7 @@
 #include <set>
 
 #include "../core/test_designs.hpp"
+#include "../support/dispatch_targets.hpp"
 #include "core/evaluate.hpp"
 #include "engine/evaluate_kernel.hpp"
 #include "engine/explore.hpp"
@@ -384,14 +385,7 @@ TEST(Kernel, EveryDispatchTargetGivesTheScalarRouteBits) {
       }
     }
   }
-  hwy::SetSupportedTargetsForTest(0);
-  std::string all;
-  for (const std::string& t : targets) all += t + " ";
-  RecordProperty("targets", all);
-  std::printf("dispatch targets compared: %s\n", all.c_str());
-#if HWY_ARCH_X86
-  EXPECT_GE(targets.size(), 2u) << all;  // at least the baseline and one wider x86 target
-#endif
+  test::end_of_forced_targets(targets);
   EXPECT_GE(statuses.size(), 3u);  // feasible and several kinds of infeasible
 }
 
