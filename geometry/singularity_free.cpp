@@ -87,17 +87,20 @@ SingularityFreeRegion singularity_free_region(const Design& design, const Worksp
   const double cos_phi = std::cos(phi), sin_phi = std::sin(phi);  // one orientation for every cell
 
   // The free test of the batch (engine/evaluate.cpp): a margin below the study's minimum, or at
-  // most kSingularMargin, is singular.
+  // most kSingularMargin, is singular. Sets the sign of det J_p.
+  const auto verdict = [&](double det_Jp, double type1_margin, double type2_margin, int& sign) {
+    sign = det_Jp > 0.0 ? 1 : (det_Jp < 0.0 ? -1 : 0);
+    const bool free = type1_margin > kSingularMargin && type1_margin >= options.min_type1_margin &&
+                      type2_margin > kSingularMargin && type2_margin >= options.min_type2_margin;
+    return free ? Cell::free : Cell::singular;
+  };
   const auto classify_point = [&](const Vec2& c, int& sign) {
     if (!inside_rings(rings, c)) return Cell::outside;
     const Pose p(c.x(), c.y(), phi);
     const IkResult ik = inverse_kinematics(design, p, mode, cos_phi, sin_phi);
     if (!ik.reachable) return Cell::outside;
     const Jacobians jac = jacobians(design, p, ik);
-    sign = jac.det_Jp > 0.0 ? 1 : (jac.det_Jp < 0.0 ? -1 : 0);
-    const bool free = jac.type1_margin > kSingularMargin && jac.type1_margin >= options.min_type1_margin &&
-                      jac.type2_margin > kSingularMargin && jac.type2_margin >= options.min_type2_margin;
-    return free ? Cell::free : Cell::singular;
+    return verdict(jac.det_Jp, jac.type1_margin, jac.type2_margin, sign);
   };
   // The cells are classified a row block of kBatch cells at a time, when the flood fill first
   // needs one of them, through the kernel's batch route (poses in lanes): classify_point's test
@@ -137,10 +140,9 @@ SingularityFreeRegion singularity_free_region(const Design& design, const Worksp
         cached[i] = Cell::outside;
         continue;
       }
-      det_sign[i] = static_cast<std::int8_t>(b.det_Jp > 0.0 ? 1 : (b.det_Jp < 0.0 ? -1 : 0));
-      const bool free = b.type1_margin > kSingularMargin && b.type1_margin >= options.min_type1_margin &&
-                        b.type2_margin > kSingularMargin && b.type2_margin >= options.min_type2_margin;
-      cached[i] = free ? Cell::free : Cell::singular;
+      int sign = 0;
+      cached[i] = verdict(b.det_Jp, b.type1_margin, b.type2_margin, sign);
+      det_sign[i] = static_cast<std::int8_t>(sign);
     }
   };
   const auto classify = [&](int ix, int iy) {
