@@ -42,8 +42,16 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(pkmx_arch INTERFACE -fno-semantic-interposition)
 endif()
+# PKMX_NATIVE: every object for this machine's CPU (tests, benchmarks and the Python module too,
+# so that they see the same Highway target set as the libraries). Highway 1.0.3 needs
+# HWY_WANT_AVX3_DL where the native baseline is AVX3_DL (an Ice Lake or newer x86): its own
+# test of the baseline names an undefined macro, so without the opt-in the best baseline is
+# left out of the dynamic targets and detect_targets.h stops with "#error Logic error".
+# -ffp-contract=off everywhere: the scalar routes must keep giving the SIMD kernels' bits
+# (docs/performance.md, "PKMX_NATIVE").
 if(PKMX_NATIVE)
-  target_compile_options(pkmx_arch INTERFACE -march=native)
+  add_compile_options(-march=native -ffp-contract=off)
+  add_compile_definitions(HWY_WANT_AVX3_DL=1)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -56,6 +64,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(Pagmo REQUIRED)
+# libpagmo's Eigen allocation rule, which src/optimise/pagmo_bridge.cpp is compiled with.
+include(cmake/PagmoEigenRule.cmake)
+pkmx_probe_pagmo_eigen_rule()
 
 # Start-up time (docs/performance.md, "Start-up"): the pkmx executable links Debian's static
 # archives where they exist, and no libhwy.so. Shared, Debian's HDF5 pulls in libcurl, OpenSSL,

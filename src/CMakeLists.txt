@@ -50,11 +50,20 @@ set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTION
 # problem; no HDF5, CLI or CGAL here (workspace objectives come in through DesignExtension).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(NLOPT REQUIRED IMPORTED_TARGET nlopt)
+# pagmo's objects are built, evolved and destroyed in one unit, pagmo_bridge.cpp, compiled with
+# libpagmo's Eigen allocation rule and without pkmx_arch (optimise/pagmo_bridge.hpp says why;
+# tests/optimise/test_pagmo_bridge.cpp checks it).
+add_library(pkmx_pagmo_bridge OBJECT optimise/pagmo_bridge.cpp)
+target_include_directories(pkmx_pagmo_bridge PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pkmx_pagmo_bridge PRIVATE pkmx_pagmo pkmx_warnings)
+target_compile_definitions(pkmx_pagmo_bridge PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=${PKMX_PAGMO_EIGEN_MALLOC_ALREADY_ALIGNED}
+                                                     EIGEN_MAX_ALIGN_BYTES=${PKMX_PAGMO_EIGEN_ALIGN_BYTES})
 add_library(pkmx_optimise
   optimise/problem.cpp
   optimise/driver.cpp
   optimise/design_problem.cpp
   optimise/online_problem.cpp
+  $<TARGET_OBJECTS:pkmx_pagmo_bridge>
 )
 target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE pkmx_pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)

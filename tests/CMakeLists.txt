@@ -56,6 +56,9 @@ target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 
 pkmx_test(test_optimise optimise/test_optimise.cpp optimise/test_online_problem.cpp)
 target_link_libraries(test_optimise PRIVATE pkmx_optimise)
+target_sources(test_optimise PRIVATE optimise/test_pagmo_bridge.cpp)
+target_compile_definitions(test_optimise PRIVATE PKMX_PAGMO_EIGEN_MALLOC_ALREADY_ALIGNED=${PKMX_PAGMO_EIGEN_MALLOC_ALREADY_ALIGNED}
+                                                 PKMX_PAGMO_EIGEN_ALIGN_BYTES=${PKMX_PAGMO_EIGEN_ALIGN_BYTES})
 
 add_subdirectory(geometry)
 add_subdirectory(export)
@@ -72,6 +75,20 @@ if(TARGET pkmx_python)
                                $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
   # RUN_SERIAL: the CPU-versus-wall-time check needs the cores to itself.
   set_tests_properties(python PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "PYTHONPATH=${PKMX_PYTHON_PATH}")
+  if(PKMX_SANITIZE)
+    # Debian's python3 is not instrumented: the module's ASan runtime must be the process's first
+    # library (LD_PRELOAD), or it refuses to start. Leak checking off for this test only: the
+    # interpreter leaves its own objects to the process exit by design, and every stack of the
+    # module's allocations passes through it, so no suppression could keep pkmx's leaks checked;
+    # those are checked by the C++ tests of the same code. UBSan and ASan's other checks stay on.
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE _asan_runtime
+                    OUTPUT_STRIP_TRAILING_WHITESPACE)
+    if(NOT IS_ABSOLUTE "${_asan_runtime}" OR NOT EXISTS "${_asan_runtime}")
+      message(FATAL_ERROR "pkmx: PKMX_SANITIZE: the compiler names no ASan runtime (${_asan_runtime}) for the python test")
+    endif()
+    set_property(TEST python APPEND PROPERTY ENVIRONMENT "LD_PRELOAD=${_asan_runtime}")
+    set_property(TEST python APPEND PROPERTY ENVIRONMENT_MODIFICATION "ASAN_OPTIONS=string_append::detect_leaks=0")
+  endif()
 endif()
 
 add_test(NAME cli_optimise COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_optimise.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})

@@ -19,6 +19,21 @@ bool cpuid_ecx(unsigned leaf, unsigned bit) {
   return __get_cpuid(leaf, &a, &b, &c, &d) != 0 && ((c >> bit) & 1u) != 0;
 }
 
+#if HWY_TARGETS & HWY_AVX3_DL
+// AVX3_DL's extensions beyond AVX3 (HWY_TARGET_STR: vpclmulqdq, avx512vbmi, avx512vbmi2, vaes,
+// avxvnni, avx512bitalg, avx512vpopcntdq), by CPUID leaf 7: sub-leaf 0's ECX bits 1, 6, 9, 10,
+// 12, 14, and sub-leaf 1's EAX bit 4 (AVX-VNNI). Their register state is AVX-512's, which
+// __builtin_cpu_supports("avx512f") has checked.
+bool avx3_dl_extensions() {
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  if (__get_cpuid_count(7, 0, &a, &b, &c, &d) == 0) return false;
+  constexpr unsigned ecx_bits = (1u << 1) | (1u << 6) | (1u << 9) | (1u << 10) | (1u << 12) | (1u << 14);
+  if ((c & ecx_bits) != ecx_bits) return false;
+  if (__get_cpuid_count(7, 1, &a, &b, &c, &d) == 0) return false;
+  return ((a >> 4) & 1u) != 0;
+}
+#endif
+
 }  // namespace
 #endif
 
@@ -45,6 +60,10 @@ std::int64_t detect_targets() {
     return targets;
   }
   targets |= HWY_AVX3;
+#if HWY_TARGETS & HWY_AVX3_DL
+  // Compiled only where the build asks for it (PKMX_NATIVE on a CPU that has it: CMakeLists.txt).
+  if (avx3_dl_extensions()) targets |= HWY_AVX3_DL;
+#endif
 #endif
   return targets;
 }

@@ -4,7 +4,8 @@
 
 namespace pkmx::simd {
 
-/// HWY_SCALAR, and each of HWY_SSSE3, HWY_SSE4, HWY_AVX2, HWY_AVX3 whose every instruction-set
+/// HWY_SCALAR, and each of HWY_SSSE3, HWY_SSE4, HWY_AVX2, HWY_AVX3 (and HWY_AVX3_DL where it is
+/// compiled: PKMX_NATIVE on a CPU that has it) whose every instruction-set
 /// extension (the list Highway 1.0 compiles that target with, HWY_TARGET_STR in
 /// hwy/ops/set_macros-inl.h, and the ones its own run-time check adds) the CPU has and the
 /// operating system saves the registers of (__builtin_cpu_supports checks XCR0 for the AVX

@@ -7,29 +7,20 @@
 #include <cmath>
 #include <mutex>
 #include <nlopt.hpp>
-#include <pagmo/algorithm.hpp>
-#include <pagmo/algorithms/cmaes.hpp>
-#include <pagmo/algorithms/moead.hpp>
-#include <pagmo/algorithms/nsga2.hpp>
-#include <pagmo/algorithms/pso_gen.hpp>
-#include <pagmo/algorithms/sade.hpp>
-#include <pagmo/algorithms/xnes.hpp>
-#include <pagmo/batch_evaluators/member_bfe.hpp>
-#include <pagmo/bfe.hpp>
-#include <pagmo/population.hpp>
-#include <pagmo/problem.hpp>
 #include <random>
 #include <stdexcept>
+
+#include "optimise/pagmo_bridge.hpp"
 
 namespace pkmx::opt {
 
 namespace {
 
-using pagmo::vector_double;
+using vector_double = std::vector<double>;
 
 // Records one restart's evaluations in call order and answers with the penalised objectives.
 // Used from one thread at a time (the restart's); batches fan out inside evaluate_rows.
-class Recorder {
+class Recorder final : public pagmo_bridge::Fitness {
  public:
   Recorder(const Problem& problem, int restart) : problem_(problem), info_(problem.info()), trace_(info_), restart_(restart) {}
 
@@ -53,14 +44,14 @@ class Recorder {
     for (std::size_t j = 0; j < info_.objective_count(); ++j) out.push_back(penalised(info_, trace_, row, j));
   }
 
-  vector_double fitness(const vector_double& x) {
+  vector_double fitness(const vector_double& x) override {
     const std::size_t row = add(x.data(), 1);
     vector_double f;
     penalised_into(row, f);
     return f;
   }
 
-  vector_double batch(const vector_double& dvs) {
+  vector_double batch_fitness(const vector_double& dvs) override {
     const std::size_t n = dvs.size() / info_.dimension();
     const std::size_t first = add(dvs.data(), n);
     vector_double f;
@@ -77,20 +68,6 @@ class Recorder {
   int generation_ = 0;
 };
 
-// The pagmo user-defined problem: a view of a Recorder (pagmo copies problems freely; every
-// copy points to the same recorder, which outlives the restart's pagmo objects).
-struct Udp {
-  Recorder* recorder = nullptr;
-
-  vector_double fitness(const vector_double& x) const { return recorder->fitness(x); }
-  vector_double batch_fitness(const vector_double& dvs) const { return recorder->batch(dvs); }
-  std::pair<vector_double, vector_double> get_bounds() const {
-    return {recorder->info().lower, recorder->info().upper};
-  }
-  vector_double::size_type get_nobj() const { return recorder->info().objective_count(); }
-  std::string get_name() const { return "pkmx problem"; }
-};
-
 std::uint64_t splitmix64(std::uint64_t z) {
   z += 0x9E3779B97F4A7C15ULL;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
@@ -98,34 +75,17 @@ std::uint64_t splitmix64(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 
-pagmo::algorithm make_algorithm(OptimiseAlgorithm a, unsigned seed, std::size_t population) {
-  // One generation per evolve() call, with memory so the adapted state carries over; internal
-  // stopping tolerances off (the driver checks ftol/xtol itself, the same way for every algorithm).
+pagmo_bridge::Algorithm bridge_algorithm(OptimiseAlgorithm a) {
   switch (a) {
-    case OptimiseAlgorithm::cmaes:
-      return pagmo::algorithm{pagmo::cmaes(1, -1, -1, -1, -1, 0.3, 0.0, 0.0, true, true, seed)};
-    case OptimiseAlgorithm::xnes:
-      return pagmo::algorithm{pagmo::xnes(1, -1, -1, -1, -1, 0.0, 0.0, true, true, seed)};
-    case OptimiseAlgorithm::sade:
-      return pagmo::algorithm{pagmo::sade(1, 2, 1, 0.0, 0.0, true, seed)};
-    case OptimiseAlgorithm::pso: {
-      pagmo::pso_gen pso(1, 0.7298, 2.05, 2.05, 0.5, 5, 2, 4, true, seed);
-      pso.set_bfe(pagmo::bfe{pagmo::member_bfe{}});
-      return pagmo::algorithm{pso};
-    }
-    case OptimiseAlgorithm::nsga2: {
-      pagmo::nsga2 ga(1, 0.95, 10.0, 0.01, 50.0, seed);
-      ga.set_bfe(pagmo::bfe{pagmo::member_bfe{}});
-      return pagmo::algorithm{ga};
-    }
-    case OptimiseAlgorithm::moead: {
-      const auto neighbours = static_cast<pagmo::population::size_type>(std::min<std::size_t>(20, population - 1));
-      return pagmo::algorithm{
-          pagmo::moead(1, "low discrepancy", "tchebycheff", neighbours, 1.0, 0.5, 20.0, 0.9, 2, true, seed)};
-    }
+    case OptimiseAlgorithm::cmaes: return pagmo_bridge::Algorithm::cmaes;
+    case OptimiseAlgorithm::xnes: return pagmo_bridge::Algorithm::xnes;
+    case OptimiseAlgorithm::sade: return pagmo_bridge::Algorithm::sade;
+    case OptimiseAlgorithm::pso: return pagmo_bridge::Algorithm::pso;
+    case OptimiseAlgorithm::nsga2: return pagmo_bridge::Algorithm::nsga2;
+    case OptimiseAlgorithm::moead: return pagmo_bridge::Algorithm::moead;
     case OptimiseAlgorithm::nelder_mead: break;
   }
-  throw std::logic_error("make_algorithm: not a pagmo algorithm");
+  throw std::logic_error("bridge_algorithm: not a pagmo algorithm");
 }
 
 // Shared between the restarts of a run: evaluation count, best so far, progress callback.
@@ -158,17 +118,17 @@ double best_value(const Recorder& rec, const Trace& trace, std::size_t first) {
   return best;
 }
 
-bool converged(const ProblemInfo& info, const pagmo::population& pop, double ftol, double xtol) {
-  if (pop.size() == 0) return false;
-  double fmin = pop.get_f()[0][0], fmax = fmin;
-  for (const auto& f : pop.get_f()) {
+bool converged(const ProblemInfo& info, const pagmo_bridge::Evolution& pop, double ftol, double xtol) {
+  if (pop.xs().empty()) return false;
+  double fmin = pop.fs()[0][0], fmax = fmin;
+  for (const auto& f : pop.fs()) {
     fmin = std::min(fmin, f[0]);
     fmax = std::max(fmax, f[0]);
   }
   if (!(fmax - fmin <= ftol) || fmax >= kInfeasiblePenalty) return false;
   for (std::size_t i = 0; i < info.dimension(); ++i) {
-    double lo = pop.get_x()[0][i], hi = lo;
-    for (const auto& x : pop.get_x()) {
+    double lo = pop.xs()[0][i], hi = lo;
+    for (const auto& x : pop.xs()) {
       lo = std::min(lo, x[i]);
       hi = std::max(hi, x[i]);
     }
@@ -263,19 +223,18 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
       summary.generations = static_cast<int>((rec.trace().size() - population + population - 1) / population);
     }
   } else {
-    pagmo::problem prob{Udp{&rec}};
-    pagmo::population pop(prob, 0, static_cast<unsigned>(seed));
+    pagmo_bridge::Evolution pop(bridge_algorithm(s.algorithm), static_cast<unsigned>(seed), population, info.lower,
+                                info.upper, info.objective_count(), rec);
     for (std::size_t r = 0; r < population; ++r) {
       vector_double f;
       rec.penalised_into(r, f);
       pop.push_back(vector_double(rec.trace().x_row(r).begin(), rec.trace().x_row(r).end()), f);
     }
-    pagmo::algorithm algo = make_algorithm(s.algorithm, static_cast<unsigned>(seed), population);
     for (int g = 1; g <= s.generations; ++g) {
       if (!budget_left() || stop_requested(s)) break;
       const std::size_t before = rec.trace().size();
       rec.set_generation(g);
-      pop = algo.evolve(pop);
+      pop.evolve();
       summary.generations = g;
       state.report(restart, g, rec.trace().size() - before, best_value(rec, rec.trace(), before));
       if (info.objective_count() == 1 && converged(info, pop, s.ftol, s.xtol)) {
