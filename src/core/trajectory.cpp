@@ -360,9 +360,9 @@ SampledTrajectory load_csv_trajectory(const std::filesystem::path& path, int win
   // A bounded input, checked before reading: only a regular file has a size to check (a FIFO or
   // a device such as /dev/zero could feed a line without end).
   std::error_code ec;
-  const auto status = std::filesystem::status(path, ec);
-  if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-    fail(path, 0, "a regular file", std::filesystem::is_directory(status) ? "a directory" : "a special file");
+  const auto file_status = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(file_status) && !std::filesystem::is_regular_file(file_status)) {
+    fail(path, 0, "a regular file", std::filesystem::is_directory(file_status) ? "a directory" : "a special file");
   }
   const auto bytes = std::filesystem::file_size(path, ec);
   if (!ec && bytes > kMaxCsvBytes) {

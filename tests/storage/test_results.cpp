@@ -73,7 +73,9 @@ void expect_same_dataset(const h5::Group& a, const h5::Group& b, const std::stri
   const std::vector<double> y = b.open_dataset(name).read_all<double>();
   ASSERT_EQ(x.size(), y.size()) << where << name;
   // memcmp's pointers must be valid even for 0 bytes (an empty dataset's vectors hold none).
-  if (!x.empty()) EXPECT_EQ(std::memcmp(x.data(), y.data(), x.size() * sizeof(double)), 0) << where << name;
+  if (!x.empty()) {
+    EXPECT_EQ(std::memcmp(x.data(), y.data(), x.size() * sizeof(double)), 0) << where << name;
+  }
 }
 
 void expect_same_group(const h5::Group& a, const h5::Group& b, const std::string& where, int& datasets) {
