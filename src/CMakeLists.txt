@@ -10,6 +10,7 @@ add_library(pkmx_core
   core/pose_kernel.cpp
   core/axis_path.cpp
   core/simd_targets.cpp
+  core/realtime.cpp
 )
 target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_hwy pkmx_warnings pkmx_arch)

@@ -18,6 +18,11 @@ pkmx_test(test_no_alloc core/test_no_alloc.cpp)
 target_link_libraries(test_no_alloc PRIVATE pkmx_core)
 target_include_directories(test_no_alloc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
+# The real-time API (core/realtime.hpp): its own executable, for the counting operator new.
+pkmx_test(test_realtime core/test_realtime.cpp)
+target_link_libraries(test_realtime PRIVATE pkmx_core)
+target_include_directories(test_realtime PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+
 pkmx_test(test_trajectory core/test_trajectory.cpp)
 target_link_libraries(test_trajectory PRIVATE pkmx_core)
 
