@@ -182,3 +182,6 @@ endif()
 if(PKMX_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# cmake --install, the CMake package pkmx::*, pkg-config, the .deb (cmake/pkmxInstall.cmake).
+include(cmake/pkmxInstall.cmake)

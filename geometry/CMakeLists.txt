@@ -21,5 +21,5 @@ add_library(pkmx_geometry
   singularity_free.cpp
   metrics.cpp
 )
-target_include_directories(pkmx_geometry PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(pkmx_geometry PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(pkmx_geometry PUBLIC pkmx_core PRIVATE CGAL::CGAL pkmx_warnings pkmx_arch)

@@ -18,3 +18,6 @@ foreach(f __init__.py __init__.pyi py.typed)
 endforeach()
 set(PKMX_PYTHON_PATH ${PROJECT_BINARY_DIR}/python PARENT_SCOPE)
 set(PKMX_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} PARENT_SCOPE)
+# The interpreter's version, for the .deb's python3 dependency (cmake/pkmxPackage.cmake).
+set(PKMX_PYTHON_VERSION_MAJOR ${Python3_VERSION_MAJOR} PARENT_SCOPE)
+set(PKMX_PYTHON_VERSION_MINOR ${Python3_VERSION_MINOR} PARENT_SCOPE)

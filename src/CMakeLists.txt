@@ -12,7 +12,7 @@ add_library(pkmx_core
   core/simd_targets.cpp
   core/realtime.cpp
 )
-target_include_directories(pkmx_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pkmx_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_hwy pkmx_warnings pkmx_arch)
 # The per-pose kernel must give the scalar route's bits on every target: no contraction into FMA.
 set_source_files_properties(core/pose_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
@@ -21,7 +21,7 @@ set_source_files_properties(core/pose_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ff
 add_library(pkmx_toml
   job/toml_text.cpp
 )
-target_include_directories(pkmx_toml PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pkmx_toml PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_toml PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_warnings)
 
 # pkmx_job: the job model and its TOML parser.
@@ -30,7 +30,7 @@ add_library(pkmx_job
   job/hash.cpp
   job/optimise_names.cpp
 )
-target_include_directories(pkmx_job PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pkmx_job PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_job PUBLIC pkmx_core PRIVATE pkmx_machine pkmx_toml PkgConfig::TOMLPLUSPLUS pkmx_warnings)
 
 
@@ -42,7 +42,7 @@ add_library(pkmx_engine
   engine/evaluate_kernel.cpp
   engine/online.cpp
 )
-target_include_directories(pkmx_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pkmx_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)
 # The SIMD kernel must give the scalar route's bits on every target: no contraction into FMA.
 set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
@@ -57,7 +57,7 @@ add_library(pkmx_optimise
   optimise/design_problem.cpp
   optimise/online_problem.cpp
 )
-target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(pkmx_optimise PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE pkmx_pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
 
 add_subdirectory(export)

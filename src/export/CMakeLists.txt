@@ -3,7 +3,7 @@
 add_library(pkmx_machine
   machine_limits.cpp
 )
-target_include_directories(pkmx_machine PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(pkmx_machine PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>)
 target_link_libraries(pkmx_machine PUBLIC PkgConfig::TOMLPLUSPLUS PRIVATE pkmx_toml pkmx_warnings)
 
 # pkmx_export: the machine-config emitter behind `pkmx export` (export/export.hpp).
@@ -14,7 +14,7 @@ add_library(pkmx_export
   export.cpp
   check.cpp
 )
-target_include_directories(pkmx_export PUBLIC ${PROJECT_SOURCE_DIR}/src PRIVATE ${PROJECT_BINARY_DIR}/generated)
+target_include_directories(pkmx_export PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> PRIVATE ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(pkmx_export
   PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_optimise_results pkmx_machine nlohmann_json::nlohmann_json
   PRIVATE pkmx_warnings pkmx_arch)
