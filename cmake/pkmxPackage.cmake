@@ -15,6 +15,7 @@ It installs the pkmx command, pkmx-report (HTML report), the pkmx Python module,
 with their CMake package and a real-time-safe inverse-dynamics API for controllers.")
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_INSTALL_PREFIX /usr)  # the prefix CPACK_SET_DESTDIR installs to
 # CMAKE_INSTALL_PREFIX is /usr while the package's files are staged (DESTDIR), so the Python
 # package goes to Debian's lib/python3/dist-packages (cmake/pkmxInstall.cmake).
 set(CPACK_SET_DESTDIR ON)

@@ -412,7 +412,7 @@ def build(h5_path, out_dir, dpi=style.DPI, svg=False, jobs=1, log=None):
 
 def main(argv=None):
     p = argparse.ArgumentParser(
-        prog="report", description="Build a static HTML report (DIR/index.html with PNG images "
+        prog=os.path.basename(sys.argv[0]) or "report", description="Build a static HTML report (DIR/index.html with PNG images "
         "beside it) of every figure of a pkmx explore output file.")
     p.add_argument("h5", help="pkmx explore or pkmx optimise output file")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder; "
