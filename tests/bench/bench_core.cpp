@@ -5,6 +5,7 @@
 #include <array>
 
 #include "core/evaluate.hpp"
+#include "core/realtime.hpp"
 #include "../core/test_designs.hpp"
 #include "support/alloc_counter.hpp"
 
@@ -88,6 +89,28 @@ void BM_InverseKinematics(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_InverseKinematics);
+
+// The controller's call (core/realtime.hpp): axes at rest, and moving (the scalar route).
+void BM_RealtimeInverseDynamics(benchmark::State& state) {
+  pkmx::rt::PreparedDesign prepared;
+  pkmx::rt::prepare(pkmx::test::paper_like_design(), pkmx::WorkingMode{5}, prepared);
+  const pkmx::Vec3 v(0.1, -0.2, 0.3), a(1.0, 2.0, -3.0);
+  const pkmx::rt::AxisState axes{pkmx::Vec3(0.01, -0.02, 0.03), pkmx::Vec3(0.1, 0.0, -0.1), pkmx::Vec3(1.0, 0.5, 0.0)};
+  const bool moving = state.range(0) != 0;
+  pkmx::Pose p = pkmx::test::central_pose();
+  const long before = pkmx::test::g_allocations.load();
+  for (auto _ : state) {
+    const pkmx::rt::Result r = moving ? pkmx::rt::inverse_dynamics(prepared, p, v, a, axes)
+                                      : pkmx::rt::inverse_dynamics(prepared, p, v, a);
+    benchmark::DoNotOptimize(r.tau);
+    p.x() = -p.x();
+  }
+  state.counters["allocs_per_call"] =
+      benchmark::Counter(static_cast<double>(pkmx::test::g_allocations.load() - before) /
+                         static_cast<double>(state.iterations()));
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_RealtimeInverseDynamics)->ArgName("moving_axes")->Arg(0)->Arg(1);
 
 }  // namespace
 
