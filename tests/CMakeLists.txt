@@ -109,9 +109,13 @@ endif()
 # Installed like a tool and a library (issue #23): cmake --install into a temporary prefix, used
 # from outside the tree (CLI, pkmx-report, import pkmx, examples/feedforward against the prefix),
 # no build or source path installed, the prefix moved. And the .deb (skipped without dpkg-deb).
-add_test(NAME install COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.py
-                              ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
-set_tests_properties(install PROPERTIES TIMEOUT 600)
-add_test(NAME install_deb COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/install/test_deb.py
-                                  ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
-set_tests_properties(install_deb PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+# Not in the sanitizer and fuzz builds: a consumer built against their instrumented libraries
+# would need their flags too, and what is installed is the Release build.
+if(NOT PKMX_SANITIZE AND NOT PKMX_FUZZ)
+  add_test(NAME install COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.py
+                                ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
+  set_tests_properties(install PROPERTIES TIMEOUT 600)
+  add_test(NAME install_deb COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/install/test_deb.py
+                                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
+  set_tests_properties(install_deb PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+endif()
