@@ -89,7 +89,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/scripts/bash-completion/pkmx
 find_program(PKMX_HELP2MAN help2man)
 if(PKMX_HELP2MAN)
   add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/man/pkmx.1
-    COMMAND ${CMAKE_COMMAND} -DPKMX=$<TARGET_FILE:pkmx> -DHELP2MAN=${PKMX_HELP2MAN}
+    COMMAND ${CMAKE_COMMAND} -DPKMX=$<TARGET_FILE:pkmx> -DVERSION=${PROJECT_VERSION} -DHELP2MAN=${PKMX_HELP2MAN}
             -DOUT=${PROJECT_BINARY_DIR}/man/pkmx.1 -P ${CMAKE_CURRENT_LIST_DIR}/pkmxMan.cmake
     DEPENDS pkmx ${CMAKE_CURRENT_LIST_DIR}/pkmxMan.cmake VERBATIM)
   add_custom_target(pkmx_man ALL DEPENDS ${PROJECT_BINARY_DIR}/man/pkmx.1)

@@ -1,6 +1,7 @@
 # Writes the man page pkmx.1 with help2man: the top-level `pkmx --help` and, in a SUBCOMMANDS
 # section, each subcommand's --help as it prints it.
-#   cmake -DPKMX=path/to/pkmx -DHELP2MAN=help2man -DOUT=pkmx.1 -P pkmxMan.cmake
+#   cmake -DPKMX=path/to/pkmx -DVERSION=0.1.0 -DHELP2MAN=help2man -DOUT=pkmx.1 -P pkmxMan.cmake
+# The version is project(VERSION), not `pkmx --version`, which names the build machine's SIMD target.
 # The program runs as plain `pkmx` (PATH), so that no build path appears in its usage lines.
 get_filename_component(dir "${PKMX}" DIRECTORY)
 set(path "${dir}:$ENV{PATH}")
@@ -31,7 +32,7 @@ string(APPEND include "[SEE ALSO]\npkmx-report OUT.h5 -o DIR writes the HTML rep
 get_filename_component(outdir "${OUT}" DIRECTORY)
 file(MAKE_DIRECTORY "${outdir}")
 file(WRITE "${OUT}.h2m" "${include}")
-execute_process(COMMAND ${CMAKE_COMMAND} -E env "PATH=${path}" ${HELP2MAN} --no-info --section=1
+execute_process(COMMAND ${CMAKE_COMMAND} -E env "PATH=${path}" ${HELP2MAN} --no-info --section=1 "--version-string=${VERSION}"
                         "--name=design-space explorer for planar parallel manipulators" --include=${OUT}.h2m
                         --output=${OUT} pkmx
                 RESULT_VARIABLE rc)

@@ -90,6 +90,14 @@ class Installed(unittest.TestCase):
         files = [p for p in PREFIX.rglob("*") if p.is_file()]
         print(f"\ninstalled files: {len(files)}", file=sys.stderr)
 
+    def test_01_headers_self_contained(self):
+        """Every quoted include of an installed header resolves inside the installed headers."""
+        include = PREFIX / "include"
+        for header in (include / "pkmx").rglob("*.h*"):
+            for name in re.findall(r'^#include "([^"]+)"', header.read_text(), re.M):
+                self.assertTrue((include / "pkmx" / name).is_file() or (include / name).is_file(),
+                                f"{header.relative_to(PREFIX)} includes {name}, which is not installed")
+
     def test_02_no_build_or_source_paths(self):
         needles = {str(BUILD.resolve()).encode(), str(SOURCE.resolve()).encode()}
         for p in PREFIX.rglob("*"):
@@ -155,6 +163,32 @@ class Installed(unittest.TestCase):
         r = run(WORK / "ff" / "feedforward", "no-such-export", check=False)
         self.assertEqual(r.returncode, 2, r.stderr)
         self.assertIn("no-such-export/machine.json", r.stderr)
+
+    def test_06_every_target(self):
+        """find_package(pkmx) without components: every layer's target, linked into one program."""
+        proj = WORK / "all-targets"
+        proj.mkdir()
+        layers = ["core", "job", "engine", "geometry", "storage", "results", "optimise", "optimise_results"]
+        (proj / "CMakeLists.txt").write_text(
+            "cmake_minimum_required(VERSION 3.22)\nproject(all_targets LANGUAGES C CXX)\n"
+            "set(CMAKE_CXX_STANDARD 20)\nfind_package(pkmx 0.1 REQUIRED)\n"
+            "add_executable(all_targets main.cpp)\n"
+            f"target_link_libraries(all_targets PRIVATE {' '.join('pkmx::' + l for l in layers)})\n")
+        (proj / "main.cpp").write_text(
+            '#include "core/model.hpp"\n#include "storage/h5.hpp"\n#include <pkmx/version.hpp>\n#include <cstdio>\n'
+            "int main() {\n  std::printf(\"%s %g\\n\", pkmx::kVersion, pkmx::platform_circumradius(pkmx::Design{}));\n}\n")
+        gen = ["-G", "Ninja"] if shutil.which("ninja") else []
+        run(CMAKE, "-S", proj, "-B", proj / "build", f"-DCMAKE_PREFIX_PATH={PREFIX}", "-DCMAKE_BUILD_TYPE=Release",
+            *gen, timeout=600)
+        run(CMAKE, "--build", proj / "build", timeout=600)
+        self.assertEqual(run(proj / "build" / "all_targets").stdout.split()[0], VERSION)
+        # A version the package does not accept.
+        (proj / "CMakeLists.txt").write_text((proj / "CMakeLists.txt").read_text().replace(
+            "find_package(pkmx 0.1 REQUIRED)", "find_package(pkmx 1.0 REQUIRED)"))
+        r = run(CMAKE, "-S", proj, "-B", proj / "build-v1", f"-DCMAKE_PREFIX_PATH={PREFIX}", *gen, check=False)
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("not accepted", r.stderr)
+        self.assertIn(f"version: {VERSION}", r.stderr)
 
     def test_07_pkg_config(self):
         env = dict(clean_env(), PKG_CONFIG_PATH=str(PREFIX / "lib/pkgconfig"))
