@@ -1,5 +1,5 @@
 # Installation, the CMake package, pkg-config, the Python package, the man page and the .deb
-# (issue #23; README "Installed", docs/library.md). Included at the end of the top-level
+# (issue #23; README "Installing, the Debian package, and pkmx as a library"; docs/library.md). Included at the end of the top-level
 # CMakeLists.txt, after every target exists.
 #
 #   cmake --install build [--prefix P]      P/bin/pkmx, P/bin/pkmx-report, P/include/pkmx/...,
