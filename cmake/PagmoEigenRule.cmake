@@ -1,5 +1,5 @@
 # The Eigen allocation rule of Debian's libpagmo (src/optimise/pagmo_bridge.hpp says why it
-# matters): Eigen's choice of EIGEN_MALLOC_ALREADY_ALIGNED and EIGEN_DEFAULT_ALIGN_BYTES for a
+# matters): Eigen's choice of EIGEN_MALLOC_ALREADY_ALIGNED and EIGEN_MAX_ALIGN_BYTES for a
 # unit compiled as the distribution compiles its libraries: this compiler, the architecture's
 # baseline (no -march), no sanitizer. Read by preprocessing a two-line probe with nothing but
 # Eigen's include path, so neither CMAKE_CXX_FLAGS nor PKMX_NATIVE / PKMX_SANITIZE can leak in.
@@ -8,7 +8,7 @@ function(pkmx_probe_pagmo_eigen_rule)
   get_target_property(_eigen_includes Eigen3::Eigen INTERFACE_INCLUDE_DIRECTORIES)
   set(_dir "${CMAKE_BINARY_DIR}/pagmo_eigen_rule")
   file(MAKE_DIRECTORY "${_dir}")
-  file(WRITE "${_dir}/probe.cpp" "#include <Eigen/Core>\nPKMX_EIGEN_RULE EIGEN_MALLOC_ALREADY_ALIGNED EIGEN_DEFAULT_ALIGN_BYTES\n")
+  file(WRITE "${_dir}/probe.cpp" "#include <Eigen/Core>\nPKMX_EIGEN_RULE EIGEN_MALLOC_ALREADY_ALIGNED EIGEN_MAX_ALIGN_BYTES\n")
   set(_flags "")
   foreach(_inc IN LISTS _eigen_includes)
     list(APPEND _flags "-I${_inc}")

@@ -6,6 +6,10 @@ function(pkmx_test name)
   target_link_libraries(${name} PRIVATE GTest::gtest_main pkmx_warnings)
   target_compile_definitions(${name} PRIVATE PKMX_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
                                              PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # tests/support/route_bits.hpp: which routes agree bit for bit (portable) or to a tolerance (native).
+  if(PKMX_NATIVE)
+    target_compile_definitions(${name} PRIVATE PKMX_NATIVE_BUILD=1)
+  endif()
   # Labelled by executable, so that a run can pick whole binaries (scripts/test-sanitize).
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
 endfunction()
@@ -80,6 +84,9 @@ if(TARGET pkmx_python)
                                $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
   # RUN_SERIAL: the CPU-versus-wall-time check needs the cores to itself.
   set_tests_properties(python PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE ENVIRONMENT "PYTHONPATH=${PKMX_PYTHON_PATH}")
+  if(PKMX_NATIVE)
+    set_property(TEST python APPEND PROPERTY ENVIRONMENT "PKMX_NATIVE_BUILD=1")  # route_bits.hpp
+  endif()
   if(PKMX_SANITIZE)
     # Debian's python3 is not instrumented: the module's ASan runtime must be the process's first
     # library (LD_PRELOAD), or it refuses to start. Leak checking off for this test only: the

@@ -97,7 +97,7 @@ EigenRule eigen_rule() {
 #else
   constexpr bool already = false;
 #endif
-  return {already, EIGEN_DEFAULT_ALIGN_BYTES};
+  return {already, EIGEN_MAX_ALIGN_BYTES};
 }
 
 }  // namespace pkmx::opt::pagmo_bridge

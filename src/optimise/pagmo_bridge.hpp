@@ -58,10 +58,11 @@ class Evolution {
   std::unique_ptr<State> state_;
 };
 
-/// The Eigen allocation rule pagmo_bridge.cpp was compiled with.
+/// The Eigen allocation rule pagmo_bridge.cpp was compiled with: which allocator Eigen's dynamic
+/// storage goes through, and the alignment Eigen's code assumes of it.
 struct EigenRule {
-  bool malloc_already_aligned = false;  ///< EIGEN_MALLOC_ALREADY_ALIGNED
-  int default_align_bytes = 0;          ///< EIGEN_DEFAULT_ALIGN_BYTES
+  bool malloc_already_aligned = false;  ///< EIGEN_MALLOC_ALREADY_ALIGNED: plain malloc/free
+  int max_align_bytes = 0;              ///< EIGEN_MAX_ALIGN_BYTES
 };
 EigenRule eigen_rule();
 

@@ -17,6 +17,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "../support/route_bits.hpp"
 #include "core/dynamics.hpp"
 #include "core/evaluate.hpp"
 #include "core/kinematics.hpp"
@@ -125,10 +126,10 @@ TEST(MovingAxes, LockedAxesGiveTheOfflineTorquesBitForBit) {
       const Vec3 vw = inverse_dynamics_virtual_work(d, m.p(t), m.pd(t), m.pdd(t), ik, zero, force);
       ASSERT_TRUE(rest.ok());
       for (int i = 0; i < 3; ++i) {
-        EXPECT_EQ(rest.tau(i), offline(i));
-        EXPECT_EQ(locked.tau(i), offline(i));
-        EXPECT_EQ(vw(i), offline(i));
-        EXPECT_EQ(locked.force(i), force(i));
+        EXPECT_TRUE(test::same_route_value(rest.tau(i), offline(i)));
+        EXPECT_TRUE(test::same_route_value(locked.tau(i), offline(i)));
+        EXPECT_TRUE(test::same_route_value(vw(i), offline(i)));
+        EXPECT_TRUE(test::same_route_value(locked.force(i), force(i)));
       }
       // Carriage mass does not change the rotary torques of locked axes, only the axis forces
       // (by its weight along the rail).
@@ -136,7 +137,7 @@ TEST(MovingAxes, LockedAxesGiveTheOfflineTorquesBitForBit) {
       for (Leg& leg : heavier.legs) leg.carriage_mass += 1.0;
       const PoseEvaluation h = evaluate_pose(heavier, m.p(t), m.pd(t), m.pdd(t), mode);
       for (int i = 0; i < 3; ++i) {
-        EXPECT_EQ(h.tau(i), offline(i));
+        EXPECT_TRUE(test::same_route_value(h.tau(i), offline(i)));
         const double weight = -1.0 * d.gravity.dot(d.legs[static_cast<std::size_t>(i)].rail);
         EXPECT_NEAR(h.force(i) - rest.force(i), weight, 1e-12);
       }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <hwy/targets.h>
 
+#include <algorithm>
 #include <cstring>
 #include <map>
 #include <random>
@@ -16,49 +17,47 @@
 #include "core/simd_targets.hpp"
 #include "test_designs.hpp"
 #include "../support/dispatch_targets.hpp"
+#include "../support/route_bits.hpp"
 
 namespace pkmx {
 namespace {
 
-bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
-template <class M>
-bool same_bits(const M& a, const M& b) {
-  for (Eigen::Index k = 0; k < a.size(); ++k)
-    if (!same_bits(a.data()[k], b.data()[k])) return false;
-  return true;
-}
+// Bit for bit in the portable build; to route_bits.hpp's tolerance under PKMX_NATIVE.
+using test::same_route_value;
 
 void expect_identical(const PoseEvaluation& a, const PoseEvaluation& b, const std::string& where) {
   ASSERT_EQ(a.status, b.status) << where;
+  // How far the rates and torques amplify a rounding difference (route_bits.hpp; PKMX_NATIVE only).
+  const double c = 1.0 / std::max(1e-300, std::min(b.jac.type1_margin, b.jac.type2_margin));
   EXPECT_EQ(a.ik.reachable, b.ik.reachable) << where;
   EXPECT_EQ(a.ik.failed_leg, b.ik.failed_leg) << where;
-  EXPECT_TRUE(same_bits(a.ik.violation, b.ik.violation)) << where;
+  EXPECT_TRUE(same_route_value(a.ik.violation, b.ik.violation)) << where;
   EXPECT_EQ(a.ik.mode, b.ik.mode) << where;
   for (std::size_t i = 0; i < 3; ++i) {
     const LegSolution &s = a.ik.legs[i], &t = b.ik.legs[i];
     const std::string leg = where + " leg " + std::to_string(i);
     EXPECT_EQ(s.reachable, t.reachable) << leg;
     EXPECT_EQ(s.too_far, t.too_far) << leg;
-    EXPECT_TRUE(same_bits(s.violation, t.violation)) << leg;
-    EXPECT_TRUE(same_bits(s.base_A, t.base_A)) << leg;
-    EXPECT_TRUE(same_bits(s.elbow_M, t.elbow_M)) << leg;
-    EXPECT_TRUE(same_bits(s.platform_B, t.platform_B)) << leg;
-    EXPECT_TRUE(same_bits(s.u_theta, t.u_theta)) << leg;
-    EXPECT_TRUE(same_bits(s.u_alpha, t.u_alpha)) << leg;
-    EXPECT_TRUE(same_bits(s.sin_gap, t.sin_gap)) << leg;
+    EXPECT_TRUE(same_route_value(s.violation, t.violation)) << leg;
+    EXPECT_TRUE(same_route_value(s.base_A, t.base_A)) << leg;
+    EXPECT_TRUE(same_route_value(s.elbow_M, t.elbow_M)) << leg;
+    EXPECT_TRUE(same_route_value(s.platform_B, t.platform_B)) << leg;
+    EXPECT_TRUE(same_route_value(s.u_theta, t.u_theta)) << leg;
+    EXPECT_TRUE(same_route_value(s.u_alpha, t.u_alpha)) << leg;
+    EXPECT_TRUE(same_route_value(s.sin_gap, t.sin_gap)) << leg;
   }
-  EXPECT_TRUE(same_bits(a.jac.J_p, b.jac.J_p)) << where;
-  EXPECT_TRUE(same_bits(a.jac.J_theta, b.jac.J_theta)) << where;
-  EXPECT_TRUE(same_bits(a.jac.det_Jp, b.jac.det_Jp)) << where;
-  EXPECT_TRUE(same_bits(a.jac.type1_margin, b.jac.type1_margin)) << where;
-  EXPECT_TRUE(same_bits(a.jac.type2_margin, b.jac.type2_margin)) << where;
-  EXPECT_TRUE(same_bits(a.jac.type2_inverse_condition, b.jac.type2_inverse_condition)) << where;
-  EXPECT_TRUE(same_bits(a.rates.theta_dot, b.rates.theta_dot)) << where;
-  EXPECT_TRUE(same_bits(a.rates.alpha_dot, b.rates.alpha_dot)) << where;
-  EXPECT_TRUE(same_bits(a.rates.theta_ddot, b.rates.theta_ddot)) << where;
-  EXPECT_TRUE(same_bits(a.rates.alpha_ddot, b.rates.alpha_ddot)) << where;
-  EXPECT_TRUE(same_bits(a.tau, b.tau)) << where;
-  EXPECT_TRUE(same_bits(a.force, b.force)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.J_p, b.jac.J_p)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.J_theta, b.jac.J_theta)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.det_Jp, b.jac.det_Jp)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.type1_margin, b.jac.type1_margin)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.type2_margin, b.jac.type2_margin)) << where;
+  EXPECT_TRUE(same_route_value(a.jac.type2_inverse_condition, b.jac.type2_inverse_condition)) << where;
+  EXPECT_TRUE(same_route_value(a.rates.theta_dot, b.rates.theta_dot, c)) << where;
+  EXPECT_TRUE(same_route_value(a.rates.alpha_dot, b.rates.alpha_dot, c)) << where;
+  EXPECT_TRUE(same_route_value(a.rates.theta_ddot, b.rates.theta_ddot, c)) << where;
+  EXPECT_TRUE(same_route_value(a.rates.alpha_ddot, b.rates.alpha_ddot, c)) << where;
+  EXPECT_TRUE(same_route_value(a.tau, b.tau, c)) << where;
+  EXPECT_TRUE(same_route_value(a.force, b.force, c)) << where;
 }
 
 /// A random machine around the paper's, with gravity in the plane and carriages on some.
@@ -92,7 +91,7 @@ TEST(SimdTargets, DetectionAgreesWithHighwaysLibrary) {
     const std::int64_t target = bits & -bits;
     EXPECT_EQ((ours & target) != 0, (theirs & target) != 0) << hwy::TargetName(target);
   }
-  EXPECT_NE(ours & HWY_SCALAR, 0);  // the fallback is always there
+  EXPECT_NE(simd::detect_targets() & HWY_SCALAR, 0);  // the fallback is always there (compiled or not)
 }
 
 // in_reach (the batch route's test for lanes out of reach) is inverse_kinematics' verdict, on
@@ -165,10 +164,11 @@ TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
         const PoseEvaluation e = evaluate_pose_scalar(d, ps[j], vs[j], as[j], mode);
         const std::string at = where + " batch pose " + std::to_string(j);
         ASSERT_EQ(briefs[j].status, e.status) << at;
-        EXPECT_TRUE(same_bits(briefs[j].type1_margin, e.jac.type1_margin)) << at;
-        EXPECT_TRUE(same_bits(briefs[j].type2_margin, e.jac.type2_margin)) << at;
-        EXPECT_TRUE(same_bits(briefs[j].det_Jp, e.jac.det_Jp)) << at;
-        EXPECT_TRUE(same_bits(briefs[j].tau, e.tau)) << at;
+        EXPECT_TRUE(same_route_value(briefs[j].type1_margin, e.jac.type1_margin)) << at;
+        EXPECT_TRUE(same_route_value(briefs[j].type2_margin, e.jac.type2_margin)) << at;
+        EXPECT_TRUE(same_route_value(briefs[j].det_Jp, e.jac.det_Jp)) << at;
+        EXPECT_TRUE(same_route_value(briefs[j].tau, e.tau, 1.0 / std::max(1e-300, std::min(e.jac.type1_margin, e.jac.type2_margin))))
+            << at;
         ++batch_statuses[e.status];
       }
     }

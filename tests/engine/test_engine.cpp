@@ -15,6 +15,7 @@
 
 #include "../core/test_designs.hpp"
 #include "../support/dispatch_targets.hpp"
+#include "../support/route_bits.hpp"
 #include "core/evaluate.hpp"
 #include "engine/evaluate_kernel.hpp"
 #include "engine/explore.hpp"
@@ -216,20 +217,21 @@ TEST(Evaluate, OneDesignStudyEqualsCoreEvaluationAtEverySample) {
   EXPECT_NEAR(m.rms_torque[0], std::sqrt(sq0 / traj.size()), 1e-15 * peak);
 }
 
-// Every field of the stored per-design metrics, to the bit.
+// Every field of the stored per-design metrics, to the bit (route_bits.hpp: under PKMX_NATIVE,
+// to its tolerance).
 void expect_every_field_identical(const DesignMetrics& a, const DesignMetrics& b, const std::string& where) {
   EXPECT_EQ(a.status, b.status) << where;
   EXPECT_EQ(a.mode, b.mode) << where;
   EXPECT_EQ(a.fail_sample, b.fail_sample) << where;
   EXPECT_EQ(a.peak_sample, b.peak_sample) << where;
   EXPECT_EQ(a.peak_motor, b.peak_motor) << where;
-  EXPECT_TRUE(same_bits(a.peak_torque, b.peak_torque)) << where;
+  EXPECT_TRUE(test::same_route_value(a.peak_torque, b.peak_torque)) << where;
   for (std::size_t k = 0; k < 3; ++k) {
-    EXPECT_TRUE(same_bits(a.peak_torque_motor[k], b.peak_torque_motor[k])) << where;
-    EXPECT_TRUE(same_bits(a.rms_torque[k], b.rms_torque[k])) << where;
+    EXPECT_TRUE(test::same_route_value(a.peak_torque_motor[k], b.peak_torque_motor[k])) << where;
+    EXPECT_TRUE(test::same_route_value(a.rms_torque[k], b.rms_torque[k])) << where;
   }
-  EXPECT_TRUE(same_bits(a.min_type1_margin, b.min_type1_margin)) << where;
-  EXPECT_TRUE(same_bits(a.min_type2_margin, b.min_type2_margin)) << where;
+  EXPECT_TRUE(test::same_route_value(a.min_type1_margin, b.min_type1_margin)) << where;
+  EXPECT_TRUE(test::same_route_value(a.min_type2_margin, b.min_type2_margin)) << where;
   EXPECT_EQ(a.feasible_modes, b.feasible_modes) << where;
 }
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "../core/test_designs.hpp"
+#include "../support/route_bits.hpp"
 #include "core/evaluate.hpp"
 #include "engine/evaluate.hpp"
 #include "engine/online.hpp"
@@ -69,15 +70,15 @@ TEST(Online, ConstantPathsReproduceTheOfflineEvaluationExactly) {
     if (std::isnan(off.peak_torque)) {
       EXPECT_TRUE(std::isnan(on.design.peak_torque));
     } else {
-      EXPECT_EQ(on.design.peak_torque, off.peak_torque);
+      EXPECT_TRUE(test::same_route_value(on.design.peak_torque, off.peak_torque));
       EXPECT_EQ(on.design.peak_sample, off.peak_sample);
-      EXPECT_EQ(on.design.min_type2_margin, off.min_type2_margin);
+      EXPECT_TRUE(test::same_route_value(on.design.min_type2_margin, off.min_type2_margin));
       EXPECT_EQ(on.peak_axis_speed, 0.0);
       EXPECT_EQ(on.peak_axis_acceleration, 0.0);
       // Holding forces: the carriages' weight along the rails at least contributes.
       EXPECT_GT(on.peak_force, 0.0);
     }
-    EXPECT_EQ(on.design.min_type1_margin, off.min_type1_margin);
+    EXPECT_TRUE(test::same_route_value(on.design.min_type1_margin, off.min_type1_margin));
   }
 }
 

@@ -12,6 +12,7 @@
 #include <numbers>
 #include <random>
 
+#include "../support/route_bits.hpp"
 #include "core/axis_path.hpp"
 #include "core/kinematics.hpp"
 #include "engine/explore.hpp"
@@ -438,8 +439,8 @@ TEST_F(ExportOnline, ConstantPathsGiveTheOfflineTrajectory) {
   const JointTrajectory j = joint_trajectory(design, path, mode, constant);
   ASSERT_TRUE(j.online());
   for (std::size_t k = 0; k < j.size(); ++k) {
-    EXPECT_EQ(j.theta[k], offline.theta[k]) << k;
-    EXPECT_EQ(j.tau[k], offline.tau[k]) << k;
+    EXPECT_TRUE(test::same_route_value(j.theta[k], offline.theta[k])) << k;
+    EXPECT_TRUE(test::same_route_value(j.tau[k], offline.tau[k])) << k;
     EXPECT_EQ(j.s_dot[k], Vec3::Zero());
   }
   const Verification v = verify_joint_trajectory(design, mode, path, j, {}, &constant);

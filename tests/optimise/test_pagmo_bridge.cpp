@@ -23,7 +23,7 @@ using pkmx::opt::pagmo_bridge::Fitness;
 TEST(PagmoBridge, EigenAllocationRuleIsLibpagmos) {
   const auto rule = pkmx::opt::pagmo_bridge::eigen_rule();
   EXPECT_EQ(rule.malloc_already_aligned, PKMX_PAGMO_EIGEN_MALLOC_ALREADY_ALIGNED != 0);
-  EXPECT_EQ(rule.default_align_bytes, PKMX_PAGMO_EIGEN_ALIGN_BYTES);
+  EXPECT_EQ(rule.max_align_bytes, PKMX_PAGMO_EIGEN_ALIGN_BYTES);
 }
 
 struct Sphere final : Fitness {

@@ -17,6 +17,16 @@ import numpy as np
 
 import pkmx
 
+# Two routes to the same numbers: bit for bit in the portable build; under PKMX_NATIVE, where
+# Eigen fuses multiply-adds that the other route rounds twice, to 1e-11 (tests/support/route_bits.hpp).
+NATIVE_BUILD = os.environ.get("PKMX_NATIVE_BUILD") == "1"
+
+
+def same_route(a, b):
+    if NATIVE_BUILD:
+        return np.allclose(a, b, rtol=1e-11, atol=1e-11, equal_nan=True)
+    return np.array_equal(a, b, equal_nan=True)
+
 PKMX = sys.argv[1]
 SOURCE = sys.argv[2]
 SMALL = os.path.join(SOURCE, "tests", "cli", "small.toml")
@@ -136,8 +146,8 @@ class EvaluateEqualsInspect(Base):
             self.assertTrue(np.isnan(ik["theta"][~ik["reachable"]]).all())
             self.assertTrue(np.isnan(ik["alpha"][~ik["reachable"]]).all())
             self.assertFalse(np.isnan(ik["theta"][ik["reachable"]]).any())
-            self.assertTrue(np.array_equal(ik["theta"], ev["theta"], equal_nan=True))
-            self.assertTrue(np.array_equal(ik["alpha"], ev["alpha"], equal_nan=True))
+            self.assertTrue(same_route(ik["theta"], ev["theta"]))
+            self.assertTrue(same_route(ik["alpha"], ev["alpha"]))
 
 
 class ShapesAndInputs(Base):
@@ -217,7 +227,7 @@ class ShapesAndInputs(Base):
         rest = pkmx.evaluate(d, p, v, a)
         zeros = pkmx.evaluate(d, p, v, a, axis_vel=np.zeros((4, 3)), axis_acc=np.zeros(3))
         for k in FLOAT_KEYS:
-            self.assertTrue(np.array_equal(rest[k], zeros[k], equal_nan=True), k)
+            self.assertTrue(same_route(rest[k], zeros[k]), k)
         moving = pkmx.evaluate(d, p, v, a, axis_vel=(0.0, 0.1, 0.0))
         self.assertFalse(np.array_equal(rest["tau"], moving["tau"], equal_nan=True))
         with self.assertRaisesRegex(ValueError, "axis_acc: expected 4 rows"):

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <hwy/targets.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <set>
 #include <string>
@@ -19,7 +20,12 @@ inline void end_of_forced_targets(const std::set<std::string>& compared) {
   ::testing::Test::RecordProperty("targets", all);
   std::printf("dispatch targets compared: %s\n", all.c_str());
 #if HWY_ARCH_X86
-  EXPECT_GE(compared.size(), 2u) << all;
+  // Two where two are compiled and supported (the portable build: the baseline and a wider one);
+  // a PKMX_NATIVE build compiles only its baseline target and those above it.
+  const auto available = static_cast<std::size_t>(__builtin_popcountll(static_cast<unsigned long long>(
+      HWY_TARGETS & hwy::SupportedTargets())));
+  EXPECT_GE(compared.size(), std::min<std::size_t>(2, available)) << all;
+  EXPECT_GE(compared.size(), 1u) << all;
 #endif
 }
 
