@@ -60,5 +60,6 @@ target_include_directories(pkmx_optimise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE pkmx_pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
 
 add_subdirectory(export)
+add_subdirectory(sim)
 
 add_subdirectory(cli)

@@ -11,10 +11,16 @@ add_library(pkmx_app
   export.cpp
   optimise.cpp
   optimise_app.cpp
+  simulate.cpp
 )
 target_include_directories(pkmx_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(pkmx_app PUBLIC pkmx_core pkmx_job pkmx_engine pkmx_results pkmx_optimise_results pkmx_geometry pkmx_export CLI11::CLI11
                                       nlohmann_json::nlohmann_json PRIVATE pkmx_warnings)
+# pkmx simulate: MuJoCo through pkmx_sim, when it was found (src/sim/CMakeLists.txt).
+if(TARGET pkmx_sim)
+  target_link_libraries(pkmx_app PRIVATE pkmx_sim)
+  set_source_files_properties(simulate.cpp PROPERTIES COMPILE_DEFINITIONS PKMX_HAVE_MUJOCO=1)
+endif()
 
 # pkmx: a thin dispatcher over pkmx_app.
 add_executable(pkmx main.cpp)

@@ -13,12 +13,14 @@ namespace pkmx::cli {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;     ///< run-time or environment failure (I/O, disk full, output locked)
 inline constexpr int kExitBadInput = 2;    ///< bad arguments, job file or input file (missing, not HDF5, damaged)
+inline constexpr int kExitOutsideTolerance = 4;  ///< `simulate`: the platform left the tolerance
 inline constexpr int kExitInterrupted = 130;
 inline constexpr const char* kExitCodesHelp =
     "Exit codes: 0 success; 1 run-time or environment failure (I/O error, disk full, output held by\n"
     "another run); 2 bad input (arguments, job file, or an input file that is missing, not HDF5,\n"
     "truncated, damaged, not a pkmx file or another job's shard); 3 export refused as unsafe;\n"
-    "130/143 stopped by SIGINT/SIGTERM. Errors are one line: pkmx: error: FILE: what.";
+    "4 simulate: the simulated platform left the tolerance; 130/143 stopped by SIGINT/SIGTERM.\n"
+    "Errors are one line: pkmx: error: FILE: what.";
 
 /// Bad command-line value: reported like a job error, exit code 2.
 class UsageError : public std::runtime_error {
@@ -38,5 +40,6 @@ Runner add_merge(CLI::App& app);
 Runner add_workspace(CLI::App& app);
 Runner add_export(CLI::App& app);
 Runner add_optimise(CLI::App& app);
+Runner add_simulate(CLI::App& app);
 
 }  // namespace pkmx::cli

@@ -117,7 +117,7 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
     req.rate = o.rate;
   }
   const auto format = parse_export_format(o.format);
-  if (!format) throw UsageError("--format: expected all, neutral or ros2, got '" + o.format + "'");
+  if (!format) throw UsageError("--format: expected all, neutral, ros2 or mujoco, got '" + o.format + "'");
   req.format = *format;
   if (!o.max_torque.empty()) req.limits.max_torque = per_motor("--max-torque", o.max_torque, false);
   if (!o.max_speed.empty()) req.limits.max_speed = per_motor("--max-speed", o.max_speed, false);
@@ -156,7 +156,8 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
 Runner add_export(CLI::App& app) {
   auto o = std::make_shared<ExportCliOptions>();
   CLI::App* sub = app.add_subcommand(
-      "export", "Write the machine configuration of one design (machine.json, trajectory.csv, ROS 2 goals), verified; "
+      "export", "Write the machine configuration of one design (machine.json, trajectory.csv, ROS 2 goals, MuJoCo "
+                "model), verified; "
                 "exit code 3 when the export is refused as unsafe");
   sub->add_option("results", o->results, "Output of pkmx explore or pkmx optimise (.h5)");
   sub->add_option("--best", o->best,
@@ -165,7 +166,8 @@ Runner add_export(CLI::App& app) {
   sub->add_option("--index", o->index, "Export design point I (0-based) of STUDY, written STUDY:I");
   sub->add_option("-o,--output", o->out, "Output folder DIR (must not exist); written atomically");
   sub->add_option("--rate", o->rate, "Controller rate in Hz (default: the trajectory's own samples)");
-  sub->add_option("--format", o->format, "Files to write: all (default), neutral (machine.json + CSV) or ros2");
+  sub->add_option("--format", o->format, "Files to write: all (default), neutral (machine.json + CSV), ros2 or mujoco (the MuJoCo model "
+                  "mujoco/machine.xml + CSV, for pkmx simulate)");
   sub->add_option("--max-torque", o->max_torque, "Motor torque limit, N m (one value, or three per motor); wins over [machine]");
   sub->add_option("--max-speed", o->max_speed, "Motor speed limit, rad/s (one or three values)");
   sub->add_option("--max-accel", o->max_accel, "Motor acceleration limit, rad/s^2 (one or three values)");

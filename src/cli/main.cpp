@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   add(add_workspace);
   add(add_export);
   add(add_optimise);
+  add(add_simulate);
   for (CLI::App* sub : app.get_subcommands({})) sub->footer(kExitCodesHelp);
   app.footer(kExitCodesHelp);
   try {

@@ -11,6 +11,7 @@ add_library(pkmx_export
   sha256.cpp
   joint_trajectory.cpp
   files.cpp
+  mjcf.cpp
   export.cpp
   check.cpp
 )

@@ -12,6 +12,7 @@
 #include "engine/evaluate.hpp"
 #include "engine/sweep.hpp"
 #include "export/files.hpp"
+#include "export/mjcf.hpp"
 #include "export/sha256.hpp"
 #include "pkmx/version.hpp"
 #include "storage/h5.hpp"
@@ -74,6 +75,7 @@ class Staging {
 
   void commit() {
     if (fs::exists(path_ / "ros2")) exporter::fsync_path(path_ / "ros2");
+    if (fs::exists(path_ / "mujoco")) exporter::fsync_path(path_ / "mujoco");
     exporter::fsync_path(path_);
     throw_if_stopped();  // the last interruption point (storage/interrupt.hpp): then DIR exists
     std::error_code ec;
@@ -608,7 +610,9 @@ ExportReport export_design(const ExportRequest& req) {
     files.push_back({{"path", rel}, {"role", role}, {"sha256", hash}});
     return hash;
   };
-  const bool neutral = req.format != ExportFormat::ros2, ros2 = req.format != ExportFormat::neutral;
+  const bool neutral = req.format != ExportFormat::ros2;
+  const bool ros2 = req.format == ExportFormat::all || req.format == ExportFormat::ros2;
+  const bool mujoco = req.format == ExportFormat::all || req.format == ExportFormat::mujoco;
   std::string traj_hash;
   if (neutral) traj_hash = emit("trajectory.csv", "joint_trajectory", exporter::joint_csv(joints));
   const std::string path_hash = emit("platform_path.csv", "platform_path", exporter::path_csv(path));
@@ -654,6 +658,24 @@ ExportReport export_design(const ExportRequest& req) {
       ros2_json["motion_joints"] = Json::array({limits.axis_joints[0], limits.axis_joints[1], limits.axis_joints[2],
                                                 limits.motor_joints[0], limits.motor_joints[1], limits.motor_joints[2]});
     }
+  }
+
+  if (mujoco) {
+    fs::create_directory(dir / "mujoco");
+    MjcfInput model;
+    model.design = start_design;
+    model.mode = mode;
+    model.start_pose = path.p.front();
+    model.start_pose_dot = path.pdot.front();
+    model.start_theta = joints.theta.front();
+    model.start_theta_dot = joints.theta_dot.front();
+    if (online) model.start_s_dot = joints.s_dot.front();
+    model.online = online.has_value();
+    model.stroke = limits.stroke;
+    model.max_torque = limits.max_torque;
+    model.axis_max_force = limits.axis_max_force;
+    model.name = "pkmx " + design_name;
+    emit("mujoco/machine.xml", "mujoco_model", mjcf_model(model));
   }
 
   Json axes = Json::array();

@@ -54,9 +54,10 @@ class ExportInputError : public std::runtime_error {
 
 /// Which files an export writes. machine.json and platform_path.csv are always written.
 enum class ExportFormat {
-  all,      ///< trajectory.csv and ros2/
+  all,      ///< trajectory.csv, ros2/ and mujoco/
   neutral,  ///< trajectory.csv only
   ros2,     ///< ros2/ only
+  mujoco,   ///< mujoco/machine.xml, with trajectory.csv (the commands `pkmx simulate` applies)
 };
 std::optional<ExportFormat> parse_export_format(std::string_view text);
 const char* to_string(ExportFormat format);

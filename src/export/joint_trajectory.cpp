@@ -35,6 +35,7 @@ std::optional<ExportFormat> parse_export_format(std::string_view text) {
   if (text == "all") return ExportFormat::all;
   if (text == "neutral") return ExportFormat::neutral;
   if (text == "ros2") return ExportFormat::ros2;
+  if (text == "mujoco") return ExportFormat::mujoco;
   return std::nullopt;
 }
 
@@ -43,6 +44,7 @@ const char* to_string(ExportFormat format) {
     case ExportFormat::all: return "all";
     case ExportFormat::neutral: return "neutral";
     case ExportFormat::ros2: return "ros2";
+    case ExportFormat::mujoco: return "mujoco";
   }
   return "all";
 }
