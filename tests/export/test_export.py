@@ -241,8 +241,12 @@ class RoundTrip(Export):
         assert r.returncode == 0, r.stderr
 
     def test_files(self):
-        self.assertEqual(sorted(os.listdir(self.out)), ["machine.json", "platform_path.csv", "ros2", "trajectory.csv"])
+        self.assertEqual(sorted(os.listdir(self.out)),
+                         ["machine.json", "mujoco", "platform_path.csv", "ros2", "trajectory.csv"])
         self.assertEqual(sorted(os.listdir(os.path.join(self.out, "ros2"))), ["axes_goal.yaml", "motion_goal.yaml"])
+        self.assertEqual(os.listdir(os.path.join(self.out, "mujoco")), ["machine.xml"])
+        roles = {f["path"]: f["role"] for f in self.config(self.out)["files"]}
+        self.assertEqual(roles["mujoco/machine.xml"], "mujoco_model")
         self.assertEqual(leftovers(), [])
 
     def test_schema(self):
@@ -380,6 +384,21 @@ class Formats(Export):
         self.assertIsNone(c["trajectory"]["file"])
         self.validate(out)
         self.assert_check_ok(out)  # verified from the YAML alone
+
+    def test_mujoco(self):
+        """The MuJoCo model with the commands pkmx simulate applies (trajectory.csv), no ROS 2 goals."""
+        out, r = export("mujoco", "--best", "axis1", "--format", "mujoco", *SAFE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(sorted(os.listdir(out)), ["machine.json", "mujoco", "platform_path.csv", "trajectory.csv"])
+        self.assertIsNone(self.config(out)["ros2"])
+        self.validate(out)
+        self.assert_check_ok(out)
+        # A changed model fails the export's check like any listed file.
+        with open(os.path.join(out, "mujoco", "machine.xml"), "a") as f:
+            f.write("<!-- edited -->\n")
+        r = pkmx("export", "--check", out)
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("machine.xml", r.stderr)
 
 
     def test_into_an_empty_folder(self):

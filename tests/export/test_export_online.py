@@ -197,7 +197,8 @@ class Online(unittest.TestCase):
         cls.header, cls.j = read_csv(os.path.join(cls.out, "trajectory.csv"))
 
     def test_files_and_schema(self):
-        self.assertEqual(sorted(os.listdir(self.out)), ["machine.json", "platform_path.csv", "ros2", "trajectory.csv"])
+        self.assertEqual(sorted(os.listdir(self.out)),
+                         ["machine.json", "mujoco", "platform_path.csv", "ros2", "trajectory.csv"])
         self.assertEqual(leftovers(), [])
         with open(base.SCHEMA) as f:
             schema = json.load(f)
