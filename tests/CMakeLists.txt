@@ -59,6 +59,7 @@ target_link_libraries(test_optimise PRIVATE pkmx_optimise)
 
 add_subdirectory(geometry)
 add_subdirectory(export)
+add_subdirectory(sim)
 add_subdirectory(plots)
 add_subdirectory(slurm)
 

@@ -13,7 +13,8 @@ if(mujoco_FOUND)
       list(APPEND _mujoco_keep "${_dir}")
     endif()
   endforeach()
-  set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_mujoco_keep}")
+  # Global, so that the tests (tests/sim) link it too.
+  set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_mujoco_keep}" IMPORTED_GLOBAL TRUE)
   add_library(pkmx_sim
     simulate.cpp
   )
