@@ -104,25 +104,32 @@ Layout read_layout(const mjModel* m, const fs::path& xml) {
   return l;
 }
 
-// Cubic Hermite interpolation on [t0, t1] with values y and slopes m at both ends.
+// Cubic Hermite interpolation on [t0, t1] with values y and slopes m at both ends: the PD's
+// references theta (slopes thetadot) and thetadot (slopes thetaddot), exported exactly.
 double hermite(double t0, double t1, double y0, double y1, double m0, double m1, double t) {
   const double h = t1 - t0, u = (t - t0) / h, u2 = u * u, u3 = u2 * u;
   return (2 * u3 - 3 * u2 + 1) * y0 + (u3 - 2 * u2 + u) * h * m0 + (-2 * u3 + 3 * u2) * y1 + (u3 - u2) * h * m1;
 }
 
-// Slopes of a sampled column for Hermite interpolation: the three-point derivative of the
-// quadratic through neighbouring samples (non-uniform spacing), one-sided at the ends.
-std::vector<Vec3> slopes(const std::vector<double>& t, const std::vector<Vec3>& y) {
+// A sampled column (tau, F) at time `at` in interval k: the cubic through the four samples
+// nearest to the interval (k - 1 .. k + 2, shifted inwards at the ends; Lagrange's form, any
+// spacing). Its error is O(h^4), against O(h^2) for linear interpolation: with the 200 Hz
+// samples of a coarse export the difference is tenths of a millimetre of open-loop drift.
+Vec3 cubic_through_samples(const std::vector<double>& t, std::size_t k, const std::vector<Vec3>& y, double at) {
   const std::size_t n = t.size();
-  std::vector<Vec3> m(n, Vec3::Zero());
-  if (n < 2) return m;
-  for (std::size_t k = 1; k + 1 < n; ++k) {
-    const double h0 = t[k] - t[k - 1], h1 = t[k + 1] - t[k];
-    m[k] = (h0 * h0 * (y[k + 1] - y[k]) + h1 * h1 * (y[k] - y[k - 1])) / (h0 * h1 * (h0 + h1));
+  if (n < 4) {  // too few samples for a cubic: the straight line
+    const double u = (at - t[k]) / (t[k + 1] - t[k]);
+    return (1.0 - u) * y[k] + u * y[k + 1];
   }
-  m[0] = (y[1] - y[0]) / (t[1] - t[0]);
-  m[n - 1] = (y[n - 1] - y[n - 2]) / (t[n - 1] - t[n - 2]);
-  return m;
+  const std::size_t j0 = std::min(k == 0 ? 0 : k - 1, n - 4);
+  Vec3 out = Vec3::Zero();
+  for (std::size_t a = j0; a < j0 + 4; ++a) {
+    double w = 1.0;
+    for (std::size_t b = j0; b < j0 + 4; ++b)
+      if (b != a) w *= (at - t[b]) / (t[a] - t[b]);
+    out += w * y[a];
+  }
+  return out;
 }
 
 Vec3 hermite3(const std::vector<double>& t, std::size_t k, const std::vector<Vec3>& y, const std::vector<Vec3>& m,
@@ -212,8 +219,6 @@ SimulationResult simulate(const SimulateOptions& o) {
   Vec3 s_hold;
   for (int i = 0; i < 3; ++i) s_hold(i) = d->qpos[l.axis_q[i]];
 
-  const std::vector<Vec3> tau_slope = slopes(joints.t, joints.tau);
-  const std::vector<Vec3> force_slope = online ? slopes(joints.t, joints.force) : std::vector<Vec3>{};
 
   SimulationResult r;
   r.samples = joints.size();
@@ -224,7 +229,7 @@ SimulationResult simulate(const SimulateOptions& o) {
   // Commands at time t in interval k (the feedforward) plus the PD on the state now.
   Vec3 tau_now = Vec3::Zero(), force_now = Vec3::Zero();
   auto command = [&](std::size_t k, double t_ff, double t_ref) {
-    const Vec3 tau = o.scale_torque * hermite3(joints.t, k, joints.tau, tau_slope, t_ff);
+    const Vec3 tau = o.scale_torque * cubic_through_samples(joints.t, k, joints.tau, t_ff);
     const Vec3 theta_ref = hermite3(joints.t, k, joints.theta, joints.theta_dot, t_ref);
     const Vec3 theta_dot_ref = hermite3(joints.t, k, joints.theta_dot, joints.theta_ddot, t_ref);
     for (int i = 0; i < 3; ++i) {
@@ -233,7 +238,7 @@ SimulationResult simulate(const SimulateOptions& o) {
       d->ctrl[l.motor_act[i]] = tau_now(i);
     }
     if (online) {
-      const Vec3 force = hermite3(joints.t, k, joints.force, force_slope, t_ff);
+      const Vec3 force = cubic_through_samples(joints.t, k, joints.force, t_ff);
       const Vec3 s_ref = hermite3(joints.t, k, joints.s, joints.s_dot, t_ref);
       const Vec3 s_dot_ref = hermite3(joints.t, k, joints.s_dot, joints.s_ddot, t_ref);
       for (int i = 0; i < 3; ++i) {
