@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from . import figures, online, style
+from . import figures, online, simulation, style
 from .model import BaseGeometry, Design
 
 FORMAT = "pkmx-optimise"
@@ -197,21 +197,51 @@ def _online_images(study, job, geometry, tmp, safe, dpi, gif_frames, log):
     return images, note
 
 
-def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48):
-    """Writes out_dir/index.html with convergence.png / front.png per study (and, for online
-    studies, the online figures and motion.gif with gif_frames frames; 0: no GIF); returns its path."""
+CSS = simulation.CSS
+
+
+def _summary_row(study, sims):
+    """The summary table's row of one study: optimum, peak torque, online gain, tracking error."""
+    d = study.designs("optimum/design")
+    cells = [html.escape(study.name)]
+    if d is None or not len(d["offsets"]):
+        cells += ["no feasible design"] + ["&ndash;"] * 5
+    else:
+        offsets = ", ".join(f"{v:+.3f}" for v in np.asarray(d["offsets"][0], float))
+        cells += [f"{offsets} <code>{html.escape(study.mode_names[int(d['mode'][0])])}</code>",
+                  f"{float(d['peak_torque'][0]):.4g}"]
+        g = study.g.get("online")
+        if g is not None and int(g.attrs.get("has_optimum", 0)) == 1:
+            on, off = float(g.attrs["max_torque"]), float(g.attrs["offline_max_torque"])
+            cells += [f"{on:.4g}", f"{100.0 * (on - off) / off:+.1f} %"]
+        else:
+            cells += ["&ndash;", "&ndash;"]
+        mine = [x for x in sims if x.study == study.name]
+        cells += ["<br>".join(f"{x.max_position_error():.3g} m, {x.max_orientation_error():.3g} rad "
+                              f"({'online' if x.online else 'offline'})" for x in mine) or "not simulated"]
+    return "<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>"
+
+
+def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48, exports=()):
+    """Writes out_dir/index.html: the summary table (per study the optimum, its peak torque, the
+    online optimum's and its gain, and the tracking error of the simulated exports in `exports`),
+    then convergence.png / front.png per study (and, for online studies, the online figures and
+    motion.gif with gif_frames frames; 0: no GIF) and the simulations' figures; returns its path."""
     log = log or (lambda m: None)
+    sims = [simulation.Simulation(e) for e in exports]
     out_dir = Path(out_dir).absolute()
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
-        images, notes = [], []
+        images, notes, rows = [], [], []
         with h5py.File(h5_path, "r") as f:
             job = tomllib.loads(_text(f.attrs["job_text"]))
+            job_name = Path(_text(f.attrs["job_file"])).name
             geometry = BaseGeometry.from_job(job)
             modes = [_text(m) for m in f.attrs["mode_names"]]
             for name in f["studies"].attrs["names"]:
                 study = OptimiseStudy(f["studies"][_text(name)], job, modes)
+                rows.append(_summary_row(study, sims))
                 safe = "".join(c if c.isalnum() else "_" for c in study.name)
                 figs = [("convergence", convergence(study))]
                 if len(study.objectives) > 1 and "front" in study.g and len(study.g["front/row"]):
@@ -225,6 +255,7 @@ def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48):
                 images += extra
                 if note:
                     notes.append(note)
+        sim_images = simulation.images(sims, tmp, dpi, log)
 
         def section(i):
             caption = ONLINE_CAPTIONS.get(i["kind"])
@@ -232,10 +263,24 @@ def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48):
             if caption:
                 fig = f"<figure>{fig}<figcaption>{html.escape(caption)}</figcaption></figure>"
             return f"<h2>{html.escape(i['study'])}: {i['kind']}</h2>{fig}"
-        body = "".join(f"<p>{html.escape(n)}</p>\n" for n in notes) + "\n".join(section(i) for i in images)
-        (tmp / "index.html").write_text(f"<!doctype html><meta charset=utf-8><title>pkmx optimise report</title>"
-                                        f"<h1>{html.escape(str(h5_path))}</h1>\n{body}\n", encoding="utf-8")
-        (tmp / "manifest.json").write_text(json.dumps({"source": str(h5_path), "images": images}, indent=1) + "\n")
+        title = f"pkmx optimise report: {job_name}"
+        table = ("<table>\n<tr><th>study</th><th>optimum: offsets s1, s2, s3 (m), mode</th><th>peak torque (N m)</th>"
+                 "<th>online peak torque (N m)</th><th>online gain</th><th>tracking error (pkmx simulate)</th></tr>\n"
+                 + "\n".join(rows) + "\n</table>")
+        body = [f"<h1>{html.escape(title)}</h1>",
+                f"<p class='meta'>Results file <code>{html.escape(Path(h5_path).name)}</code>.</p>",
+                "<h2>Summary</h2>", table]
+        body += [f"<p>{html.escape(n)}</p>" for n in notes]
+        body += [section(i) for i in images]
+        if sims:
+            body += ["<h2>Simulation: planned vs simulated motion</h2>", simulation.table_html(sims),
+                     simulation.figures_html(sim_images)]
+        (tmp / "index.html").write_text(
+            "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
+            + "\n".join(body) + "\n</body></html>\n", encoding="utf-8")
+        (tmp / "manifest.json").write_text(json.dumps({"source": str(h5_path), "images": images + sim_images},
+                                                      indent=1) + "\n")
         os.chmod(tmp, 0o755)
         if out_dir.exists():
             shutil.rmtree(out_dir)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import figures, style
+from . import figures, simulation, style
 from .layout import LayoutError, Results
 
 MARKER = ".pkmx-report"
@@ -310,7 +310,7 @@ SECTION_TITLES = {
 }
 
 
-def _html(ctx, images, h5_path):
+def _html(ctx, images, h5_path, sims=(), sim_images=()):
     r = ctx.results
     sections = {}
     for entry in images:
@@ -328,8 +328,11 @@ def _html(ctx, images, h5_path):
         f"<nav><a href='#summary'>Summary</a> {nav} <a href='#job'>Job</a></nav>",
         "<h2 id='summary'>Summary: best design per study</h2>",
         _table(ctx),
-        f"<p class='note'>{workspace_note(ctx)}</p>",
     ]
+    if sims:
+        parts += ["<p>Tracking error of the simulated exports (<code>pkmx simulate</code>, "
+                  "<a href='#simulation'>figures</a>):</p>", simulation.table_html(sims)]
+    parts.append(f"<p class='note'>{workspace_note(ctx)}</p>")
     for key, title in SECTION_TITLES.items():
         if key not in sections:
             continue
@@ -340,6 +343,9 @@ def _html(ctx, images, h5_path):
                 parts.append(f"<h3>{_e(entry['study'])}</h3>")
                 last_study = entry["study"]
             parts.append(figure_html(entry))
+    if sims:
+        parts += ["<h2 id='simulation'>Simulation: planned vs simulated motion</h2>",
+                  simulation.figures_html(sim_images)]
     missing = [s.name for s in r.studies if not s.has_series]
     if missing:
         parts.append(f"<p class='meta'>No torque series stored for: {_e(', '.join(missing))} "
@@ -382,9 +388,11 @@ def _swap_into_place(tmp, out_dir):
         os.rename(tmp, out_dir)
 
 
-def build(h5_path, out_dir, dpi=style.DPI, svg=False, jobs=1, log=None):
-    """Writes the report for `h5_path` to `out_dir`; returns the path of index.html."""
+def build(h5_path, out_dir, dpi=style.DPI, svg=False, jobs=1, log=None, exports=()):
+    """Writes the report for `h5_path` to `out_dir` (with the simulations of the export folders
+    `exports`); returns the path of index.html."""
     log = log or (lambda message: None)
+    sims = [simulation.Simulation(e) for e in exports]
     out_dir = Path(out_dir).absolute()
     _check_target(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -394,7 +402,8 @@ def build(h5_path, out_dir, dpi=style.DPI, svg=False, jobs=1, log=None):
             ctx = figures.Context(results)
             entries = plan(ctx)
             images = render_all(h5_path, tmp, entries, dpi, svg, jobs, log)
-            (tmp / "index.html").write_text(_html(ctx, images, h5_path), encoding="utf-8")
+            sim_images = simulation.images(sims, tmp, dpi, log)
+            (tmp / "index.html").write_text(_html(ctx, images, h5_path, sims, sim_images), encoding="utf-8")
         manifest = {"source": str(h5_path), "dpi": dpi,
                     "images": [{k: e[k] for k in ("file", "svg", "width", "height", "kind",
                                                   "study", "k", "section") if k in e}
@@ -414,7 +423,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(
         prog="report", description="Build a static HTML report (DIR/index.html with PNG images "
         "beside it) of every figure of a pkmx explore output file.")
-    p.add_argument("h5", help="pkmx explore or pkmx optimise output file")
+    p.add_argument("h5", help="pkmx explore or pkmx optimise output file, or an export folder simulated by "
+                   "pkmx simulate (its planned vs simulated motion)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder; "
                    "written atomically, an earlier report there is replaced")
     p.add_argument("--dpi", type=int, default=style.DPI, help="PNG resolution (default 150)")
@@ -424,16 +434,23 @@ def main(argv=None):
     p.add_argument("-q", "--quiet", action="store_true", help="print only the report's path")
     p.add_argument("--gif-frames", type=int, default=48, metavar="N",
                    help="optimise outputs: frames of each online study's motion GIF (default 48; 0: no GIF)")
+    p.add_argument("--export", action="append", default=[], metavar="EXPORT_DIR",
+                   help="an export folder simulated by pkmx simulate: its tracking error in the summary and its "
+                   "planned vs simulated figures (repeatable)")
     args = p.parse_args(argv)
     start = time.monotonic()
     log = None if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     try:
         from . import optimise
-        if optimise.is_optimise_file(args.h5):
-            index = optimise.build(args.h5, args.output, args.dpi, log, max(0, args.gif_frames))
+        if simulation.is_export_folder(args.h5):
+            if args.export:
+                raise ReportError("--export: expected a results file, got the export folder " + args.h5)
+            index = simulation.build(args.h5, args.output, args.dpi, log)
+        elif optimise.is_optimise_file(args.h5):
+            index = optimise.build(args.h5, args.output, args.dpi, log, max(0, args.gif_frames), args.export)
         else:
-            index = build(args.h5, args.output, args.dpi, args.svg, max(1, args.jobs), log)
-    except (LayoutError, ReportError, ValueError, OSError) as error:
+            index = build(args.h5, args.output, args.dpi, args.svg, max(1, args.jobs), log, args.export)
+    except (LayoutError, ReportError, simulation.SimulationError, ValueError, OSError) as error:
         print(f"report: error: {error}", file=sys.stderr)
         return 1
     if not args.quiet:

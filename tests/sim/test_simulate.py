@@ -234,6 +234,64 @@ class BadInput(unittest.TestCase):
                 self.expect_bad(fresh, args[0], args=args)
 
 
+class Report(unittest.TestCase):
+    """scripts/report: an export folder's planned vs simulated motion; an optimise report with the
+    job's name as title, the summary table first (tracking error included) and figures that fit."""
+    REPORT = os.path.join(HERE, "..", "..", "scripts", "report")
+
+    def report(self, *args):
+        r = subprocess.run(["/usr/bin/python3", self.REPORT, *args, "-q"], capture_output=True, text=True, timeout=120)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        return r.stdout.strip()
+
+    def png_size(self, path):
+        with open(path, "rb") as f:
+            head = f.read(24)
+        self.assertEqual(head[:8], b"\x89PNG\r\n\x1a\n")
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+    def test_export_folder(self):
+        r, result = simulate(ONLINE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        index = self.report(ONLINE, "-o", os.path.join(WORK, "report-online"))
+        with open(index) as f:
+            page = f.read()
+        self.assertIn("<title>pkmx simulation: online (job.toml)</title>", page)
+        self.assertIn(f"{result['max_position_error']:.3g}", page)
+        pngs = sorted(n for n in os.listdir(os.path.dirname(index)) if n.endswith(".png"))
+        self.assertEqual(len(pngs), 2)
+        for n in pngs:
+            w, h = self.png_size(os.path.join(os.path.dirname(index), n))
+            self.assertGreater(w, 500)
+            self.assertGreater(h, 300)
+
+    def test_optimise_report_with_the_simulation(self):
+        r, result = simulate(ONLINE)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        index = self.report(RESULTS, "-o", os.path.join(WORK, "report-results"), "--export", ONLINE,
+                            "--gif-frames", "0")
+        with open(index) as f:
+            page = f.read()
+        self.assertIn("<title>pkmx optimise report: job.toml</title>", page)
+        self.assertNotIn(WORK, page.split("</title>")[0])
+        self.assertIn("max-width: 100%", page)
+        summary, first_image = page.index("<table>"), page.index("<img")
+        self.assertLess(summary, first_image)
+        table = page[summary:page.index("</table>")]
+        self.assertIn("online gain", table)
+        self.assertIn(f"{result['max_position_error']:.3g} m", table)
+        self.assertIn("sim_error.png", page)
+
+    def test_report_of_an_unsimulated_export(self):
+        bare = copy_export(OFFLINE, "unsimulated")
+        if os.path.exists(os.path.join(bare, "simulation.csv")):
+            os.remove(os.path.join(bare, "simulation.csv"))
+        r = subprocess.run(["/usr/bin/python3", self.REPORT, bare, "-o", os.path.join(WORK, "report-bare")],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("simulation.csv: missing", r.stderr)
+
+
 class Determinism(unittest.TestCase):
     def test_same_output_twice(self):
         outputs = []
