@@ -40,6 +40,18 @@ std::string& last_warning() {
 }
 void keep_warning(const char* msg) { last_warning() = msg ? msg : ""; }
 
+// Installs keep_warning for one simulation and restores the previous handler after it.
+class WarningHandler {
+ public:
+  WarningHandler() : previous_(mju_user_warning) { mju_user_warning = keep_warning; }
+  ~WarningHandler() { mju_user_warning = previous_; }
+  WarningHandler(const WarningHandler&) = delete;
+  WarningHandler& operator=(const WarningHandler&) = delete;
+
+ private:
+  void (*previous_)(const char*);
+};
+
 // The elements of a pkmx model that the simulation uses, by id and address.
 struct Layout {
   std::array<int, 3> axis_q{}, axis_v{}, motor_q{}, motor_v{};  // qpos / qvel addresses
@@ -189,7 +201,7 @@ SimulationResult simulate(const SimulateOptions& o) {
   }
 
   // ---- the model ---------------------------------------------------------------------------
-  mju_user_warning = keep_warning;
+  const WarningHandler warnings;
   char error[1024] = "";
   ModelPtr model(mj_loadXML(xml.c_str(), nullptr, error, sizeof error));
   if (!model) {

@@ -14,7 +14,9 @@
 
 #include "core/kinematics.hpp"
 #include "core/test_designs.hpp"
+#include "engine/sweep.hpp"
 #include "export/mjcf.hpp"
+#include "job/job.hpp"
 
 namespace pkmx {
 namespace {
@@ -138,6 +140,46 @@ TEST(Mjcf, MujocoReadsTheDesignsMassesAndInertias) {
   EXPECT_DOUBLE_EQ(m->body_mass[platform], d.platform.mass);
   EXPECT_NEAR(m->body_inertia[3 * platform + 2], d.platform.inertia, 1e-15);
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(m->body_ipos[3 * platform + k], 0.0, 1e-15);
+}
+
+// The job's own numbers, as the job file states them: tests/export/online_job.toml gives 0.4 kg
+// links (inertia by default the uniform bar's, m l^2 / 12 with l = 1 m), a 0.4 kg platform of
+// 0.008 kg m^2 and 0.4 kg carriages, strokes of 1 m.
+TEST(Mjcf, MujocoReadsTheJobsValues) {
+  const fs::path file = fs::path(PKMX_SOURCE_DIR) / "tests" / "export" / "online_job.toml";
+  std::ifstream in(file);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const Job job = parse_job(text, file);
+  const StudyPlan plan(job, 0);
+  const Design d = plan.design(plan.decode(0));
+  MjcfInput input = input_at(d, Pose(-0.2, -0.2, 0.0), true);
+  input.mode = WorkingMode{6};  // "-++", the study's kept mode
+  input.start_theta = inverse_kinematics(d, input.start_pose, input.mode).theta();
+  for (std::size_t i = 0; i < 3; ++i) input.stroke[i] = d.legs[i].stroke;
+  const auto m = load(mjcf_model(input));
+  ASSERT_TRUE(m);
+  for (int i = 1; i <= 3; ++i) {
+    const std::string n = std::to_string(i);
+    for (const char* body : {"crank_", "coupler_"}) {
+      const int b = id(m.get(), mjOBJ_BODY, body + n);
+      EXPECT_DOUBLE_EQ(m->body_mass[b], 0.4);
+      EXPECT_DOUBLE_EQ(m->body_inertia[3 * b + 2], 0.4 / 12.0);
+      EXPECT_DOUBLE_EQ(m->body_ipos[3 * b], 0.5);
+    }
+    EXPECT_DOUBLE_EQ(m->body_mass[id(m.get(), mjOBJ_BODY, "carriage_" + n)], 0.4);
+    const int axis = id(m.get(), mjOBJ_JOINT, "axis_" + n);
+    EXPECT_DOUBLE_EQ(m->jnt_range[2 * axis + 1], 0.5);
+  }
+  const int platform = id(m.get(), mjOBJ_BODY, "platform");
+  EXPECT_DOUBLE_EQ(m->body_mass[platform], 0.4);
+  EXPECT_DOUBLE_EQ(m->body_inertia[3 * platform + 2], 0.008);
+  EXPECT_EQ(m->opt.gravity[0], 0.0);
+  EXPECT_EQ(m->opt.gravity[1], 0.0);
+  // The platform joints at 0.2 m from C, 120 degrees apart, as the job's radius says.
+  for (int i = 1; i <= 3; ++i) {
+    const mjtNum* p = m->site_pos + 3 * id(m.get(), mjOBJ_SITE, "platform_B_" + std::to_string(i));
+    EXPECT_NEAR(std::hypot(p[0], p[1]), 0.2, 1e-15);
+  }
 }
 
 TEST(Mjcf, MasslessCarriagesGetMujocosSmallestMass) {
