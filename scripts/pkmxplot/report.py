@@ -321,8 +321,9 @@ def _html(ctx, images, h5_path, sims=(), sim_images=()):
         "<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
         f"<title>pkmx report: {_e(Path(r.attr('job_file')).name)}</title>",
         f"<style>{CSS}</style></head><body>",
-        f"<h1>pkmx explore report: {_e(r.attr('job_file'))}</h1>",
-        f"<p class='meta'>Results file <code>{_e(h5_path)}</code>, written by pkmx "
+        f"<h1>pkmx explore report: {_e(Path(r.attr('job_file')).name)}</h1>",
+        f"<p class='meta'>Results file <code>{_e(Path(h5_path).name)}</code> of the job "
+        f"<code>{_e(r.attr('job_file'))}</code>, written by pkmx "
         f"{_e(r.attr('pkmx_version'))}; units: {_e(r.attr('units'))}. "
         f"Trajectories: {_e(', '.join(r.trajectory_names))}.</p>",
         f"<nav><a href='#summary'>Summary</a> {nav} <a href='#job'>Job</a></nav>",
