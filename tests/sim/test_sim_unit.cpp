@@ -15,6 +15,7 @@
 #include "core/kinematics.hpp"
 #include "core/test_designs.hpp"
 #include "engine/sweep.hpp"
+#include "export/export.hpp"
 #include "export/mjcf.hpp"
 #include "job/job.hpp"
 
@@ -145,11 +146,15 @@ TEST(Mjcf, MujocoReadsTheDesignsMassesAndInertias) {
 // The job's own numbers, as the job file states them: tests/export/online_job.toml gives 0.4 kg
 // links (inertia by default the uniform bar's, m l^2 / 12 with l = 1 m), a 0.4 kg platform of
 // 0.008 kg m^2 and 0.4 kg carriages, strokes of 1 m.
-TEST(Mjcf, MujocoReadsTheJobsValues) {
+Job online_job() {
   const fs::path file = fs::path(PKMX_SOURCE_DIR) / "tests" / "export" / "online_job.toml";
   std::ifstream in(file);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const Job job = parse_job(text, file);
+  return parse_job(text, file);
+}
+
+TEST(Mjcf, MujocoReadsTheJobsValues) {
+  const Job job = online_job();
   const StudyPlan plan(job, 0);
   const Design d = plan.design(plan.decode(0));
   MjcfInput input = input_at(d, Pose(-0.2, -0.2, 0.0), true);
@@ -252,6 +257,44 @@ TEST(Mjcf, LoopsCloseAlongTheIkOfAMotion) {
   data->qpos[qadr("motor_1")] += 1e-3;
   mj_forward(m.get(), data.get());
   EXPECT_GT(loop_residuals(m.get(), data.get()).first, 1e-4);
+}
+
+// The whole trajectory of the job, as the export computes it (joint_trajectory: IK per sample,
+// theta unwrapped), with the model built at its first sample as the export builds it.
+TEST(Mjcf, LoopsCloseAlongTheJobsTrajectory) {
+  const Job job = online_job();
+  const StudyPlan plan(job, 0);
+  Design d = plan.design(plan.decode(0));
+  for (std::size_t i = 0; i < 3; ++i) d.legs[i].offset = 0.1 * (static_cast<double>(i) - 1.0);
+  const SampledTrajectory path = job.trajectories.at(0).sample();
+  const WorkingMode mode{6};
+  const JointTrajectory joints = joint_trajectory(d, path, mode);
+  MjcfInput input = input_at(d, path.p.front(), false);
+  input.mode = mode;
+  input.start_theta = joints.theta.front();
+  const auto m = load(mjcf_model(input));
+  ASSERT_TRUE(m);
+  std::unique_ptr<mjData, DataDeleter> data(mj_makeData(m.get()));
+  auto qadr = [&](const std::string& name) { return m->jnt_qposadr[id(m.get(), mjOBJ_JOINT, name)]; };
+  mj_resetDataKeyframe(m.get(), data.get(), 0);
+  double worst = 0.0;
+  for (std::size_t k = 0; k < path.size(); ++k) {
+    const IkResult ik = inverse_kinematics(d, path.p[k], mode);
+    ASSERT_TRUE(ik.reachable);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const std::string n = std::to_string(i + 1);
+      data->qpos[qadr("motor_" + n)] = joints.theta[k](static_cast<int>(i));  // unwrapped, as exported
+      data->qpos[qadr("elbow_" + n)] = ik.legs[i].alpha() - ik.legs[i].theta();
+    }
+    data->qpos[qadr("platform_x")] = path.p[k].x();
+    data->qpos[qadr("platform_y")] = path.p[k].y();
+    data->qpos[qadr("platform_phi")] = path.p[k].z();
+    mj_forward(m.get(), data.get());
+    const auto [sites, efc] = loop_residuals(m.get(), data.get());
+    worst = std::max({worst, sites, efc});
+  }
+  EXPECT_EQ(path.size(), 201U);
+  EXPECT_LE(worst, 1e-9);
 }
 
 TEST(Mjcf, UnreachableStartIsRefused) {
