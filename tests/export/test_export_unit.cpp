@@ -571,8 +571,9 @@ TEST_F(ExportEndToEnd, ExportsAndChecks) {
   EXPECT_EQ(r.samples, 201u);
   EXPECT_EQ(r.warnings.size(), 2u);  // speed and acceleration not given
   EXPECT_TRUE(fs::exists(dir / "cfg" / "ros2" / "motion_goal.yaml"));
+  EXPECT_TRUE(fs::exists(dir / "cfg" / "mujoco" / "machine.xml"));
   const CheckReport c = check_export(dir / "cfg");
-  EXPECT_EQ(c.files.size(), 4u);
+  EXPECT_EQ(c.files.size(), 5u);  // trajectory.csv, platform_path.csv, two ROS 2 goals, the MuJoCo model
   EXPECT_EQ(c.expected.peak_torque, r.expected.peak_torque);
   EXPECT_EQ(entries(), 2u);  // out.h5 and cfg, no temporary folder
 }
