@@ -70,5 +70,6 @@ target_include_directories(pkmx_optimise PUBLIC $<BUILD_INTERFACE:${CMAKE_CURREN
 target_link_libraries(pkmx_optimise PUBLIC pkmx_engine PRIVATE pkmx_pagmo PkgConfig::NLOPT pkmx_warnings pkmx_arch)
 
 add_subdirectory(export)
+add_subdirectory(sim)
 
 add_subdirectory(cli)

@@ -71,6 +71,7 @@ target_compile_definitions(test_optimise PRIVATE PKMX_PAGMO_EIGEN_MALLOC_ALREADY
 
 add_subdirectory(geometry)
 add_subdirectory(export)
+add_subdirectory(sim)
 add_subdirectory(plots)
 add_subdirectory(slurm)
 
