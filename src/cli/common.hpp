@@ -1,6 +1,7 @@
 #pragma once
 // Shared pieces of the pkmx subcommands: exit codes, error reporting, value parsing.
 #include <array>
+#include <optional>
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -28,8 +29,15 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The whole of `text` as a finite number, or nothing (empty, trailing characters, NaN, inf).
+std::optional<double> parse_finite(const std::string& text);
+
 /// Parses "A,B,C" into three finite numbers; throws UsageError naming the option.
 std::array<double, 3> parse_triple(const std::string& option, const std::string& text);
+
+/// "V" (the same for all three) or "V1,V2,V3", each > 0, or >= 0 when `inclusive`: one value per
+/// motor or axis; throws UsageError naming the option.
+std::array<double, 3> parse_one_or_three(const std::string& option, const std::string& text, bool inclusive);
 
 /// A subcommand registers its options on `app` and returns the function that runs it.
 using Runner = std::function<int()>;

@@ -23,32 +23,6 @@ struct ExportCliOptions {
   std::string check;
 };
 
-// "V" or "V1,V2,V3": one value per motor (or axis), each > min (>= min when inclusive).
-std::array<double, 3> per_motor(const std::string& option, const std::string& text, bool inclusive) {
-  std::array<double, 3> v{};
-  if (text.find(',') != std::string::npos) {
-    v = parse_triple(option, text);
-  } else {
-    std::size_t used = 0;
-    double x = 0.0;
-    try {
-      x = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (text.empty() || used != text.size() || !std::isfinite(x)) {
-      throw UsageError(option + ": expected a number or three comma-separated numbers, got '" + text + "'");
-    }
-    v.fill(x);
-  }
-  for (const double x : v) {
-    if (inclusive ? x < 0.0 : x <= 0.0) {
-      throw UsageError(option + ": expected " + (inclusive ? "numbers >= 0" : "positive numbers") + ", got '" + text + "'");
-    }
-  }
-  return v;
-}
-
 void print_verification(const Verification& v, bool online) {
   std::printf("verification: FK max error %.3g m, %.3g rad; rebuilt platform rates max relative error %.3g/%.3g; "
               "inverse dynamics max torque error %.3g N m (%.3g relative); continuity %.3g of its allowance\n",
@@ -119,13 +93,13 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
   const auto format = parse_export_format(o.format);
   if (!format) throw UsageError("--format: expected all, neutral, ros2 or mujoco, got '" + o.format + "'");
   req.format = *format;
-  if (!o.max_torque.empty()) req.limits.max_torque = per_motor("--max-torque", o.max_torque, false);
-  if (!o.max_speed.empty()) req.limits.max_speed = per_motor("--max-speed", o.max_speed, false);
-  if (!o.max_accel.empty()) req.limits.max_acceleration = per_motor("--max-accel", o.max_accel, false);
-  if (!o.stroke.empty()) req.limits.stroke = per_motor("--stroke", o.stroke, true);
-  if (!o.axis_max_speed.empty()) req.limits.axis_max_speed = per_motor("--axis-max-speed", o.axis_max_speed, false);
-  if (!o.axis_max_accel.empty()) req.limits.axis_max_acceleration = per_motor("--axis-max-accel", o.axis_max_accel, false);
-  if (!o.axis_max_force.empty()) req.limits.axis_max_force = per_motor("--axis-max-force", o.axis_max_force, false);
+  if (!o.max_torque.empty()) req.limits.max_torque = parse_one_or_three("--max-torque", o.max_torque, false);
+  if (!o.max_speed.empty()) req.limits.max_speed = parse_one_or_three("--max-speed", o.max_speed, false);
+  if (!o.max_accel.empty()) req.limits.max_acceleration = parse_one_or_three("--max-accel", o.max_accel, false);
+  if (!o.stroke.empty()) req.limits.stroke = parse_one_or_three("--stroke", o.stroke, true);
+  if (!o.axis_max_speed.empty()) req.limits.axis_max_speed = parse_one_or_three("--axis-max-speed", o.axis_max_speed, false);
+  if (!o.axis_max_accel.empty()) req.limits.axis_max_acceleration = parse_one_or_three("--axis-max-accel", o.axis_max_accel, false);
+  if (!o.axis_max_force.empty()) req.limits.axis_max_force = parse_one_or_three("--axis-max-force", o.axis_max_force, false);
   if (sub.count("--min-margin")) {
     if (!(o.min_margin >= 0.0 && o.min_margin <= 1.0)) throw UsageError("--min-margin: expected a number in [0, 1]");
     req.limits.min_margin = o.min_margin;

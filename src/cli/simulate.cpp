@@ -21,29 +21,6 @@ struct SimulateCliOptions {
   bool pd = false, json = false, no_csv = false;
 };
 
-// "V" or "V1,V2,V3", each >= 0.
-std::array<double, 3> gains(const std::string& option, const std::string& text) {
-  std::array<double, 3> v{};
-  if (text.find(',') != std::string::npos) {
-    v = parse_triple(option, text);
-  } else {
-    std::size_t used = 0;
-    double x = 0.0;
-    try {
-      x = std::stod(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (text.empty() || used != text.size() || !std::isfinite(x)) {
-      throw UsageError(option + ": expected a number or three comma-separated numbers, got '" + text + "'");
-    }
-    v.fill(x);
-  }
-  for (const double x : v)
-    if (!(x >= 0.0)) throw UsageError(option + ": expected numbers >= 0, got '" + text + "'");
-  return v;
-}
-
 #if PKMX_HAVE_MUJOCO
 nlohmann::ordered_json number(double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(); }
 
@@ -62,27 +39,21 @@ int run_simulate(const SimulateCliOptions& c, const CLI::App& sub) {
     o.axis_kp.fill(sim::kDefaultAxisKp);
     o.axis_kd.fill(sim::kDefaultAxisKd);
   }
-  if (!c.kp.empty()) o.kp = gains("--kp", c.kp);
-  if (!c.kd.empty()) o.kd = gains("--kd", c.kd);
-  if (!c.axis_kp.empty()) o.axis_kp = gains("--axis-kp", c.axis_kp);
-  if (!c.axis_kd.empty()) o.axis_kd = gains("--axis-kd", c.axis_kd);
+  if (!c.kp.empty()) o.kp = parse_one_or_three("--kp", c.kp, true);
+  if (!c.kd.empty()) o.kd = parse_one_or_three("--kd", c.kd, true);
+  if (!c.axis_kp.empty()) o.axis_kp = parse_one_or_three("--axis-kp", c.axis_kp, true);
+  if (!c.axis_kd.empty()) o.axis_kd = parse_one_or_three("--axis-kd", c.axis_kd, true);
   if (!std::isfinite(c.scale_torque)) throw UsageError("--scale-torque: expected a finite number");
   o.scale_torque = c.scale_torque;
   if (!c.tolerance.empty()) {
     const std::size_t comma = c.tolerance.find(',');
     auto positive = [&](const std::string& text) {
-      std::size_t used = 0;
-      double x = 0.0;
-      try {
-        x = std::stod(text, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (text.empty() || used != text.size() || !std::isfinite(x) || !(x > 0.0)) {
+      const std::optional<double> x = parse_finite(text);
+      if (!x || !(*x > 0.0)) {
         throw UsageError("--tolerance: expected POSITION_M or POSITION_M,ORIENTATION_RAD (positive numbers), got '" +
                          c.tolerance + "'");
       }
-      return x;
+      return *x;
     };
     o.position_tolerance = positive(c.tolerance.substr(0, comma));
     o.orientation_tolerance = comma == std::string::npos ? o.position_tolerance : positive(c.tolerance.substr(comma + 1));
