@@ -17,20 +17,13 @@
 #include "export/export.hpp"
 #include "export/files.hpp"
 #include "export/mjcf.hpp"
+#include "sim/mujoco_handles.hpp"
 
 namespace pkmx::sim {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct ModelDeleter {
-  void operator()(mjModel* m) const { mj_deleteModel(m); }
-};
-struct DataDeleter {
-  void operator()(mjData* d) const { mj_deleteData(d); }
-};
-using ModelPtr = std::unique_ptr<mjModel, ModelDeleter>;
-using DataPtr = std::unique_ptr<mjData, DataDeleter>;
 
 // MuJoCo's default warning handler prints and appends to MUJOCO_LOG.TXT in the working folder;
 // a simulation keeps the last warning instead (MuJoCo counts them in mjData::warning too).

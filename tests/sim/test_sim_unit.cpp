@@ -17,6 +17,7 @@
 #include "engine/sweep.hpp"
 #include "export/export.hpp"
 #include "export/mjcf.hpp"
+#include "sim/mujoco_handles.hpp"
 #include "job/job.hpp"
 
 namespace pkmx {
@@ -24,12 +25,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct ModelDeleter {
-  void operator()(mjModel* m) const { mj_deleteModel(m); }
-};
-struct DataDeleter {
-  void operator()(mjData* d) const { mj_deleteData(d); }
-};
+using sim::DataPtr;
+using sim::ModelPtr;
 
 // The test design: unequal links and masses, gravity in the plane, carriages and rotors.
 Design test_design() {
@@ -56,14 +53,14 @@ MjcfInput input_at(const Design& d, const Pose& p, bool online) {
   return in;
 }
 
-std::unique_ptr<mjModel, ModelDeleter> load(const std::string& xml) {
+ModelPtr load(const std::string& xml) {
   const fs::path file = fs::temp_directory_path() / ("pkmx-test-sim-" + std::to_string(::getpid()) + ".xml");
   {
     std::ofstream out(file);
     out << xml;
   }
   char error[1000] = "";
-  std::unique_ptr<mjModel, ModelDeleter> m(mj_loadXML(file.c_str(), nullptr, error, sizeof error));
+  ModelPtr m(mj_loadXML(file.c_str(), nullptr, error, sizeof error));
   fs::remove(file);
   EXPECT_TRUE(m) << error;
   return m;
@@ -201,7 +198,7 @@ TEST(Mjcf, LoopsCloseAtTheKeyframe) {
   const Pose p = test::central_pose();
   const auto m = load(mjcf_model(input_at(d, p, true)));
   ASSERT_TRUE(m);
-  std::unique_ptr<mjData, DataDeleter> data(mj_makeData(m.get()));
+  DataPtr data(mj_makeData(m.get()));
   mj_resetDataKeyframe(m.get(), data.get(), id(m.get(), mjOBJ_KEY, "start"));
   mj_forward(m.get(), data.get());
   const auto [sites, efc] = loop_residuals(m.get(), data.get());
@@ -226,7 +223,7 @@ TEST(Mjcf, LoopsCloseAlongTheIkOfAMotion) {
   const Pose p0 = test::central_pose();
   const auto m = load(mjcf_model(input_at(d, p0, true)));
   ASSERT_TRUE(m);
-  std::unique_ptr<mjData, DataDeleter> data(mj_makeData(m.get()));
+  DataPtr data(mj_makeData(m.get()));
   auto qadr = [&](const std::string& name) { return m->jnt_qposadr[id(m.get(), mjOBJ_JOINT, name)]; };
   double worst_sites = 0.0, worst_efc = 0.0;
   const int samples = 200;
@@ -274,7 +271,7 @@ TEST(Mjcf, LoopsCloseAlongTheJobsTrajectory) {
   input.start_theta = joints.theta.front();
   const auto m = load(mjcf_model(input));
   ASSERT_TRUE(m);
-  std::unique_ptr<mjData, DataDeleter> data(mj_makeData(m.get()));
+  DataPtr data(mj_makeData(m.get()));
   auto qadr = [&](const std::string& name) { return m->jnt_qposadr[id(m.get(), mjOBJ_JOINT, name)]; };
   mj_resetDataKeyframe(m.get(), data.get(), 0);
   double worst = 0.0;
