@@ -11,6 +11,7 @@ add_library(pkmx_core
   core/axis_path.cpp
   core/simd_targets.cpp
   core/realtime.cpp
+  core/buildable.cpp
 )
 target_include_directories(pkmx_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_core PUBLIC Eigen3::Eigen PRIVATE pkmx_hwy pkmx_warnings pkmx_arch)
@@ -41,6 +42,7 @@ add_library(pkmx_engine
   engine/explore.cpp
   engine/evaluate_kernel.cpp
   engine/online.cpp
+  engine/buildable.cpp
 )
 target_include_directories(pkmx_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)

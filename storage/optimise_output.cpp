@@ -427,7 +427,10 @@ void write_optimise_file(const std::filesystem::path& out, const OptimiseFile& f
     if (!file.shard.empty()) root.write_attribute("shard", std::string_view(file.shard));
     root.write_attribute("units", std::string_view("SI: m, rad, s, kg, N m; margins are unit-free in [0, 1]"));
     std::vector<std::string> statuses, modes, names;
-    for (int k = 0; k < kDesignStatusCount; ++k) statuses.push_back(to_string(static_cast<DesignStatus>(k)));
+    const bool buildable = std::any_of(file.studies.begin(), file.studies.end(),
+                                       [](const OptimiseStudyResult& s) { return s.buildable; });
+    const int status_count = buildable ? kAllDesignStatusCount : kDesignStatusCount;
+    for (int k = 0; k < status_count; ++k) statuses.push_back(to_string(static_cast<DesignStatus>(k)));
     for (const WorkingMode m : all_working_modes()) modes.push_back(m.to_string());
     root.write_attribute("status_names", statuses);
     root.write_attribute("mode_names", modes);

@@ -77,6 +77,7 @@ struct OptimiseStudyResult {
   int order = 0;              ///< index of the study in the job
   std::string trajectory;     ///< its trajectory's name
   OptimiseSpec spec;
+  bool buildable = false;     ///< the study checks the buildable limits (statuses beyond torque_limit)
   int first_restart = 0, restart_count = 1;  ///< restarts in this file (a shard holds one)
   opt::ProblemInfo info;
   opt::Trace trace;

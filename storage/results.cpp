@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "pkmx/version.hpp"
+#include "engine/buildable.hpp"
 #include "storage/h5.hpp"
 
 namespace pkmx {
@@ -51,13 +52,13 @@ constexpr ColumnSpec kColumns[] = {
     {"min_type2_margin", Kind::f64, 1, "1", "min over samples of |det N| / prod |N_i|"},
 };
 
-const std::vector<std::string>& status_names() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> n;
-    for (int s = 0; s < kDesignStatusCount; ++s) n.emplace_back(to_string(static_cast<DesignStatus>(s)));
-    return n;
-  }();
-  return names;
+// Every status when some study checks the buildable limits; else the per-sample ones only, as
+// files were before those limits existed (bit for bit).
+std::vector<std::string> status_names(bool buildable) {
+  std::vector<std::string> n;
+  const int count = buildable ? kAllDesignStatusCount : kDesignStatusCount;
+  for (int s = 0; s < count; ++s) n.emplace_back(to_string(static_cast<DesignStatus>(s)));
+  return n;
 }
 
 std::vector<std::string> mode_names() {
@@ -342,7 +343,9 @@ void ResultsWriter::begin(const Job& job, const std::vector<StudyPlan>& plans,
   root.write_attribute("job_hash", std::string_view(job_hash(job.text)));
   if (!impl_->shard.empty()) root.write_attribute("shard", std::string_view(impl_->shard));
   root.write_attribute("units", std::string_view("SI: m, rad, s, kg, N m; margins are unit-free in [0, 1]"));
-  root.write_attribute("status_names", status_names());
+  const bool buildable =
+      std::any_of(job.studies.begin(), job.studies.end(), [](const StudySpec& s) { return s.buildable; });
+  root.write_attribute("status_names", status_names(buildable));
   root.write_attribute("mode_names", mode_names());
   root.write_attribute("characteristic_length", job.design.characteristic_length);
 
@@ -727,6 +730,8 @@ std::vector<StudySummary> read_summary(const h5::File& file) {
     throw h5::InputError(path.string() + ": not a pkmx explore file (attribute 'format' is not '" + kResultsFormat + "')");
   }
   const auto modes = root.read_attribute<std::vector<std::string>>("mode_names");
+  const std::size_t status_count =
+      std::min<std::size_t>(root.read_attribute<std::vector<std::string>>("status_names").size(), kAllDesignStatusCount);
   const auto traj_names = root.open_group("trajectories").read_attribute<std::vector<std::string>>("names");
   const h5::Group studies = root.open_group("studies");
   std::vector<StudySummary> out;
@@ -743,9 +748,9 @@ std::vector<StudySummary> read_summary(const h5::File& file) {
     };
     if (peak.size() != status.size()) damaged("peak_torque and status differ in length");
     s.total_count = status.size();
-    s.status_counts.assign(kDesignStatusCount, 0);
+    s.status_counts.assign(status_count, 0);
     for (std::size_t i = 0; i < status.size(); ++i) {
-      if (status[i] < kDesignStatusCount) ++s.status_counts[status[i]];
+      if (status[i] < status_count) ++s.status_counts[status[i]];
       if (status[i] != 0) continue;
       ++s.feasible_count;
       if (!s.best_index || peak[i] < peak[*s.best_index]) s.best_index = i;
@@ -779,6 +784,12 @@ std::vector<StudySummary> read_summary(const h5::File& file) {
         damaged("a trajectory index outside /trajectories");
       }
       s.trajectory = traj_names[static_cast<std::size_t>(traj[0])];
+      // The buildable measures of the best design, where the study stored them.
+      if (g.has_attribute("extra_columns")) {
+        for (const std::string& c : g.read_attribute<std::vector<std::string>>("extra_columns")) {
+          if (build_column(c) >= 0) s.build.emplace_back(c, one(c.c_str()));
+        }
+      }
     }
     out.push_back(std::move(s));
   }

@@ -58,7 +58,10 @@ struct StudySummary {
   std::array<double, 3> peak_torque_motor{};
   double min_type1_margin = 0.0, min_type2_margin = 0.0;
   std::optional<double> reference_max_torque;
-  std::vector<std::uint64_t> status_counts;  ///< designs per DesignStatus code
+  std::vector<std::uint64_t> status_counts;  ///< designs per DesignStatus code (the file's status_names)
+  /// The best design's buildable measures (engine/buildable.hpp build_columns), name and value,
+  /// in column order; empty when the study did not store them.
+  std::vector<std::pair<std::string, double>> build;
 };
 
 /// Reads every study of a results file, in the job's order; the best design is recomputed from

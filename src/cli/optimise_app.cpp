@@ -269,6 +269,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     s.order = index;
     s.trajectory = job.trajectories[static_cast<std::size_t>(problem.trajectory_index())].name;
     s.spec = *spec.optimise;
+    s.buildable = spec.buildable;
     if (o.seed) s.spec.seed = *o.seed;
 
     opt::DriverSettings settings;

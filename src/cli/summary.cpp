@@ -4,6 +4,8 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "core/buildable.hpp"
+
 #include "app.hpp"
 #include "common.hpp"
 #include "storage/optimise_output.hpp"
@@ -161,12 +163,62 @@ nlohmann::ordered_json summary_json(const std::filesystem::path& file) {
         {"feasible_count", s.feasible_count},
         {"total_count", s.total_count},
     };
+    // Buildable studies: the best design's buildable measures and the designs each buildable
+    // limit removed (docs/hdf5-layout.md).
+    if (!s.build.empty()) {
+      nlohmann::ordered_json b = nlohmann::ordered_json::object();
+      for (const auto& [name, value] : s.build) b[name] = number_or_null(value);
+      j["buildable"] = b;
+    }
+    if (s.status_counts.size() > static_cast<std::size_t>(kDesignStatusCount)) {
+      nlohmann::ordered_json c = nlohmann::ordered_json::object();
+      for (std::size_t k = 0; k < s.status_counts.size(); ++k) {
+        c[to_string(static_cast<DesignStatus>(k))] = s.status_counts[k];
+      }
+      j["status_counts"] = c;
+    }
     list.push_back(j);
   }
   return list;
 }
 
 namespace {
+
+double build_value(const StudySummary& s, const char* name) {
+  for (const auto& [n, v] : s.build) {
+    if (n == name) return v;
+  }
+  return DesignMetrics::nan();
+}
+
+// Buildable studies: a line per study with the best design's clearance, accuracy and footprint,
+// and the designs each buildable limit removed.
+void print_buildable(const std::vector<StudySummary>& studies) {
+  for (const StudySummary& s : studies) {
+    if (s.status_counts.size() > static_cast<std::size_t>(kDesignStatusCount)) {
+      std::string removed;
+      for (std::size_t k = kDesignStatusCount; k < s.status_counts.size(); ++k) {
+        if (s.status_counts[k] == 0) continue;
+        removed += (removed.empty() ? "" : ", ") + std::string(to_string(static_cast<DesignStatus>(k))) + " " +
+                   std::to_string(s.status_counts[k]);
+      }
+      std::printf("%-16s buildable limits removed: %s\n", s.name.c_str(), removed.empty() ? "none" : removed.c_str());
+    }
+    if (s.build.empty()) continue;
+    const double a = build_value(s, "min_clearance_body_a"), b = build_value(s, "min_clearance_body_b");
+    const std::string pair = std::isfinite(a) && std::isfinite(b)
+                                 ? std::string(body_name(static_cast<int>(a))) + "-" + body_name(static_cast<int>(b))
+                                 : "-";
+    std::printf("%-16s best: clearance %.1f mm (%s), position error %.3f mm, orientation error %.3f mrad, "
+                "dexterity %.3f, motor speed %.3g rad/s, acceleration %.3g rad/s^2, footprint %.3f x %.3f m "
+                "(%.3f m^2)\n",
+                s.name.c_str(), 1e3 * build_value(s, "min_clearance"), pair.c_str(),
+                1e3 * build_value(s, "max_position_error"), 1e3 * build_value(s, "max_orientation_error"),
+                build_value(s, "min_dexterity"), build_value(s, "max_motor_speed"),
+                build_value(s, "max_motor_acceleration"), build_value(s, "footprint_width"),
+                build_value(s, "footprint_height"), build_value(s, "footprint_area"));
+  }
+}
 
 int run_summary(const SummaryOptions& o) {
   if (!o.json && is_optimise_file(o.file)) return optimise_summary_text(read_optimise_file(o.file));
@@ -201,6 +253,7 @@ int run_summary(const SummaryOptions& o) {
                 s.min_type1_margin, s.min_type2_margin, feasible, s.crank_length[0], s.crank_length[1],
                 s.crank_length[2], s.coupler_length[0], s.coupler_length[1], s.coupler_length[2]);
   }
+  print_buildable(studies);
   return kExitOk;
 }
 

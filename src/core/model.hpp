@@ -27,6 +27,23 @@ struct PlatformInertia {
   double inertia = 0.0;  ///< kg m^2 about C
 };
 
+/// A link or the platform as a solid for interference checks (core/buildable.hpp): a capsule of
+/// half-width `width` around its segment (the platform: its joints' triangle grown by `width`),
+/// on layer `layer`. Bodies on different layers never collide.
+struct BodyShape {
+  double width = 0.0;  ///< m, half-width; 0: the bare segment
+  int layer = 0;
+};
+
+/// What a leg is built of beyond its kinematics and inertia (core/buildable.hpp). Kept beside
+/// the Leg, not in it: the SIMD kernels read the Leg as 18 consecutive doubles.
+struct LegBuild {
+  BodyShape crank;                  ///< for link interference
+  BodyShape coupler;
+  double crank_resolution = 0.0;    ///< rad: the motor's position resolution |dtheta_i|
+  double carriage_resolution = 0.0; ///< m: the linear axis' position resolution |ds_i| (moving axes)
+};
+
 /// One leg: linear axis (rail) carrying the actuated revolute joint A_i, crank A_i M_i, coupler
 /// M_i B_i, platform joint B_i = C + R(phi) cb_i.
 struct Leg {
@@ -61,6 +78,8 @@ struct Design {
   /// Characteristic length (m) that makes the phi column of J_p commensurate with x and y in
   /// the Type II margin. Defaults to the platform circumradius (mean |cb_i|).
   double characteristic_length = 1.0;
+  std::array<LegBuild, 3> build{};  ///< per leg: link shapes and resolutions (core/buildable.hpp)
+  BodyShape platform_shape;         ///< the platform as a solid (core/buildable.hpp)
 };
 
 /// Uniform slender bar: m l^2 / 12 about its centre.

@@ -26,6 +26,15 @@ const char* to_string(DesignStatus status) {
     case DesignStatus::type2: return "type2";
     case DesignStatus::type2_crossed: return "type2_crossed";
     case DesignStatus::torque_limit: return "torque_limit";
+    case DesignStatus::interference: return "interference";
+    case DesignStatus::elbow_range: return "elbow_range";
+    case DesignStatus::platform_joint_range: return "platform_joint_range";
+    case DesignStatus::motor_speed: return "motor_speed";
+    case DesignStatus::motor_acceleration: return "motor_acceleration";
+    case DesignStatus::position_error: return "position_error";
+    case DesignStatus::orientation_error: return "orientation_error";
+    case DesignStatus::dexterity: return "dexterity";
+    case DesignStatus::footprint: return "footprint";
   }
   return "unknown";
 }

@@ -1,4 +1,5 @@
 #include "engine/explore.hpp"
+#include "engine/buildable.hpp"
 
 #include <oneapi/tbb/collaborative_call_once.h>
 #include <oneapi/tbb/info.h>
@@ -220,7 +221,15 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
     const std::vector<std::uint64_t>& wanted = spec.detail_indices;
     const DesignExtension* extension =
         options.extension && options.extension->enabled(spec) ? options.extension : nullptr;
-    const std::vector<ExtraColumn>* extra_columns = extension ? &extension->columns() : nullptr;
+    // Extra columns: the buildable measures (engine/buildable.hpp) first, then the extension's.
+    std::vector<ExtraColumn> study_columns;
+    const std::size_t n_build = spec.buildable ? build_columns().size() : 0;
+    for (std::size_t c = 0; c < n_build; ++c) {
+      const BuildColumn& bc = build_columns()[c];
+      study_columns.push_back({bc.name, bc.units, bc.description});
+    }
+    if (extension) study_columns.insert(study_columns.end(), extension->columns().begin(), extension->columns().end());
+    const std::vector<ExtraColumn>* extra_columns = study_columns.empty() ? nullptr : &study_columns;
     // The sink's side of a finished block: identical for evaluated and restored blocks.
     auto deliver = [&](const ResultBlock& b) {
       begin_sink();
@@ -313,14 +322,16 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                                                std::span(b.metrics).subspan(j, e - j));
                     j = e;
                   }
-                  if (extension) {
+                  if (extra_columns) {
                     const std::size_t n = extra_columns->size();
                     b.extra_columns = extra_columns;
                     b.extra.resize(b.points.size() * n);
                     for (std::size_t j = 0; j < b.points.size(); ++j) {
                       const DesignPoint& p = b.points[j];
-                      extension->evaluate(plan.design(p), trajectories[static_cast<std::size_t>(p.trajectory)], spec,
-                                          b.metrics[j], &b.extra[j * n]);
+                      const Design d = plan.design(p);
+                      const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(p.trajectory)];
+                      if (n_build > 0) build_values(apply_build_limits(d, traj, spec, b.metrics[j]), &b.extra[j * n]);
+                      if (extension) extension->evaluate(d, traj, spec, b.metrics[j], &b.extra[j * n + n_build]);
                     }
                   }
                   token->tables.clear();

@@ -16,8 +16,22 @@ enum class DesignStatus : std::uint8_t {
   type2 = 3,          ///< Type II margin below the study's minimum (or exactly singular)
   type2_crossed = 4,  ///< det J_p changes sign between two samples: a Type II singularity is crossed
   torque_limit = 5,   ///< peak |tau| above the study's max_torque
+  // The buildable limits (engine/buildable.hpp), decided after the ones above, in this order; only
+  // buildable studies have them.
+  interference = 6,          ///< min_clearance below the study's min_clearance (bodies overlap)
+  elbow_range = 7,           ///< an elbow angle leaves [study.limits] elbow_range
+  platform_joint_range = 8,  ///< a platform-joint angle leaves platform_joint_range
+  motor_speed = 9,           ///< peak |thetadot| above max_motor_speed
+  motor_acceleration = 10,   ///< peak |thetaddot| above max_motor_acceleration
+  position_error = 11,       ///< max_position_error above the study's limit
+  orientation_error = 12,    ///< max_orientation_error above the study's limit
+  dexterity = 13,            ///< min_dexterity below the study's limit
+  footprint = 14,            ///< footprint wider or higher than max_footprint
 };
+/// Statuses the per-sample evaluation (scalar route and SIMD kernel) decides: 0..5.
 inline constexpr int kDesignStatusCount = 6;
+/// Every status, the buildable ones included; the names a buildable run's files list.
+inline constexpr int kAllDesignStatusCount = 15;
 const char* to_string(DesignStatus status);
 
 /// Metrics of one design point in its kept working mode. Torque metrics are NaN when some

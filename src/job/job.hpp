@@ -60,10 +60,27 @@ struct TrajectorySpec {
 /// n = round((max - min) / step), with max reached to within 1e-9 step (else an error).
 using Grid = std::vector<double>;
 
+/// A closed range [min, max].
+struct Range {
+  double min = 0.0, max = 0.0;
+};
+
 struct StudyLimits {
   double min_type1_margin = 0.0;
   double min_type2_margin = 0.0;
   double max_torque = std::numeric_limits<double>::infinity();  ///< N m
+  // The buildable limits (docs/model.md, "Buildable designs"); checked when the study is buildable.
+  double min_clearance = 0.0;                         ///< m: a smaller min_clearance is an interference
+  std::optional<Range> elbow_range;                   ///< rad (degrees in the job file), per leg
+  std::optional<Range> platform_joint_range;          ///< rad (degrees in the job file), per leg
+  double max_motor_speed = std::numeric_limits<double>::infinity();         ///< rad/s
+  double max_motor_acceleration = std::numeric_limits<double>::infinity();  ///< rad/s^2
+  double max_position_error = std::numeric_limits<double>::infinity();      ///< m
+  double max_orientation_error = std::numeric_limits<double>::infinity();   ///< rad
+  double min_dexterity = 0.0;                                               ///< 1
+  std::optional<std::array<double, 2>> max_footprint;                       ///< m: [width, height]
+  /// True when the job file set any of the buildable limits above.
+  bool buildable = false;
 };
 
 /// A closed interval of a continuous variable.
@@ -79,7 +96,13 @@ enum class OptimiseObjective : std::uint8_t {
   singularity_free_area,  ///< m^2, maximised: singularity-free area around the trajectory's start
   min_type1_margin,       ///< 1, maximised: min Type I margin along the trajectory
   min_type2_margin,       ///< 1, maximised: min Type II margin along the trajectory
+  min_clearance,          ///< m, maximised: smallest body clearance along the trajectory
+  max_position_error,     ///< m, minimised: worst platform position error from the motors' resolution
+  footprint_area,         ///< m^2, minimised: bounding box of everything the machine sweeps
+  min_dexterity,          ///< 1, maximised: min 1/cond of the homogeneous Jacobian
 };
+/// True for the objectives that need the buildable measures (core/buildable.hpp).
+bool needs_build(OptimiseObjective objective);
 /// Its job-file name, e.g. "peak_torque".
 const char* to_string(OptimiseObjective objective);
 /// True for the objectives that are maximised (areas, margins).
@@ -159,6 +182,9 @@ struct StudySpec {
   std::optional<OptimiseSpec> optimise;  ///< [study.optimise]: `pkmx optimise` runs this study
   StudyStrategy strategy = StudyStrategy::offline;  ///< strategy = "offline" | "online"
   std::optional<OnlineSpec> online;      ///< [study.online]: present iff strategy is online
+  /// Evaluate the buildable measures (core/buildable.hpp), store them as columns and check their
+  /// limits: the job gives a body width, layer or resolution, a buildable limit or objective.
+  bool buildable = false;
 };
 
 /// Optional outputs of a batch run.
@@ -180,6 +206,9 @@ struct Job {
   /// study sweeps link lengths. Explicit inertia values stay as given.
   std::array<bool, 3> crank_bar_inertia{true, true, true};
   std::array<bool, 3> coupler_bar_inertia{true, true, true};
+  /// The job gives a body width or layer ([design.crank], [design.coupler], [design.platform]) or
+  /// a resolution ([design.crank], [design.carriage]): every study is buildable.
+  bool buildable = false;
   std::vector<WorkingMode> modes;   ///< [design].mode: one, or all 8 for "all"
   bool all_modes = false;
   std::vector<TrajectorySpec> trajectories;

@@ -12,12 +12,22 @@ const char* to_string(OptimiseObjective objective) {
     case OptimiseObjective::singularity_free_area: return "singularity_free_area";
     case OptimiseObjective::min_type1_margin: return "min_type1_margin";
     case OptimiseObjective::min_type2_margin: return "min_type2_margin";
+    case OptimiseObjective::min_clearance: return "min_clearance";
+    case OptimiseObjective::max_position_error: return "max_position_error";
+    case OptimiseObjective::footprint_area: return "footprint_area";
+    case OptimiseObjective::min_dexterity: return "min_dexterity";
   }
   return "unknown";
 }
 
 bool maximised(OptimiseObjective objective) {
-  return objective != OptimiseObjective::peak_torque && objective != OptimiseObjective::rms_torque;
+  return objective != OptimiseObjective::peak_torque && objective != OptimiseObjective::rms_torque &&
+         objective != OptimiseObjective::max_position_error && objective != OptimiseObjective::footprint_area;
+}
+
+bool needs_build(OptimiseObjective objective) {
+  return objective == OptimiseObjective::min_clearance || objective == OptimiseObjective::max_position_error ||
+         objective == OptimiseObjective::footprint_area || objective == OptimiseObjective::min_dexterity;
 }
 
 bool needs_workspace(OptimiseObjective objective) {

@@ -403,7 +403,31 @@ struct LinkSpec {
   std::array<double, 3> com{0.5, 0.5, 0.5};
   std::array<std::optional<double>, 3> inertia{};
   std::array<double, 3> rotor_inertia{};
+  std::array<double, 3> width{};       ///< m, half-width of the capsule (core/buildable.hpp)
+  std::array<int, 3> layer{};
+  std::array<double, 3> resolution{};  ///< rad, cranks only
+  bool buildable = false;              ///< width, layer or resolution given
 };
+
+constexpr std::string_view kLayerExpected = "an integer or an array of 3 integers";
+
+int read_layer(const Value& value) {
+  return static_cast<int>(value.integer(-1000000, 1000000, kLayerExpected));
+}
+
+/// [design.X] layer: one integer for all legs or one per leg; 0 when not given.
+std::array<int, 3> per_leg_layer(const Table& table) {
+  std::array<int, 3> out{};
+  const auto value = table.find("layer");
+  if (!value) return out;
+  if (value->is_array()) {
+    const auto items = value->array_of(3, kLayerExpected);
+    for (std::size_t i = 0; i < 3; ++i) out[i] = read_layer(items[i]);
+  } else {
+    out.fill(read_layer(*value));
+  }
+  return out;
+}
 
 constexpr std::string_view kInertiaOne = "\"bar\" or a number >= 0";
 constexpr std::string_view kInertiaExpected = "\"bar\" or a number >= 0, or an array of 3 of those";
@@ -421,8 +445,12 @@ LinkSpec read_link(const Table& design, std::string_view key, bool has_rotor) {
   const auto value = design.find(key);
   if (!value) return spec;
   const std::string expected = "a [design." + std::string(key) + "] table";
-  const Table table = has_rotor ? value->table(expected, {"mass", "com", "inertia", "rotor_inertia"})
-                                : value->table(expected, {"mass", "com", "inertia"});
+  const Table table = has_rotor ? value->table(expected, {"mass", "com", "inertia", "rotor_inertia", "width", "layer", "resolution"})
+                                : value->table(expected, {"mass", "com", "inertia", "width", "layer"});
+  spec.width = per_leg_or(table, "width", kNonNegative, 0.0);
+  spec.layer = per_leg_layer(table);
+  if (has_rotor) spec.resolution = per_leg_or(table, "resolution", kNonNegative, 0.0);
+  spec.buildable = table.find("width") || table.find("layer") || table.find("resolution");
   spec.mass = per_leg_or(table, "mass", kNonNegative, 0.0);
   spec.com = per_leg_or(table, "com", kFraction, 0.5);
   if (const auto inertia = table.find("inertia")) {
@@ -442,8 +470,9 @@ LinkInertia link_inertia(const LinkSpec& spec, std::size_t leg, double length) {
   return {spec.mass[leg], spec.com[leg], spec.inertia[leg].value_or(bar_inertia(spec.mass[leg], length))};
 }
 
-PlatformGeometry read_platform(const Value& value, PlatformInertia& inertia) {
-  const Table table = value.table("a [design.platform] table", {"radius", "angles_deg", "joints", "mass", "inertia"});
+PlatformGeometry read_platform(const Value& value, PlatformInertia& inertia, BodyShape& shape, bool& buildable) {
+  const Table table = value.table("a [design.platform] table",
+                                  {"radius", "angles_deg", "joints", "mass", "inertia", "width", "layer"});
   const auto radius = table.find("radius");
   const auto joints = table.find("joints");
   const auto angles = table.find("angles_deg");
@@ -465,6 +494,9 @@ PlatformGeometry read_platform(const Value& value, PlatformInertia& inertia) {
   }
   inertia.mass = number_or(table, "mass", kNonNegative, 0.0);
   inertia.inertia = number_or(table, "inertia", kNonNegative, 0.0);
+  shape.width = number_or(table, "width", kNonNegative, 0.0);
+  if (const auto layer = table.find("layer")) shape.layer = static_cast<int>(layer->integer(-1000000, 1000000, "an integer"));
+  buildable = table.find("width") || table.find("layer");
   return geometry;
 }
 
@@ -491,15 +523,22 @@ void read_design(const Value& value, Job& job) {
 
   // Sub-tables first: a [design] key written after [design.crank] lands in that table, and
   // "unknown key design.crank.coupler_length" explains the slip better than "missing key".
-  job.platform = read_platform(table.require("platform", "a [design.platform] table"), design.platform);
+  bool platform_buildable = false;
+  job.platform = read_platform(table.require("platform", "a [design.platform] table"), design.platform,
+                               design.platform_shape, platform_buildable);
   const LinkSpec crank = read_link(table, "crank", true);
   const LinkSpec coupler = read_link(table, "coupler", false);
   // The carriage of each linear axis (slide plus the rotary motor on it): a point mass, kg.
   std::array<double, 3> carriage_mass{};
+  std::array<double, 3> carriage_resolution{};
+  bool carriage_buildable = false;
   if (const auto carriage = table.find("carriage")) {
-    const Table c = carriage->table("a [design.carriage] table", {"mass"});
+    const Table c = carriage->table("a [design.carriage] table", {"mass", "resolution"});
     carriage_mass = per_leg_or(c, "mass", kNonNegative, 0.0);
+    carriage_resolution = per_leg_or(c, "resolution", kNonNegative, 0.0);
+    carriage_buildable = c.find("resolution").has_value();
   }
+  job.buildable = platform_buildable || crank.buildable || coupler.buildable || carriage_buildable;
 
   const auto base = read_points3(table.require("base", kPoints3Expected));
   const auto rail_items = table.require("rail", kPoints3Expected).array_of(3, kPoints3Expected);
@@ -532,6 +571,10 @@ void read_design(const Value& value, Job& job) {
     leg.coupler = link_inertia(coupler, i, coupler_length[i]);
     leg.rotor_inertia = crank.rotor_inertia[i];
     leg.carriage_mass = carriage_mass[i];
+    design.build[i].crank = {crank.width[i], crank.layer[i]};
+    design.build[i].coupler = {coupler.width[i], coupler.layer[i]};
+    design.build[i].crank_resolution = crank.resolution[i];
+    design.build[i].carriage_resolution = carriage_resolution[i];
     job.crank_bar_inertia[i] = !crank.inertia[i].has_value();
     job.coupler_bar_inertia[i] = !coupler.inertia[i].has_value();
   }
@@ -868,12 +911,43 @@ std::vector<int> read_trajectory_refs(const Value& value, const std::vector<Traj
   return refs;
 }
 
+/// [min, max] in degrees, min <= max, as radians.
+Range read_degree_range(const Value& value) {
+  constexpr std::string_view expected = "a [min, max] pair of angles in degrees, min <= max";
+  const auto items = value.array_of(2, expected);
+  const double lo = items[0].number(kAnyNumber, expected), hi = items[1].number(kAnyNumber, expected);
+  if (!(lo <= hi)) value.fail(expected, "[" + format_number(lo) + ", " + format_number(hi) + "]");
+  constexpr double rad = std::numbers::pi / 180.0;
+  return {lo * rad, hi * rad};
+}
+
 StudyLimits read_limits(const Value& value) {
-  const Table table = value.table("a [study.limits] table", {"min_type1_margin", "min_type2_margin", "max_torque"});
+  const Table table = value.table("a [study.limits] table",
+                                  {"min_type1_margin", "min_type2_margin", "max_torque", "min_clearance", "elbow_range",
+                                   "platform_joint_range", "max_motor_speed", "max_motor_acceleration",
+                                   "max_position_error", "max_orientation_error", "min_dexterity", "max_footprint"});
   StudyLimits limits;
   limits.min_type1_margin = number_or(table, "min_type1_margin", kFraction, limits.min_type1_margin);
   limits.min_type2_margin = number_or(table, "min_type2_margin", kFraction, limits.min_type2_margin);
   limits.max_torque = number_or(table, "max_torque", kPositiveOrInf, limits.max_torque);
+  limits.min_clearance = number_or(table, "min_clearance", kAnyNumber, limits.min_clearance);
+  if (const auto r = table.find("elbow_range")) limits.elbow_range = read_degree_range(*r);
+  if (const auto r = table.find("platform_joint_range")) limits.platform_joint_range = read_degree_range(*r);
+  limits.max_motor_speed = number_or(table, "max_motor_speed", kPositiveOrInf, limits.max_motor_speed);
+  limits.max_motor_acceleration = number_or(table, "max_motor_acceleration", kPositiveOrInf, limits.max_motor_acceleration);
+  limits.max_position_error = number_or(table, "max_position_error", kPositiveOrInf, limits.max_position_error);
+  limits.max_orientation_error = number_or(table, "max_orientation_error", kPositiveOrInf, limits.max_orientation_error);
+  limits.min_dexterity = number_or(table, "min_dexterity", kFraction, limits.min_dexterity);
+  if (const auto f = table.find("max_footprint")) {
+    constexpr std::string_view expected = "a [width, height] pair of positive numbers (m)";
+    const auto items = f->array_of(2, expected);
+    limits.max_footprint = std::array<double, 2>{items[0].number(kPositive, expected), items[1].number(kPositive, expected)};
+  }
+  for (const char* key : {"min_clearance", "elbow_range", "platform_joint_range", "max_motor_speed",
+                          "max_motor_acceleration", "max_position_error", "max_orientation_error", "min_dexterity",
+                          "max_footprint"}) {
+    if (table.find(key)) limits.buildable = true;
+  }
   return limits;
 }
 
@@ -958,7 +1032,7 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
 
   constexpr std::string_view kObjectives =
       "a non-empty array of distinct names among peak_torque, rms_torque, workspace_area, singularity_free_area, "
-      "min_type1_margin, min_type2_margin";
+      "min_type1_margin, min_type2_margin, min_clearance, max_position_error, footprint_area, min_dexterity";
   if (const auto objs = table.find("objectives")) {
     const auto items = objs->array(kObjectives);
     if (items.empty()) objs->fail(kObjectives);
@@ -966,7 +1040,7 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
     for (const Value& item : items) {
       const std::string name = item.string(kObjectives);
       std::optional<OptimiseObjective> found;
-      for (int k = 0; k <= static_cast<int>(OptimiseObjective::min_type2_margin); ++k) {
+      for (int k = 0; k <= static_cast<int>(OptimiseObjective::min_dexterity); ++k) {
         if (name == to_string(static_cast<OptimiseObjective>(k))) found = static_cast<OptimiseObjective>(k);
       }
       if (!found) item.fail(kObjectives, in_quotes(name));
@@ -1139,6 +1213,10 @@ StudySpec read_study(const Value& value, const Job& job) {
     study.online = read_online(*online);
   } else if (online) {
     only_with(*online, "with strategy = \"online\"", "strategy = \"offline\"");
+  }
+  study.buildable = job.buildable || study.limits.buildable;
+  if (study.optimise) {
+    for (const OptimiseObjective o : study.optimise->objectives) study.buildable = study.buildable || needs_build(o);
   }
   return study;
 }

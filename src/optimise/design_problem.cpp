@@ -1,5 +1,7 @@
 #include "optimise/design_problem.hpp"
 
+#include "engine/buildable.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -47,6 +49,18 @@ double design_violation(const DesignMetrics& m, const StudyLimits& limits, std::
       const double r = std::max(0.0, (m.peak_torque - limits.max_torque) / limits.max_torque);
       return 1.0 + std::min(r / (1.0 + r), std::nextafter(1.0, 0.0));
     }
+    // The buildable limits (engine/buildable.hpp): the whole trajectory is evaluated, so they
+    // rank below the torque limit, in status order.
+    case DesignStatus::interference:
+    case DesignStatus::elbow_range:
+    case DesignStatus::platform_joint_range:
+    case DesignStatus::motor_speed:
+    case DesignStatus::motor_acceleration:
+    case DesignStatus::position_error:
+    case DesignStatus::orientation_error:
+    case DesignStatus::dexterity:
+    case DesignStatus::footprint:
+      return 0.5 + 0.05 * static_cast<double>(static_cast<int>(DesignStatus::footprint) - static_cast<int>(m.status)) + 0.025;
   }
   return 5.0;
 }
@@ -120,6 +134,11 @@ DesignProblem::DesignProblem(const Job& job, int study, const std::vector<Sample
                   "min_type2_margin", "fail_sample", "feasible_modes"};
   if (workspace_ && extension_)
     for (const ExtraColumn& c : extension_->columns()) info_.extras.push_back(c.name);
+  if (s.buildable) {
+    for (const char* name : {"min_clearance", "max_position_error", "footprint_area", "min_dexterity"}) {
+      info_.extras.push_back(name);
+    }
+  }
 }
 
 DesignPoint DesignProblem::point(std::span<const double> x) const {
@@ -138,7 +157,10 @@ DesignPoint DesignProblem::point(std::span<const double> x) const {
 Design DesignProblem::design(std::span<const double> x) const { return plan_.design(point(x)); }
 
 DesignMetrics DesignProblem::metrics(std::span<const double> x) const {
-  return evaluate_design_direct(design(x), *trajectory_, modes_, study().limits);
+  const Design d = design(x);
+  DesignMetrics m = evaluate_design_direct(d, *trajectory_, modes_, study().limits);
+  if (study().buildable) (void)apply_build_limits(d, *trajectory_, study(), m);
+  return m;
 }
 
 Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> objectives, std::span<double> extras) const {
@@ -150,7 +172,8 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
   }
   const Design d = design(x);
   const StudySpec& s = study();
-  const DesignMetrics m = evaluate_design_direct(d, *trajectory_, modes_, s.limits);
+  DesignMetrics m = evaluate_design_direct(d, *trajectory_, modes_, s.limits);
+  const BuildMetrics b = s.buildable ? apply_build_limits(d, *trajectory_, s, m) : BuildMetrics{};
   std::array<double, 8> ws;
   ws.fill(DesignMetrics::nan());
   const bool with_workspace = workspace_ && m.feasible();
@@ -169,6 +192,10 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
       case OptimiseObjective::singularity_free_area: v = ws[static_cast<std::size_t>(free_area_column_)]; break;
       case OptimiseObjective::min_type1_margin: v = m.min_type1_margin; break;
       case OptimiseObjective::min_type2_margin: v = m.min_type2_margin; break;
+      case OptimiseObjective::min_clearance: v = b.min_clearance; break;
+      case OptimiseObjective::max_position_error: v = b.max_position_error; break;
+      case OptimiseObjective::footprint_area: v = b.footprint_area; break;
+      case OptimiseObjective::min_dexterity: v = b.min_dexterity; break;
     }
     objectives[j] = v;
   }
@@ -182,6 +209,13 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
   extras[extra_fail_sample] = m.fail_sample;
   extras[extra_feasible_modes] = m.feasible_modes;
   for (std::size_t c = 0; c < n_ws; ++c) extras[extra_count_base + c] = ws[c];
+  if (s.buildable) {
+    const std::size_t e = extra_count_base + (workspace_ && extension_ ? extension_->columns().size() : 0);
+    extras[e] = b.min_clearance;
+    extras[e + 1] = b.max_position_error;
+    extras[e + 2] = b.footprint_area;
+    extras[e + 3] = b.min_dexterity;
+  }
   return {design_violation(m, s.limits, trajectory_->size()), static_cast<std::int32_t>(m.status)};
 }
 
