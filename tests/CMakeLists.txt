@@ -74,6 +74,7 @@ add_subdirectory(slurm)
 
 # End-to-end tests of the command line (Debian's python3 with python3-h5py).
 add_test(NAME cli COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
+add_test(NAME cli_buildable_off COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_buildable_off.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES TIMEOUT 900)
 
 # The Python module against the command line (python/, docs/python.md).

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "core/evaluate.hpp"
+#include "engine/buildable.hpp"
 #include "engine/evaluate.hpp"
 #include "engine/sweep.hpp"
 #include "export/files.hpp"
@@ -477,6 +478,41 @@ void check_online_metrics(const ChosenOnline& online, const ChosenDesign& c, con
 
 }  // namespace
 
+
+namespace {
+
+// Refuses an interfering path or a passive joint outside the study's ranges (exit 3).
+void check_buildable(const Design& design, const SampledTrajectory& path, WorkingMode mode, const StudySpec& spec) {
+  const BuildMetrics b = evaluate_build(design, path, mode, moving_axes(spec));
+  if (!b.evaluated) return;  // an unreachable or singular sample: refused by the verification
+  auto at = [&](std::int32_t k) {
+    return k >= 0 && static_cast<std::size_t>(k) < path.size()
+               ? " at t = " + num(path.t[static_cast<std::size_t>(k)]) + " s (sample " + std::to_string(k) + ")"
+               : std::string();
+  };
+  if (b.min_clearance < spec.limits.min_clearance) {
+    throw ExportRefused("interference: " + std::string(body_name(b.min_clearance_body_a)) + " and " +
+                        body_name(b.min_clearance_body_b) + " clearance " + num(b.min_clearance) + " m" +
+                        at(b.min_clearance_sample) + " is below the minimum " + num(spec.limits.min_clearance) + " m");
+  }
+  constexpr double deg = 180.0 / 3.14159265358979323846;
+  auto range = [&](const char* what, const std::array<double, 3>& lo, const std::array<double, 3>& hi,
+                   const std::optional<Range>& r) {
+    if (!r) return;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (lo[i] < r->min || hi[i] > r->max) {
+        throw ExportRefused(std::string(what) + ": leg " + std::to_string(i + 1) + " turns over [" + num(lo[i] * deg) +
+                            ", " + num(hi[i] * deg) + "] deg, outside [" + num(r->min * deg) + ", " +
+                            num(r->max * deg) + "] deg");
+      }
+    }
+  };
+  range("elbow_range", b.elbow_min, b.elbow_max, spec.limits.elbow_range);
+  range("platform_joint_range", b.platform_joint_min, b.platform_joint_max, spec.limits.platform_joint_range);
+}
+
+}  // namespace
+
 ExportReport export_design(const ExportRequest& req) {
   const fs::path out_dir = normalised_out_dir(req.out_dir);
   if (req.rate && !(std::isfinite(*req.rate) && *req.rate > 0.0)) {
@@ -569,6 +605,11 @@ ExportReport export_design(const ExportRequest& req) {
   const ResolvedLimits limits =
       resolve_limits(job_limits, req.limits, spec.limits, design, online ? &*spec.online : nullptr);
   check_limits(design, joints, measures, limits);
+  // A buildable study (docs/model.md, "Buildable designs"): along the emitted path (which --rate
+  // may make finer than the study's), no two bodies may overlap beyond the study's minimum
+  // clearance and every passive joint must stay in the study's ranges. Offline designs only
+  // (an online design's bases move).
+  if (spec.buildable && !online) check_buildable(design, path, mode, spec);
   const VerifyTolerances tol;
   const Verification verification = verify_joint_trajectory(design, mode, path, joints, tol, axis_paths);
   const ExpectedMetrics expected = expected_metrics(joints, measures);

@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""Issue 20: a job without any buildable key gives the file pkmx wrote before the buildable
+measures existed, bit for bit in every dataset and attribute (tests/data/buildable-off.h5, written by that pkmx from
+tests/data/buildable-off.toml copied to job.toml, `pkmx explore job.toml -o out.h5 -q` in its
+folder); the same job with link widths and a resolution gains the buildable columns and the
+15 status names, and keeps every other dataset's shape.
+
+Usage: test_buildable_off.py PKMX SOURCE_DIR"""
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import h5py
+
+PKMX, SOURCE = sys.argv[1], sys.argv[2]
+DATA = os.path.join(SOURCE, "tests", "data")
+
+
+def explore(folder, text):
+    with open(os.path.join(folder, "job.toml"), "w") as f:
+        f.write(text)
+    subprocess.run([PKMX, "explore", "job.toml", "-o", "out.h5", "-q"], cwd=folder, check=True)
+    return os.path.join(folder, "out.h5")
+
+
+class BuildableOff(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp()
+        with open(os.path.join(DATA, "buildable-off.toml")) as f:
+            self.text = f.read()
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp)
+
+    def test_off_is_the_old_file_bit_for_bit(self):
+        # Every dataset's bytes, type, shape, chunks and filters and every attribute; the file's
+        # own bytes also hold HDF5's object times, which differ from run to run.
+        out = explore(self.tmp, self.text)
+        version = subprocess.run([PKMX, "--version"], capture_output=True, text=True, check=True).stdout.split()[1]
+
+        def same_attrs(x, y):
+            self.assertEqual(sorted(x.attrs.keys()), sorted(y.attrs.keys()), x.name)
+            for k in x.attrs:
+                if k == "pkmx_version":
+                    self.assertEqual(x.attrs[k].decode() if isinstance(x.attrs[k], bytes) else x.attrs[k], version)
+                    continue
+                va, vb = x.attrs[k], y.attrs[k]
+                self.assertEqual(repr(va), repr(vb), f"{x.name} attribute {k}")
+
+        def walk(g, h):
+            self.assertEqual(sorted(g.keys()), sorted(h.keys()), g.name)
+            same_attrs(g, h)
+            for k in g:
+                if isinstance(g[k], h5py.Group):
+                    walk(g[k], h[k])
+                    continue
+                d, e = g[k], h[k]
+                self.assertEqual((d.dtype, d.shape, d.chunks, d.compression, d.compression_opts, d.shuffle),
+                                 (e.dtype, e.shape, e.chunks, e.compression, e.compression_opts, e.shuffle), d.name)
+                if d.shape is not None and 0 not in d.shape:
+                    self.assertEqual(d[()].tobytes(), e[()].tobytes(), d.name)
+                same_attrs(d, e)
+
+        with h5py.File(out) as a, h5py.File(os.path.join(DATA, "buildable-off.h5")) as b:
+            walk(a, b)
+
+    def test_on_adds_the_columns_and_statuses(self):
+        text = self.text.replace("[design.crank]\n", "[design.crank]\nwidth = 0.015\nresolution = 4e-4\n")
+        out = explore(self.tmp, text)
+        with h5py.File(out) as f:
+            self.assertEqual(len(f.attrs["status_names"]), 15)
+            g = f["studies"]["3(P)RRR-21"]
+            extra = [e.decode() for e in g.attrs["extra_columns"]]
+            for name in ("min_clearance", "min_link_clearance", "elbow_min_1", "platform_joint_max_3",
+                         "max_position_error", "max_orientation_error", "min_dexterity", "max_motor_speed",
+                         "max_motor_acceleration", "footprint_width", "footprint_height", "footprint_area"):
+                self.assertIn(name, extra)
+                self.assertEqual(g[name].shape, g["status"].shape)
+                self.assertIn("units", g[name].attrs)
+
+    def test_export_refuses_an_interfering_design(self):
+        # Couplers in one plane with the platform: the paper's torque-optimal mode has two
+        # couplers crossing, so rows interfere (status 6); export refuses them with exit 3.
+        text = self.text.replace("[design.coupler]\n", "[design.coupler]\nwidth = 0.015\n")
+        out = explore(self.tmp, text)
+        with h5py.File(out) as f:
+            g = f["studies"]["3(P)RRR-21"]
+            names = [n.decode() for n in f.attrs["status_names"]]
+            status = g["status"][()]
+        rows = [i for i, s in enumerate(status) if names[s] == "interference"]
+        self.assertTrue(rows)
+        r = subprocess.run([PKMX, "export", "out.h5", "--index", f"3(P)RRR-21:{rows[0]}", "-o", "exp"],
+                           cwd=self.tmp, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("interference", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "exp")))
+        # A feasible design of a buildable study is exported: the export's re-check along its own
+        # (finer) path passes.
+        text = self.text.replace("[design.crank]\n", "[design.crank]\nwidth = 0.001\n")
+        out = explore(self.tmp, text.replace('mode = "-++"', 'mode = "all"'))
+        r = subprocess.run([PKMX, "export", "out.h5", "--best", "3(P)RRR-21", "-o", "exp2", "--rate", "500"],
+                           cwd=self.tmp, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 0, r.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main(argv=sys.argv[:1], verbosity=2)
