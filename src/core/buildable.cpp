@@ -137,7 +137,9 @@ JointAngles joint_angles(const IkResult& ik, const Pose& p) {
     const Vec2 arm = platform_arm(s, p);
     // The angle from a to b is atan2(a x b, a . b): one atan2, already in (-pi, pi].
     out.elbow[i] = std::atan2(cross2(s.u_theta, s.u_alpha), s.u_theta.dot(s.u_alpha));
-    out.platform_joint[i] = std::atan2(cross2(arm, s.u_alpha), arm.dot(s.u_alpha));
+    // From the direction B_i -> C (-arm) to the coupler's: 0 when the coupler points at the
+    // platform centre, +-pi when it is folded back over the platform.
+    out.platform_joint[i] = std::atan2(cross2(Vec2(-arm), s.u_alpha), Vec2(-arm).dot(s.u_alpha));
   }
   return out;
 }

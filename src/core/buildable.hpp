@@ -55,7 +55,9 @@ PoseClearance pose_clearance(const Design& design, const IkResult& ik, const Pos
 /// Passive-joint angles of one pose, rad in (-pi, pi].
 struct JointAngles {
   Vec3 elbow = Vec3::Zero();           ///< alpha_i - theta_i: the coupler relative to the crank
-  Vec3 platform_joint = Vec3::Zero();  ///< alpha_i - angle of R(phi) cb_i: coupler relative to the platform arm
+  /// alpha_i - angle of -R(phi) cb_i: the coupler relative to the platform joint's direction
+  /// towards the centre (0: the coupler points at C; +-pi: folded back over the platform)
+  Vec3 platform_joint = Vec3::Zero();
 };
 JointAngles joint_angles(const IkResult& ik, const Pose& p);
 

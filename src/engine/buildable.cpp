@@ -23,7 +23,7 @@ const std::vector<BuildColumn>& build_columns() {
       {"elbow_max_1", "deg", "max over samples of the elbow angle of leg 1"},
       {"elbow_max_2", "deg", "max over samples of the elbow angle of leg 2"},
       {"elbow_max_3", "deg", "max over samples of the elbow angle of leg 3"},
-      {"platform_joint_min_1", "deg", "min over samples of alpha_1 - angle of R(phi) cb_1 (continuous)"},
+      {"platform_joint_min_1", "deg", "min over samples of alpha_1 - angle of -R(phi) cb_1 (0: coupler at the centre; continuous)"},
       {"platform_joint_min_2", "deg", "min over samples of the platform-joint angle of leg 2"},
       {"platform_joint_min_3", "deg", "min over samples of the platform-joint angle of leg 3"},
       {"platform_joint_max_1", "deg", "max over samples of the platform-joint angle of leg 1"},

@@ -118,7 +118,7 @@ TEST(JointAngles, MatchThetaAndAlpha) {
     const JointAngles a = joint_angles(ik, p);
     const Vec3 theta = ik.theta(), alpha = ik.alpha();
     for (int i = 0; i < 3; ++i) {
-      const Vec2 arm = rotate(p.z(), d.legs[i].platform_joint);
+      const Vec2 arm = -rotate(p.z(), d.legs[i].platform_joint);  // from B_i towards C
       EXPECT_NEAR(std::sin(a.elbow[i]), std::sin(alpha[i] - theta[i]), 1e-12);
       EXPECT_NEAR(std::cos(a.elbow[i]), std::cos(alpha[i] - theta[i]), 1e-12);
       EXPECT_NEAR(std::sin(a.platform_joint[i]), std::sin(alpha[i] - std::atan2(arm.y(), arm.x())), 1e-12);
