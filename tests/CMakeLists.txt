@@ -17,6 +17,8 @@ endfunction()
 pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynamics.cpp
           core/test_reference.cpp core/test_moving_axes.cpp core/test_pose_kernel.cpp)
 target_link_libraries(test_core PRIVATE pkmx_core nlohmann_json::nlohmann_json hwy::hwy)
+pkmx_test(test_buildable core/test_buildable.cpp optimise/test_buildable_study.cpp)
+target_link_libraries(test_buildable PRIVATE pkmx_engine pkmx_optimise)
 
 pkmx_test(test_no_alloc core/test_no_alloc.cpp)
 target_link_libraries(test_no_alloc PRIVATE pkmx_core)
@@ -77,6 +79,7 @@ add_subdirectory(slurm)
 
 # End-to-end tests of the command line (Debian's python3 with python3-h5py).
 add_test(NAME cli COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
+add_test(NAME cli_buildable_off COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_buildable_off.py $<TARGET_FILE:pkmx> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES TIMEOUT 900)
 
 # The Python module against the command line (python/, docs/python.md).
