@@ -97,12 +97,21 @@ if(TARGET pkmx_python)
     # interpreter leaves its own objects to the process exit by design, and every stack of the
     # module's allocations passes through it, so no suppression could keep pkmx's leaks checked;
     # those are checked by the C++ tests of the same code. UBSan and ASan's other checks stay on.
-    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE _asan_runtime
-                    OUTPUT_STRIP_TRAILING_WHITESPACE)
-    if(NOT IS_ABSOLUTE "${_asan_runtime}" OR NOT EXISTS "${_asan_runtime}")
-      message(FATAL_ERROR "pkmx: PKMX_SANITIZE: the compiler names no ASan runtime (${_asan_runtime}) for the python test")
-    endif()
-    set_property(TEST python APPEND PROPERTY ENVIRONMENT "LD_PRELOAD=${_asan_runtime}")
+    # libstdc++ is preloaded beside it: ASan resolves its __cxa_throw interceptor when it starts,
+    # and python3 does not link libstdc++, so without it the module's first C++ exception ends
+    # the process ("CHECK failed: ... real___cxa_throw != 0").
+    set(_preload "")
+    foreach(_runtime libasan.so libstdc++.so)
+      execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=${_runtime} OUTPUT_VARIABLE _path
+                      OUTPUT_STRIP_TRAILING_WHITESPACE)
+      if(NOT IS_ABSOLUTE "${_path}" OR NOT EXISTS "${_path}")
+        message(FATAL_ERROR "pkmx: PKMX_SANITIZE: the compiler names no ${_runtime} (${_path}) for the python test")
+      endif()
+      file(REAL_PATH "${_path}" _path)
+      string(APPEND _preload " ${_path}")
+    endforeach()
+    string(STRIP "${_preload}" _preload)
+    set_property(TEST python APPEND PROPERTY ENVIRONMENT "LD_PRELOAD=${_preload}")
     set_property(TEST python APPEND PROPERTY ENVIRONMENT_MODIFICATION "ASAN_OPTIONS=string_append::detect_leaks=0")
   endif()
 endif()
