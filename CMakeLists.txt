@@ -18,10 +18,15 @@ option(PKMX_SANITIZE "Build everything with AddressSanitizer + UndefinedBehavior
 option(PKMX_FUZZ "Build the libFuzzer targets (needs clang; scripts/fuzz)" OFF)
 
 # ccache, with paths made relative to the source tree so clones and worktrees share one cache.
+# Objects with debug information (the sanitizer and fuzz builds' -g1) name their compilation
+# folder, so ccache would hash the working folder and no other clone could hit: the folder is
+# mapped to "." in the debug information (-fdebug-prefix-map) and left out of the hash.
 find_program(PKMX_CCACHE_PROGRAM ccache)
 if(PKMX_CCACHE AND PKMX_CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
-  set(CMAKE_C_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
-  set(CMAKE_CXX_COMPILER_LAUNCHER ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} ${PKMX_CCACHE_PROGRAM})
+  set(_pkmx_ccache ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} CCACHE_NOHASHDIR=1 ${PKMX_CCACHE_PROGRAM})
+  set(CMAKE_C_COMPILER_LAUNCHER ${_pkmx_ccache})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${_pkmx_ccache})
+  add_compile_options(-fdebug-prefix-map=${CMAKE_SOURCE_DIR}=.)
 endif()
 
 # Sanitizers must cover every object file (libraries and tests alike), so they are global flags.
