@@ -43,6 +43,7 @@ add_library(pkmx_engine
   engine/evaluate_kernel.cpp
   engine/online.cpp
   engine/buildable.cpp
+  engine/online_gradient.cpp
 )
 target_include_directories(pkmx_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)

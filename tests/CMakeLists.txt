@@ -65,6 +65,9 @@ endif()
 pkmx_test(test_engine engine/test_engine.cpp engine/test_online.cpp)
 target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 
+pkmx_test(test_online_gradient engine/test_online_gradient.cpp)
+target_link_libraries(test_online_gradient PRIVATE pkmx_engine)
+
 pkmx_test(test_optimise optimise/test_optimise.cpp optimise/test_online_problem.cpp)
 target_link_libraries(test_optimise PRIVATE pkmx_optimise)
 target_sources(test_optimise PRIVATE optimise/test_pagmo_bridge.cpp)
