@@ -67,6 +67,8 @@ add_library(pkmx_optimise
   optimise/driver.cpp
   optimise/design_problem.cpp
   optimise/online_problem.cpp
+  optimise/nlp.cpp
+  optimise/online_nlp.cpp
   $<TARGET_OBJECTS:pkmx_pagmo_bridge>
 )
 target_include_directories(pkmx_optimise PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)

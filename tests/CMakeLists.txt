@@ -68,6 +68,9 @@ target_link_libraries(test_engine PRIVATE pkmx_engine pkmx_job)
 pkmx_test(test_online_gradient engine/test_online_gradient.cpp)
 target_link_libraries(test_online_gradient PRIVATE pkmx_engine)
 
+pkmx_test(test_online_nlp optimise/test_online_nlp.cpp)
+target_link_libraries(test_online_nlp PRIVATE pkmx_optimise)
+
 pkmx_test(test_optimise optimise/test_optimise.cpp optimise/test_online_problem.cpp)
 target_link_libraries(test_optimise PRIVATE pkmx_optimise)
 target_sources(test_optimise PRIVATE optimise/test_pagmo_bridge.cpp)

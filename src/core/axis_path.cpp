@@ -1,7 +1,10 @@
 #include "core/axis_path.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
+
+#include <Eigen/Dense>
 #include <string>
 
 namespace pkmx {
@@ -141,6 +144,33 @@ AxisPathTable::AxisPathTable(const AxisPathBasis& basis, std::span<const double>
       }
     }
   }
+}
+
+bool nested_axis_bases(int from_knots, int to_knots) {
+  return from_knots >= 2 && to_knots >= from_knots && (to_knots - 1) % (from_knots - 1) == 0;
+}
+
+std::vector<double> lift_axis_values(const AxisPathBasis& from, std::span<const double> values, const AxisPathBasis& to,
+                                     double lower, double upper) {
+  if (values.size() != static_cast<std::size_t>(from.knots()))
+    throw std::invalid_argument("axis path: expected " + std::to_string(from.knots()) + " control values, got " +
+                                std::to_string(values.size()));
+  const int k = to.knots();
+  const int points = 16 * (k - 1) + 1;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(points, k);
+  Eigen::VectorXd b(points);
+  std::array<std::array<double, kMaxAxisKnots>, 3> w;
+  for (int r = 0; r < points; ++r) {
+    const double t = to.duration() * static_cast<double>(r) / static_cast<double>(points - 1);
+    int count = 0;
+    const int first = to.weights(t, w, count);
+    for (int j = first; j < first + count; ++j) A(r, j) = w[0][static_cast<std::size_t>(j)];
+    b(r) = from.evaluate(values, t).s;
+  }
+  const Eigen::VectorXd x = A.colPivHouseholderQr().solve(b);
+  std::vector<double> out(static_cast<std::size_t>(k));
+  for (int j = 0; j < k; ++j) out[static_cast<std::size_t>(j)] = std::clamp(x(j), lower, upper);
+  return out;
 }
 
 }  // namespace pkmx

@@ -23,7 +23,7 @@ namespace pkmx {
 
 inline constexpr int kAxisPathDegree = 5;
 inline constexpr int kMinAxisKnots = 2;
-inline constexpr int kMaxAxisKnots = 32;
+inline constexpr int kMaxAxisKnots = 64;
 
 /// Position, velocity and acceleration of one axis at one instant (m, m/s, m/s^2).
 struct AxisState {
@@ -69,6 +69,13 @@ class AxisPathTable {
 
   std::size_t samples() const { return samples_; }
   int knots() const { return knots_; }
+  /// The weights of derivative d (0, 1, 2) at sample m: knots() values, non-zero only in
+  /// [first(m), first(m) + count(m)). ds^(d)(t_m)/dv_j = weights(m, d)[j].
+  const double* weights(std::size_t m, int d) const {
+    return &weights_[(m * 3 + static_cast<std::size_t>(d)) * static_cast<std::size_t>(knots_)];
+  }
+  int first(std::size_t m) const { return first_[m]; }
+  int count(std::size_t m) const { return count_[m]; }
   /// The state at sample m of the path with control values `values`. Written relative to the
   /// first non-zero weight's value (the weights of the value sum to 1, of the derivatives to
   /// 0): equal control values give exactly that value and exactly zero rates.
@@ -95,5 +102,18 @@ class AxisPathTable {
   std::vector<double> weights_;  ///< [sample][derivative][knot]
   std::vector<int> first_, count_;
 };
+
+/// True when every path on `from`'s basis is a path on `to`'s (the same duration): `to`'s
+/// uniform interior knots include `from`'s, i.e. (to - 1) is a multiple of (from - 1). Refining k
+/// to 2k - 1 values halves every knot interval and is always nested.
+bool nested_axis_bases(int from_knots, int to_knots);
+
+/// The control values on `to` of the path with `values` on `from` (same duration): exact to
+/// rounding when the bases are nested (knot insertion keeps the path), otherwise the
+/// least-squares fit of the positions at 16 points per knot interval, clamped to
+/// [lower, upper] (the convex hull of nested values stays inside any interval holding the old
+/// values, so the clamp only acts on a fit). Allocates.
+std::vector<double> lift_axis_values(const AxisPathBasis& from, std::span<const double> values, const AxisPathBasis& to,
+                                     double lower, double upper);
 
 }  // namespace pkmx

@@ -52,6 +52,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
   std::array<double, 3> peak_motor{0.0, 0.0, 0.0}, sum_sq{0.0, 0.0, 0.0}, peak_force{0.0, 0.0, 0.0};
   double peak = -1.0, min_type1 = DesignMetrics::nan(), min_type2 = 1.0;
   bool last_positive = false, undefined = false;
+  double energy = 0.0;
   std::int32_t count = 0;
   for (std::size_t k = 0; k < traj.size(); ++k) {
     const auto ks = static_cast<std::int32_t>(k);
@@ -113,6 +114,17 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
       peak_force[ui] = std::max(peak_force[ui], f);
       if (f > axis_limits.max_force) first.flag(AxisStatus::force, ks);
     }
+    {
+      // Trapezoid weight of sample k on traj.t.
+      const std::size_t n = traj.size();
+      const double lo = traj.t[k > 0 ? k - 1 : k], hi = traj.t[k + 1 < n ? k + 1 : k];
+      double power = 0.0;
+      for (int i = 0; i < 3; ++i) {
+        power += std::abs(ev.tau(i) * ev.rates.theta_dot(i));
+        if (!paths.values[static_cast<std::size_t>(i)].empty()) power += std::abs(ev.force(i) * axes.s_dot(i));
+      }
+      energy += 0.5 * (hi - lo) * power;
+    }
     ++count;
     if (series) {
       series->s.emplace_back(d.legs[0].offset, d.legs[1].offset, d.legs[2].offset);
@@ -136,6 +148,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
       out.peak_force_axis[i] = peak_force[i];
     }
     out.peak_force = std::max({peak_force[0], peak_force[1], peak_force[2]});
+    out.energy = energy;
     m.min_type2_margin = min_type2;
   } else {
     m.peak_sample = -1;

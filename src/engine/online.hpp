@@ -48,6 +48,9 @@ struct OnlineMetrics {
   double peak_axis_speed = 0.0;         ///< m/s, max |sdot_i| over every axis and sample
   double peak_axis_acceleration = 0.0;  ///< m/s^2, max |sddot_i|
   double stroke_excess = 0.0;           ///< m, max of |s_i| - stroke_i / 2 (0 when inside everywhere)
+  /// J: trapezoid integral over traj.t of sum_i |tau_i thetadot_i| + sum_{moving i} |F_i sdot_i|;
+  /// NaN when some sample could not be evaluated.
+  double energy = std::numeric_limits<double>::quiet_NaN();
   std::int32_t evaluated = 0;           ///< samples evaluated before the first unevaluable one
 
   bool feasible() const { return design.feasible() && axis_status == AxisStatus::ok; }

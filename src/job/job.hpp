@@ -149,7 +149,7 @@ const char* to_string(StudyStrategy strategy);
 /// start and end positions, so a path can leave its start and come back (core/axis_path.hpp).
 inline constexpr int kMinOnlineKnots = 4;
 /// Most control values per axis path (core/axis_path.hpp kMaxAxisKnots).
-inline constexpr int kMaxOnlineKnots = 32;
+inline constexpr int kMaxOnlineKnots = 64;
 
 /// A [study.online] table: the axis paths and their limits (strategy = "online").
 struct OnlineSpec {

@@ -18,6 +18,28 @@ double relative_excess(double value, double limit) {
 
 }  // namespace
 
+const char* to_string(OnlineCost cost) {
+  switch (cost) {
+    case OnlineCost::peak_torque: return "peak_torque";
+    case OnlineCost::rms_torque: return "rms_torque";
+    case OnlineCost::energy: return "energy";
+    case OnlineCost::peak_force: return "peak_force";
+    case OnlineCost::peak_axis_acceleration: return "peak_axis_acceleration";
+  }
+  return "unknown";
+}
+
+double cost_value(const OnlineMetrics& m, OnlineCost cost) {
+  switch (cost) {
+    case OnlineCost::peak_torque: return m.design.peak_torque;
+    case OnlineCost::rms_torque: return std::max({m.design.rms_torque[0], m.design.rms_torque[1], m.design.rms_torque[2]});
+    case OnlineCost::energy: return m.energy;
+    case OnlineCost::peak_force: return m.peak_force;
+    case OnlineCost::peak_axis_acceleration: return m.peak_axis_acceleration;
+  }
+  return DesignMetrics::nan();
+}
+
 double axis_violation(const OnlineMetrics& m, const AxisLimits& limits, double stroke) {
   double v = relative_excess(m.peak_axis_speed, limits.max_speed) +
              relative_excess(m.peak_axis_acceleration, limits.max_acceleration);
@@ -49,10 +71,15 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
       info_.upper.push_back(0.5 * leg.stroke);
     }
   }
-  info_.objectives = {settings.force_weight > 0.0 ? "peak_torque_plus_weighted_force" : "peak_torque"};
-  info_.maximise = {false};
+  if (settings_.costs.empty() || settings_.costs.size() > 2)
+    throw std::invalid_argument("online: expected one or two objectives");
+  const bool weighted = settings.force_weight > 0.0 && settings_.costs.size() == 1 && settings_.costs[0] == OnlineCost::peak_torque;
+  for (const OnlineCost c : settings_.costs) {
+    info_.objectives.push_back(weighted ? "peak_torque_plus_weighted_force" : to_string(c));
+    info_.maximise.push_back(false);
+  }
   info_.extras = {"peak_torque", "peak_force", "peak_axis_speed", "peak_axis_acceleration",
-                  "min_type1_margin", "min_type2_margin", "design_status", "axis_status"};
+                  "min_type1_margin", "min_type2_margin", "design_status", "axis_status", "rms_torque", "energy"};
 }
 
 std::vector<double> OnlineProblem::start() const {
@@ -61,21 +88,34 @@ std::vector<double> OnlineProblem::start() const {
   return x;
 }
 
-OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* series) const {
+AxisPaths OnlineProblem::paths(std::span<const double> x) const {
   AxisPaths paths{&table_, {}};
   const std::size_t k = static_cast<std::size_t>(settings_.knots);
   for (std::size_t v = 0; v < active_.size(); ++v) paths.values[static_cast<std::size_t>(active_[v])] = x.subspan(v * k, k);
-  return evaluate_online(design_, *trajectory_, mode_, paths, limits_, settings_.axis_limits, series);
+  return paths;
+}
+
+double OnlineProblem::stroke() const {
+  double stroke = 0.0;
+  for (const int a : active_) stroke = std::max(stroke, design_.legs[static_cast<std::size_t>(a)].stroke);
+  return stroke;
+}
+
+OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* series) const {
+  return evaluate_online(design_, *trajectory_, mode_, paths(x), limits_, settings_.axis_limits, series);
 }
 
 Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> objectives,
                                 std::span<double> extras) const {
-  const OnlineMetrics m = metrics(x);
-  double stroke = 0.0;
-  for (const int a : active_) stroke = std::max(stroke, design_.legs[static_cast<std::size_t>(a)].stroke);
+  return describe(metrics(x), objectives, extras);
+}
+
+Outcome OnlineProblem::describe(const OnlineMetrics& m, std::span<double> objectives, std::span<double> extras) const {
   const double dv = design_violation(m.design, limits_, trajectory_->size());
-  const double av = axis_violation(m, settings_.axis_limits, stroke);
-  objectives[0] = m.design.peak_torque + (settings_.force_weight > 0.0 ? settings_.force_weight * m.peak_force : 0.0);
+  const double av = axis_violation(m, settings_.axis_limits, stroke());
+  for (std::size_t j = 0; j < settings_.costs.size(); ++j) objectives[j] = cost_value(m, settings_.costs[j]);
+  if (settings_.force_weight > 0.0 && settings_.costs.size() == 1 && settings_.costs[0] == OnlineCost::peak_torque)
+    objectives[0] = m.design.peak_torque + settings_.force_weight * m.peak_force;
   if (!extras.empty()) {
     extras[extra_peak_torque] = m.design.peak_torque;
     extras[extra_peak_force] = m.peak_force;
@@ -85,6 +125,8 @@ Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> obj
     extras[extra_min_type2_margin] = m.design.min_type2_margin;
     extras[extra_design_status] = static_cast<double>(m.design.status);
     extras[extra_axis_status] = static_cast<double>(m.axis_status);
+    extras[extra_rms_torque] = cost_value(m, OnlineCost::rms_torque);
+    extras[extra_energy] = m.energy;
   }
   const std::int32_t status = m.design.status != DesignStatus::feasible
                                   ? static_cast<std::int32_t>(m.design.status)

@@ -12,6 +12,7 @@
 /// Constant paths at the design's offsets are the offline design (start()): they evaluate to its
 /// offline torques exactly, so a search seeded with them is never worse than offline.
 
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -24,10 +25,25 @@
 
 namespace pkmx::opt {
 
+/// What an online search minimises (the study's [study.optimise] objectives).
+enum class OnlineCost : std::uint8_t {
+  peak_torque,            ///< N m, max over motors and samples of |tau_i|
+  rms_torque,             ///< N m, max over motors of the RMS of tau_i over the samples
+  energy,                 ///< J, trapezoid integral of sum |tau_i thetadot_i| + sum |F_i sdot_i|
+  peak_force,             ///< N, max over moving axes and samples of |F_i|
+  peak_axis_acceleration, ///< m/s^2, max over moving axes and samples of |sddot_i|
+};
+const char* to_string(OnlineCost cost);
+/// The cost of an ordinary evaluation (NaN where the metrics are undefined).
+double cost_value(const OnlineMetrics& m, OnlineCost cost);
+
 struct OnlineSettings {
   int knots = 6;             ///< control values per active axis
   AxisLimits axis_limits;    ///< speed, acceleration, force (infinite: none)
   double force_weight = 0.0; ///< objective = peak |tau| + force_weight * peak |F| (N m / N)
+  /// The objectives, in order (one: a single optimum; two: a front). force_weight applies to a
+  /// single peak_torque objective only.
+  std::vector<OnlineCost> costs{OnlineCost::peak_torque};
 };
 
 /// Violation of the axis limits (0 iff within them): for each violated limit r/(1 + r) with r
@@ -49,6 +65,14 @@ class OnlineProblem : public Problem {
   std::vector<double> start() const;
   /// Metrics of x (optionally with the per-sample series).
   OnlineMetrics metrics(std::span<const double> x, OnlineSeries* series = nullptr) const;
+  /// What evaluate() writes for metrics m (objectives, extras; violation and status).
+  Outcome describe(const OnlineMetrics& m, std::span<double> objectives, std::span<double> extras) const;
+  /// The axis paths of x on the problem's table (spans into x).
+  AxisPaths paths(std::span<const double> x) const;
+  const AxisPathTable& table() const { return table_; }
+  const StudyLimits& limits() const { return limits_; }
+  /// The largest stroke of the moving axes (the unit of the stroke violation).
+  double stroke() const;
   const AxisPathBasis& basis() const { return basis_; }
   const std::vector<int>& active() const { return active_; }
   const Design& design() const { return design_; }
@@ -58,7 +82,8 @@ class OnlineProblem : public Problem {
 
   enum Extra : std::size_t {
     extra_peak_torque = 0, extra_peak_force, extra_peak_axis_speed, extra_peak_axis_acceleration,
-    extra_min_type1_margin, extra_min_type2_margin, extra_design_status, extra_axis_status, extra_count
+    extra_min_type1_margin, extra_min_type2_margin, extra_design_status, extra_axis_status, extra_rms_torque,
+    extra_energy, extra_count
   };
 
  private:

@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
+
 #include <cmath>
 #include <stdexcept>
 #include <vector>
@@ -121,6 +124,55 @@ TEST(AxisPath, TableEqualsDirectEvaluationAndStaysInTheHull) {
     EXPECT_NEAR(x.s_ddot, y.s_ddot, 1e-10);
     EXPECT_GE(x.s, -0.30 - 1e-15);
     EXPECT_LE(x.s, 0.35 + 1e-15);
+  }
+}
+
+TEST(AxisPath, RefinementKeepsThePathExactly) {
+  // k -> 2k - 1 values (every knot interval halved) and k -> 3k - 2 are nested: the lifted
+  // values give the same s, sdot, sddot everywhere, stay inside the old values' hull, and keep
+  // the triple end points (at rest at both ends).
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-0.4, 0.4);
+  for (const int k : {4, 6, 8, 12, 21}) {
+    for (const int to : {2 * k - 1, 3 * k - 2}) {
+      if (to > kMaxAxisKnots) continue;
+      ASSERT_TRUE(nested_axis_bases(k, to));
+      std::vector<double> v(static_cast<std::size_t>(k));
+      for (double& x : v) x = u(rng);
+      const AxisPathBasis from(k, kT), fine(to, kT);
+      const std::vector<double> w = lift_axis_values(from, v, fine, -0.5, 0.5);
+      ASSERT_EQ(w.size(), static_cast<std::size_t>(to));
+      const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+      for (const double x : w) {
+        EXPECT_GE(x, *lo - 1e-12);
+        EXPECT_LE(x, *hi + 1e-12);
+      }
+      for (int m = 0; m <= 997; ++m) {
+        const double t = kT * m / 997.0;
+        const AxisState a = from.evaluate(v, t), b = fine.evaluate(w, t);
+        EXPECT_NEAR(a.s, b.s, 1e-12) << k << " -> " << to << " at t = " << t;
+        EXPECT_NEAR(a.s_dot, b.s_dot, 1e-9);
+        EXPECT_NEAR(a.s_ddot, b.s_ddot, 1e-7);
+      }
+    }
+  }
+  EXPECT_FALSE(nested_axis_bases(6, 12));
+  EXPECT_TRUE(nested_axis_bases(6, 11));
+}
+
+TEST(AxisPath, LiftToANonNestedBasisIsTheClosestPath) {
+  // 6 -> 12 is not nested: the fit is close but not exact, and inside the bounds given.
+  const AxisPathBasis from(6, kT), to(12, kT);
+  const std::vector<double> w = lift_axis_values(from, kValues, to, -0.3, 0.35);
+  double worst = 0.0;
+  for (int m = 0; m <= 500; ++m) {
+    const double t = kT * m / 500.0;
+    worst = std::max(worst, std::abs(from.evaluate(kValues, t).s - to.evaluate(w, t).s));
+  }
+  EXPECT_LT(worst, 5e-3);
+  for (const double x : w) {
+    EXPECT_GE(x, -0.3);
+    EXPECT_LE(x, 0.35);
   }
 }
 

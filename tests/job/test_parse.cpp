@@ -687,8 +687,8 @@ TEST(ParseOnline, BadKeysGiveOneLineErrors) {
   const std::string k = "study[0].online";
   const std::string limits = "max_axis_speed = 2.0\nmax_axis_acceleration = 20.0\n";
   expect_job_error(with_online(limits + "colour = 1\n"), k + ".colour", "expected one of: knots");
-  expect_job_error(with_online(limits + "knots = 3\n"), k + ".knots", "from 4 to 32");
-  expect_job_error(with_online(limits + "knots = 33\n"), k + ".knots", "from 4 to 32");
+  expect_job_error(with_online(limits + "knots = 3\n"), k + ".knots", "from 4 to 64");
+  expect_job_error(with_online(limits + "knots = 65\n"), k + ".knots", "from 4 to 64");
   expect_job_error(with_online(limits + "knots = 5.5\n"), k + ".knots");
   expect_job_error(with_online("max_axis_acceleration = 20.0\n"), k + ".max_axis_speed", "nothing");
   expect_job_error(with_online("max_axis_speed = 2.0\n"), k + ".max_axis_acceleration", "nothing");

@@ -1,0 +1,515 @@
+#include "optimise/online_nlp.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "engine/online_gradient.hpp"
+
+namespace pkmx::opt {
+
+namespace {
+
+/// A per-sample quantity of the program.
+enum class Quantity : std::uint8_t { tau, force, accel, speed, gap, type2, rms, energy };
+
+/// What a row does with its quantity q (value <= 0 is satisfied).
+enum class Role : std::uint8_t {
+  objective,  ///< sign q / scale - t
+  bound,      ///< sign q / epsilon - 1
+  limit,      ///< sign q / limit - 1
+  margin,     ///< 1 - sign q / margin
+};
+
+struct Row {
+  std::uint32_t sample = 0;  ///< unused for rms / energy
+  Quantity quantity = Quantity::tau;
+  std::uint8_t index = 0;    ///< motor, axis or leg
+  std::int8_t sign = 1;
+  Role role = Role::limit;
+  double unit = 1.0;         ///< scale, epsilon, limit or margin
+};
+
+bool is_peak(OnlineCost c) {
+  return c == OnlineCost::peak_torque || c == OnlineCost::peak_force || c == OnlineCost::peak_axis_acceleration;
+}
+
+/// One sample's states and partials.
+struct SampleData {
+  bool ok = false;
+  std::array<AxisState, 3> state{};
+  SampleSensitivity s;
+};
+
+/// The epigraph program of one online problem (SmoothProblem for solve_nlp), with the rows of
+/// the current screening round.
+class OnlineProgram : public SmoothProblem {
+ public:
+  OnlineProgram(const OnlineProblem& problem, OnlineCost cost, const OnlineNlpSettings& settings, double scale,
+                std::span<const double> x0)
+      : problem_(problem), cost_(cost), settings_(settings), scale_(scale) {
+    const std::size_t n_samples = problem.trajectory().size();
+    data_.resize(n_samples);
+    needed_.assign(n_samples, 0);
+    n_c_ = problem.info().dimension();
+    epigraph_ = cost != OnlineCost::energy;
+    all_rows_ = build_rows(x0);
+  }
+
+  std::size_t dimension() const override { return n_c_ + (epigraph_ ? 1 : 0); }
+  std::size_t constraint_count() const override { return rows_.size(); }
+  std::vector<double> lower() const override {
+    std::vector<double> lo = problem_.info().lower;
+    if (epigraph_) lo.push_back(0.0);
+    return lo;
+  }
+  std::vector<double> upper() const override {
+    std::vector<double> hi = problem_.info().upper;
+    if (epigraph_) hi.push_back(100.0);
+    return hi;
+  }
+
+  bool evaluate(std::span<const double> z, double& f, std::span<double> c, bool gradients, std::span<double> grad,
+                std::span<double> jac) const override {
+    const std::span<const double> x = z.first(n_c_);
+    if (on_point_) on_point_(x);
+    if (!compute(x, rows_, gradients)) {
+      f = 0.0;
+      return false;
+    }
+    const std::size_t n = dimension();
+    if (gradients) {
+      std::fill(grad.begin(), grad.end(), 0.0);
+      std::fill(jac.begin(), jac.end(), 0.0);
+    }
+    const double t = epigraph_ ? z[n_c_] : 0.0;
+    if (epigraph_) {
+      f = t;
+      if (gradients) grad[n_c_] = 1.0;
+    } else {
+      f = global_value(Quantity::energy, 0, gradients ? grad.first(n_c_) : std::span<double>{}) / scale_;
+      if (gradients)
+        for (std::size_t j = 0; j < n_c_; ++j) grad[j] /= scale_;
+    }
+    for (std::size_t r = 0; r < rows_.size(); ++r) {
+      std::span<double> g = gradients ? jac.subspan(r * n, n_c_) : std::span<double>{};
+      c[r] = row_value(rows_[r], t, g);
+      if (gradients && rows_[r].role == Role::objective) jac[r * n + n_c_] = -1.0;
+    }
+    return true;
+  }
+
+  /// Values of every row (not only this round's) at x with t; false when x cannot be evaluated.
+  bool all_values(std::span<const double> x, double t, std::vector<double>& values) const {
+    if (!compute(x, all_rows_, false)) return false;
+    values.resize(all_rows_.size());
+    for (std::size_t r = 0; r < all_rows_.size(); ++r) values[r] = row_value(all_rows_[r], t, {});
+    return true;
+  }
+  /// The epigraph's t at x: the largest objective quantity (0 without an epigraph).
+  double objective_level(std::span<const double> x) const {
+    if (!epigraph_) return 0.0;
+    if (!compute(x, all_rows_, false)) return 1.0;
+    double t = 0.0;
+    for (const Row& row : all_rows_)
+      if (row.role == Role::objective) t = std::max(t, row_value(row, 0.0, {}));
+    return t;
+  }
+  /// Keeps the rows whose value at x (with t) is at least -screen, plus those already kept.
+  void screen(const std::vector<double>& values) {
+    for (std::size_t r = 0; r < all_rows_.size(); ++r)
+      if (values[r] >= -settings_.screen) kept_[r] = 1;
+    rows_.clear();
+    for (std::size_t r = 0; r < all_rows_.size(); ++r)
+      if (kept_[r]) rows_.push_back(all_rows_[r]);
+  }
+  bool epigraph() const { return epigraph_; }
+  std::size_t controls() const { return n_c_; }
+  void on_point(std::function<void(std::span<const double>)> f) { on_point_ = std::move(f); }
+
+  /// Per-sample partials of the value function of the cost (tests): see online_cost_gradient.
+  bool cost_gradient(std::span<const double> x, double& value, std::span<double> gradient) const {
+    std::fill(gradient.begin(), gradient.end(), 0.0);
+    if (!compute(x, all_rows_, true)) return false;
+    if (cost_ == OnlineCost::energy) {
+      value = global_value(Quantity::energy, 0, gradient);
+      return true;
+    }
+    if (cost_ == OnlineCost::rms_torque) {
+      std::size_t best = 0;
+      double v = -1.0;
+      for (std::size_t i = 0; i < 3; ++i) {
+        const double r = global_value(Quantity::rms, static_cast<std::uint8_t>(i), {});
+        if (r > v) {
+          v = r;
+          best = i;
+        }
+      }
+      value = global_value(Quantity::rms, static_cast<std::uint8_t>(best), gradient);
+      return true;
+    }
+    const Row* peak = nullptr;
+    double v = -1.0;
+    for (const Row& row : all_rows_) {
+      if (row.role != Role::objective) continue;
+      const double q = row_value(row, 0.0, {});
+      if (q > v) {
+        v = q;
+        peak = &row;
+      }
+    }
+    if (!peak) return false;
+    value = row_value(*peak, 0.0, gradient) * scale_;
+    for (double& g : gradient) g *= scale_;
+    return true;
+  }
+
+  /// tau at every sample and its Jacobian (tests).
+  bool torque_jacobian(std::span<const double> x, std::vector<double>& tau, std::vector<double>& jacobian) const {
+    std::vector<Row> rows;
+    for (std::uint32_t k = 0; k < data_.size(); ++k)
+      for (std::uint8_t i = 0; i < 3; ++i) rows.push_back({k, Quantity::tau, i, 1, Role::limit, 1.0});
+    if (!compute(x, rows, true)) return false;
+    tau.assign(rows.size(), 0.0);
+    jacobian.assign(rows.size() * n_c_, 0.0);
+    for (std::size_t r = 0; r < rows.size(); ++r)
+      tau[r] = row_value(rows[r], 0.0, std::span<double>(jacobian).subspan(r * n_c_, n_c_)) + 1.0;
+    return true;
+  }
+
+ private:
+  std::vector<Row> build_rows(std::span<const double> x0) {
+    // Limits, margins and bounds a little inside their values: SLSQP ends on active rows, which
+    // must pass the ordinary evaluation's strict checks, not miss them by a rounding.
+    constexpr double kInside = 1e-7;
+    std::vector<Row> rows;
+    const std::size_t n = data_.size();
+    const StudyLimits& lim = problem_.limits();
+    const AxisLimits& ax = problem_.settings().axis_limits;
+    const std::vector<int>& active = problem_.active();
+    // Margin signs from the start's first sample.
+    std::array<std::int8_t, 3> gap_sign{1, 1, 1};
+    std::int8_t type2_sign = 1;
+    {
+      std::vector<Row> probe{{0, Quantity::gap, 0, 1, Role::limit, 1.0}};
+      if (compute(x0, probe, false)) {
+        for (std::size_t i = 0; i < 3; ++i) gap_sign[i] = data_[0].s.sin_gap(static_cast<int>(i)) < 0.0 ? -1 : 1;
+        type2_sign = data_[0].s.type2 < 0.0 ? -1 : 1;
+      }
+    }
+    auto both = [&](std::uint32_t k, Quantity q, std::uint8_t i, Role role, double unit) {
+      rows.push_back({k, q, i, 1, role, unit});
+      rows.push_back({k, q, i, -1, role, unit});
+    };
+    auto peak_rows = [&](OnlineCost c, Role role, double unit) {
+      for (std::uint32_t k = 0; k < n; ++k) {
+        if (c == OnlineCost::peak_torque)
+          for (std::uint8_t i = 0; i < 3; ++i) both(k, Quantity::tau, i, role, unit);
+        if (c == OnlineCost::peak_force)
+          for (std::uint8_t i = 0; i < 3; ++i) both(k, Quantity::force, i, role, unit);
+        if (c == OnlineCost::peak_axis_acceleration)
+          for (const int a : active) both(k, Quantity::accel, static_cast<std::uint8_t>(a), role, unit);
+      }
+    };
+    if (is_peak(cost_)) peak_rows(cost_, Role::objective, scale_);
+    if (cost_ == OnlineCost::rms_torque)
+      for (std::uint8_t i = 0; i < 3; ++i) rows.push_back({0, Quantity::rms, i, 1, Role::objective, scale_});
+    if (settings_.bound) {
+      const auto [c, eps] = *settings_.bound;
+      const double unit = std::max(eps * (1.0 - kInside), 1e-12);
+      if (is_peak(c)) peak_rows(c, Role::bound, unit);
+      if (c == OnlineCost::rms_torque)
+        for (std::uint8_t i = 0; i < 3; ++i) rows.push_back({0, Quantity::rms, i, 1, Role::bound, unit});
+      if (c == OnlineCost::energy) rows.push_back({0, Quantity::energy, 0, 1, Role::bound, unit});
+    }
+    for (std::uint32_t k = 0; k < n; ++k) {
+      for (const int a : active) {
+        const auto ua = static_cast<std::uint8_t>(a);
+        if (std::isfinite(ax.max_speed)) both(k, Quantity::speed, ua, Role::limit, ax.max_speed * (1.0 - kInside));
+        if (std::isfinite(ax.max_acceleration))
+          both(k, Quantity::accel, ua, Role::limit, ax.max_acceleration * (1.0 - kInside));
+      }
+      if (std::isfinite(ax.max_force))
+        for (std::uint8_t i = 0; i < 3; ++i) both(k, Quantity::force, i, Role::limit, ax.max_force * (1.0 - kInside));
+      if (std::isfinite(lim.max_torque))
+        for (std::uint8_t i = 0; i < 3; ++i) both(k, Quantity::tau, i, Role::limit, lim.max_torque * (1.0 - kInside));
+      if (lim.min_type1_margin > 0.0)
+        for (std::uint8_t i = 0; i < 3; ++i)
+          rows.push_back({k, Quantity::gap, i, gap_sign[i], Role::margin, lim.min_type1_margin * (1.0 + kInside)});
+      if (lim.min_type2_margin > 0.0)
+        rows.push_back({k, Quantity::type2, 0, type2_sign, Role::margin, lim.min_type2_margin * (1.0 + kInside)});
+    }
+    kept_.assign(rows.size(), 0);
+    return rows;
+  }
+
+  /// Evaluates the samples the rows need (every sample for rms and energy); false when one of
+  /// them cannot be evaluated.
+  bool compute(std::span<const double> x, const std::vector<Row>& rows, bool /*gradients*/) const {
+    bool all = false;
+    std::fill(needed_.begin(), needed_.end(), 0);
+    for (const Row& r : rows) {
+      if (r.quantity == Quantity::rms || r.quantity == Quantity::energy) all = true;
+      else needed_[r.sample] = 1;
+    }
+    if (!epigraph_) all = true;
+    const AxisPaths paths = problem_.paths(x);
+    const SampledTrajectory& traj = problem_.trajectory();
+    Design d = problem_.design();
+    const Design& base = problem_.design();
+    for (std::size_t k = 0; k < data_.size(); ++k) {
+      if (!all && !needed_[k]) continue;
+      SampleData& sd = data_[k];
+      AxisMotion axes;
+      for (std::size_t i = 0; i < 3; ++i) {
+        if (paths.values[i].empty()) {
+          d.legs[i].offset = base.legs[i].offset;
+          sd.state[i] = AxisState{base.legs[i].offset, 0.0, 0.0};
+          continue;
+        }
+        sd.state[i] = paths.table->at(k, paths.values[i]);
+        d.legs[i].offset = sd.state[i].s;
+        axes.s_dot(static_cast<int>(i)) = sd.state[i].s_dot;
+        axes.s_ddot(static_cast<int>(i)) = sd.state[i].s_ddot;
+      }
+      sd.ok = sample_sensitivity(d, traj.p[k], traj.pdot[k], traj.pddot[k], problem_.mode(), axes, sd.s);
+      if (!sd.ok) return false;
+    }
+    return true;
+  }
+
+  /// Adds factor * dq/dc (q with partials dq over the 9 axis states at sample k) to g.
+  void chain(std::size_t k, const double* dq, double factor, std::span<double> g) const {
+    const AxisPathTable& table = problem_.table();
+    const std::size_t K = static_cast<std::size_t>(table.knots());
+    const int first = table.first(k), count = table.count(k);
+    const std::vector<int>& active = problem_.active();
+    for (std::size_t v = 0; v < active.size(); ++v) {
+      const int a = active[v];
+      for (int d = 0; d < 3; ++d) {
+        const double coeff = dq[3 * a + d] * factor;
+        if (coeff == 0.0) continue;
+        const double* w = table.weights(k, d);
+        for (int j = first; j < first + count; ++j) g[v * K + static_cast<std::size_t>(j)] += coeff * w[j];
+      }
+    }
+  }
+
+  /// The quantity q of a sample row and its 9 partials.
+  double sample_quantity(const Row& r, std::array<double, 9>& dq) const {
+    const SampleData& sd = data_[r.sample];
+    const int i = r.index;
+    dq.fill(0.0);
+    switch (r.quantity) {
+      case Quantity::tau:
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dtau(i, c);
+        return sd.s.tau(i);
+      case Quantity::force:
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dforce(i, c);
+        return sd.s.force(i);
+      case Quantity::accel:
+        dq[static_cast<std::size_t>(3 * i + 2)] = 1.0;
+        return sd.state[static_cast<std::size_t>(i)].s_ddot;
+      case Quantity::speed:
+        dq[static_cast<std::size_t>(3 * i + 1)] = 1.0;
+        return sd.state[static_cast<std::size_t>(i)].s_dot;
+      case Quantity::gap:
+        for (int c = 0; c < 3; ++c) dq[static_cast<std::size_t>(3 * i + c)] = sd.s.dsin_gap(i, c);
+        return sd.s.sin_gap(i);
+      case Quantity::type2:
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dtype2(c);
+        return sd.s.type2;
+      case Quantity::rms:
+      case Quantity::energy: break;
+    }
+    return 0.0;
+  }
+
+  /// rms_i or the energy over every sample, with its gradient added to g when given.
+  double global_value(Quantity q, std::uint8_t index, std::span<double> g) const {
+    const SampledTrajectory& traj = problem_.trajectory();
+    const std::size_t n = data_.size();
+    std::array<double, 9> dq{};
+    if (q == Quantity::rms) {
+      const int i = index;
+      double sum = 0.0;
+      for (std::size_t k = 0; k < n; ++k) sum += data_[k].s.tau(i) * data_[k].s.tau(i);
+      const double rms = std::sqrt(sum / static_cast<double>(n));
+      if (!g.empty() && rms > 0.0) {
+        for (std::size_t k = 0; k < n; ++k) {
+          for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = data_[k].s.dtau(i, c);
+          chain(k, dq.data(), data_[k].s.tau(i) / (static_cast<double>(n) * rms), g);
+        }
+      }
+      return rms;
+    }
+    const std::vector<int>& active = problem_.active();
+    double energy = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double lo = traj.t[k > 0 ? k - 1 : k], hi = traj.t[k + 1 < n ? k + 1 : k];
+      const double w = 0.5 * (hi - lo);
+      const SampleData& sd = data_[k];
+      for (int i = 0; i < 3; ++i) {
+        const double p = sd.s.tau(i) * sd.s.theta_dot(i);
+        energy += w * std::abs(p);
+        if (g.empty() || p == 0.0) continue;
+        const double sg = p > 0.0 ? w : -w;
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.theta_dot(i) * sd.s.dtau(i, c);
+        for (int c = 0; c < 3; ++c) dq[static_cast<std::size_t>(3 * i + c)] += sd.s.tau(i) * sd.s.dtheta_dot(i, c);
+        chain(k, dq.data(), sg, g);
+      }
+      for (const int a : active) {
+        const double sdot = sd.state[static_cast<std::size_t>(a)].s_dot;
+        const double p = sd.s.force(a) * sdot;
+        energy += w * std::abs(p);
+        if (g.empty() || p == 0.0) continue;
+        const double sg = p > 0.0 ? w : -w;
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sdot * sd.s.dforce(a, c);
+        dq[static_cast<std::size_t>(3 * a + 1)] += sd.s.force(a);
+        chain(k, dq.data(), sg, g);
+      }
+    }
+    return energy;
+  }
+
+  /// A row's value (and gradient over the control values added to g when given).
+  double row_value(const Row& r, double t, std::span<double> g) const {
+    double q = 0.0;
+    double factor = 0.0;
+    std::array<double, 9> dq{};
+    const bool global = r.quantity == Quantity::rms || r.quantity == Quantity::energy;
+    auto scaled = [&](double qv) -> std::pair<double, double> {  // value, factor on dq
+      const double s = static_cast<double>(r.sign);
+      switch (r.role) {
+        case Role::objective: return {s * qv / r.unit - t, s / r.unit};
+        case Role::bound:
+        case Role::limit: return {s * qv / r.unit - 1.0, s / r.unit};
+        case Role::margin: return {1.0 - s * qv / r.unit, -s / r.unit};
+      }
+      return {0.0, 0.0};
+    };
+    if (global) {
+      std::vector<double>& tmp = scratch_;
+      if (!g.empty()) tmp.assign(g.size(), 0.0);
+      q = global_value(r.quantity, r.index, g.empty() ? std::span<double>{} : std::span<double>(tmp));
+      const auto [value, f] = scaled(q);
+      if (!g.empty())
+        for (std::size_t j = 0; j < g.size(); ++j) g[j] += f * tmp[j];
+      return value;
+    }
+    q = sample_quantity(r, dq);
+    const auto [value, f] = scaled(q);
+    factor = f;
+    if (!g.empty()) chain(r.sample, dq.data(), factor, g);
+    return value;
+  }
+
+  const OnlineProblem& problem_;
+  OnlineCost cost_;
+  const OnlineNlpSettings& settings_;
+  double scale_ = 1.0;
+  std::size_t n_c_ = 0;
+  bool epigraph_ = true;
+  std::vector<Row> all_rows_, rows_;
+  std::vector<char> kept_;
+  mutable std::vector<SampleData> data_;
+  mutable std::vector<char> needed_;
+  mutable std::vector<double> scratch_;
+  std::function<void(std::span<const double>)> on_point_;
+};
+
+double start_scale(const OnlineProblem& problem, OnlineCost cost, std::span<const double> x0) {
+  const double v = cost_value(problem.metrics(x0), cost);
+  return std::isfinite(v) && v > 0.0 ? v : 1.0;
+}
+
+}  // namespace
+
+OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const double> x0,
+                                 const OnlineNlpSettings& settings, Trace* trace, int restart) {
+  const OnlineCost cost = problem.settings().costs.at(settings.objective);
+  const ProblemInfo& info = problem.info();
+  OnlineNlpResult out;
+  out.x.assign(x0.begin(), x0.end());
+  // The ordinary evaluation of every point the solve visits: the record, and the judge.
+  std::vector<double> objectives(info.objective_count()), extras(info.extra_count());
+  double best = std::numeric_limits<double>::infinity();
+  int visited = 0;
+  auto judge = [&](std::span<const double> x) {
+    const OnlineMetrics m = problem.metrics(x);
+    const Outcome o = problem.describe(m, objectives, extras);
+    if (trace) {
+      const std::size_t row = trace->grow(1);
+      std::copy(x.begin(), x.end(), trace->x.begin() + static_cast<std::ptrdiff_t>(row * info.dimension()));
+      std::copy(objectives.begin(), objectives.end(), trace->f.begin() + static_cast<std::ptrdiff_t>(row * info.objective_count()));
+      std::copy(extras.begin(), extras.end(), trace->extra.begin() + static_cast<std::ptrdiff_t>(row * info.extra_count()));
+      trace->violation[row] = o.violation;
+      trace->status[row] = o.status;
+      trace->generation[row] = visited;
+      trace->restart[row] = restart;
+    }
+    ++visited;
+    const double v = cost_value(m, cost);
+    bool ok = o.violation == 0.0 && std::isfinite(v);
+    if (ok && settings.bound) ok = cost_value(m, settings.bound->first) <= settings.bound->second;
+    return ok ? v : std::numeric_limits<double>::infinity();
+  };
+  best = judge(x0);
+  const double start = best;
+  out.feasible = std::isfinite(best);
+  out.cost = best;
+  const double scale = start_scale(problem, cost, x0);
+  OnlineProgram program(problem, cost, settings, scale, x0);
+  program.on_point([&](std::span<const double> x) {
+    const double v = judge(x);
+    if (v < best) {
+      best = v;
+      out.x.assign(x.begin(), x.end());
+      out.feasible = true;
+    }
+  });
+  std::vector<double> z(x0.begin(), x0.end()), values;
+  if (program.epigraph()) z.push_back(program.objective_level(x0));
+  if (!program.all_values(std::span<const double>(z).first(program.controls()), program.epigraph() ? z.back() : 0.0, values)) {
+    out.message = "start not evaluable";
+    out.cost = start;
+    return out;
+  }
+  program.screen(values);
+  for (int round = 0; round < settings.rounds; ++round) {
+    out.rounds = round + 1;
+    const NlpResult r = solve_nlp(program, z, settings.nlp);
+    out.evaluations += r.evaluations;
+    out.message = r.message;
+    z = r.x;
+    if (r.result == -5 /* forced stop */) break;
+    const auto x = std::span<const double>(z).first(program.controls());
+    if (program.epigraph()) z.back() = program.objective_level(x);
+    if (!program.all_values(x, program.epigraph() ? z.back() : 0.0, values)) break;
+    bool violated = false;
+    for (const double v : values) violated |= v > 1e-7;
+    if (!violated) break;
+    program.screen(values);
+  }
+  out.cost = best;
+  out.improved = best < start;
+  return out;
+}
+
+bool online_cost_gradient(const OnlineProblem& problem, OnlineCost cost, std::span<const double> x, double& value,
+                          std::span<double> gradient) {
+  OnlineNlpSettings settings;
+  const OnlineProgram program(problem, cost, settings, 1.0, x);
+  return program.cost_gradient(x, value, gradient);
+}
+
+bool online_torque_jacobian(const OnlineProblem& problem, std::span<const double> x, std::vector<double>& tau,
+                            std::vector<double>& jacobian) {
+  OnlineNlpSettings settings;
+  const OnlineProgram program(problem, OnlineCost::peak_torque, settings, 1.0, x);
+  return program.torque_jacobian(x, tau, jacobian);
+}
+
+}  // namespace pkmx::opt

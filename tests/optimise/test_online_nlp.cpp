@@ -1,0 +1,187 @@
+/// @file test_online_nlp.cpp
+/// The gradient stage of the online search: the Jacobian of the torques and the gradients of
+/// every cost against central finite differences of the ordinary evaluation (random designs,
+/// modes, moving axes, gravity, carriage mass); SLSQP returns a feasible point no worse than
+/// its start, re-checked by the ordinary evaluation; its trace rows are ordinary evaluations.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+
+#include "../core/test_designs.hpp"
+#include "engine/evaluate.hpp"
+#include "optimise/online_nlp.hpp"
+
+namespace pkmx::opt {
+namespace {
+
+struct Scenario {
+  Design design = test::paper_like_design();
+  SampledTrajectory traj;
+  StudyLimits limits;
+  OnlineSettings settings;
+  WorkingMode mode{7};
+  std::vector<int> active;
+
+  explicit Scenario(std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    traj = sample_line(Pose(-0.12 + 0.03 * u(rng), -0.08, 0.0), Pose(0.12, 0.1 + 0.03 * u(rng), 0.3 * u(rng)),
+                       TimeScaling(Profile::quintic), SegmentTiming{0.5, std::nullopt, std::nullopt}, 200.0);
+    design.gravity = seed % 2 ? Vec2(0.0, -9.81) : Vec2::Zero();
+    for (Leg& leg : design.legs) {
+      leg.carriage_mass = 0.2 + 0.3 * (1.0 + u(rng));
+      leg.offset = 0.05 * u(rng);
+    }
+    limits.min_type1_margin = 0.02;
+    limits.min_type2_margin = 0.01;
+    settings.knots = 5 + static_cast<int>(seed % 3);
+    settings.axis_limits.max_speed = 0.5;
+    settings.axis_limits.max_acceleration = 8.0;
+    double margin = -1.0;
+    for (const WorkingMode m : all_working_modes()) {
+      const DesignMetrics d = evaluate_mode_direct(design, traj, m, limits);
+      if (d.feasible() && d.min_type2_margin > margin) {
+        margin = d.min_type2_margin;
+        mode = m;
+      }
+    }
+    const int pattern = static_cast<int>(seed % 4);
+    active = pattern == 0 ? std::vector<int>{0, 1, 2} : pattern == 1 ? std::vector<int>{1} : pattern == 2 ? std::vector<int>{0, 2} : std::vector<int>{2};
+  }
+};
+
+/// A moving point near the start: small random control values around the offsets.
+std::vector<double> moving_point(const OnlineProblem& p, std::uint64_t seed, double spread) {
+  std::mt19937_64 rng(seed * 31 + 1);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<double> x = p.start();
+  for (double& v : x) v += spread * u(rng);
+  return x;
+}
+
+TEST(OnlineNlp, TorqueJacobianMatchesFiniteDifferences) {
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    const Scenario sc(seed);
+    const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, sc.settings);
+    const std::vector<double> x = moving_point(p, seed, 0.01);
+    std::vector<double> tau, jac;
+    ASSERT_TRUE(online_torque_jacobian(p, x, tau, jac)) << seed;
+    const std::size_t n = x.size();
+    // The value part is the ordinary evaluation's torque.
+    OnlineSeries series;
+    (void)p.metrics(x, &series);
+    ASSERT_EQ(series.tau.size() * 3, tau.size());
+    for (std::size_t k = 0; k < series.tau.size(); ++k)
+      for (int i = 0; i < 3; ++i) EXPECT_NEAR(tau[3 * k + static_cast<std::size_t>(i)], series.tau[k](i), 1e-10);
+    const double h = 1e-6;
+    double worst = 0.0;
+    for (std::size_t j = 0; j < n; ++j) {
+      std::vector<double> xp = x, xm = x;
+      xp[j] += h;
+      xm[j] -= h;
+      OnlineSeries sp, sm;
+      (void)p.metrics(xp, &sp);
+      (void)p.metrics(xm, &sm);
+      ASSERT_EQ(sp.tau.size(), series.tau.size());
+      ASSERT_EQ(sm.tau.size(), series.tau.size());
+      for (std::size_t k = 0; k < series.tau.size(); ++k) {
+        for (int i = 0; i < 3; ++i) {
+          const double fd = (sp.tau[k](i) - sm.tau[k](i)) / (2.0 * h);
+          const double g = jac[(3 * k + static_cast<std::size_t>(i)) * n + j];
+          const double err = std::abs(g - fd) / (1.0 + std::abs(fd));
+          worst = std::max(worst, err);
+          EXPECT_LE(err, 1e-6) << "seed " << seed << " sample " << k << " motor " << i << " variable " << j;
+        }
+      }
+    }
+    RecordProperty("worst_relative_error_seed_" + std::to_string(seed), std::to_string(worst));
+  }
+}
+
+TEST(OnlineNlp, CostGradientsMatchFiniteDifferences) {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    const Scenario sc(seed);
+    const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, sc.settings);
+    const std::vector<double> x = moving_point(p, seed, 0.01);
+    for (const OnlineCost cost : {OnlineCost::energy, OnlineCost::rms_torque, OnlineCost::peak_torque, OnlineCost::peak_force}) {
+      double value = 0.0;
+      std::vector<double> g(x.size());
+      ASSERT_TRUE(online_cost_gradient(p, cost, x, value, g));
+      EXPECT_NEAR(value, cost_value(p.metrics(x), cost), 1e-10 * (1.0 + std::abs(value))) << to_string(cost);
+      const double h = 1e-7;
+      for (std::size_t j = 0; j < x.size(); ++j) {
+        std::vector<double> xp = x, xm = x;
+        xp[j] += h;
+        xm[j] -= h;
+        const double fd = (cost_value(p.metrics(xp), cost) - cost_value(p.metrics(xm), cost)) / (2.0 * h);
+        // The peak and the absolute values are smooth where no sample changes sign or rank
+        // within h, which holds at random points; the energy's kinks are where a power is 0.
+        EXPECT_NEAR(g[j], fd, 1e-6 * (1.0 + std::abs(fd))) << to_string(cost) << " seed " << seed << " variable " << j;
+      }
+    }
+  }
+}
+
+TEST(OnlineNlp, ReturnsAFeasiblePointNoWorseThanItsStart) {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    const Scenario sc(seed);
+    for (const OnlineCost cost : {OnlineCost::peak_torque, OnlineCost::rms_torque, OnlineCost::energy}) {
+      OnlineSettings settings = sc.settings;
+      settings.costs = {cost};
+      const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings);
+      const std::vector<double> x0 = p.start();
+      const OnlineMetrics m0 = p.metrics(x0);
+      ASSERT_TRUE(m0.feasible());
+      Trace trace(p.info());
+      OnlineNlpSettings ns;
+      ns.nlp.max_evaluations = 60;
+      const OnlineNlpResult r = solve_online_nlp(p, x0, ns, &trace, 3);
+      ASSERT_TRUE(r.feasible) << to_string(cost);
+      // Re-evaluated by the ordinary evaluation: feasible, its cost as reported, no worse.
+      const OnlineMetrics m = p.metrics(r.x);
+      EXPECT_TRUE(m.feasible());
+      EXPECT_EQ(cost_value(m, cost), r.cost);
+      EXPECT_LE(r.cost, cost_value(m0, cost));
+      for (const double v : r.x) {
+        EXPECT_GE(v, p.info().lower[0]);
+        EXPECT_LE(v, p.info().upper[0]);
+      }
+      // Every trace row is an ordinary evaluation of its x.
+      ASSERT_GT(trace.size(), 1U);
+      std::vector<double> f(p.info().objective_count()), e(p.info().extra_count());
+      for (std::size_t row = 0; row < trace.size(); row += std::max<std::size_t>(1, trace.size() / 5)) {
+        const Outcome o = p.evaluate(trace.x_row(row), f, e);
+        EXPECT_EQ(o.violation, trace.violation[row]);
+        if (!std::isnan(f[0])) EXPECT_EQ(f[0], trace.f_row(row)[0]);
+        EXPECT_EQ(trace.restart[row], 3);
+      }
+      if (std::getenv("PKMX_DEBUG_NLP")) std::printf("seed %d %s: %g -> %g, %d evals, %d rounds, %s\n", int(seed), to_string(cost), cost_value(m0, cost), r.cost, r.evaluations, r.rounds, r.message.c_str());
+      if (cost == OnlineCost::peak_torque) {
+        EXPECT_TRUE(r.improved) << "seed " << seed;
+        if (sc.active.size() > 1) EXPECT_LT(r.cost, 0.95 * cost_value(m0, cost)) << "seed " << seed;
+      }
+    }
+  }
+}
+
+TEST(OnlineNlp, AnEpsilonBoundHolds) {
+  const Scenario sc(1);
+  OnlineSettings settings = sc.settings;
+  settings.costs = {OnlineCost::peak_torque, OnlineCost::peak_axis_acceleration};
+  const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings);
+  OnlineNlpSettings ns;
+  ns.nlp.max_evaluations = 60;
+  ns.bound = std::make_pair(OnlineCost::peak_axis_acceleration, 2.0);
+  const OnlineNlpResult r = solve_online_nlp(p, p.start(), ns);
+  ASSERT_TRUE(r.feasible);
+  const OnlineMetrics m = p.metrics(r.x);
+  EXPECT_LE(m.peak_axis_acceleration, 2.0);
+  EXPECT_LE(m.design.peak_torque, p.metrics(p.start()).design.peak_torque);
+}
+
+}  // namespace
+}  // namespace pkmx::opt
