@@ -255,6 +255,27 @@ void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
   g.write_attribute("start_reason", std::string_view(o.start_reason));
   g.write_attribute("first_restart", static_cast<std::int64_t>(o.first_restart));
   g.write_attribute("restart_count", static_cast<std::int64_t>(o.restart_count));
+  g.write_attribute("method", std::string_view(o.method));
+  g.write_attribute("objective", std::string_view(o.objective));
+  {
+    std::vector<std::string> kind;
+    std::vector<std::int64_t> knots, start, evals, grads;
+    std::vector<double> cost;
+    for (const auto& st : o.stages) {
+      kind.push_back(st.kind);
+      knots.push_back(st.knots);
+      start.push_back(st.start);
+      evals.push_back(st.evaluations);
+      grads.push_back(st.gradient_evaluations);
+      cost.push_back(st.cost);
+    }
+    g.write_attribute("stage_kind", kind);
+    g.write_attribute("stage_knots", knots);
+    g.write_attribute("stage_start", start);
+    g.write_attribute("stage_evaluations", evals);
+    g.write_attribute("stage_gradient_evaluations", grads);
+    g.write_attribute("stage_cost", cost);
+  }
   write_info(g, o.info);
   put(g, "knot_vector", o.knot_vector, o.knot_vector.size(), 1, 0, "s");
 
@@ -312,6 +333,20 @@ OnlineStudyResult read_online(const h5::Group& g, const std::string& where) {
   o.start_reason = g.read_attribute<std::string>("start_reason");
   o.first_restart = static_cast<int>(g.read_attribute<std::int64_t>("first_restart"));
   o.restart_count = static_cast<int>(g.read_attribute<std::int64_t>("restart_count"));
+  if (g.has_attribute("method")) o.method = g.read_attribute<std::string>("method");
+  if (g.has_attribute("objective")) o.objective = g.read_attribute<std::string>("objective");
+  if (g.has_attribute("stage_kind")) {
+    const auto kind = g.read_attribute<std::vector<std::string>>("stage_kind");
+    const auto knots = g.read_attribute<std::vector<std::int64_t>>("stage_knots");
+    const auto start = g.read_attribute<std::vector<std::int64_t>>("stage_start");
+    const auto evals = g.read_attribute<std::vector<std::int64_t>>("stage_evaluations");
+    const auto grads = g.read_attribute<std::vector<std::int64_t>>("stage_gradient_evaluations");
+    const auto cost = g.read_attribute<std::vector<double>>("stage_cost");
+    const std::size_t n = kind.size();
+    if (knots.size() != n || start.size() != n || evals.size() != n || grads.size() != n || cost.size() != n)
+      bad_online(where, "stage_* attributes of different lengths");
+    for (std::size_t i = 0; i < n; ++i) o.stages.push_back({kind[i], knots[i], start[i], evals[i], grads[i], cost[i]});
+  }
   o.info = read_info(g);
   o.knot_vector = get<double>(g, "knot_vector");
   o.trace = read_trace(g.open_group("trace"), o.info, true);

@@ -46,6 +46,17 @@ struct OnlineStudyResult {
   double offline_max_torque = 0.0;       ///< N m, the offline optimum's peak |tau|; NaN when not run
   std::int32_t mode = -1;                ///< working-mode code kept (the offline optimum's); -1 when not run
   int first_restart = 0, restart_count = 0;
+  std::string method = "cmaes";          ///< [study.online] method
+  std::string objective = "peak_torque"; ///< the cost searched (its [study.optimise] name)
+  /// What each stage of the search did, in order (global stage, then each SLSQP start and level).
+  struct Stage {
+    std::string kind;                    ///< "cmaes" or "nlp"
+    std::int64_t knots = 0, start = 0;   ///< control values per axis; start index (-1: global)
+    std::int64_t evaluations = 0;        ///< ordinary evaluations
+    std::int64_t gradient_evaluations = 0;
+    double cost = 0.0;                   ///< best feasible cost found (NaN: none)
+  };
+  std::vector<Stage> stages;
   opt::ProblemInfo info;
   opt::Trace trace;
   std::vector<opt::RestartSummary> restarts;

@@ -2,19 +2,23 @@
 
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 
 #include "workspace_extension.hpp"
 #include "engine/explore.hpp"
 #include "optimise/design_problem.hpp"
+#include "optimise/online_nlp.hpp"
 #include "optimise/online_problem.hpp"
 
 namespace pkmx::app {
@@ -71,9 +75,26 @@ bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
 // ---- the online stage --------------------------------------------------------------------------
 
 // The study's online settings as the online problem takes them.
-opt::OnlineSettings online_settings(const OnlineSpec& spec) {
+// The online cost of an objective of an online study (validated in run_optimise).
+opt::OnlineCost online_cost(OptimiseObjective objective) {
+  switch (objective) {
+    case OptimiseObjective::rms_torque: return opt::OnlineCost::rms_torque;
+    case OptimiseObjective::energy: return opt::OnlineCost::energy;
+    case OptimiseObjective::peak_force: return opt::OnlineCost::peak_force;
+    default: return opt::OnlineCost::peak_torque;
+  }
+}
+
+bool online_objective(OptimiseObjective objective) {
+  return objective == OptimiseObjective::peak_torque || objective == OptimiseObjective::rms_torque ||
+         objective == OptimiseObjective::energy || objective == OptimiseObjective::peak_force;
+}
+
+opt::OnlineSettings online_settings(const OnlineSpec& spec, const OptimiseSpec& optimise, int knots = 0) {
   opt::OnlineSettings o;
-  o.knots = spec.knots;
+  o.knots = knots > 0 ? knots : spec.knots;
+  o.costs.clear();
+  for (const OptimiseObjective obj : optimise.objectives) o.costs.push_back(online_cost(obj));
   o.axis_limits.max_speed = spec.max_axis_speed;
   o.axis_limits.max_acceleration = spec.max_axis_acceleration;
   o.axis_limits.max_force = spec.max_axis_force.value_or(std::numeric_limits<double>::infinity());
@@ -90,7 +111,9 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
   o.degree = kAxisPathDegree;
   o.duration = problem.trajectory().duration();
   for (const int a : problem.study().active) o.active.push_back(a + 1);
-  const opt::OnlineSettings settings = online_settings(spec);
+  const opt::OnlineSettings settings = online_settings(spec, *problem.study().optimise);
+  o.method = to_string(spec.method);
+  o.objective = to_string(problem.study().optimise->objectives.at(0));
   o.max_axis_speed = settings.axis_limits.max_speed;
   o.max_axis_acceleration = settings.axis_limits.max_acceleration;
   o.max_axis_force = settings.axis_limits.max_force;
@@ -114,7 +137,235 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
 // The online problem of study s, from its offline optimum (which must exist).
 opt::OnlineProblem online_problem(const opt::DesignProblem& problem, const OptimiseStudyResult& s) {
   return opt::OnlineProblem(problem.design(s.optimum->x), WorkingMode{s.optimum->metrics.mode}, problem.trajectory(),
-                            problem.study().active, problem.study().limits, online_settings(*problem.study().online));
+                            problem.study().active, problem.study().limits,
+                            online_settings(*problem.study().online, *problem.study().optimise));
+}
+
+// The knot counts an online study solves at: coarse_knots, 2k - 1, ... up to knots (the last
+// step to knots is a fit when it is not nested), or knots alone without refine.
+std::vector<int> online_levels(const OnlineSpec& spec) {
+  if (!spec.refine || spec.coarse_knots >= spec.knots) return {spec.knots};
+  std::vector<int> levels{spec.coarse_knots};
+  while (levels.back() < spec.knots) levels.push_back(std::min(2 * levels.back() - 1, spec.knots));
+  return levels;
+}
+
+struct OnlineSearch {
+  opt::RunResult run;  ///< at the finest level: its trace, restarts, best
+  std::vector<OnlineStudyResult::Stage> stages;
+  bool stopped = false;
+};
+
+// SLSQP starts appear in the online trace as restarts kNlpRestart + 100 g + i: start i of global
+// restart g (the same numbers whether a process runs every restart or a shard one).
+constexpr int kNlpRestart = 10000;
+
+// Distinct starts only: a start within 2 % of the bound widths of an earlier one (a converged
+// population's neighbours) would find the same optimum.
+std::vector<std::vector<double>> distinct_starts(std::vector<std::vector<double>> starts, const opt::ProblemInfo& info) {
+  std::vector<std::vector<double>> out;
+  for (auto& x : starts) {
+    bool close = false;
+    for (const auto& y : out) {
+      double d = 0.0;
+      for (std::size_t j = 0; j < x.size(); ++j) d = std::max(d, std::abs(x[j] - y[j]) / (info.upper[j] - info.lower[j]));
+      close |= d < 0.02;
+    }
+    if (!close) out.push_back(std::move(x));
+  }
+  return out;
+}
+
+// The online search of study s from its offline optimum: the global stage (CMA-ES, unless
+// method = "nlp") at the first level, then SLSQP from the global stage's best distinct points of
+// each restart (restart 0 also from the offline optimum's constant paths), each carried through
+// the levels (lifted exactly where nested, then solved again). The stored trace holds the finest
+// level's evaluations, restart by restart: the global restart's rows when it ran there, then
+// (restart 0) the offline optimum's constant paths, then every point its SLSQP starts visited
+// there, each an ordinary evaluation. Deterministic: the starts run in parallel, each serially,
+// and their rows are placed in that fixed order, so shards merge to one process's file.
+OnlineSearch run_online_search(const opt::DesignProblem& problem, const OptimiseStudyResult& s,
+                               const opt::DriverSettings& base, int first_restart, int restarts,
+                               const std::function<void(const opt::Progress&)>& progress) {
+  const StudySpec& study = problem.study();
+  const OnlineSpec& spec = *study.online;
+  const std::vector<int> levels = online_levels(spec);
+  const Design design = problem.design(s.optimum->x);
+  const WorkingMode mode{s.optimum->metrics.mode};
+  auto make = [&](int knots) {
+    return opt::OnlineProblem(design, mode, problem.trajectory(), study.active, study.limits,
+                              online_settings(spec, *study.optimise, knots));
+  };
+  std::vector<opt::OnlineProblem> problems;
+  for (const int k : levels) problems.push_back(make(k));
+  const opt::OnlineProblem& coarse = problems.front();
+  const opt::OnlineProblem& fine = problems.back();
+  const double nan = DesignMetrics::nan();
+  OnlineSearch out;
+  out.run.trace = opt::Trace(fine.info());
+
+  // Global stage, and the starts of each of its restarts.
+  struct Group {
+    int restart = 0;
+    opt::Trace global;                      // rows kept at the finest level (empty otherwise)
+    std::vector<opt::RestartSummary> summary;
+    std::vector<std::vector<double>> starts;
+    std::optional<OnlineStudyResult::Stage> stage;  // the global restart's
+  };
+  std::vector<Group> groups;
+  const bool global_at_fine = levels.size() == 1;
+  if (spec.method != OnlineMethod::nlp) {
+    opt::DriverSettings os = base;
+    os.first_restart = first_restart;
+    os.restarts = restarts;
+    os.initial = {coarse.start()};  // the offline optimum (constant paths): never worse than offline
+    os.progress = progress;
+    opt::RunResult global = opt::optimise(coarse, os);
+    if (global.stopped) {
+      out.stopped = true;
+      return out;
+    }
+    if (spec.method == OnlineMethod::cmaes && global_at_fine) {
+      out.stages.push_back({"cmaes", levels.front(), -1, static_cast<std::int64_t>(global.trace.size()), 0,
+                            global.best != opt::npos ? global.trace.f_row(global.best)[0] : nan});
+      out.run = std::move(global);
+      return out;
+    }
+    for (const opt::RestartSummary& r : global.restarts) {
+      Group g;
+      g.restart = r.restart;
+      opt::Trace rows(coarse.info());
+      {
+        opt::Trace one(coarse.info());
+        const std::size_t first = r.first_row, n = r.evaluations;
+        one.grow(n);
+        const std::size_t d = coarse.info().dimension(), no = coarse.info().objective_count(), ne = coarse.info().extra_count();
+        std::copy_n(global.trace.x.begin() + static_cast<std::ptrdiff_t>(first * d), n * d, one.x.begin());
+        std::copy_n(global.trace.f.begin() + static_cast<std::ptrdiff_t>(first * no), n * no, one.f.begin());
+        std::copy_n(global.trace.extra.begin() + static_cast<std::ptrdiff_t>(first * ne), n * ne, one.extra.begin());
+        std::copy_n(global.trace.violation.begin() + static_cast<std::ptrdiff_t>(first), n, one.violation.begin());
+        std::copy_n(global.trace.status.begin() + static_cast<std::ptrdiff_t>(first), n, one.status.begin());
+        std::copy_n(global.trace.generation.begin() + static_cast<std::ptrdiff_t>(first), n, one.generation.begin());
+        std::copy_n(global.trace.restart.begin() + static_cast<std::ptrdiff_t>(first), n, one.restart.begin());
+        rows = std::move(one);
+      }
+      std::vector<std::vector<double>> starts;
+      if (r.restart == 0) starts.push_back(coarse.start());
+      for (const std::size_t row : opt::best_rows(coarse.info(), rows, static_cast<std::size_t>(spec.starts)))
+        starts.emplace_back(rows.x_row(row).begin(), rows.x_row(row).end());
+      g.starts = distinct_starts(std::move(starts), coarse.info());
+      if (spec.method == OnlineMethod::cmaes && g.starts.size() > 2) g.starts.resize(2);  // its best, carried on
+      const std::size_t best = opt::best_row(coarse.info(), rows);
+      g.stage = OnlineStudyResult::Stage{"cmaes", levels.front(), -1, static_cast<std::int64_t>(rows.size()), 0,
+                                         best != opt::npos && opt::usable(rows, best) ? rows.f_row(best)[0] : nan};
+      if (global_at_fine) {
+        opt::RestartSummary rs = r;
+        rs.first_row = 0;
+        g.summary.push_back(rs);
+        g.global = std::move(rows);
+      }
+      groups.push_back(std::move(g));
+    }
+  } else {
+    // Local only: the offline optimum and the offline stage's best distinct designs in the same
+    // mode, as constant paths.
+    Group g;
+    g.restart = first_restart;
+    std::vector<std::vector<double>> starts{coarse.start()};
+    for (const std::size_t r : opt::best_rows(problem.info(), s.trace, 4 * static_cast<std::size_t>(spec.starts))) {
+      if (static_cast<std::int32_t>(s.trace.extra_row(r)[opt::DesignProblem::extra_mode]) != static_cast<std::int32_t>(mode.bits))
+        continue;
+      const Design d = problem.design(s.trace.x_row(r));
+      std::vector<double> x;
+      for (const int a : study.active)
+        x.insert(x.end(), static_cast<std::size_t>(levels.front()), d.legs[static_cast<std::size_t>(a)].offset);
+      starts.push_back(std::move(x));
+    }
+    g.starts = distinct_starts(std::move(starts), coarse.info());
+    if (g.starts.size() > static_cast<std::size_t>(spec.starts)) g.starts.resize(static_cast<std::size_t>(spec.starts));
+    groups.push_back(std::move(g));
+  }
+
+  // Local stage: every start through every level, in parallel.
+  struct Task {
+    std::size_t group, index;
+  };
+  std::vector<Task> tasks;
+  for (std::size_t gi = 0; gi < groups.size(); ++gi)
+    for (std::size_t i = 0; i < groups[gi].starts.size(); ++i) tasks.push_back({gi, i});
+  std::vector<opt::Trace> traces(tasks.size(), opt::Trace(fine.info()));
+  std::vector<std::vector<OnlineStudyResult::Stage>> stage_rows(tasks.size());
+  std::vector<int> slsqp_evals(tasks.size(), 0);
+  const bool local = spec.method != OnlineMethod::cmaes;
+  oneapi::tbb::parallel_for(std::size_t{0}, tasks.size(), [&](std::size_t t) {
+    const Group& g = groups[tasks[t].group];
+    const int restart_id = kNlpRestart + 100 * g.restart + static_cast<int>(tasks[t].index);
+    std::vector<double> x = g.starts[tasks[t].index];
+    for (std::size_t l = 0; l < levels.size(); ++l) {
+      const opt::OnlineProblem& p = problems[l];
+      if (l > 0) {
+        const AxisPathBasis& from = problems[l - 1].basis();
+        std::vector<double> lifted;
+        const std::size_t k0 = static_cast<std::size_t>(from.knots());
+        for (std::size_t v = 0; v < study.active.size(); ++v) {
+          const double half = 0.5 * design.legs[static_cast<std::size_t>(study.active[v])].stroke;
+          const std::vector<double> part =
+              lift_axis_values(from, std::span<const double>(x).subspan(v * k0, k0), p.basis(), -half, half);
+          lifted.insert(lifted.end(), part.begin(), part.end());
+        }
+        x = std::move(lifted);
+      }
+      const bool last = l + 1 == levels.size();
+      if (!local) {
+        if (last) {
+          traces[t] = opt::evaluate_points(p, x);
+          for (auto& r : traces[t].restart) r = restart_id;
+        }
+        continue;
+      }
+      opt::OnlineNlpSettings ns;
+      ns.nlp.max_evaluations = spec.nlp_evaluations;
+      if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+      const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &traces[t] : nullptr, restart_id);
+      stage_rows[t].push_back({"nlp", p.settings().knots, static_cast<std::int64_t>(tasks[t].index), 0, r.evaluations,
+                               r.feasible ? r.cost : nan});
+      slsqp_evals[t] += r.evaluations;
+      x = r.x;
+    }
+  });
+  if (base.stop && base.stop->load()) {
+    out.stopped = true;
+    return out;
+  }
+  std::size_t t = 0;
+  for (std::size_t gi = 0; gi < groups.size(); ++gi) {
+    Group& g = groups[gi];
+    if (g.stage) out.stages.push_back(*g.stage);
+    for (opt::RestartSummary rs : g.summary) {
+      rs.first_row = out.run.trace.size();
+      out.run.restarts.push_back(rs);
+    }
+    out.run.trace.append(g.global);
+    if (g.restart == 0 && !global_at_fine) {
+      // The offline optimum at the finest level: the search is never worse than offline.
+      const opt::Trace row = opt::evaluate_points(fine, fine.start());
+      out.run.trace.append(row);
+    }
+    for (std::size_t i = 0; i < g.starts.size(); ++i, ++t) {
+      opt::RestartSummary rs;
+      rs.restart = kNlpRestart + 100 * g.restart + static_cast<int>(i);
+      rs.seed = 0;
+      rs.first_row = out.run.trace.size();
+      rs.evaluations = traces[t].size();
+      rs.generations = slsqp_evals[t];
+      rs.converged = true;
+      out.run.trace.append(traces[t]);
+      out.run.restarts.push_back(rs);
+      for (auto& st : stage_rows[t]) out.stages.push_back(st);
+    }
+  }
+  opt::select_results(fine.info(), out.run);
+  return out;
 }
 
 // The parts of the online record that follow from its trace: counts, optimum with its series,
@@ -228,6 +479,12 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     if (!o.study.empty() && spec.name != o.study) continue;
     if (!o.study.empty() && !spec.optimise)
       throw OptimiseUsageError("--study: study '" + o.study + "' has no [study.optimise] table");
+    if (spec.optimise && spec.strategy == StudyStrategy::online) {
+      for (const OptimiseObjective obj : spec.optimise->objectives)
+        if (!online_objective(obj))
+          throw OptimiseUsageError(job.file.string() + ": study '" + spec.name + "': [study.optimise] objectives: an online " +
+                                   "study takes peak_torque, rms_torque, energy or peak_force, got \"" + to_string(obj) + "\"");
+    }
     if (spec.optimise && spec.strategy == StudyStrategy::online && spec.optimise->objectives.size() != 1) {
       throw OptimiseUsageError("study '" + spec.name + "': strategy = \"online\" takes one objective in [study.optimise] " +
                                "(its offline optimum is where the online search starts), got " +
@@ -327,28 +584,25 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       rec.restart_count = sharded ? 1 : s.spec.restarts;
       if (s.optimum) {
         const opt::OnlineProblem online_search = online_problem(problem, s);
-        opt::DriverSettings os = settings;
-        os.first_restart = rec.first_restart;
-        os.restarts = rec.restart_count;
-        // The offline optimum (constant paths) first in every restart: never worse than offline.
-        os.initial = {online_search.start()};
+        std::function<void(const opt::Progress&)> progress;
         if (o.progress) {
-          os.progress = [&](const opt::Progress& p) {
+          progress = [&](const opt::Progress& p) {
             std::lock_guard lock(progress_mutex);
             o.progress(spec.name + " (online)", p);
           };
         }
-        opt::RunResult orun = opt::optimise(online_search, os);
-        if (orun.stopped) {
+        OnlineSearch search = run_online_search(problem, s, settings, rec.first_restart, rec.restart_count, progress);
+        if (search.stopped) {
           report.stopped = true;
           return report;
         }
-        report.online_evaluations += orun.trace.size();
-        finish_online(online_search, s, orun, rec);
+        for (const auto& st : search.stages) report.online_evaluations += static_cast<std::size_t>(st.evaluations);
+        rec.stages = std::move(search.stages);
+        finish_online(online_search, s, search.run, rec);
       } else {
         // Not run: the variables and bounds still describe the search it would have been.
         const opt::OnlineProblem shape(problem.design(problem.info().lower), WorkingMode{0}, problem.trajectory(),
-                                       spec.active, spec.limits, online_settings(*spec.online));
+                                       spec.active, spec.limits, online_settings(*spec.online, *spec.optimise));
         rec.info = shape.info();
         rec.trace = opt::Trace(rec.info);
       }
@@ -422,8 +676,10 @@ void merge_optimise(const std::vector<std::filesystem::path>& shards, const std:
         const opt::OnlineProblem online_search = online_problem(problem, s);
         opt::RunResult run;
         run.trace = opt::Trace(online_search.info());
+        rec.stages.clear();
         for (int k = 1; k <= n; ++k) {
           const OnlineStudyResult& part = *files[by_k[k]].studies[si].online;
+          rec.stages.insert(rec.stages.end(), part.stages.begin(), part.stages.end());
           for (opt::RestartSummary r : part.restarts) {
             r.first_row = run.trace.size() + r.first_row;
             run.restarts.push_back(r);

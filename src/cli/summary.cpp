@@ -79,6 +79,16 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
         j["max_torque"] = m ? number_or_null(m->metrics.peak_torque) : J();
         j["min_type2_margin"] = m ? number_or_null(m->metrics.min_type2_margin) : J();
         j["objective_values"] = m ? J(m->objectives) : J();
+        j["objective"] = o.objective;
+        j["objective_value"] = m && !m->objectives.empty() ? number_or_null(m->objectives[0]) : J();
+        j["method"] = o.method;
+        {
+          J stages = J::array();
+          for (const auto& st : o.stages)
+            stages.push_back({{"kind", st.kind}, {"knots", st.knots}, {"start", st.start}, {"evaluations", st.evaluations},
+                              {"gradient_evaluations", st.gradient_evaluations}, {"cost", number_or_null(st.cost)}});
+          j["stages"] = stages;
+        }
         j["offline_max_torque"] = number_or_null(o.offline_max_torque);
         j["max_axis_force"] = o.optimum ? number_or_null(o.optimum->peak_force) : J();
         j["max_axis_speed"] = o.optimum ? number_or_null(o.optimum->peak_axis_speed) : J();

@@ -100,6 +100,8 @@ enum class OptimiseObjective : std::uint8_t {
   max_position_error,     ///< m, minimised: worst platform position error from the motors' resolution
   footprint_area,         ///< m^2, minimised: bounding box of everything the machine sweeps
   min_dexterity,          ///< 1, maximised: min 1/cond of the homogeneous Jacobian
+  energy,                 ///< J, minimised: integral of sum |tau_i thetadot_i| + sum |F_i sdot_i| (moving axes)
+  peak_force,             ///< N, minimised: max over axes and samples of the linear-motor force |F_i|
 };
 /// True for the objectives that need the buildable measures (core/buildable.hpp).
 bool needs_build(OptimiseObjective objective);
@@ -152,12 +154,25 @@ inline constexpr int kMinOnlineKnots = 4;
 inline constexpr int kMaxOnlineKnots = 64;
 
 /// A [study.online] table: the axis paths and their limits (strategy = "online").
+/// How an online study searches its axis paths.
+enum class OnlineMethod : std::uint8_t {
+  hybrid,  ///< global stage (CMA-ES) then SLSQP from the best distinct points (the default)
+  cmaes,   ///< CMA-ES alone
+  nlp,     ///< SLSQP from the offline optimum and the offline stage's best designs alone
+};
+const char* to_string(OnlineMethod method);
+
 struct OnlineSpec {
-  int knots = 6;                        ///< control values per active axis
+  int knots = 6;                        ///< control values per active axis (the finest with refine)
   double max_axis_speed = 0.0;          ///< m/s, |sdot_i|
   double max_axis_acceleration = 0.0;   ///< m/s^2, |sddot_i|
   std::optional<double> max_axis_force; ///< N, |F_i|; none: no force limit
   double force_weight = 0.0;            ///< objective = peak |tau| + force_weight * peak |F| (N m / N)
+  OnlineMethod method = OnlineMethod::hybrid;
+  bool refine = false;                  ///< solve at coarse_knots, then 2k - 1, ... up to knots
+  int coarse_knots = 6;                 ///< first level with refine (<= knots)
+  int starts = 4;                       ///< SLSQP starts from the global stage's best distinct points
+  int nlp_evaluations = 150;            ///< SLSQP evaluations per round and start
 };
 
 /// One [[study]] entry.

@@ -16,13 +16,16 @@ const char* to_string(OptimiseObjective objective) {
     case OptimiseObjective::max_position_error: return "max_position_error";
     case OptimiseObjective::footprint_area: return "footprint_area";
     case OptimiseObjective::min_dexterity: return "min_dexterity";
+    case OptimiseObjective::energy: return "energy";
+    case OptimiseObjective::peak_force: return "peak_force";
   }
   return "unknown";
 }
 
 bool maximised(OptimiseObjective objective) {
   return objective != OptimiseObjective::peak_torque && objective != OptimiseObjective::rms_torque &&
-         objective != OptimiseObjective::max_position_error && objective != OptimiseObjective::footprint_area;
+         objective != OptimiseObjective::max_position_error && objective != OptimiseObjective::footprint_area &&
+         objective != OptimiseObjective::energy && objective != OptimiseObjective::peak_force;
 }
 
 bool needs_build(OptimiseObjective objective) {
@@ -32,6 +35,15 @@ bool needs_build(OptimiseObjective objective) {
 
 bool needs_workspace(OptimiseObjective objective) {
   return objective == OptimiseObjective::workspace_area || objective == OptimiseObjective::singularity_free_area;
+}
+
+const char* to_string(OnlineMethod method) {
+  switch (method) {
+    case OnlineMethod::hybrid: return "hybrid";
+    case OnlineMethod::cmaes: return "cmaes";
+    case OnlineMethod::nlp: return "nlp";
+  }
+  return "unknown";
 }
 
 const char* to_string(StudyStrategy strategy) {

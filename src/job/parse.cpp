@@ -1032,7 +1032,8 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
 
   constexpr std::string_view kObjectives =
       "a non-empty array of distinct names among peak_torque, rms_torque, workspace_area, singularity_free_area, "
-      "min_type1_margin, min_type2_margin, min_clearance, max_position_error, footprint_area, min_dexterity";
+      "min_type1_margin, min_type2_margin, min_clearance, max_position_error, footprint_area, min_dexterity, energy, "
+      "peak_force";
   if (const auto objs = table.find("objectives")) {
     const auto items = objs->array(kObjectives);
     if (items.empty()) objs->fail(kObjectives);
@@ -1040,7 +1041,7 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
     for (const Value& item : items) {
       const std::string name = item.string(kObjectives);
       std::optional<OptimiseObjective> found;
-      for (int k = 0; k <= static_cast<int>(OptimiseObjective::min_dexterity); ++k) {
+      for (int k = 0; k <= static_cast<int>(OptimiseObjective::peak_force); ++k) {
         if (name == to_string(static_cast<OptimiseObjective>(k))) found = static_cast<OptimiseObjective>(k);
       }
       if (!found) item.fail(kObjectives, in_quotes(name));
@@ -1112,13 +1113,31 @@ static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKno
 
 OnlineSpec read_online(const Value& value) {
   const Table table = value.table("a [study.online] table",
-                                  {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight"});
+                                  {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight",
+                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations"});
   OnlineSpec o;
-  if (const auto knots = table.find("knots")) {
-    o.knots = static_cast<int>(knots->integer(kMinOnlineKnots, kMaxOnlineKnots,
-                                              "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
-                                                  std::to_string(kMaxOnlineKnots) + " (control values per axis path)"));
+  const std::string knot_range = "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
+                                 std::to_string(kMaxOnlineKnots) + " (control values per axis path)";
+  if (const auto knots = table.find("knots")) o.knots = static_cast<int>(knots->integer(kMinOnlineKnots, kMaxOnlineKnots, knot_range));
+  if (const auto method = table.find("method")) {
+    constexpr std::string_view kMethods = "\"hybrid\", \"cmaes\" or \"nlp\"";
+    const std::string name = method->string(kMethods);
+    if (name == "hybrid") o.method = OnlineMethod::hybrid;
+    else if (name == "cmaes") o.method = OnlineMethod::cmaes;
+    else if (name == "nlp") o.method = OnlineMethod::nlp;
+    else method->fail(kMethods, in_quotes(name));
   }
+  if (const auto refine = table.find("refine")) o.refine = refine->boolean();
+  o.coarse_knots = std::min(o.knots, 6);
+  if (const auto coarse = table.find("coarse_knots")) {
+    if (!o.refine) only_with(*coarse, "with refine = true", "refine = false");
+    o.coarse_knots = static_cast<int>(coarse->integer(kMinOnlineKnots, o.knots,
+                                                      "an integer from " + std::to_string(kMinOnlineKnots) + " to knots (" +
+                                                          std::to_string(o.knots) + ")"));
+  }
+  if (const auto starts = table.find("starts")) o.starts = static_cast<int>(starts->integer(1, 64, "an integer from 1 to 64"));
+  if (const auto evals = table.find("nlp_evaluations"))
+    o.nlp_evaluations = static_cast<int>(evals->integer(1, 100000, "an integer from 1 to 100000"));
   o.max_axis_speed = table.require("max_axis_speed", "a positive number (m/s)").number(kPositive);
   o.max_axis_acceleration = table.require("max_axis_acceleration", "a positive number (m/s^2)").number(kPositive);
   if (const auto force = table.find("max_axis_force")) o.max_axis_force = force->number(kPositive);

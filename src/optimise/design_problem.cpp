@@ -1,6 +1,7 @@
 #include "optimise/design_problem.hpp"
 
 #include "engine/buildable.hpp"
+#include "engine/online.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -125,6 +126,7 @@ DesignProblem::DesignProblem(const Job& job, int study, const std::vector<Sample
     info_.objectives.push_back(to_string(obj));
     info_.maximise.push_back(maximised(obj));
     if (needs_workspace(obj)) workspace_ = true;
+    if (obj == OptimiseObjective::energy || obj == OptimiseObjective::peak_force) wants_axes_ = true;
   }
   if (workspace_ && extension_) {
     area_column_ = column_of(*extension_, "workspace_area");
@@ -183,6 +185,15 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
     extension_->evaluate(d, *trajectory_, s, m, ws.data());
   }
   const double rms = std::max({m.rms_torque[0], m.rms_torque[1], m.rms_torque[2]});
+  // Energy and linear-motor force with the axes at rest (the same evaluation as an online
+  // study's constant paths), in the mode the evaluation kept.
+  double energy = DesignMetrics::nan(), peak_force = DesignMetrics::nan();
+  if (m.feasible() && wants_axes_) {
+    const OnlineMetrics om = evaluate_online(d, *trajectory_, WorkingMode{static_cast<std::uint8_t>(m.mode)}, AxisPaths{},
+                                             s.limits, AxisLimits{});
+    energy = om.energy;
+    peak_force = om.peak_force;
+  }
   for (std::size_t j = 0; j < s.optimise->objectives.size(); ++j) {
     double v = DesignMetrics::nan();
     switch (s.optimise->objectives[j]) {
@@ -196,6 +207,8 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
       case OptimiseObjective::max_position_error: v = b.max_position_error; break;
       case OptimiseObjective::footprint_area: v = b.footprint_area; break;
       case OptimiseObjective::min_dexterity: v = b.min_dexterity; break;
+      case OptimiseObjective::energy: v = energy; break;
+      case OptimiseObjective::peak_force: v = peak_force; break;
     }
     objectives[j] = v;
   }

@@ -74,6 +74,7 @@ class DesignProblem : public Problem {
   std::vector<int> offset_axes_;   // variable slot -> axis, for the offset variables
   int crank_first_ = -1, crank_count_ = 0, coupler_first_ = -1, coupler_count_ = 0, radius_slot_ = -1;
   bool workspace_ = false;         // some objective needs the extension
+  bool wants_axes_ = false;        // some objective needs the energy or the linear-motor force
   int area_column_ = -1, free_area_column_ = -1;
   std::vector<WorkingMode> modes_;
 };

@@ -4,7 +4,11 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <map>
 
 #include "engine/online_gradient.hpp"
 
@@ -62,13 +66,21 @@ class OnlineProgram : public SmoothProblem {
   std::size_t constraint_count() const override { return rows_.size(); }
   std::vector<double> lower() const override {
     std::vector<double> lo = problem_.info().lower;
+    for (std::size_t j = 0; j < n_c_ && !centre_.empty(); ++j) lo[j] = std::max(lo[j], centre_[j] - radius_[j]);
     if (epigraph_) lo.push_back(0.0);
     return lo;
   }
   std::vector<double> upper() const override {
     std::vector<double> hi = problem_.info().upper;
+    for (std::size_t j = 0; j < n_c_ && !centre_.empty(); ++j) hi[j] = std::min(hi[j], centre_[j] + radius_[j]);
     if (epigraph_) hi.push_back(100.0);
     return hi;
+  }
+  /// The round's trust region: |x_j - centre_j| <= fraction x (bound width)_j.
+  void trust(std::span<const double> centre, double fraction) {
+    centre_.assign(centre.begin(), centre.end());
+    radius_.resize(n_c_);
+    for (std::size_t j = 0; j < n_c_; ++j) radius_[j] = fraction * (problem_.info().upper[j] - problem_.info().lower[j]);
   }
 
   bool evaluate(std::span<const double> z, double& f, std::span<double> c, bool gradients, std::span<double> grad,
@@ -117,10 +129,35 @@ class OnlineProgram : public SmoothProblem {
       if (row.role == Role::objective) t = std::max(t, row_value(row, 0.0, {}));
     return t;
   }
-  /// Keeps the rows whose value at x (with t) is at least -screen, plus those already kept.
-  void screen(const std::vector<double>& values) {
-    for (std::size_t r = 0; r < all_rows_.size(); ++r)
-      if (values[r] >= -settings_.screen) kept_[r] = 1;
+  /// Adds to the rows kept: of those whose value at x (with t) is at least -screen, the near
+  /// active ones, every kStride-th sample's, and those that peak among their family's rows within +-kWindow samples (a
+  /// family: one quantity, index, sign and role along the samples), with their neighbours; with
+  /// violated_only, the violated rows and their neighbours. The constraints of a smooth series
+  /// are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP small.
+  /// The set only grows within a solve.
+  void screen(const std::vector<double>& values, bool violated_only = false) {
+    constexpr std::size_t kWindow = 8, kStride = 4;
+    for (const std::vector<std::uint32_t>& family : families_) {
+      const std::size_t n = family.size();
+      for (std::size_t p = 0; p < n; ++p) {
+        const double v = values[family[p]];
+        if (violated_only) {
+          if (v > 0.0)
+            for (std::size_t q = p > 2 ? p - 2 : 0; q < std::min(n, p + 3); ++q) kept_[family[q]] = 1;
+          continue;
+        }
+        if (v < -settings_.screen) continue;
+        if (v >= -0.1 * settings_.screen || p % kStride == 0) {  // near active, or on the coarse grid
+          kept_[family[p]] = 1;
+          continue;
+        }
+        bool peak = true;
+        const std::size_t lo = p > kWindow ? p - kWindow : 0, hi = std::min(n, p + kWindow + 1);
+        for (std::size_t q = lo; q < hi && peak; ++q) peak = !(values[family[q]] > v) || q == p;
+        if (!peak) continue;
+        for (std::size_t q = p > 1 ? p - 1 : 0; q < std::min(n, p + 2); ++q) kept_[family[q]] = 1;
+      }
+    }
     rows_.clear();
     for (std::size_t r = 0; r < all_rows_.size(); ++r)
       if (kept_[r]) rows_.push_back(all_rows_[r]);
@@ -242,6 +279,17 @@ class OnlineProgram : public SmoothProblem {
         rows.push_back({k, Quantity::type2, 0, type2_sign, Role::margin, lim.min_type2_margin * (1.0 + kInside)});
     }
     kept_.assign(rows.size(), 0);
+    // Families: rows of one quantity, index, sign and role, in sample order.
+    std::map<std::uint64_t, std::size_t> family_index;
+    families_.clear();
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      const Row& row = rows[r];
+      const std::uint64_t key = static_cast<std::uint64_t>(row.quantity) | (static_cast<std::uint64_t>(row.index) << 8) |
+                                (static_cast<std::uint64_t>(row.sign + 1) << 16) | (static_cast<std::uint64_t>(row.role) << 24);
+      auto [it, fresh] = family_index.emplace(key, families_.size());
+      if (fresh) families_.emplace_back();
+      families_[it->second].push_back(static_cast<std::uint32_t>(r));
+    }
     return rows;
   }
 
@@ -413,6 +461,8 @@ class OnlineProgram : public SmoothProblem {
   std::size_t n_c_ = 0;
   bool epigraph_ = true;
   std::vector<Row> all_rows_, rows_;
+  std::vector<double> centre_, radius_;
+  std::vector<std::vector<std::uint32_t>> families_;
   std::vector<char> kept_;
   mutable std::vector<SampleData> data_;
   mutable std::vector<char> needed_;
@@ -478,20 +528,64 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     return out;
   }
   program.screen(values);
+  static const bool debug = std::getenv("PKMX_DEBUG_NLP") != nullptr;
+  // Rounds: SLSQP inside a trust region around the round's start, on the screened rows; then
+  // every row is checked at its result. A result that breaks a row left out (the linearisation
+  // was trusted too far) is not taken: the row joins and the region halves. A clean result
+  // becomes the next round's start, until a round gains less than ftol.
+  double fraction = settings.trust;
+  double level = program.epigraph() ? z.back() : 0.0;
+  int stalled = 0;
   for (int round = 0; round < settings.rounds; ++round) {
     out.rounds = round + 1;
+    const auto t0 = std::chrono::steady_clock::now();
+    program.trust(std::span<const double>(z).first(program.controls()), fraction);
     const NlpResult r = solve_nlp(program, z, settings.nlp);
     out.evaluations += r.evaluations;
     out.message = r.message;
-    z = r.x;
+    if (debug) {
+      const OnlineMetrics m = problem.metrics(std::span<const double>(r.x).first(program.controls()));
+      std::fprintf(stderr, "nlp: knots %d round %d: %zu of %zu rows, region %.3g, %d evaluations, %.3f s, %s, f %g viol %g -> status %d/%d peak %g; best %g (start %g)\n",
+                   problem.settings().knots, round, program.constraint_count(), values.size(), fraction, r.evaluations,
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), r.message.c_str(), r.f,
+                   r.max_violation, int(m.design.status), int(m.axis_status), m.design.peak_torque, best, start);
+    }
     if (r.result == -5 /* forced stop */) break;
-    const auto x = std::span<const double>(z).first(program.controls());
-    if (program.epigraph()) z.back() = program.objective_level(x);
-    if (!program.all_values(x, program.epigraph() ? z.back() : 0.0, values)) break;
+    std::vector<double> trial = r.x;
+    const auto x = std::span<const double>(trial).first(program.controls());
+    if (program.epigraph()) trial.back() = program.objective_level(x);
+    if (!program.all_values(x, program.epigraph() ? trial.back() : 0.0, values)) {
+      fraction *= 0.5;
+      continue;
+    }
     bool violated = false;
-    for (const double v : values) violated |= v > 1e-7;
-    if (!violated) break;
-    program.screen(values);
+    for (const double v : values) violated |= v > 1e-6;
+    program.screen(values, violated);
+    if (violated) {
+      fraction *= 0.5;
+      if (fraction < 1e-4) break;
+      continue;
+    }
+    // The best point the ordinary evaluation judged feasible may beat SLSQP's own (whose
+    // feasibility test is stricter by the rows' margins): the next round starts from it.
+    if (out.feasible && best < std::numeric_limits<double>::infinity()) {
+      const OnlineMetrics mr = problem.metrics(x);
+      const double vr = cost_value(mr, cost);
+      if (!(vr <= best)) {
+        std::copy(out.x.begin(), out.x.end(), trial.begin());
+        if (program.epigraph()) trial.back() = program.objective_level(std::span<const double>(trial).first(program.controls()));
+        if (!program.all_values(std::span<const double>(trial).first(program.controls()), program.epigraph() ? trial.back() : 0.0, values))
+          break;
+        program.screen(values);
+      }
+    }
+    const double new_level = program.epigraph() ? trial.back() : cost_value(problem.metrics(std::span<const double>(trial).first(program.controls())), cost) / scale;
+    z = trial;
+    const bool small = !(new_level < level * (1.0 - settings.round_gain));
+    level = new_level;
+    stalled = small ? stalled + 1 : 0;
+    if (stalled >= 2) break;
+    fraction = std::min(settings.trust, 2.0 * fraction);
   }
   out.cost = best;
   out.improved = best < start;

@@ -35,8 +35,10 @@ namespace pkmx::opt {
 
 struct OnlineNlpSettings {
   NlpSettings nlp;
-  int rounds = 4;        ///< screening rounds
-  double screen = 0.25;  ///< rows with a value >= -screen (normalised) take part in a round
+  int rounds = 12;       ///< screening rounds
+  double screen = 0.5;   ///< rows with a value >= -screen (normalised) take part in a round
+  double round_gain = 1e-3;  ///< two rounds in a row gaining less (relative) end the solve
+  double trust = 0.2;    ///< largest trust region per round, as a fraction of each bound width
   /// Objective index into the problem's costs (the cost minimised).
   std::size_t objective = 0;
   /// Epsilon constraint: cost bound.first <= bound.second.

@@ -75,9 +75,12 @@ class Online(unittest.TestCase):
                 offsets = g["optimum/design/offsets"][0]
                 start = np.concatenate([np.full(knots, offsets[a]) for a in active])
                 x = o["trace/x"][()]
-                for first in o["restarts/first_row"][()]:
-                    # Every restart's first individual is the offline optimum as constant paths,
-                    # and evaluates to exactly its offline peak torque.
+                seeds = o["restarts/seed"][()]
+                self.assertTrue((seeds != 0).any())
+                for first in o["restarts/first_row"][()][seeds != 0]:
+                    # Every CMA-ES restart's first individual is the offline optimum as constant
+                    # paths, and evaluates to exactly its offline peak torque (the SLSQP starts,
+                    # seed 0, begin at the global stage's best points).
                     np.testing.assert_array_equal(x[first], start)
                     self.assertEqual(o["trace/objectives"][first], g["optimum/design/peak_torque"][0])
                     self.assertEqual(o["trace/violation"][first], 0.0)
@@ -255,7 +258,10 @@ class Online(unittest.TestCase):
             r = run("optimise", JOB, "--study", "3(P)RRR", "--shard", f"{k}/2", "-o", d + "/", "-q", "--threads", "2")
             self.assertEqual(r.returncode, 0, r.stderr)
         with h5py.File(os.path.join(d, "optimise-2-of-2.h5"), "r") as f:
-            self.assertEqual(f["studies/3(P)RRR/online/restarts/restart"][()].tolist(), [1])
+            restarts = f["studies/3(P)RRR/online/restarts/restart"][()].tolist()
+            # Global restart 1, then its SLSQP starts 10000 + 100 x 1 + i.
+            self.assertEqual(restarts[0], 1)
+            self.assertTrue(restarts[1:] and all(10100 <= r < 10200 for r in restarts[1:]), restarts)
             self.assertEqual(f["studies/3(P)RRR/restarts/restart"][()].tolist(), [0, 1])
         merged = os.path.join(self.tmp.name, "merged.h5")
         r = run("merge", os.path.join(d, "optimise-2-of-2.h5"), os.path.join(d, "optimise-1-of-2.h5"), "-o", merged)
@@ -269,7 +275,7 @@ class BadInput(unittest.TestCase):
             text = f.read()
         old = 'variables = ["offsets"]\nalgorithm = "cmaes"\npopulation = 8\ngenerations = 20'
         self.assertIn(old, text)
-        bad = text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "min_type2_margin"]\n'
+        bad = text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "rms_torque"]\n'
                                 'algorithm = "nsga2"\npopulation = 8\ngenerations = 20', 1)
         with tempfile.TemporaryDirectory() as tmp:
             job, out = os.path.join(tmp, "bad.toml"), os.path.join(tmp, "out.h5")
@@ -281,6 +287,133 @@ class BadInput(unittest.TestCase):
             self.assertEqual(len(lines), 1, r.stderr)
             self.assertIn("study '3(P)RRR': strategy = \"online\" takes one objective", lines[0])
             self.assertFalse(os.path.exists(out) or os.path.exists(out + ".partial"))
+
+
+    def test_bad_online_keys_are_refused(self):
+        with open(JOB) as f:
+            text = f.read()
+        old = "[study.online]\nknots = 4\n"
+        self.assertIn(old, text)
+        cases = [
+            ('method = "dp"\n', "method", 'expected "hybrid", "cmaes" or "nlp"'),
+            ("coarse_knots = 4\n", "coarse_knots", "with refine = true"),
+            ("refine = true\ncoarse_knots = 9\n", "coarse_knots", "an integer from 4 to knots"),
+            ("starts = 0\n", "starts", "an integer from 1 to 64"),
+            ("refine = 1\n", "refine", ""),
+        ]
+        for extra, key, expected in cases:
+            bad = text.replace(old, old + extra, 1)
+            with tempfile.TemporaryDirectory() as tmp:
+                job, out = os.path.join(tmp, "bad.toml"), os.path.join(tmp, "out.h5")
+                with open(job, "w") as f:
+                    f.write(bad)
+                r = run("optimise", job, "-o", out)
+                self.assertEqual(r.returncode, 2, (extra, r.stderr))
+                lines = r.stderr.strip().split("\n")
+                self.assertEqual(len(lines), 1, r.stderr)
+                self.assertIn("online." + key, lines[0])
+                self.assertIn(expected, lines[0])
+                self.assertFalse(os.path.exists(out))
+        # An objective an online search cannot minimise.
+        bad = text.replace('variables = ["offsets"]\nalgorithm = "cmaes"', 'variables = ["offsets"]\nobjectives = ["min_type2_margin"]\nalgorithm = "cmaes"', 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "bad.toml")
+            with open(job, "w") as f:
+                f.write(bad)
+            r = run("optimise", job, "-o", os.path.join(tmp, "out.h5"))
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn('an online study takes peak_torque, rms_torque, energy or peak_force, got "min_type2_margin"', r.stderr)
+
+
+class Methods(unittest.TestCase):
+    """method = "hybrid" (the default) against "cmaes" with the same seed and budget, and the
+    costs: each stored value recomputed from the stored control values."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        with open(JOB) as f:
+            text = f.read()
+        cls.files = {}
+        for method in ("cmaes", "hybrid"):
+            job = os.path.join(cls.tmp.name, method + ".toml")
+            with open(job, "w") as f:
+                f.write(text.replace("[study.online]\n", '[study.online]\nmethod = "%s"\n' % method))
+            out = os.path.join(cls.tmp.name, method + ".h5")
+            r = run("optimise", job, "-o", out, "-q", "--threads", "2")
+            assert r.returncode == 0, r.stderr
+            cls.files[method] = out
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_hybrid_never_worse_than_cmaes_alone(self):
+        with h5py.File(self.files["cmaes"], "r") as c, h5py.File(self.files["hybrid"], "r") as h:
+            for name in STUDIES:
+                a, b = c["studies"][name]["online"], h["studies"][name]["online"]
+                self.assertEqual(a.attrs["method"], b"cmaes")
+                self.assertEqual(b.attrs["method"], b"hybrid")
+                self.assertLessEqual(b.attrs["max_torque"], a.attrs["max_torque"], name)
+                # The global stage is the same search: its rows are CMA-ES's, bit for bit,
+                # restart by restart (each followed by its SLSQP starts in the hybrid's trace).
+                ra, rb = a["restarts"], b["restarts"]
+                global_b = rb["seed"][()] != 0
+                np.testing.assert_array_equal(ra["seed"][()], rb["seed"][()][global_b])
+                for fa, na, fb in zip(ra["first_row"][()], ra["evaluations"][()], rb["first_row"][()][global_b]):
+                    np.testing.assert_array_equal(a["trace/x"][fa:fa + na], b["trace/x"][fb:fb + na])
+                kinds = [k.decode() for k in b.attrs["stage_kind"]]
+                self.assertEqual(kinds[0], "cmaes")
+                self.assertIn("nlp", kinds)
+                self.assertTrue((b.attrs["stage_gradient_evaluations"] > 0).any())
+
+    def test_summary_names_the_cost(self):
+        r = run("summary", self.files["hybrid"], "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        studies = {s["study"]: s for s in json.loads(r.stdout)}
+        for name in STUDIES:
+            self.assertEqual(studies[name]["objective"], "peak_torque")
+            self.assertEqual(studies[name]["objective_value"], studies[name]["max_torque"])
+            self.assertEqual(studies[name]["method"], "hybrid")
+            self.assertTrue(any(st["kind"] == "nlp" for st in studies[name]["stages"]))
+
+    def test_each_cost_recomputed_from_the_stored_control_values(self):
+        # Energy, rms_torque and peak_force as the objective: the stored value is the ordinary
+        # evaluation of the stored optimum (its series), and no worse than the offline start.
+        with open(JOB) as f:
+            text = f.read()
+        old = 'variables = ["offsets"]\nalgorithm = "cmaes"'
+        for cost in ("energy", "rms_torque", "peak_force"):
+            job = os.path.join(self.tmp.name, cost + ".toml")
+            with open(job, "w") as f:
+                f.write(text.replace(old, 'variables = ["offsets"]\nobjectives = ["%s"]\nalgorithm = "cmaes"' % cost))
+            out = os.path.join(self.tmp.name, cost + ".h5")
+            r = run("optimise", job, "-o", out, "-q", "--study", "3(P)RRR", "--threads", "2")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with h5py.File(out, "r") as f:
+                o = f["studies/3(P)RRR/online"]
+                self.assertEqual(o.attrs["objective"], cost.encode())
+                m = o["optimum"]
+                value = o["optimum/design/objectives"][0][0] if o["optimum/design/objectives"].ndim > 1 else o["optimum/design/objectives"][0]
+                tau, force, t = m["tau"][()], m["force"][()], m["time"][()]
+                if cost == "rms_torque":
+                    expected = np.sqrt((tau ** 2).mean(axis=0)).max()
+                elif cost == "peak_force":
+                    expected = np.abs(force).max()
+                else:
+                    theta = m["theta"][()]
+                    # The crank rates from the stored angles by central differences: the energy
+                    # to about 1e-3 (the trapezoid of |tau thetadot| + |F sdot|).
+                    theta_dot = np.gradient(np.unwrap(theta, axis=0), t, axis=0)
+                    sdot = m["s_dot"][()]
+                    active = o.attrs["active"] - 1
+                    power = np.abs(tau * theta_dot).sum(axis=1) + np.abs(force[:, active] * sdot[:, active]).sum(axis=1)
+                    expected = np.trapz(power, t)
+                rel = 1e-12 if cost != "energy" else 2e-3
+                self.assertAlmostEqual(value / expected, 1.0, delta=rel, msg=cost)
+                # Never worse than the offline start (constant paths) in that cost.
+                first = o["restarts/first_row"][()][0]
+                self.assertLessEqual(value, o["trace/objectives"][first] if o["trace/objectives"].ndim == 1 else o["trace/objectives"][first][0])
 
 
 class Interrupted(unittest.TestCase):
