@@ -327,8 +327,8 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       ns.nlp.max_evaluations = spec.nlp_evaluations;
       if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
       const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &traces[t] : nullptr, restart_id);
-      stage_rows[t].push_back({"nlp", p.settings().knots, static_cast<std::int64_t>(tasks[t].index), 0, r.evaluations,
-                               r.feasible ? r.cost : nan});
+      stage_rows[t].push_back({"nlp", p.settings().knots, static_cast<std::int64_t>(tasks[t].index), r.value_evaluations,
+                               r.evaluations, r.feasible ? r.cost : nan});
       slsqp_evals[t] += r.evaluations;
       x = r.x;
     }

@@ -525,6 +525,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   if (!program.all_values(std::span<const double>(z).first(program.controls()), program.epigraph() ? z.back() : 0.0, values)) {
     out.message = "start not evaluable";
     out.cost = start;
+    out.value_evaluations = visited;
     return out;
   }
   program.screen(values);
@@ -589,6 +590,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   }
   out.cost = best;
   out.improved = best < start;
+  out.value_evaluations = visited;
   return out;
 }
 

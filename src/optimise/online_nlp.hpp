@@ -51,6 +51,7 @@ struct OnlineNlpResult {
   bool feasible = false;     ///< x is feasible (and, with a bound, within it)
   bool improved = false;     ///< x is strictly better than the start
   int evaluations = 0;       ///< SLSQP evaluations (each with exact gradients), all rounds
+  int value_evaluations = 0; ///< ordinary evaluations (the start and every point SLSQP visited)
   int rounds = 0;
   std::string message;       ///< SLSQP's last result
 };
