@@ -17,7 +17,7 @@ endfunction()
 pkmx_test(test_core core/test_model.cpp core/test_kinematics.cpp core/test_dynamics.cpp
           core/test_reference.cpp core/test_moving_axes.cpp core/test_pose_kernel.cpp)
 target_link_libraries(test_core PRIVATE pkmx_core nlohmann_json::nlohmann_json hwy::hwy)
-pkmx_test(test_buildable core/test_buildable.cpp optimise/test_buildable_study.cpp)
+pkmx_test(test_buildable core/test_buildable.cpp engine/test_buildable_tables.cpp optimise/test_buildable_study.cpp)
 target_link_libraries(test_buildable PRIVATE pkmx_engine pkmx_optimise)
 
 pkmx_test(test_no_alloc core/test_no_alloc.cpp)

@@ -70,15 +70,17 @@ double segment_triangle_distance(const Vec2& a0, const Vec2& a1, const std::arra
                   segment_distance(a0, a1, t[2], t[0]));
 }
 
+double box_distance(const Vec2& lo_a, const Vec2& hi_a, const Vec2& lo_b, const Vec2& hi_b) {
+  const double gx = std::max({0.0, lo_b.x() - hi_a.x(), lo_a.x() - hi_b.x()});
+  const double gy = std::max({0.0, lo_b.y() - hi_a.y(), lo_a.y() - hi_b.y()});
+  return std::hypot(gx, gy);
+}
+
 namespace {
 
 // Distance between the boxes of segments [a0, a1] and [b0, b1]: a lower bound of theirs.
 double box_gap(const Vec2& a0, const Vec2& a1, const Vec2& b0, const Vec2& b1) {
-  const double gx = std::max({0.0, std::min(b0.x(), b1.x()) - std::max(a0.x(), a1.x()),
-                              std::min(a0.x(), a1.x()) - std::max(b0.x(), b1.x())});
-  const double gy = std::max({0.0, std::min(b0.y(), b1.y()) - std::max(a0.y(), a1.y()),
-                              std::min(a0.y(), a1.y()) - std::max(b0.y(), b1.y())});
-  return std::hypot(gx, gy);
+  return box_distance(a0.cwiseMin(a1), a0.cwiseMax(a1), b0.cwiseMin(b1), b0.cwiseMax(b1));
 }
 
 }  // namespace
@@ -105,7 +107,8 @@ PoseClearance pose_clearance(const Design& design, const IkResult& ik, const Pos
           if (si.layer != sj.layer) continue;
           const double bound = si.width + sj.width;
           // A link pair matters only below the running link minimum (>= the overall one).
-          if (box_gap(start(i, ki), end(i, ki), start(j, kj), end(j, kj)) - bound >= below.links.value) {
+          if (box_gap(start(i, ki), end(i, ki), start(j, kj), end(j, kj)) - bound - kClearanceSlack >=
+              below.links.value) {
             continue;
           }
           const double c = segment_distance(start(i, ki), end(i, ki), start(j, kj), end(j, kj)) - si.width - sj.width;
@@ -123,7 +126,11 @@ PoseClearance pose_clearance(const Design& design, const IkResult& ik, const Pos
     if (crank.layer != platform.layer) continue;
     const Vec2 lo = triangle[0].cwiseMin(triangle[1]).cwiseMin(triangle[2]);
     const Vec2 hi = triangle[0].cwiseMax(triangle[1]).cwiseMax(triangle[2]);
-    if (box_gap(ik.legs[i].base_A, ik.legs[i].elbow_M, lo, hi) - crank.width - platform.width >= below.all.value) continue;
+    if (box_distance(ik.legs[i].base_A.cwiseMin(ik.legs[i].elbow_M), ik.legs[i].base_A.cwiseMax(ik.legs[i].elbow_M), lo,
+                     hi) - crank.width - platform.width - kClearanceSlack >=
+        below.all.value) {
+      continue;
+    }
     const double c = segment_triangle_distance(ik.legs[i].base_A, ik.legs[i].elbow_M, triangle) - crank.width - platform.width;
     offer(out.all, c, kCrankBody + i, kPlatformBody);
   }
@@ -133,13 +140,8 @@ PoseClearance pose_clearance(const Design& design, const IkResult& ik, const Pos
 JointAngles joint_angles(const IkResult& ik, const Pose& p) {
   JointAngles out;
   for (int i = 0; i < 3; ++i) {
-    const LegSolution& s = ik.legs[i];
-    const Vec2 arm = platform_arm(s, p);
-    // The angle from a to b is atan2(a x b, a . b): one atan2, already in (-pi, pi].
-    out.elbow[i] = std::atan2(cross2(s.u_theta, s.u_alpha), s.u_theta.dot(s.u_alpha));
-    // From the direction B_i -> C (-arm) to the coupler's: 0 when the coupler points at the
-    // platform centre, +-pi when it is folded back over the platform.
-    out.platform_joint[i] = std::atan2(cross2(Vec2(-arm), s.u_alpha), Vec2(-arm).dot(s.u_alpha));
+    out.elbow[i] = elbow_angle(ik.legs[i]);
+    out.platform_joint[i] = platform_joint_angle(ik.legs[i], p);
   }
   return out;
 }
@@ -222,16 +224,17 @@ double dexterity(const Design& design, const Jacobians& jac) {
   return std::sqrt(std::max(l[0], 0.0) / l[2]);
 }
 
-void add_pose_footprint(Box& box, const Design& design, const IkResult& ik) {
+void add_leg_footprint(Box& box, const Design& design, int leg, const LegSolution& s) {
   const double wp = design.platform_shape.width;
-  for (int i = 0; i < 3; ++i) {
-    const LegSolution& s = ik.legs[i];
-    const double wc = design.build[i].crank.width;
-    const double wk = design.build[i].coupler.width;
-    box.add(s.base_A, wc);
-    box.add(s.elbow_M, std::max(wc, wk));
-    box.add(s.platform_B, std::max(wk, wp));
-  }
+  const double wc = design.build[leg].crank.width;
+  const double wk = design.build[leg].coupler.width;
+  box.add(s.base_A, wc);
+  box.add(s.elbow_M, std::max(wc, wk));
+  box.add(s.platform_B, std::max(wk, wp));
+}
+
+void add_pose_footprint(Box& box, const Design& design, const IkResult& ik) {
+  for (int i = 0; i < 3; ++i) add_leg_footprint(box, design, i, ik.legs[i]);
 }
 
 void add_rail_footprint(Box& box, const Design& design, const std::array<bool, 3>& moving) {
@@ -248,7 +251,6 @@ void add_rail_footprint(Box& box, const Design& design, const std::array<bool, 3
 
 BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                             const std::array<bool, 3>& moving) {
-  constexpr double two_pi = 2.0 * std::numbers::pi;
   constexpr double inf = std::numeric_limits<double>::infinity();
   BuildMetrics out;
   Clearance all, links;
@@ -278,19 +280,10 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
 
     // Continuous along the motion: each sample's angle is the previous one plus the wrapped step.
     const JointAngles a = joint_angles(ik, p);
-    // The step between two samples is small: wrapping it into (-pi, pi] needs one 2 pi at most
-    // (from the previous raw angle, itself in (-pi, pi]).
-    auto unwrap = [&](double raw, double& prev_raw, double prev) {
-      double step = raw - prev_raw;
-      if (step > std::numbers::pi) step -= two_pi;
-      if (step < -std::numbers::pi) step += two_pi;
-      prev_raw = raw;
-      return prev + step;
-    };
     for (int i = 0; i < 3; ++i) {
-      const double e = k == 0 ? (elbow_raw[i] = a.elbow[i]) : unwrap(a.elbow[i], elbow_raw[i], elbow_prev[i]);
+      const double e = k == 0 ? (elbow_raw[i] = a.elbow[i]) : unwrap_angle(a.elbow[i], elbow_raw[i], elbow_prev[i]);
       const double j = k == 0 ? (joint_raw[i] = a.platform_joint[i])
-                              : unwrap(a.platform_joint[i], joint_raw[i], joint_prev[i]);
+                              : unwrap_angle(a.platform_joint[i], joint_raw[i], joint_prev[i]);
       elbow_prev[i] = e;
       joint_prev[i] = j;
       elbow_lo[i] = std::min(elbow_lo[i], e);

@@ -5,7 +5,9 @@
 /// platform error that the motors' resolution allows, dexterity, motor rates and the footprint.
 /// Pure functions of (design, pose, IK solution); fixed-size Eigen, no allocation.
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 
@@ -32,6 +34,13 @@ bool segments_intersect(const Vec2& a0, const Vec2& a1, const Vec2& b0, const Ve
 double segment_distance(const Vec2& a0, const Vec2& a1, const Vec2& b0, const Vec2& b1);
 /// Distance from segment [a0, a1] to the solid triangle t (0 when they overlap), m.
 double segment_triangle_distance(const Vec2& a0, const Vec2& a1, const std::array<Vec2, 3>& t);
+/// Distance between the axis-aligned boxes [lo_a, hi_a] and [lo_b, hi_b]: a lower bound of the
+/// distance between anything inside them, m.
+double box_distance(const Vec2& lo_a, const Vec2& hi_a, const Vec2& lo_b, const Vec2& hi_b);
+/// What a pair is skipped by: its bound minus this must reach the running minimum. Rounding
+/// makes a computed distance differ from its box's by ulps of metres; the slack (1 nm) keeps
+/// skipping exact, so the result is the one of checking every pair.
+inline constexpr double kClearanceSlack = 1e-9;
 
 /// The smallest clearance of a set of body pairs: distance minus both half-widths (negative: an
 /// overlap, its depth when the cores are apart, minus the half-widths' sum when they cross).
@@ -60,6 +69,28 @@ struct JointAngles {
   Vec3 platform_joint = Vec3::Zero();
 };
 JointAngles joint_angles(const IkResult& ik, const Pose& p);
+/// One leg's entries of JointAngles (the same bits).
+inline double elbow_angle(const LegSolution& s) {
+  // The angle from a to b is atan2(a x b, a . b): one atan2, already in (-pi, pi].
+  return std::atan2(cross2(s.u_theta, s.u_alpha), s.u_theta.dot(s.u_alpha));
+}
+inline double platform_joint_angle(const LegSolution& s, const Pose& p) {
+  // From the direction B_i -> C (-arm) to the coupler's: 0 when the coupler points at the
+  // platform centre, +-pi when it is folded back over the platform.
+  const Vec2 arm = platform_arm(s, p);
+  return std::atan2(cross2(Vec2(-arm), s.u_alpha), Vec2(-arm).dot(s.u_alpha));
+}
+/// One step of a joint angle made continuous along a motion: the previous continuous value plus
+/// the step from the previous raw angle wrapped into (-pi, pi] (one 2 pi at most: the step
+/// between two samples is small). prev_raw becomes raw.
+inline double unwrap_angle(double raw, double& prev_raw, double prev) {
+  constexpr double pi = 3.141592653589793238462643383279502884;
+  double step = raw - prev_raw;
+  if (step > pi) step -= 2.0 * pi;
+  if (step < -pi) step += 2.0 * pi;
+  prev_raw = raw;
+  return prev + step;
+}
 
 /// The worst platform error of one pose over the resolution box |dtheta_i| <= crank_resolution_i,
 /// |ds_i| <= carriage_resolution_i (moving axes only): dp = J_p^-1 (J_theta dtheta + diag(n_i . u_i) ds)
@@ -98,6 +129,8 @@ struct Box {
 /// Adds what the machine occupies at one pose: cranks and couplers as capsules, the platform's
 /// triangle grown by its width (a capsule's box is its end discs' box).
 void add_pose_footprint(Box& box, const Design& design, const IkResult& ik);
+/// One leg's part of add_pose_footprint.
+void add_leg_footprint(Box& box, const Design& design, int leg, const LegSolution& s);
 /// Adds the rails of the moving axes over their strokes (A0_i +- stroke_i / 2 u_i); a fixed
 /// axis adds its base joint only.
 void add_rail_footprint(Box& box, const Design& design, const std::array<bool, 3>& moving);

@@ -125,11 +125,12 @@ DesignStatus build_status(const BuildMetrics& m, const StudyLimits& limits, std:
   return DesignStatus::feasible;
 }
 
-BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
-                                DesignMetrics& metrics) {
-  if (!metrics.feasible()) return BuildMetrics{};
+namespace {
+
+// kept: the kept mode's measures (evaluate_build's).
+BuildMetrics apply_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
+                          DesignMetrics& metrics, BuildMetrics kept) {
   const std::array<bool, 3> moving = moving_axes(study);
-  BuildMetrics kept = evaluate_build(design, traj, WorkingMode{metrics.mode}, moving);
   std::int32_t fail = -1;
   const DesignStatus status = build_status(kept, study.limits, fail);
   if (status == DesignStatus::feasible) return kept;
@@ -159,6 +160,23 @@ BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& t
   metrics.status = status;
   metrics.fail_sample = fail;
   return kept;
+}
+
+}  // namespace
+
+BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
+                                DesignMetrics& metrics) {
+  if (!metrics.feasible()) return BuildMetrics{};
+  return apply_limits(design, traj, study, metrics,
+                      evaluate_build(design, traj, WorkingMode{metrics.mode}, moving_axes(study)));
+}
+
+BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
+                                DesignMetrics& metrics, const BuildTables& tables,
+                                const std::array<std::uint32_t, 3>& offset_index, BuildScratch& scratch) {
+  if (!metrics.feasible()) return BuildMetrics{};
+  return apply_limits(design, traj, study, metrics,
+                      tables.evaluate(design, offset_index, WorkingMode{metrics.mode}, scratch));
 }
 
 }  // namespace pkmx

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/buildable.hpp"
+#include "engine/buildable_tables.hpp"
 #include "engine/metrics.hpp"
 #include "job/job.hpp"
 
@@ -43,5 +44,10 @@ DesignStatus build_status(const BuildMetrics& m, const StudyLimits& limits, std:
 /// design). feasible_modes keeps counting the modes feasible under the per-sample limits.
 BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
                                 DesignMetrics& metrics);
+/// The same with the kept mode's measures from the grid's tables (engine/buildable_tables.hpp,
+/// the same bits): the batch route. design: the grid's design at offset_index.
+BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
+                                DesignMetrics& metrics, const BuildTables& tables,
+                                const std::array<std::uint32_t, 3>& offset_index, BuildScratch& scratch);
 
 }  // namespace pkmx

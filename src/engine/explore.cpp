@@ -2,6 +2,7 @@
 #include "engine/buildable.hpp"
 
 #include <oneapi/tbb/collaborative_call_once.h>
+#include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/parallel_pipeline.h>
@@ -83,6 +84,7 @@ struct LazyTables {
   std::uint64_t outer = 0;
   oneapi::tbb::collaborative_once_flag once;
   std::shared_ptr<const LegTables> tables;
+  std::shared_ptr<const BuildTables> build;  ///< buildable studies only
 };
 
 // A study's end whose details are being computed (or are ready) while the next study runs.
@@ -209,11 +211,15 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
       oneapi::tbb::collaborative_call_once(lazy.once, [&] {
         const DesignPoint p = plan.decode_outer(lazy.outer);
         const Design d = plan.design(p);
-        lazy.tables = std::make_shared<const LegTables>(
-            d, spec.offsets, trajectories[static_cast<std::size_t>(p.trajectory)], spec.modes, spec.limits, true);
+        const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(p.trajectory)];
+        lazy.tables = std::make_shared<const LegTables>(d, spec.offsets, traj, spec.modes, spec.limits, true);
+        if (spec.buildable) {
+          lazy.build = std::make_shared<const BuildTables>(d, spec.offsets, traj, spec.modes, moving_axes(spec), true);
+        }
       });
       return *lazy.tables;
     };
+    oneapi::tbb::enumerable_thread_specific<BuildScratch> build_scratch;
     BestTracker best(static_cast<std::size_t>(job.output.best_k));
     std::uint64_t feasible = 0;
     // Rows whose details the study asks for (sorted); their metrics are kept as they pass.
@@ -326,11 +332,19 @@ ExploreStats explore(const Job& job, ResultSink& sink, const ExploreOptions& opt
                     const std::size_t n = extra_columns->size();
                     b.extra_columns = extra_columns;
                     b.extra.resize(b.points.size() * n);
+                    BuildScratch& scratch = build_scratch.local();
                     for (std::size_t j = 0; j < b.points.size(); ++j) {
                       const DesignPoint& p = b.points[j];
                       const Design d = plan.design(p);
                       const SampledTrajectory& traj = trajectories[static_cast<std::size_t>(p.trajectory)];
-                      if (n_build > 0) build_values(apply_build_limits(d, traj, spec, b.metrics[j]), &b.extra[j * n]);
+                      if (n_build > 0) {
+                        // The grid's tables (built with the torque tables of the point's outer
+                        // combination), the bits of the scalar route.
+                        LazyTables& lazy = *token->tables[p.outer - token->first_outer];
+                        (void)built(lazy);
+                        build_values(apply_build_limits(d, traj, spec, b.metrics[j], *lazy.build, p.offset_index, scratch),
+                                     &b.extra[j * n]);
+                      }
                       if (extension) extension->evaluate(d, traj, spec, b.metrics[j], &b.extra[j * n + n_build]);
                     }
                   }

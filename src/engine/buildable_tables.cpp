@@ -1,0 +1,523 @@
+#include "engine/buildable_tables.hpp"
+
+#include <oneapi/tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/kinematics.hpp"
+
+namespace pkmx {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// Samples per run of the link-pair box test.
+constexpr std::size_t kChunk = 32;
+// The per-design bounds of the resolution error and the dexterity are computed in another
+// order than the scalar route's (cross products instead of Eigen's inverse, Newton steps on
+// the characteristic cubic instead of the closed form): a sample is ruled out only when its
+// bound misses the kept value by more than these (relative, absolute).
+constexpr double kRelativeSlack = 1e-6;
+constexpr double kPositionSlack = 1e-15;   // m
+constexpr double kDexteritySlack = 1e-9;   // 1
+
+using Reach = BuildTables::Reach;
+
+// pose_clearance's update: strictly smaller values win, so the first sample (and pair) stays.
+void offer(Reach& r, double value, std::size_t sample, int order) {
+  if (value < r.value) {
+    r.value = value;
+    r.sample = static_cast<std::int32_t>(sample);
+    r.order = static_cast<std::int8_t>(order);
+  }
+}
+
+// The smaller in pose_clearance's order of visit: value, then sample, then pair.
+bool before(const Reach& a, const Reach& b) {
+  if (a.value != b.value) return a.value < b.value;
+  if (a.sample != b.sample) return a.sample < b.sample;
+  return a.order < b.order;
+}
+
+// The bodies of a pair by its place in pose_clearance's order: link pairs (i < j, crank or
+// coupler of each) first, then each crank with the platform.
+void bodies(int order, std::int8_t& a, std::int8_t& b) {
+  if (order < 0) {
+    a = b = -1;
+    return;
+  }
+  if (order >= 12) {
+    a = static_cast<std::int8_t>(kCrankBody + order - 12);
+    b = static_cast<std::int8_t>(kPlatformBody);
+    return;
+  }
+  static constexpr int kPairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  const int pair = order / 4, ki = (order / 2) % 2, kj = order % 2;
+  const int x = 3 * ki + kPairs[pair][0], y = 3 * kj + kPairs[pair][1];
+  a = static_cast<std::int8_t>(std::min(x, y));
+  b = static_cast<std::int8_t>(std::max(x, y));
+}
+
+Vec2 lo(const Box& b) { return {b.x_min, b.y_min}; }
+Vec2 hi(const Box& b) { return {b.x_max, b.y_max}; }
+
+}  // namespace
+
+BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offsets, const SampledTrajectory& traj,
+                         const std::vector<WorkingMode>& modes, const std::array<bool, 3>& moving, bool parallel)
+    : traj_(&traj), moving_(moving), samples_count_(traj.size()) {
+  for (int i = 0; i < 3; ++i) {
+    offsets_[i] = offsets[i].size();
+    max_offsets_ = std::max(max_offsets_, offsets_[i]);
+    crank_[i] = design.build[i].crank;
+    coupler_[i] = design.build[i].coupler;
+  }
+  chunks_ = (samples_count_ + kChunk - 1) / kChunk;
+  triangle_.resize(samples_count_);
+  for (std::size_t k = 0; k < samples_count_; ++k)
+    for (int i = 0; i < 3; ++i) triangle_[k][i] = platform_joint_world(design.legs[i], traj.p[k]);
+  std::array<std::array<bool, 2>, 3> needed{};
+  for (const WorkingMode m : modes)
+    for (int i = 0; i < 3; ++i) needed[i][m.sign(i) > 0 ? 1 : 0] = true;
+  const std::size_t entries = 3 * 2 * max_offsets_;
+  legs_.resize(entries);
+  rows_.resize(entries * kFields * samples_count_);
+  chunk_boxes_.resize(entries * chunks_);
+  struct LegJob {
+    int leg, sign_index;
+    std::uint32_t offset;
+  };
+  std::vector<LegJob> jobs;
+  for (int i = 0; i < 3; ++i)
+    for (int s = 0; s < 2; ++s)
+      if (needed[i][s])
+        for (std::uint32_t o = 0; o < offsets_[i]; ++o) jobs.push_back({i, s, o});
+  auto run = [&](std::size_t n, auto&& f) {
+    if (parallel) {
+      oneapi::tbb::parallel_for(std::size_t{0}, n, f);
+    } else {
+      for (std::size_t j = 0; j < n; ++j) f(j);
+    }
+  };
+  run(jobs.size(), [&](std::size_t j) {
+    build_leg(design, jobs[j].leg, jobs[j].sign_index, jobs[j].offset, offsets[jobs[j].leg][jobs[j].offset]);
+  });
+  // Link pairs of two legs, for the sign pairs the modes use.
+  std::array<std::array<bool, 4>, 3> pair_needed{};
+  static constexpr int kPairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  for (const WorkingMode m : modes)
+    for (int p = 0; p < 3; ++p)
+      pair_needed[p][(m.sign(kPairs[p][0]) > 0 ? 2 : 0) + (m.sign(kPairs[p][1]) > 0 ? 1 : 0)] = true;
+  pairs_.resize(3 * 4 * max_offsets_ * max_offsets_);
+  struct PairJob {
+    int pair, si, sj;
+    std::uint32_t oi;
+  };
+  std::vector<PairJob> pair_jobs;
+  for (int p = 0; p < 3; ++p)
+    for (int s = 0; s < 4; ++s)
+      if (pair_needed[p][s])
+        for (std::uint32_t oi = 0; oi < offsets_[kPairs[p][0]]; ++oi) pair_jobs.push_back({p, s / 2, s % 2, oi});
+  run(pair_jobs.size(), [&](std::size_t j) {
+    const PairJob& q = pair_jobs[j];
+    for (std::uint32_t oj = 0; oj < offsets_[kPairs[q.pair][1]]; ++oj) build_pair(design, q.pair, q.si, q.sj, q.oi, oj);
+  });
+}
+
+void BuildTables::build_leg(const Design& design, int i, int sign_index, std::uint32_t offset, double value) {
+  Leg leg = design.legs[i];
+  leg.offset = value;
+  const int sign = sign_index ? +1 : -1;
+  const std::size_t e = entry(i, sign_index, offset);
+  LegEntry& out = legs_[e];
+  out.base = leg.base();
+  double* row = rows_.data() + e * kFields * samples_count_;
+  const double crank_res = design.build[i].crank_resolution > 0.0 ? design.build[i].crank_resolution : 0.0;
+  const double carriage_res =
+      moving_[i] && design.build[i].carriage_resolution > 0.0 ? design.build[i].carriage_resolution : 0.0;
+  const BodyShape& crank = design.build[i].crank;
+  const BodyShape& platform = design.platform_shape;
+  const bool platform_pair = crank.layer == platform.layer;
+  double elbow_raw = 0.0, joint_raw = 0.0, elbow = 0.0, joint = 0.0;
+  for (std::size_t k = 0; k < samples_count_; ++k) {
+    const Pose& p = traj_->p[k];
+    // evaluate_build's leg: inverse_kinematics solves each leg with exactly these arguments.
+    const LegSolution s = solve_leg(leg, leg.base(), platform_joint_world(leg, p), sign);
+    if (!s.reachable || !(std::abs(s.sin_gap) > 0.0)) return;  // out.ok stays false: the scalar route
+    const double e_raw = elbow_angle(s), j_raw = platform_joint_angle(s, p);
+    if (k == 0) {
+      elbow = elbow_raw = e_raw;
+      joint = joint_raw = j_raw;
+      out.elbow = {elbow, elbow};
+      out.joint = {joint, joint};
+    } else {
+      elbow = unwrap_angle(e_raw, elbow_raw, elbow);
+      joint = unwrap_angle(j_raw, joint_raw, joint);
+      out.elbow = {std::min(out.elbow[0], elbow), std::max(out.elbow[1], elbow)};
+      out.joint = {std::min(out.joint[0], joint), std::max(out.joint[1], joint)};
+    }
+    Vec2 v_B, a_B;
+    platform_joint_motion(platform_arm(s, p), traj_->pdot[k], traj_->pddot[k], v_B, a_B);
+    const LegRates r = leg_rates(leg, s, v_B, a_B);
+    // Per leg: the first sample of its peak; across legs the first sample of the largest
+    // peak is then evaluate_build's (which keeps the first sample where the running peak rises).
+    if (std::abs(r.theta_dot) > out.speed) {
+      out.speed = std::abs(r.theta_dot);
+      out.speed_sample = static_cast<std::int32_t>(k);
+    }
+    if (std::abs(r.theta_ddot) > out.accel) {
+      out.accel = std::abs(r.theta_ddot);
+      out.accel_sample = static_cast<std::int32_t>(k);
+    }
+    add_leg_footprint(out.box, design, i, s);
+    if (platform_pair) {
+      const std::array<Vec2, 3>& t = triangle_[k];
+      const Vec2 t_lo = t[0].cwiseMin(t[1]).cwiseMin(t[2]), t_hi = t[0].cwiseMax(t[1]).cwiseMax(t[2]);
+      if (box_distance(s.base_A.cwiseMin(s.elbow_M), s.base_A.cwiseMax(s.elbow_M), t_lo, t_hi) - crank.width -
+              platform.width - kClearanceSlack <
+          out.crank_platform.value) {
+        offer(out.crank_platform, segment_triangle_distance(s.base_A, s.elbow_M, t) - crank.width - platform.width, k,
+              12 + i);
+      }
+    }
+    // The Jacobian rows (jacobians(): J_p row (n, n . e_r), J_theta = l1 n . E u_theta) and
+    // the leg's weight in the resolution error, max |a_i| over the box: |J_theta| res_theta +
+    // |n . u_i| res_s (resolution_map's column pair of the leg).
+    const Vec2 n = s.platform_B - s.elbow_M;
+    const double j_theta = leg.crank_length * n.dot(perp(s.u_theta));
+    row[kMx * samples_count_ + k] = s.elbow_M.x();
+    row[kMy * samples_count_ + k] = s.elbow_M.y();
+    row[kRx * samples_count_ + k] = n.x();
+    row[kRy * samples_count_ + k] = n.y();
+    row[kRz * samples_count_ + k] = n.dot(perp(platform_arm(s, p)));
+    row[kW * samples_count_ + k] = std::abs(j_theta) * crank_res + std::abs(n.dot(leg.rail)) * carriage_res;
+    row[kQ * samples_count_ + k] = 1.0 / j_theta;
+    std::array<Box, 2>& chunk = chunk_boxes_[e * chunks_ + k / kChunk];
+    chunk[0].add(s.base_A);
+    chunk[0].add(s.elbow_M);
+    chunk[1].add(s.elbow_M);
+    chunk[1].add(s.platform_B);
+  }
+  out.ok = true;
+}
+
+void BuildTables::build_pair(const Design& design, int pair, int si, int sj, std::uint32_t oi, std::uint32_t oj) {
+  static constexpr int kPairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  const int i = kPairs[pair][0], j = kPairs[pair][1];
+  const std::size_t ei = entry(i, si, oi), ej = entry(j, sj, oj);
+  Reach& out = pairs_[pair_entry(pair, si, sj, oi, oj)];
+  if (!legs_[ei].ok || !legs_[ej].ok) return;
+  // The link pairs on one layer, in pose_clearance's order, with their widths' sum.
+  struct Link {
+    int ki, kj, order;
+    double wi, wj;
+  };
+  std::array<Link, 4> links{};
+  int n_links = 0;
+  for (int ki = 0; ki < 2; ++ki)
+    for (int kj = 0; kj < 2; ++kj) {
+      const BodyShape& a = ki == 0 ? design.build[i].crank : design.build[i].coupler;
+      const BodyShape& b = kj == 0 ? design.build[j].crank : design.build[j].coupler;
+      if (a.layer == b.layer) links[n_links++] = {ki, kj, pair * 4 + ki * 2 + kj, a.width, b.width};
+    }
+  if (n_links == 0) return;
+  const double* mxi = row(ei, kMx);
+  const double* myi = row(ei, kMy);
+  const double* mxj = row(ej, kMx);
+  const double* myj = row(ej, kMy);
+  const Vec2 ai = legs_[ei].base, aj = legs_[ej].base;
+  auto end_points = [&](int leg, int link, const Vec2& base, const double* mx, const double* my, std::size_t k,
+                        Vec2& a, Vec2& b) {
+    const Vec2 m(mx[k], my[k]);
+    if (link == 0) {
+      a = base;
+      b = m;
+    } else {
+      a = m;
+      b = triangle_[k][leg];
+    }
+  };
+  // One sample, the pairs that can still come below `r` (strictly), in order.
+  auto sample = [&](std::size_t k, Reach& r) {
+    for (int l = 0; l < n_links; ++l) {
+      const Link& x = links[l];
+      Vec2 a0, a1, b0, b1;
+      end_points(i, x.ki, ai, mxi, myi, k, a0, a1);
+      end_points(j, x.kj, aj, mxj, myj, k, b0, b1);
+      if (box_distance(a0.cwiseMin(a1), a0.cwiseMax(a1), b0.cwiseMin(b1), b0.cwiseMax(b1)) - (x.wi + x.wj) -
+              kClearanceSlack >=
+          r.value) {
+        continue;
+      }
+      offer(r, segment_distance(a0, a1, b0, b1) - x.wi - x.wj, k, x.order);
+    }
+  };
+  // A lower bound per run of samples from the links' boxes over the run.
+  std::array<double, (4096 + kChunk - 1) / kChunk> bound_small{};
+  std::vector<double> bound_large;
+  double* bound = bound_small.data();
+  if (chunks_ > bound_small.size()) {
+    bound_large.resize(chunks_);
+    bound = bound_large.data();
+  }
+  std::size_t tightest = 0;
+  for (std::size_t c = 0; c < chunks_; ++c) {
+    double b = kInf;
+    for (int l = 0; l < n_links; ++l) {
+      const Box& x = chunk_boxes_[ei * chunks_ + c][links[l].ki];
+      const Box& y = chunk_boxes_[ej * chunks_ + c][links[l].kj];
+      b = std::min(b, box_distance(lo(x), hi(x), lo(y), hi(y)) - (links[l].wi + links[l].wj) - kClearanceSlack);
+    }
+    bound[c] = b;
+    if (b < bound[tightest]) tightest = c;
+  }
+  // A value reached somewhere (the run with the lowest bound): runs whose bound exceeds it
+  // cannot hold the minimum.
+  Reach reached;
+  for (std::size_t k = tightest * kChunk; k < std::min(samples_count_, (tightest + 1) * kChunk); ++k) sample(k, reached);
+  for (std::size_t c = 0; c < chunks_; ++c) {
+    if (bound[c] > reached.value || bound[c] >= out.value) continue;
+    for (std::size_t k = c * kChunk; k < std::min(samples_count_, (c + 1) * kChunk); ++k) sample(k, out);
+  }
+}
+
+namespace {
+
+// A design's three legs' tabled rows at the samples (BuildTables' fields).
+struct Rows {
+  const double *x1, *y1, *z1, *x2, *y2, *z2, *x3, *y3, *z3;  // J_p rows
+  const double *w1, *w2, *w3;                                 // the legs' resolution weights
+  const double *q1, *q2, *q3;                                 // 1 / J_theta_i
+  double inv_l;                                               // 1 / characteristic length
+};
+
+// Bounds at sample k: pos2, the square of the worst position error over the resolution box
+// (of its value: the bound is the value computed another way); ori, the orientation error
+// (likewise); dex2, a lower bound of the squared dexterity, tightened by `newton` steps.
+template <int kNewton>
+[[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2) {
+  const double x1 = r.x1[k], y1 = r.y1[k], z1 = r.z1[k], x2 = r.x2[k], y2 = r.y2[k], z2 = r.z2[k];
+  const double x3 = r.x3[k], y3 = r.y3[k], z3 = r.z3[k];
+  // J_p^-1 = [r2 x r3, r3 x r1, r1 x r2] / det: column i is leg i's direction in dp.
+  const double c1x = y2 * z3 - z2 * y3, c1y = z2 * x3 - x2 * z3, c1z = x2 * y3 - y2 * x3;
+  const double c2x = y3 * z1 - z3 * y1, c2y = z3 * x1 - x3 * z1, c2z = x3 * y1 - y3 * x1;
+  const double c3x = y1 * z2 - z1 * y2, c3y = z1 * x2 - x1 * z2, c3z = x1 * y2 - y1 * x2;
+  const double det = x1 * c1x + y1 * c1y + z1 * c1z;
+  const double inv = 1.0 / std::abs(det);
+  // The box's worst vertex: |a_i| = w_i (the leg's motor and carriage steps add along one
+  // column), the signs of legs 2 and 3 free, the first fixed.
+  const double w1 = r.w1[k], w2 = r.w2[k], w3 = r.w3[k];
+  const double ax = w1 * c1x, ay = w1 * c1y, bx = w2 * c2x, by = w2 * c2y, cx = w3 * c3x, cy = w3 * c3y;
+  const double pp = (ax + bx + cx) * (ax + bx + cx) + (ay + by + cy) * (ay + by + cy);
+  const double pm = (ax + bx - cx) * (ax + bx - cx) + (ay + by - cy) * (ay + by - cy);
+  const double mp = (ax - bx + cx) * (ax - bx + cx) + (ay - by + cy) * (ay - by + cy);
+  const double mm = (ax - bx - cx) * (ax - bx - cx) + (ay - by - cy) * (ay - by - cy);
+  pos2 = std::max(std::max(pp, pm), std::max(mp, mm)) * (inv * inv);
+  ori = (w1 * std::abs(c1z) + w2 * std::abs(c2z) + w3 * std::abs(c3z)) * inv;
+  // Dexterity: J_h = diag(q) J_p diag(1, 1, 1/L), A = J_h^T J_h with the characteristic cubic
+  // l^3 - t l^2 + c l - g. Below its smallest root the cubic is concave and increasing, above its
+  // largest convex and increasing: Newton steps from g / c (the first step from 0) rise to the
+  // smallest root, from t fall to the largest, so their ratio bounds lambda_min / lambda_max
+  // from below at every step.
+  const double q1 = r.q1[k], q2 = r.q2[k], q3 = r.q3[k];
+  const double h1x = x1 * q1, h1y = y1 * q1, h1z = z1 * q1 * r.inv_l;
+  const double h2x = x2 * q2, h2y = y2 * q2, h2z = z2 * q2 * r.inv_l;
+  const double h3x = x3 * q3, h3y = y3 * q3, h3z = z3 * q3 * r.inv_l;
+  const double a00 = h1x * h1x + h2x * h2x + h3x * h3x, a11 = h1y * h1y + h2y * h2y + h3y * h3y;
+  const double a22 = h1z * h1z + h2z * h2z + h3z * h3z;
+  const double a01 = h1x * h1y + h2x * h2y + h3x * h3y, a02 = h1x * h1z + h2x * h2z + h3x * h3z;
+  const double a12 = h1y * h1z + h2y * h2z + h3y * h3z;
+  const double t = a00 + a11 + a22;
+  const double c = (a00 * a11 - a01 * a01) + (a00 * a22 - a02 * a02) + (a11 * a22 - a12 * a12);
+  const double dh = det * q1 * q2 * q3 * r.inv_l;
+  const double g = dh * dh;
+  // Start: the Laguerre-Samuelson bounds t/3 -+ (2/3) sqrt(t^2 - 3c) (exact when the other two
+  // eigenvalues are equal), and g / c (lambda_2 lambda_3 <= c), t.
+  const double spread = (2.0 / 3.0) * std::sqrt(std::max(t * t - 3.0 * c, 0.0));
+  double lo = std::max(g / c, t / 3.0 - spread), hi = std::min(t, t / 3.0 + spread);
+  for (int it = 0; it < kNewton; ++it) {
+    // Both steps with one division.
+    const double d_lo = (3.0 * lo - 2.0 * t) * lo + c, d_hi = (3.0 * hi - 2.0 * t) * hi + c;
+    const double inv_d = 1.0 / (d_lo * d_hi);
+    lo -= (((lo - t) * lo + c) * lo - g) * d_hi * inv_d;
+    hi -= (((hi - t) * hi + c) * hi - g) * d_lo * inv_d;
+  }
+  // A step gone astray (an overflow in the shared division) leaves the trivial bound 0.
+  if (!(lo >= 0.0 && lo <= hi)) lo = 0.0;
+  dex2 = lo / hi;
+}
+
+// Newton steps of the bounds at every sample, and where those cannot rule a sample out.
+constexpr int kNewtonSteps = 3, kNewtonRefine = 4;
+
+// bound_sample at samples [0, n): a loop of lanes (compiled for the widest vectors the machine
+// has, chosen at load time).
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void bound_samples(
+    const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2) {
+  for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k]);
+}
+
+}  // namespace
+
+BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::uint32_t, 3>& offset_index,
+                                   WorkingMode mode, BuildScratch& scratch) const {
+  std::array<std::size_t, 3> e{};
+  std::array<int, 3> sign_index{};
+  for (int i = 0; i < 3; ++i) {
+    sign_index[i] = mode.sign(i) > 0 ? 1 : 0;
+    e[i] = entry(i, sign_index[i], offset_index[i]);
+    if (!legs_[e[i]].ok) return evaluate_build(design, *traj_, mode, moving_);
+  }
+  const std::size_t K = samples_count_;
+  if (K == 0) return evaluate_build(design, *traj_, mode, moving_);
+  BuildMetrics out;
+  out.evaluated = true;
+
+  // Clearances: the link pairs' minima, then with the cranks against the platform.
+  Reach links;
+  static constexpr int kPairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  for (int p = 0; p < 3; ++p) {
+    const int i = kPairs[p][0], j = kPairs[p][1];
+    const Reach& r = pairs_[pair_entry(p, sign_index[i], sign_index[j], offset_index[i], offset_index[j])];
+    if (before(r, links)) links = r;
+  }
+  Reach all = links;
+  for (int i = 0; i < 3; ++i)
+    if (before(legs_[e[i]].crank_platform, all)) all = legs_[e[i]].crank_platform;
+  out.min_clearance = all.value;
+  out.min_clearance_sample = all.sample;
+  bodies(all.order, out.min_clearance_body_a, out.min_clearance_body_b);
+  out.min_link_clearance = links.value;
+  out.min_link_clearance_sample = links.sample;
+  bodies(links.order, out.min_link_clearance_body_a, out.min_link_clearance_body_b);
+
+  // Joint ranges, motor rates and footprint: per leg.
+  Box box;
+  add_rail_footprint(box, design, moving_);
+  double speed = 0.0, accel = 0.0;
+  std::int32_t speed_k = 0, accel_k = 0;
+  for (int i = 0; i < 3; ++i) {
+    const LegEntry& l = legs_[e[i]];
+    out.elbow_min[i] = l.elbow[0];
+    out.elbow_max[i] = l.elbow[1];
+    out.platform_joint_min[i] = l.joint[0];
+    out.platform_joint_max[i] = l.joint[1];
+    if (l.speed > speed || (l.speed == speed && l.speed_sample < speed_k)) {
+      speed = l.speed;
+      speed_k = l.speed_sample;
+    }
+    if (l.accel > accel || (l.accel == accel && l.accel_sample < accel_k)) {
+      accel = l.accel;
+      accel_k = l.accel_sample;
+    }
+    box.add(lo(l.box));
+    box.add(hi(l.box));
+  }
+  out.max_motor_speed = speed;
+  out.motor_speed_sample = speed_k;
+  out.max_motor_acceleration = accel;
+  out.motor_acceleration_sample = accel_k;
+  out.footprint_width = box.width();
+  out.footprint_height = box.height();
+  out.footprint_area = box.area();
+
+  // Resolution error and dexterity: bounds per sample (branch-free, over contiguous rows), then
+  // the scalar route at the samples they leave.
+  scratch.position.resize(K);
+  scratch.orientation.resize(K);
+  scratch.dexterity.resize(K);
+  double* pos2 = scratch.position.data();
+  double* ori = scratch.orientation.data();
+  double* dex2 = scratch.dexterity.data();
+  const Rows rows{row(e[0], kRx), row(e[0], kRy), row(e[0], kRz), row(e[1], kRx), row(e[1], kRy), row(e[1], kRz),
+                  row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
+                  row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
+  bound_samples(rows, K, pos2, ori, dex2);
+  std::size_t kp = 0, ko = 0, kd = 0;
+  for (std::size_t k = 1; k < K; ++k) {
+    if (pos2[k] > pos2[kp]) kp = k;
+    if (ori[k] > ori[ko]) ko = k;
+    if (dex2[k] < dex2[kd]) kd = k;
+  }
+  struct Exact {
+    PoseError err;
+    double dex = 0.0;
+    bool ok = false;
+  };
+  auto exact = [&](std::size_t k) {
+    ++scratch.exact;
+    Exact x;
+    const Pose& p = traj_->p[k];
+    const IkResult ik = inverse_kinematics(design, p, mode);
+    if (!ik.reachable) return x;
+    const Jacobians jac = jacobians(design, p, ik);
+    if (!(jac.type1_margin > 0.0) || jac.det_Jp == 0.0) return x;
+    x.err = resolution_error(design, ik, jac, moving_);
+    x.dex = dexterity(design, jac);
+    x.ok = true;
+    return x;
+  };
+  const bool any_resolution = [&] {
+    for (int i = 0; i < 3; ++i)
+      if (design.build[i].crank_resolution > 0.0 || (moving_[i] && design.build[i].carriage_resolution > 0.0)) return true;
+    return false;
+  }();
+  const Exact xp = exact(kp), xo = exact(ko), xd = exact(kd);
+  if (!xp.ok || !xo.ok || !xd.ok) return evaluate_build(design, *traj_, mode, moving_);
+  // A sample can matter only where its bound, widened by the slack, reaches a value reached.
+  const double u_pos = (xp.err.position - kPositionSlack) / (1.0 + kRelativeSlack);
+  const double v_pos = u_pos > 0.0 ? u_pos * u_pos : -1.0;
+  const double v_ori = (xo.err.orientation - kPositionSlack) / (1.0 + kRelativeSlack);
+  // The dexterity's cheap bound (no Newton step) is loose where the Jacobian is near isotropic:
+  // where it reaches the kept value, Newton steps tighten it, and the tightest sample so found
+  // gives a better kept value.
+  auto dex_threshold = [](double u) {
+    const double v = (u + kDexteritySlack) / (1.0 - kRelativeSlack);
+    return v * v;
+  };
+  double v_dex = dex_threshold(xd.dex);
+  std::size_t kd2 = kd;
+  bool refined = false;
+  for (std::size_t k = 0; k < K; ++k) {
+    if (dex2[k] > v_dex) continue;
+    double p_unused = 0.0, o_unused = 0.0;
+    bound_sample<kNewtonSteps + kNewtonRefine>(rows, k, p_unused, o_unused, dex2[k]);
+    if (dex2[k] < dex2[kd2] || !refined) kd2 = k;
+    refined = true;
+  }
+  if (kd2 != kd) {
+    const Exact x = exact(kd2);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    v_dex = std::min(v_dex, dex_threshold(x.dex));
+  }
+  // evaluate_build's updates: the first sample counts whatever its value, then strictly better.
+  double position = 0.0, orientation = 0.0, dexterity_min = kInf;
+  out.position_error_sample = out.orientation_error_sample = 0;
+  for (std::size_t k = 0; k < K; ++k) {
+    const bool need_pos = any_resolution && !(pos2[k] < v_pos);
+    const bool need_ori = any_resolution && !(ori[k] < v_ori);
+    const bool need_dex = !(dex2[k] > v_dex);
+    if (!(need_pos || need_ori || need_dex)) continue;
+    const Exact x = exact(k);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    const auto ks = static_cast<std::int32_t>(k);
+    if (x.err.position > position || k == 0) {
+      position = x.err.position;
+      out.position_error_sample = ks;
+    }
+    if (x.err.orientation > orientation || k == 0) {
+      orientation = x.err.orientation;
+      out.orientation_error_sample = ks;
+    }
+    if (x.dex < dexterity_min) {
+      dexterity_min = x.dex;
+      out.dexterity_sample = ks;
+    }
+  }
+  out.max_position_error = position;
+  out.max_orientation_error = orientation;
+  out.min_dexterity = dexterity_min;
+  return out;
+}
+
+}  // namespace pkmx

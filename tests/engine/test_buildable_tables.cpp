@@ -1,0 +1,109 @@
+// The batch route of the buildable measures (engine/buildable_tables.hpp) against the scalar
+// route (evaluate_build) on random designs, every mode and offset of a grid: the same bits.
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cstdio>
+#include <random>
+
+#include "core/buildable.hpp"
+#include "engine/buildable.hpp"
+#include "engine/buildable_tables.hpp"
+#include "../core/test_designs.hpp"
+
+namespace pkmx {
+namespace {
+
+// A rest-to-rest line with a turn, quintic in time (like the job files' "quintic" profile).
+SampledTrajectory line(const Pose& a, const Pose& b, int samples, double duration) {
+  SampledTrajectory traj;
+  for (int k = 0; k < samples; ++k) {
+    const double t = duration * k / (samples - 1), u = t / duration;
+    const double s = u * u * u * (10 - 15 * u + 6 * u * u);
+    const double sd = 30 * u * u * (1 - u) * (1 - u) / duration;
+    const double sdd = 60 * u * (1 - u) * (1 - 2 * u) / (duration * duration);
+    const Vec3 d = b - a;
+    traj.t.push_back(t);
+    traj.p.push_back(a + s * d);
+    traj.pdot.push_back(sd * d);
+    traj.pddot.push_back(sdd * d);
+  }
+  return traj;
+}
+
+std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
+
+void expect_same(const BuildMetrics& a, const BuildMetrics& b, const std::string& where) {
+  ASSERT_EQ(a.evaluated, b.evaluated) << where;
+  std::array<double, 64> va{}, vb{};
+  build_values(a, va.data());
+  build_values(b, vb.data());
+  for (std::size_t c = 0; c < build_columns().size(); ++c) {
+    EXPECT_EQ(bits(va[c]), bits(vb[c])) << where << " column " << build_columns()[c].name << ": " << va[c] << " vs "
+                                        << vb[c];
+  }
+  EXPECT_EQ(a.position_error_sample, b.position_error_sample) << where;
+  EXPECT_EQ(a.orientation_error_sample, b.orientation_error_sample) << where;
+  EXPECT_EQ(a.dexterity_sample, b.dexterity_sample) << where;
+  EXPECT_EQ(a.motor_speed_sample, b.motor_speed_sample) << where;
+  EXPECT_EQ(a.motor_acceleration_sample, b.motor_acceleration_sample) << where;
+}
+
+TEST(BuildTables, MatchTheScalarRouteOnRandomDesigns) {
+  std::mt19937 rng(20);
+  std::uniform_real_distribution<double> width(0.0, 0.06), res(1e-5, 1e-3), unit(0.0, 1.0);
+  std::size_t designs = 0, exact = 0, samples = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    Design d = test::paper_like_design();
+    for (int i = 0; i < 3; ++i) {
+      d.build[i].crank = {width(rng), static_cast<int>(rng() % 2)};
+      d.build[i].coupler = {width(rng), static_cast<int>(rng() % 2)};
+      // Some designs without any resolution (errors 0) or without the carriages'.
+      d.build[i].crank_resolution = trial == 1 ? 0.0 : res(rng);
+      d.build[i].carriage_resolution = trial % 3 == 2 ? 0.0 : 1e-2 * res(rng);
+    }
+    d.platform_shape = {width(rng), static_cast<int>(rng() % 2)};
+    if (trial == 0) {  // one plane, wide links: overlaps along the motion
+      for (auto& b : d.build) b.crank = b.coupler = {0.08, 0};
+      d.platform_shape = {0.05, 0};
+    }
+    const std::array<bool, 3> moving{unit(rng) < 0.5, true, unit(rng) < 0.5};
+    const SampledTrajectory traj =
+        line(Pose(-0.15 + 0.1 * unit(rng), -0.1, 0.0), Pose(0.15, 0.1 + 0.1 * unit(rng), 0.4 * unit(rng)), 181, 0.6);
+    std::array<Grid, 3> offsets;
+    for (auto& g : offsets)
+      for (int o = 0; o < 5; ++o) g.push_back(-0.3 + 0.15 * o);
+    std::vector<WorkingMode> modes;
+    for (std::uint8_t m = 0; m < 8; ++m) modes.push_back(WorkingMode{m});
+    const BuildTables tables(d, offsets, traj, modes, moving, true);
+    const BuildTables serial(d, offsets, traj, modes, moving, false);
+    BuildScratch scratch, scratch_serial;
+    for (std::uint32_t a = 0; a < 5; ++a)
+      for (std::uint32_t b = 0; b < 5; ++b)
+        for (std::uint32_t c = 0; c < 5; ++c) {
+          Design x = d;
+          x.legs[0].offset = offsets[0][a];
+          x.legs[1].offset = offsets[1][b];
+          x.legs[2].offset = offsets[2][c];
+          for (const WorkingMode m : modes) {
+            const BuildMetrics ref = evaluate_build(x, traj, m, moving);
+            if (!ref.evaluated) continue;
+            const std::string where = "trial " + std::to_string(trial) + " offsets " + std::to_string(a) +
+                                      std::to_string(b) + std::to_string(c) + " mode " + std::to_string(m.bits);
+            const std::size_t before = scratch.exact;
+            expect_same(tables.evaluate(x, {a, b, c}, m, scratch), ref, where);
+            expect_same(serial.evaluate(x, {a, b, c}, m, scratch_serial), ref, where + " (serial tables)");
+            exact += scratch.exact - before;
+            samples += traj.size();
+            ++designs;
+          }
+        }
+  }
+  ASSERT_GT(designs, 200U);
+  std::printf("%zu designs: %.2f %% of their samples evaluated by the scalar route\n", designs,
+              100.0 * static_cast<double>(exact) / static_cast<double>(samples));
+}
+
+}  // namespace
+}  // namespace pkmx
