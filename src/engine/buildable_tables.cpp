@@ -81,7 +81,7 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
     for (int i = 0; i < 3; ++i) needed[i][m.sign(i) > 0 ? 1 : 0] = true;
   const std::size_t entries = 3 * 2 * max_offsets_;
   legs_.resize(entries);
-  rows_.resize(entries * kFields * samples_count_);
+  rows_ = std::make_unique_for_overwrite<double[]>(entries * kFields * samples_count_);
   chunk_boxes_.resize(entries * chunks_);
   struct LegJob {
     int leg, sign_index;
@@ -131,7 +131,7 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
   const std::size_t e = entry(i, sign_index, offset);
   LegEntry& out = legs_[e];
   out.base = leg.base();
-  double* row = rows_.data() + e * kFields * samples_count_;
+  double* row = rows_.get() + e * kFields * samples_count_;
   const double crank_res = design.build[i].crank_resolution > 0.0 ? design.build[i].crank_resolution : 0.0;
   const double carriage_res =
       moving_[i] && design.build[i].carriage_resolution > 0.0 ? design.build[i].carriage_resolution : 0.0;
@@ -444,7 +444,8 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
     double dex = 0.0;
     bool ok = false;
   };
-  auto exact = [&](std::size_t k) {
+  // The scalar route at sample k: the resolution error and (or) the dexterity.
+  auto exact = [&](std::size_t k, bool error = true, bool dex = true) {
     ++scratch.exact;
     Exact x;
     const Pose& p = traj_->p[k];
@@ -452,8 +453,8 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
     if (!ik.reachable) return x;
     const Jacobians jac = jacobians(design, p, ik);
     if (!(jac.type1_margin > 0.0) || jac.det_Jp == 0.0) return x;
-    x.err = resolution_error(design, ik, jac, moving_);
-    x.dex = dexterity(design, jac);
+    if (error) x.err = resolution_error(design, ik, jac, moving_);
+    if (dex) x.dex = dexterity(design, jac);
     x.ok = true;
     return x;
   };
@@ -462,7 +463,7 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
       if (design.build[i].crank_resolution > 0.0 || (moving_[i] && design.build[i].carriage_resolution > 0.0)) return true;
     return false;
   }();
-  const Exact xp = exact(kp), xo = exact(ko), xd = exact(kd);
+  const Exact xp = exact(kp, true, false), xo = ko == kp ? xp : exact(ko, true, false), xd = exact(kd, false, true);
   if (!xp.ok || !xo.ok || !xd.ok) return evaluate_build(design, *traj_, mode, moving_);
   // A sample can matter only where its bound, widened by the slack, reaches a value reached.
   const double u_pos = (xp.err.position - kPositionSlack) / (1.0 + kRelativeSlack);
@@ -486,7 +487,7 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
     refined = true;
   }
   if (kd2 != kd) {
-    const Exact x = exact(kd2);
+    const Exact x = exact(kd2, false, true);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     v_dex = std::min(v_dex, dex_threshold(x.dex));
   }
@@ -498,18 +499,18 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
     const bool need_ori = any_resolution && !(ori[k] < v_ori);
     const bool need_dex = !(dex2[k] > v_dex);
     if (!(need_pos || need_ori || need_dex)) continue;
-    const Exact x = exact(k);
+    const Exact x = exact(k, need_pos || need_ori, need_dex);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     const auto ks = static_cast<std::int32_t>(k);
-    if (x.err.position > position || k == 0) {
+    if (need_pos && (x.err.position > position || k == 0)) {
       position = x.err.position;
       out.position_error_sample = ks;
     }
-    if (x.err.orientation > orientation || k == 0) {
+    if (need_ori && (x.err.orientation > orientation || k == 0)) {
       orientation = x.err.orientation;
       out.orientation_error_sample = ks;
     }
-    if (x.dex < dexterity_min) {
+    if (need_dex && x.dex < dexterity_min) {
       dexterity_min = x.dex;
       out.dexterity_sample = ks;
     }

@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "core/buildable.hpp"
@@ -65,7 +66,7 @@ class BuildTables {
   std::size_t entry(int leg, int sign_index, std::uint32_t offset) const {
     return (static_cast<std::size_t>(leg) * 2 + static_cast<std::size_t>(sign_index)) * max_offsets_ + offset;
   }
-  const double* row(std::size_t e, Field f) const { return rows_.data() + (e * kFields + f) * samples_count_; }
+  const double* row(std::size_t e, Field f) const { return rows_.get() + (e * kFields + f) * samples_count_; }
   std::size_t pair_entry(int pair, int si, int sj, std::uint32_t oi, std::uint32_t oj) const {
     return ((static_cast<std::size_t>(pair) * 4 + static_cast<std::size_t>(si * 2 + sj)) * max_offsets_ + oi) *
                max_offsets_ +
@@ -80,7 +81,7 @@ class BuildTables {
   std::array<std::size_t, 3> offsets_{};
   std::vector<std::array<Vec2, 3>> triangle_;  // platform joints B_i per sample (no offset in them)
   std::vector<LegEntry> legs_;
-  std::vector<double> rows_;
+  std::unique_ptr<double[]> rows_;  // written where a leg is built, never read elsewhere
   std::vector<std::array<Box, 2>> chunk_boxes_;  // per entry and chunk: crank, coupler
   std::vector<Reach> pairs_;
   std::array<BodyShape, 3> crank_{}, coupler_{};
