@@ -73,7 +73,7 @@ double segment_triangle_distance(const Vec2& a0, const Vec2& a1, const std::arra
 double box_distance(const Vec2& lo_a, const Vec2& hi_a, const Vec2& lo_b, const Vec2& hi_b) {
   const double gx = std::max({0.0, lo_b.x() - hi_a.x(), lo_a.x() - hi_b.x()});
   const double gy = std::max({0.0, lo_b.y() - hi_a.y(), lo_a.y() - hi_b.y()});
-  return std::hypot(gx, gy);
+  return std::sqrt(gx * gx + gy * gy);  // a bound, compared with a slack: no need for hypot's care
 }
 
 namespace {

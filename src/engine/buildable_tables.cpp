@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/kinematics.hpp"
 
@@ -357,6 +358,68 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
   for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k]);
 }
 
+// The largest pos2 and ori and the smallest dex2 over [0, n), in lanes of 8 (a select per lane,
+// which vectorises where a max reduction of doubles may not).
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void extrema(
+    const double* __restrict pos2, const double* __restrict ori, const double* __restrict dex2, std::size_t n,
+    double& max_pos2, double& max_ori, double& min_dex2) {
+  double mp[8], mo[8], md[8];
+  for (int j = 0; j < 8; ++j) {
+    mp[j] = mo[j] = -kInf;
+    md[j] = kInf;
+  }
+  std::size_t k = 0;
+  for (; k + 8 <= n; k += 8)
+    for (std::size_t j = 0; j < 8; ++j) {
+      mp[j] = pos2[k + j] > mp[j] ? pos2[k + j] : mp[j];
+      mo[j] = ori[k + j] > mo[j] ? ori[k + j] : mo[j];
+      md[j] = dex2[k + j] < md[j] ? dex2[k + j] : md[j];
+    }
+  for (std::size_t j = 0; k + j < n; ++j) {
+    mp[j] = pos2[k + j] > mp[j] ? pos2[k + j] : mp[j];
+    mo[j] = ori[k + j] > mo[j] ? ori[k + j] : mo[j];
+    md[j] = dex2[k + j] < md[j] ? dex2[k + j] : md[j];
+  }
+  max_pos2 = max_ori = -kInf;
+  min_dex2 = kInf;
+  for (int j = 0; j < 8; ++j) {
+    max_pos2 = std::max(max_pos2, mp[j]);
+    max_ori = std::max(max_ori, mo[j]);
+    min_dex2 = std::min(min_dex2, md[j]);
+  }
+}
+
+// Bit 0: the position error's bound reaches v_pos (squared), bit 1 the orientation's v_ori,
+// bit 2 the dexterity's bound (squared) is at most v_dex; NaN bounds reach everything.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
+    const double* __restrict pos2, const double* __restrict ori, const double* __restrict dex2, std::size_t n,
+    double v_pos, double v_ori, double v_dex, std::uint8_t* __restrict flags) {
+  for (std::size_t k = 0; k < n; ++k) {
+    flags[k] = static_cast<std::uint8_t>((pos2[k] < v_pos ? 0 : 1) | (ori[k] < v_ori ? 0 : 2) |
+                                         (dex2[k] > v_dex ? 0 : 4));
+  }
+}
+
+// The first sample at or after k with a flag in `mask` (n if none), eight flags at a time.
+std::size_t next_flagged(const std::uint8_t* flags, std::size_t k, std::size_t n, std::uint8_t mask) {
+  const std::uint64_t wide = 0x0101010101010101ULL * mask;
+  while (k + 8 <= n) {
+    std::uint64_t w;
+    std::memcpy(&w, flags + k, 8);
+    if (w & wide) break;
+    k += 8;
+  }
+  while (k < n && !(flags[k] & mask)) ++k;
+  return k;
+}
+
+// The first sample where v[k] == value (n if none).
+std::size_t first_equal(const double* v, std::size_t n, double value) {
+  for (std::size_t k = 0; k < n; ++k)
+    if (v[k] == value) return k;
+  return n;
+}
+
 }  // namespace
 
 BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::uint32_t, 3>& offset_index,
@@ -433,12 +496,12 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
   bound_samples(rows, K, pos2, ori, dex2);
-  std::size_t kp = 0, ko = 0, kd = 0;
-  for (std::size_t k = 1; k < K; ++k) {
-    if (pos2[k] > pos2[kp]) kp = k;
-    if (ori[k] > ori[ko]) ko = k;
-    if (dex2[k] < dex2[kd]) kd = k;
-  }
+  double max_pos2 = 0.0, max_ori = 0.0, min_dex2 = 0.0;
+  extrema(pos2, ori, dex2, K, max_pos2, max_ori, min_dex2);
+  // Samples where the bounds are extreme (the first sample when they are all NaN).
+  auto at = [K](std::size_t k) { return k < K ? k : 0; };
+  const std::size_t kp = at(first_equal(pos2, K, max_pos2)), ko = at(first_equal(ori, K, max_ori)),
+                    kd = at(first_equal(dex2, K, min_dex2));
   struct Exact {
     PoseError err;
     double dex = 0.0;
@@ -477,28 +540,27 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
     return v * v;
   };
   double v_dex = dex_threshold(xd.dex);
-  std::size_t kd2 = kd;
-  bool refined = false;
-  for (std::size_t k = 0; k < K; ++k) {
-    if (dex2[k] > v_dex) continue;
+  const double v_pos_mark = any_resolution ? v_pos : kInf, v_ori_mark = any_resolution ? v_ori : kInf;
+  scratch.candidate.resize(K);
+  std::uint8_t* flags = scratch.candidate.data();
+  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
+  std::size_t kd2 = K;
+  for (std::size_t k = next_flagged(flags, 0, K, 4); k < K; k = next_flagged(flags, k + 1, K, 4)) {
     double p_unused = 0.0, o_unused = 0.0;
     bound_sample<kNewtonSteps + kNewtonRefine>(rows, k, p_unused, o_unused, dex2[k]);
-    if (dex2[k] < dex2[kd2] || !refined) kd2 = k;
-    refined = true;
+    if (kd2 == K || dex2[k] < dex2[kd2]) kd2 = k;
   }
-  if (kd2 != kd) {
+  if (kd2 < K && kd2 != kd) {
     const Exact x = exact(kd2, false, true);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     v_dex = std::min(v_dex, dex_threshold(x.dex));
   }
+  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
   // evaluate_build's updates: the first sample counts whatever its value, then strictly better.
   double position = 0.0, orientation = 0.0, dexterity_min = kInf;
   out.position_error_sample = out.orientation_error_sample = 0;
-  for (std::size_t k = 0; k < K; ++k) {
-    const bool need_pos = any_resolution && !(pos2[k] < v_pos);
-    const bool need_ori = any_resolution && !(ori[k] < v_ori);
-    const bool need_dex = !(dex2[k] > v_dex);
-    if (!(need_pos || need_ori || need_dex)) continue;
+  for (std::size_t k = next_flagged(flags, 0, K, 7); k < K; k = next_flagged(flags, k + 1, K, 7)) {
+    const bool need_pos = flags[k] & 1, need_ori = flags[k] & 2, need_dex = flags[k] & 4;
     const Exact x = exact(k, need_pos || need_ori, need_dex);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     const auto ks = static_cast<std::int32_t>(k);

@@ -26,6 +26,7 @@ namespace pkmx {
 /// Per-thread buffers of BuildTables::evaluate (sized on first use, then reused).
 struct BuildScratch {
   std::vector<double> position, orientation, dexterity;
+  std::vector<std::uint8_t> candidate;
   std::size_t exact = 0;  ///< samples evaluated by the scalar route (for tests and benchmarks)
 };
 
