@@ -483,8 +483,10 @@ void check_online_metrics(const ChosenOnline& online, const ChosenDesign& c, con
 
 namespace {
 
-// Refuses an interfering path or a passive joint outside the study's ranges (exit 3).
-void check_buildable(const Design& design, const SampledTrajectory& path, WorkingMode mode, const StudySpec& spec) {
+// Refuses an interfering path (a buildable study's) or a passive joint outside the study's or the
+// real machine's ranges (exit 3).
+void check_buildable(const Design& design, const SampledTrajectory& path, WorkingMode mode, const StudySpec& spec,
+                     const MachineLimits& machine) {
   const BuildMetrics b = evaluate_build(design, path, mode, moving_axes(spec));
   if (!b.evaluated) return;  // an unreachable or singular sample: refused by the verification
   auto at = [&](std::int32_t k) {
@@ -492,7 +494,7 @@ void check_buildable(const Design& design, const SampledTrajectory& path, Workin
                ? " at t = " + num(path.t[static_cast<std::size_t>(k)]) + " s (sample " + std::to_string(k) + ")"
                : std::string();
   };
-  if (b.min_clearance < spec.limits.min_clearance) {
+  if (spec.buildable && b.min_clearance < spec.limits.min_clearance) {
     throw ExportRefused("interference: " + std::string(body_name(b.min_clearance_body_a)) + " and " +
                         body_name(b.min_clearance_body_b) + " clearance " + num(b.min_clearance) + " m" +
                         at(b.min_clearance_sample) + " is below the minimum " + num(spec.limits.min_clearance) + " m");
@@ -511,6 +513,13 @@ void check_buildable(const Design& design, const SampledTrajectory& path, Workin
   };
   range("elbow_range", b.elbow_min, b.elbow_max, spec.limits.elbow_range);
   range("platform_joint_range", b.platform_joint_min, b.platform_joint_max, spec.limits.platform_joint_range);
+  auto machine_range = [](const std::optional<std::array<double, 2>>& r) -> std::optional<Range> {
+    if (!r) return std::nullopt;
+    return Range{(*r)[0], (*r)[1]};
+  };
+  range("machine.elbow_range", b.elbow_min, b.elbow_max, machine_range(machine.elbow_range));
+  range("machine.platform_joint_range", b.platform_joint_min, b.platform_joint_max,
+        machine_range(machine.platform_joint_range));
 }
 
 }  // namespace
@@ -609,9 +618,13 @@ ExportReport export_design(const ExportRequest& req) {
   check_limits(design, joints, measures, limits);
   // A buildable study (docs/model.md, "Buildable designs"): along the emitted path (which --rate
   // may make finer than the study's), no two bodies may overlap beyond the study's minimum
-  // clearance and every passive joint must stay in the study's ranges. Offline designs only
-  // (an online design's bases move).
-  if (spec.buildable && !online) check_buildable(design, path, mode, spec);
+  // clearance and every passive joint must stay in the study's ranges; and, any study, in the
+  // real machine's ([machine] elbow_range, platform_joint_range). Offline designs only (an
+  // online design's bases move).
+  const MachineLimits machine = (job_limits ? *job_limits : MachineLimits{}).overridden_by(req.limits);
+  if ((spec.buildable || machine.elbow_range || machine.platform_joint_range) && !online) {
+    check_buildable(design, path, mode, spec, machine);
+  }
   const VerifyTolerances tol;
   const Verification verification = verify_joint_trajectory(design, mode, path, joints, tol, axis_paths);
   const ExpectedMetrics expected = expected_metrics(joints, measures);

@@ -11,7 +11,8 @@ namespace {
 
 constexpr std::string_view kKeys[] = {"max_torque",     "max_speed",      "max_acceleration",      "min_margin",
                                       "stroke",         "axis_speed",     "axis_max_speed",        "axis_max_acceleration",
-                                      "axis_max_force", "motor_joints",   "axis_joints"};
+                                      "axis_max_force", "motor_joints",   "axis_joints",           "elbow_range",
+                                      "platform_joint_range"};
 
 std::string join_keys() {
   std::string out;
@@ -76,6 +77,20 @@ std::array<std::string, 3> names(const toml::node& node, const std::string& key)
   return out;
 }
 
+// [min, max] in degrees, min <= max, returned in radians.
+std::array<double, 2> degree_range(const toml::node& node, const std::string& key) {
+  const std::string expected = "a [min, max] pair of angles in degrees, min <= max";
+  const auto* a = node.as_array();
+  if (a == nullptr || a->size() != 2) throw MachineConfigError(key, expected, describe(node));
+  std::array<double, 2> out{};
+  for (std::size_t i = 0; i < 2; ++i) {
+    out[i] = number(*a->get(i), key + "[" + std::to_string(i) + "]", "an angle in degrees", -HUGE_VAL, false, HUGE_VAL);
+  }
+  if (out[0] > out[1]) throw MachineConfigError(key, expected, describe(node));
+  constexpr double rad = 3.14159265358979323846 / 180.0;
+  return {out[0] * rad, out[1] * rad};
+}
+
 }  // namespace
 
 MachineConfigError::MachineConfigError(std::string key, std::string expected, std::string got)
@@ -95,6 +110,8 @@ MachineLimits MachineLimits::overridden_by(const MachineLimits& over) const {
   if (over.axis_max_speed) m.axis_max_speed = over.axis_max_speed;
   if (over.axis_max_acceleration) m.axis_max_acceleration = over.axis_max_acceleration;
   if (over.axis_max_force) m.axis_max_force = over.axis_max_force;
+  if (over.elbow_range) m.elbow_range = over.elbow_range;
+  if (over.platform_joint_range) m.platform_joint_range = over.platform_joint_range;
   if (over.motor_joints) m.motor_joints = over.motor_joints;
   if (over.axis_joints) m.axis_joints = over.axis_joints;
   return m;
@@ -124,6 +141,10 @@ MachineLimits parse_machine_limits(const toml::table& machine, std::string_view 
   positive("axis_max_speed", m.axis_max_speed);
   positive("axis_max_acceleration", m.axis_max_acceleration);
   positive("axis_max_force", m.axis_max_force);
+  if (const auto* n = find("elbow_range")) m.elbow_range = degree_range(*n, join(path, "elbow_range"));
+  if (const auto* n = find("platform_joint_range")) {
+    m.platform_joint_range = degree_range(*n, join(path, "platform_joint_range"));
+  }
   if (const auto* n = find("motor_joints")) m.motor_joints = names(*n, join(path, "motor_joints"));
   if (const auto* n = find("axis_joints")) m.axis_joints = names(*n, join(path, "axis_joints"));
   return m;

@@ -36,6 +36,12 @@ struct MachineLimits {
   std::optional<std::array<double, 3>> axis_max_speed;
   std::optional<std::array<double, 3>> axis_max_acceleration;
   std::optional<std::array<double, 3>> axis_max_force;
+  /// The real machine's passive-joint ranges, rad ([min, max] in degrees in the file), for every
+  /// leg: the elbow angle (coupler relative to crank) and the platform-joint angle (coupler
+  /// relative to the platform joint's direction towards the centre), continuous along the motion
+  /// as core/buildable.hpp measures them. Not given: not checked beyond the study's own limits.
+  std::optional<std::array<double, 2>> elbow_range;
+  std::optional<std::array<double, 2>> platform_joint_range;
   std::optional<std::array<std::string, 3>> motor_joints;  ///< ROS 2 joint names of the motors
   std::optional<std::array<std::string, 3>> axis_joints;   ///< ROS 2 joint names of the linear axes
 

@@ -105,6 +105,29 @@ class BuildableOff(unittest.TestCase):
                            cwd=self.tmp, capture_output=True, text=True)
         self.assertEqual(r.returncode, 0, r.stderr)
 
+    def test_export_refuses_a_joint_outside_the_machine_ranges(self):
+        # [machine] elbow_range / platform_joint_range describe the real joints: checked by the
+        # export along its path for any offline design, buildable study or not (exit 3).
+        def export(machine, name):
+            explore(self.tmp, self.text + "\n[machine]\n" + machine)
+            return subprocess.run([PKMX, "export", "out.h5", "--best", "3(P)RRR-21", "-o", name],
+                                  cwd=self.tmp, capture_output=True, text=True)
+        r = export("elbow_range = [0, 1]\n", "narrow")
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("pkmx: refused: machine.elbow_range: leg ", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "narrow")))
+        r = export("platform_joint_range = [-1, 0]\n", "narrow2")
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("pkmx: refused: machine.platform_joint_range: leg ", r.stderr)
+        r = export("elbow_range = [-720, 720]\nplatform_joint_range = [-720, 720]\n", "wide")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        # A bad range fails the job like any bad [machine] key (exit 2).
+        with open(os.path.join(self.tmp, "bad.toml"), "w") as f:
+            f.write(self.text + "\n[machine]\nelbow_range = [10, -10]\n")
+        r = subprocess.run([PKMX, "explore", "bad.toml", "-o", "bad.h5"], cwd=self.tmp, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("machine.elbow_range", r.stderr)
+
 
 if __name__ == "__main__":
     unittest.main(argv=sys.argv[:1], verbosity=2)

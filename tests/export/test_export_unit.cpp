@@ -192,6 +192,18 @@ TEST(ExportMachineLimits, RejectsBadValuesWithTheirKey) {
   }
 }
 
+TEST(ExportMachineLimits, PassiveJointRangesInDegrees) {
+  const MachineLimits m = parse("[machine]\nelbow_range = [-150, 150.0]\nplatform_joint_range = [-90, 45]\n");
+  ASSERT_TRUE(m.elbow_range && m.platform_joint_range);
+  EXPECT_DOUBLE_EQ((*m.elbow_range)[0], -150.0 * std::numbers::pi / 180.0);
+  EXPECT_DOUBLE_EQ((*m.elbow_range)[1], 150.0 * std::numbers::pi / 180.0);
+  EXPECT_DOUBLE_EQ((*m.platform_joint_range)[1], 45.0 * std::numbers::pi / 180.0);
+  EXPECT_EQ(error_key("[machine]\nelbow_range = [10, -10]\n"), "machine.elbow_range");
+  EXPECT_EQ(error_key("[machine]\nelbow_range = 10\n"), "machine.elbow_range");
+  EXPECT_EQ(error_key("[machine]\nplatform_joint_range = [0, \"a\"]\n"), "machine.platform_joint_range[1]");
+  EXPECT_EQ(error_key("[machine]\nplatform_joint_range = [0, 1, 2]\n"), "machine.platform_joint_range");
+}
+
 TEST(ExportMachineLimits, AxisLimitsOfOnlineMotions) {
   const toml::table t = toml::parse("axis_max_speed = 2\naxis_max_acceleration = [10.0, 20.0, 30.0]\naxis_max_force = 50.0\n");
   const MachineLimits m = parse_machine_limits(t);
