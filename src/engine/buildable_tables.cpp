@@ -358,35 +358,46 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
   for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k]);
 }
 
-// The largest pos2 and ori and the smallest dex2 over [0, n), in lanes of 8 (a select per lane,
-// which vectorises where a max reduction of doubles may not).
+// The first sample of the largest pos2, of the largest ori and of the smallest dex2 over
+// [0, n) (sample 0 where every value is NaN), in lanes of 8: a select per lane, which
+// vectorises where a reduction of doubles to their extreme may not; each lane keeps its first
+// extreme, and the first sample overall is the least of those lanes' that reach the extreme.
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void extrema(
     const double* __restrict pos2, const double* __restrict ori, const double* __restrict dex2, std::size_t n,
-    double& max_pos2, double& max_ori, double& min_dex2) {
-  double mp[8], mo[8], md[8];
+    std::size_t& kp, std::size_t& ko, std::size_t& kd) {
+  double mp[8], mo[8], md[8], ip[8], io[8], id[8];
   for (int j = 0; j < 8; ++j) {
     mp[j] = mo[j] = -kInf;
     md[j] = kInf;
+    ip[j] = io[j] = id[j] = 0.0;
   }
+  auto step = [&](std::size_t k, std::size_t j) {
+    const double x = static_cast<double>(k);
+    const bool p = pos2[k] > mp[j], o = ori[k] > mo[j], d = dex2[k] < md[j];
+    mp[j] = p ? pos2[k] : mp[j];
+    ip[j] = p ? x : ip[j];
+    mo[j] = o ? ori[k] : mo[j];
+    io[j] = o ? x : io[j];
+    md[j] = d ? dex2[k] : md[j];
+    id[j] = d ? x : id[j];
+  };
   std::size_t k = 0;
   for (; k + 8 <= n; k += 8)
-    for (std::size_t j = 0; j < 8; ++j) {
-      mp[j] = pos2[k + j] > mp[j] ? pos2[k + j] : mp[j];
-      mo[j] = ori[k + j] > mo[j] ? ori[k + j] : mo[j];
-      md[j] = dex2[k + j] < md[j] ? dex2[k + j] : md[j];
+    for (std::size_t j = 0; j < 8; ++j) step(k + j, j);
+  for (std::size_t j = 0; k + j < n; ++j) step(k + j, j);
+  auto first = [](const double* m, const double* i, bool largest) {
+    double best = m[0], at = i[0];
+    for (int j = 1; j < 8; ++j) {
+      if ((largest ? m[j] > best : m[j] < best) || (m[j] == best && i[j] < at)) {
+        best = m[j];
+        at = i[j];
+      }
     }
-  for (std::size_t j = 0; k + j < n; ++j) {
-    mp[j] = pos2[k + j] > mp[j] ? pos2[k + j] : mp[j];
-    mo[j] = ori[k + j] > mo[j] ? ori[k + j] : mo[j];
-    md[j] = dex2[k + j] < md[j] ? dex2[k + j] : md[j];
-  }
-  max_pos2 = max_ori = -kInf;
-  min_dex2 = kInf;
-  for (int j = 0; j < 8; ++j) {
-    max_pos2 = std::max(max_pos2, mp[j]);
-    max_ori = std::max(max_ori, mo[j]);
-    min_dex2 = std::min(min_dex2, md[j]);
-  }
+    return static_cast<std::size_t>(at);
+  };
+  kp = first(mp, ip, true);
+  ko = first(mo, io, true);
+  kd = first(md, id, false);
 }
 
 // Bit 0: the position error's bound reaches v_pos (squared), bit 1 the orientation's v_ori,
@@ -411,13 +422,6 @@ std::size_t next_flagged(const std::uint8_t* flags, std::size_t k, std::size_t n
   }
   while (k < n && !(flags[k] & mask)) ++k;
   return k;
-}
-
-// The first sample where v[k] == value (n if none).
-std::size_t first_equal(const double* v, std::size_t n, double value) {
-  for (std::size_t k = 0; k < n; ++k)
-    if (v[k] == value) return k;
-  return n;
 }
 
 }  // namespace
@@ -496,12 +500,8 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
   bound_samples(rows, K, pos2, ori, dex2);
-  double max_pos2 = 0.0, max_ori = 0.0, min_dex2 = 0.0;
-  extrema(pos2, ori, dex2, K, max_pos2, max_ori, min_dex2);
-  // Samples where the bounds are extreme (the first sample when they are all NaN).
-  auto at = [K](std::size_t k) { return k < K ? k : 0; };
-  const std::size_t kp = at(first_equal(pos2, K, max_pos2)), ko = at(first_equal(ori, K, max_ori)),
-                    kd = at(first_equal(dex2, K, min_dex2));
+  std::size_t kp = 0, ko = 0, kd = 0;
+  extrema(pos2, ori, dex2, K, kp, ko, kd);
   struct Exact {
     PoseError err;
     double dex = 0.0;
