@@ -127,25 +127,28 @@ DesignStatus build_status(const BuildMetrics& m, const StudyLimits& limits, std:
 
 namespace {
 
-// kept: the kept mode's measures (evaluate_build's).
+// kept: the kept mode's measures; build(mode): another mode's (evaluate_build's bits).
+template <class Build>
 BuildMetrics apply_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
-                          DesignMetrics& metrics, BuildMetrics kept) {
-  const std::array<bool, 3> moving = moving_axes(study);
+                          DesignMetrics& metrics, BuildMetrics kept, Build&& build) {
   std::int32_t fail = -1;
   const DesignStatus status = build_status(kept, study.limits, fail);
-  if (status == DesignStatus::feasible) return kept;
-  // The kept mode breaks a buildable limit: the best other mode that keeps them all, if any.
-  const std::uint8_t feasible_modes = metrics.feasible_modes;
+  // The modes feasible under the per-sample limits that also keep the buildable ones: counted,
+  // and where the kept mode breaks one, the best of them (better_candidate order) replaces it.
+  const std::uint8_t mask = metrics.feasible_mask;
+  std::uint8_t count = status == DesignStatus::feasible ? 1 : 0;
   bool found = false;
   DesignMetrics best;
   BuildMetrics best_build;
   for (const WorkingMode mode : study.modes) {
-    if (mode.bits == metrics.mode || feasible_modes < 2) continue;
-    DesignMetrics m = evaluate_mode_direct(design, traj, mode, study.limits);
-    if (!m.feasible()) continue;
-    BuildMetrics b = evaluate_build(design, traj, mode, moving);
+    if (mode.bits == metrics.mode || !(mask & (1U << mode.bits))) continue;
+    BuildMetrics b = build(mode);
     std::int32_t f = -1;
     if (build_status(b, study.limits, f) != DesignStatus::feasible) continue;
+    ++count;
+    if (status == DesignStatus::feasible) continue;  // the kept mode stays: only counted
+    DesignMetrics m = evaluate_mode_direct(design, traj, mode, study.limits);
+    if (!m.feasible()) continue;  // not reached: the mask holds the feasible modes
     if (!found || better_candidate(m, best)) {
       best = m;
       best_build = b;
@@ -153,10 +156,13 @@ BuildMetrics apply_limits(const Design& design, const SampledTrajectory& traj, c
     }
   }
   if (found) {
-    best.feasible_modes = feasible_modes;
+    best.feasible_modes = count;
+    best.feasible_mask = mask;
     metrics = best;
     return best_build;
   }
+  metrics.feasible_modes = count;
+  if (status == DesignStatus::feasible) return kept;
   metrics.status = status;
   metrics.fail_sample = fail;
   return kept;
@@ -167,16 +173,17 @@ BuildMetrics apply_limits(const Design& design, const SampledTrajectory& traj, c
 BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
                                 DesignMetrics& metrics) {
   if (!metrics.feasible()) return BuildMetrics{};
-  return apply_limits(design, traj, study, metrics,
-                      evaluate_build(design, traj, WorkingMode{metrics.mode}, moving_axes(study)));
+  const std::array<bool, 3> moving = moving_axes(study);
+  return apply_limits(design, traj, study, metrics, evaluate_build(design, traj, WorkingMode{metrics.mode}, moving),
+                      [&](WorkingMode mode) { return evaluate_build(design, traj, mode, moving); });
 }
 
 BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
                                 DesignMetrics& metrics, const BuildTables& tables,
                                 const std::array<std::uint32_t, 3>& offset_index, BuildScratch& scratch) {
   if (!metrics.feasible()) return BuildMetrics{};
-  return apply_limits(design, traj, study, metrics,
-                      tables.evaluate(design, offset_index, WorkingMode{metrics.mode}, scratch));
+  return apply_limits(design, traj, study, metrics, tables.evaluate(design, offset_index, WorkingMode{metrics.mode}, scratch),
+                      [&](WorkingMode mode) { return tables.evaluate(design, offset_index, mode, scratch); });
 }
 
 }  // namespace pkmx

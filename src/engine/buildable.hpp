@@ -41,7 +41,8 @@ DesignStatus build_status(const BuildMetrics& m, const StudyLimits& limits, std:
 /// limit is replaced by the best other candidate mode that keeps them all (better_candidate
 /// order; evaluated by the scalar route); when none does, the kept mode stays with the broken
 /// limit's status. Returns the kept mode's buildable measures (not evaluated for an infeasible
-/// design). feasible_modes keeps counting the modes feasible under the per-sample limits.
+/// design). feasible_modes becomes the number of modes feasible under every limit, the buildable ones
+/// included (0 when none is).
 BuildMetrics apply_build_limits(const Design& design, const SampledTrajectory& traj, const StudySpec& study,
                                 DesignMetrics& metrics);
 /// The same with the kept mode's measures from the grid's tables (engine/buildable_tables.hpp,

@@ -153,15 +153,19 @@ class Accumulator {
 template <class EvaluateMode>
 DesignMetrics best_of_modes(const std::vector<WorkingMode>& modes, EvaluateMode&& evaluate) {
   DesignMetrics best;
-  std::uint8_t feasible = 0;
+  std::uint8_t feasible = 0, mask = 0;
   bool first = true;
   for (const WorkingMode mode : modes) {
     const DesignMetrics m = evaluate(mode);
-    if (m.feasible()) ++feasible;
+    if (m.feasible()) {
+      ++feasible;
+      mask = static_cast<std::uint8_t>(mask | (1U << mode.bits));
+    }
     if (first || better_candidate(m, best)) best = m;
     first = false;
   }
   best.feasible_modes = feasible;
+  best.feasible_mask = mask;
   return best;
 }
 
@@ -245,15 +249,19 @@ DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajecto
   const PoseEvaluator evaluator(design);
   const OrientationTrig trig(traj);
   DesignMetrics best;
-  std::uint8_t feasible = 0;
+  std::uint8_t feasible = 0, mask = 0;
   bool first = true;
   for (const WorkingMode mode : modes) {
     const DesignMetrics m = mode_direct(evaluator, traj, trig, mode, limits, nullptr, feasible > 0);
-    if (m.feasible()) ++feasible;
+    if (m.feasible()) {
+      ++feasible;
+      mask = static_cast<std::uint8_t>(mask | (1U << mode.bits));
+    }
     if (first || better_candidate(m, best)) best = m;
     first = false;
   }
   best.feasible_modes = feasible;
+  best.feasible_mask = mask;
   return best;
 }
 
@@ -576,12 +584,13 @@ void evaluate_designs_full(const LegTables& tables, std::span<const std::array<s
                            std::span<DesignMetrics> out) {
   const std::size_t samples = tables.samples();
   std::array<std::optional<ModeRun>, kTile> runs;
-  std::array<std::uint8_t, kTile> feasible{};
+  std::array<std::uint8_t, kTile> feasible{}, mask{};
   kernel::TileInput in = tile_input(tables, limits);
   kernel::TileState st;
   for (std::size_t tile = 0; tile < offset_index.size(); tile += kTile) {
     const std::size_t n = std::min(kTile, offset_index.size() - tile);
     feasible.fill(0);
+    mask.fill(0);
     for (std::size_t m = 0; m < modes.size(); ++m) {
       set_mode(in, tables, modes[m]);
       // Lanes past n copy the last design's offsets (so they load what its lane loads) and stay inactive.
@@ -596,11 +605,17 @@ void evaluate_designs_full(const LegTables& tables, std::span<const std::array<s
         ModeRun& run = *runs[d];
         if (run.active) run.acc.absorb(st, d, 0);
         const DesignMetrics x = run.finish();
-        if (x.feasible()) ++feasible[d];
+        if (x.feasible()) {
+          ++feasible[d];
+          mask[d] = static_cast<std::uint8_t>(mask[d] | (1U << modes[m].bits));
+        }
         if (m == 0 || better_candidate(x, out[tile + d])) out[tile + d] = x;
       }
     }
-    for (std::size_t d = 0; d < n; ++d) out[tile + d].feasible_modes = feasible[d];
+    for (std::size_t d = 0; d < n; ++d) {
+      out[tile + d].feasible_modes = feasible[d];
+      out[tile + d].feasible_mask = mask[d];
+    }
   }
 }
 
@@ -626,12 +641,13 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
   std::array<std::array<std::optional<ModeRun>, kMaxModes>, kTile> runs;
   std::array<std::uint8_t, kMaxModes> order{};
   std::array<double, kTile> bound{};
-  std::array<std::uint8_t, kTile> feasible{};
+  std::array<std::uint8_t, kTile> feasible{}, mask{};
   std::size_t hint = 0;
   for (std::size_t tile = 0; tile < offset_index.size(); tile += kTile) {
     const std::size_t n = std::min(kTile, offset_index.size() - tile);
     for (std::size_t d = 0; d < n; ++d) {
       feasible[d] = 0;
+      mask[d] = 0;
       bound[d] = std::numeric_limits<double>::infinity();
     }
     // Order of evaluation only, not of choice: the hint first, then the others in mode order;
@@ -665,6 +681,7 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
         const ModeRun& run = *runs[d][m];
         if (!run.feasible(samples)) continue;
         ++feasible[d];
+        mask[d] = static_cast<std::uint8_t>(mask[d] | (1U << modes[m].bits));
         if (!run.pruned) bound[d] = std::min(bound[d], run.acc.peak());
       }
     }
@@ -687,6 +704,7 @@ void evaluate_designs_bounded(const LegTables& tables, std::span<const std::arra
         first = false;
       }
       o.feasible_modes = feasible[d];
+      o.feasible_mask = mask[d];
       hint = kept;
     }
   }

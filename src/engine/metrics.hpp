@@ -48,6 +48,9 @@ struct DesignMetrics {
   double min_type1_margin = std::numeric_limits<double>::quiet_NaN();
   double min_type2_margin = std::numeric_limits<double>::quiet_NaN();
   std::uint8_t feasible_modes = 0;  ///< how many candidate modes were feasible
+  /// Bit mode.bits set for each feasible candidate mode (the modes feasible_modes counts before
+  /// the buildable limits); not stored in files.
+  std::uint8_t feasible_mask = 0;
 
   bool feasible() const { return status == DesignStatus::feasible; }
   static constexpr double nan() { return std::numeric_limits<double>::quiet_NaN(); }
