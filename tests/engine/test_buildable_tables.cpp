@@ -10,6 +10,7 @@
 #include "core/buildable.hpp"
 #include "engine/buildable.hpp"
 #include "engine/buildable_tables.hpp"
+#include "engine/evaluate.hpp"
 #include "../core/test_designs.hpp"
 
 namespace pkmx {
@@ -103,6 +104,52 @@ TEST(BuildTables, MatchTheScalarRouteOnRandomDesigns) {
   ASSERT_GT(designs, 200U);
   std::printf("%zu designs: %.2f %% of their samples evaluated by the scalar route\n", designs,
               100.0 * static_cast<double>(exact) / static_cast<double>(samples));
+}
+
+// feasible_modes of a buildable study counts the modes that keep every limit, the buildable ones
+// included; the kept mode is the best of them, by either route.
+TEST(BuildTables, FeasibleModesCountTheBuildableLimits) {
+  Design d = test::paper_like_design();
+  for (auto& b : d.build) b.crank = b.coupler = {0.03, 0};
+  StudySpec study;
+  for (std::uint8_t m = 0; m < 8; ++m) study.modes.push_back(WorkingMode{m});
+  study.buildable = true;
+  study.limits.min_clearance = 0.0;
+  const SampledTrajectory traj = line(Pose(-0.1, -0.05, 0.0), Pose(0.1, 0.08, 0.3), 121, 0.5);
+  std::array<Grid, 3> offsets;
+  for (auto& g : offsets) g = {-0.2, 0.0, 0.2};
+  const BuildTables tables(d, offsets, traj, study.modes, moving_axes(study), false);
+  BuildScratch scratch;
+  int fewer = 0;
+  for (std::uint32_t a = 0; a < 3; ++a)
+    for (std::uint32_t b = 0; b < 3; ++b)
+      for (std::uint32_t c = 0; c < 3; ++c) {
+        Design x = d;
+        x.legs[0].offset = offsets[0][a];
+        x.legs[1].offset = offsets[1][b];
+        x.legs[2].offset = offsets[2][c];
+        int expected = 0;
+        for (const WorkingMode m : study.modes) {
+          std::int32_t f = -1;
+          if (evaluate_mode_direct(x, traj, m, study.limits).feasible() &&
+              build_status(evaluate_build(x, traj, m, {}), study.limits, f) == DesignStatus::feasible) {
+            ++expected;
+          }
+        }
+        DesignMetrics scalar = evaluate_design_direct(x, traj, study.modes, study.limits);
+        DesignMetrics batch = scalar;
+        const int before = scalar.feasible_modes;
+        (void)apply_build_limits(x, traj, study, scalar);
+        (void)apply_build_limits(x, traj, study, batch, tables, {a, b, c}, scratch);
+        EXPECT_EQ(scalar.feasible_modes, expected);
+        EXPECT_EQ(batch.feasible_modes, expected);
+        EXPECT_EQ(batch.mode, scalar.mode);
+        EXPECT_EQ(batch.status, scalar.status);
+        EXPECT_EQ(bits(batch.peak_torque), bits(scalar.peak_torque));
+        EXPECT_EQ(scalar.feasible(), expected > 0);
+        fewer += expected < before;
+      }
+  EXPECT_GT(fewer, 0);  // the widths remove modes somewhere
 }
 
 }  // namespace
