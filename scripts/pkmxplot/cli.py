@@ -81,6 +81,9 @@ def build_parser():
     q.add_argument("--study")
     q.add_argument("--axes", type=_axes, help="two active axes for x and y, e.g. 1,3 "
                    "(default: the first two active axes)")
+    q.add_argument("--quantity", default="peak_torque",
+                   help="peak_torque (default), or in buildable studies min_clearance or "
+                   "max_position_error")
     q = add("tradeoff", "peak torque against workspace area and Type II margin, "
             "non-dominated designs highlighted")
     q.add_argument("--phi", type=float, default=None,
@@ -133,7 +136,7 @@ def make_figure(ctx, args):
         study = _study(ctx, args.study)
         if len(study.active) < 1:
             raise LayoutError(f"study '{study.name}' moves no linear axis: no heat map")
-        return figures.heatmap(ctx, study, args.axes)
+        return figures.heatmap(ctx, study, args.axes, args.quantity)
     if args.command == "tradeoff":
         if args.phi is not None and not math.isfinite(args.phi):
             raise LayoutError("--phi must be finite")

@@ -556,15 +556,31 @@ def _status_handles(status_names, present):
             for c in sorted(present) if c in style.STATUS_STYLE]
 
 
-def heatmap(ctx, study, axes=None):
-    """Peak torque over two offset axes (x, y), one panel per value of the third active
+# Quantities a heat map can show: dataset, label, colour map, scale to the label's unit.
+HEATMAP_QUANTITIES = {
+    "peak_torque": ("peak motor torque [N m]", style.TORQUE_CMAP, 1.0),
+    "min_clearance": ("smallest body clearance along the motion [mm]", "cividis", 1e3),
+    "max_position_error": ("worst platform position error from the motors' resolution [mm]", "magma_r", 1e3),
+}
+
+
+def heatmap(ctx, study, axes=None, quantity="peak_torque"):
+    """Peak torque (or another per-design quantity of HEATMAP_QUANTITIES: a buildable study's
+    clearance or accuracy) over two offset axes (x, y), one panel per value of the third active
     offset axis; infeasible cells in grey with their status letter. A study with one active
-    axis gets a line plot instead."""
+    axis gets a line plot of the peak torque instead."""
     active = study.active
+    if quantity not in HEATMAP_QUANTITIES:
+        raise LayoutError(f"no heat map of '{quantity}': one of {', '.join(HEATMAP_QUANTITIES)}")
+    if quantity != "peak_torque" and not study.has_data(quantity):
+        raise LayoutError(f"study '{study.name}' has no '{quantity}' (not a buildable study)")
+    label, cmap, scale = HEATMAP_QUANTITIES[quantity]
     if axes is None:
         axes = active[:2]
-    if len(active) == 1:
+    if len(active) == 1 and quantity == "peak_torque":
         return offset_profile(ctx, study)
+    if len(active) == 1:
+        raise LayoutError(f"study '{study.name}': a map of '{quantity}' needs two active axes")
     if len(axes) != 2 or any(a not in active for a in axes) or axes[0] == axes[1]:
         raise LayoutError(f"study '{study.name}': expected two distinct active axes among "
                           f"{active}, got {axes}")
@@ -578,10 +594,11 @@ def heatmap(ctx, study, axes=None):
     vs = study.axis(f"offset_{sa}") if sa else np.array([np.nan])
     os_ = np.argsort(vs) if sa else np.array([0])
 
-    peak = study.data("peak_torque").reshape(shape)
+    peak = (scale * study.data(quantity)).reshape(shape)
     status = study.data("status").reshape(shape)
     feasible_all = study.data("status") == 0
-    vals = study.data("peak_torque")[feasible_all]
+    vals = scale * study.data(quantity)[feasible_all]
+    vals = vals[np.isfinite(vals)]
     vmin, vmax = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 1.0)
     if vmax - vmin < 1e-9:
         vmin, vmax = vmin - 0.5, vmax + 0.5
@@ -609,8 +626,9 @@ def heatmap(ctx, study, axes=None):
     fig = style.figure(panel * ncol + 1.6, panel * nrow + 1.8)
     gs = fig.add_gridspec(nrow + 1, ncol, height_ratios=[panel] * nrow + [0.9])
     xe, ye = _edges(vx[ox]), _edges(vy[oy])
-    status_cmap = ListedColormap([style.STATUS_STYLE[c][0] for c in range(1, 6)])
-    status_norm = BoundaryNorm(np.arange(0.5, 6.5), 5)
+    codes = max(style.STATUS_STYLE)
+    status_cmap = ListedColormap([style.STATUS_STYLE[c][0] for c in range(1, codes + 1)])
+    status_norm = BoundaryNorm(np.arange(0.5, codes + 1.5), codes)
     present = set()
     mappable = None
     panel_axes = []
@@ -620,7 +638,7 @@ def heatmap(ctx, study, axes=None):
         panel_axes.append(ax)
         P, S = take(peak, s_index), take(status, s_index)
         feas = S == 0
-        mappable = ax.pcolormesh(xe, ye, np.ma.masked_where(~feas, P), cmap=style.TORQUE_CMAP,
+        mappable = ax.pcolormesh(xe, ye, np.ma.masked_where(~feas, P), cmap=cmap,
                                  vmin=vmin, vmax=vmax, shading="flat")
         bad = np.ma.masked_where(feas, S.astype(float))
         ax.pcolormesh(xe, ye, bad, cmap=status_cmap, norm=status_norm, shading="flat",
@@ -660,8 +678,7 @@ def heatmap(ctx, study, axes=None):
     for n in range(nslice, nrow * ncol):
         fig.add_subplot(gs[n // ncol, n % ncol]).axis("off")
     cb = fig.colorbar(mappable, ax=panel_axes, shrink=0.9 if nrow > 1 else 1.0, aspect=30)
-    cb.set_label("peak motor torque [N m] (feasible designs)" if vals.size
-                 else "peak motor torque [N m] (no feasible design)")
+    cb.set_label(f"{label} (feasible designs)" if vals.size else f"{label} (no feasible design)")
     handles = [Line2D([], [], marker="*", ms=15, mfc="#ff3030", mec="white", ls="",
                       label="best design")] if rows else []
     if len(rows) > 1:
@@ -672,7 +689,8 @@ def heatmap(ctx, study, axes=None):
     _legend_row(fig, gs[nrow, :], handles, ncol=min(len(handles), 4),
                 title="grey cells: infeasible, by status (outside the colour scale)")
     sub = _fixed_note(others, study)
-    fig.suptitle(f"{study.name}: peak motor torque over offsets $s_{axes[0]}$, $s_{axes[1]}$"
+    title = label.split(" [")[0]
+    fig.suptitle(f"{study.name}: {title} over offsets $s_{axes[0]}$, $s_{axes[1]}$"
                  + (f", one panel per $s_{sa}$" if sa else "") + (f"\n{sub}" if sub else ""))
     return fig
 

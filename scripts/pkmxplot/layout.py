@@ -53,6 +53,16 @@ WORKSPACE_DATASETS = frozenset({
     "workspace_area", "workspace_area_end", "workspace_components", "workspace_holes",
     "singularity_free_area", "singularity_free_error",
 })
+# ... the buildable datasets of buildable studies ("Buildable datasets"; also listed in
+# `extra_columns`) ...
+BUILDABLE_DATASETS = frozenset(
+    ["min_clearance", "min_clearance_sample", "min_clearance_body_a", "min_clearance_body_b",
+     "min_link_clearance", "min_link_clearance_sample", "min_link_clearance_body_a",
+     "min_link_clearance_body_b"]
+    + [f"{q}_{i}" for q in ("elbow_min", "elbow_max", "platform_joint_min", "platform_joint_max")
+       for i in (1, 2, 3)]
+    + ["max_position_error", "max_orientation_error", "min_dexterity", "max_motor_speed",
+       "max_motor_acceleration", "footprint_width", "footprint_height", "footprint_area"])
 # ... the enumeration axes in subgroup `axes/` (names from the `axes` attribute) ...
 AXIS_NAMES = frozenset({
     "trajectory", "platform_radius", "crank_length", "coupler_length",
@@ -146,7 +156,7 @@ class Study:
     def has_data(self, key):
         """Whether the per-design dataset `key` is present: always for the per-design datasets
         of every study, for a workspace dataset when `extra_columns` lists it."""
-        if key in WORKSPACE_DATASETS:
+        if key in WORKSPACE_DATASETS or key in BUILDABLE_DATASETS:
             return key in self.extra_columns and key in self._group
         if key in DESIGN_DATASETS:
             return key in self._group
@@ -154,7 +164,7 @@ class Study:
 
     def data(self, key):
         """A per-design dataset, whole (N or N x 3)."""
-        if key not in DESIGN_DATASETS and key not in WORKSPACE_DATASETS:
+        if key not in DESIGN_DATASETS and key not in WORKSPACE_DATASETS and key not in BUILDABLE_DATASETS:
             raise LayoutError(f"study dataset '{key}' is not in docs/hdf5-layout.md")
         if key not in self._cache:
             if key not in self._group:

@@ -148,6 +148,10 @@ def _make(ctx, kind, study, k):
         return figures.workspace_map(ctx, s, k)
     if kind == "heatmap":
         return figures.heatmap(ctx, s)
+    if kind == "clearance_map":
+        return figures.heatmap(ctx, s, quantity="min_clearance")
+    if kind == "accuracy_map":
+        return figures.heatmap(ctx, s, quantity="max_position_error")
     if kind == "tradeoff":
         return figures.tradeoff(ctx)
     raise AssertionError(kind)
@@ -241,6 +245,19 @@ def plan(ctx):
               "II Type II, X Type II crossed, T torque limit); the colour scale covers "
               "feasible designs only. Axes other than the offsets are held at the best "
               "design's values.", s.name)
+    for s in studies:
+        # Buildable studies (issue 20): the clearance and the accuracy over the same grid.
+        if len(s.active) < 2 or not s.has_data("min_clearance"):
+            continue
+        add("buildable", f"clearance_{slugs[s.name]}", "clearance_map",
+            f"{_e(s.name)}: smallest clearance between bodies (links as capsules of their "
+            f"widths, the platform grown by its own) along the motion, in the kept mode; "
+            f"negative: overlap. Grey cells are infeasible, labelled by status (C interference, "
+            f"E elbow range, J platform-joint range, S/A motor speed/acceleration, P/O position/"
+            f"orientation error, D dexterity, F footprint, and the letters above).", s.name)
+        add("buildable", f"accuracy_{slugs[s.name]}", "accuracy_map",
+            f"{_e(s.name)}: worst platform position error the motors' (and moving axes') "
+            f"resolution allows along the motion (over the resolution box's vertices).", s.name)
     metrics = figures.tradeoff_metrics(ctx)
     free = any(f is not None for _, f in metrics.values())
     add("tradeoffs", "tradeoff", "tradeoff",
@@ -306,6 +323,7 @@ SECTION_TITLES = {
     "designs": "Best designs",
     "workspace": "Workspace and singularity maps",
     "heatmaps": "Peak torque over the offset grid",
+    "buildable": "Clearance and accuracy over the offset grid",
     "tradeoffs": "Trade-offs",
 }
 
@@ -340,7 +358,7 @@ def _html(ctx, images, h5_path, sims=(), sim_images=()):
         parts.append(f"<h2 id='{key}'>{_e(title)}</h2>")
         last_study = None
         for entry in sections[key]:
-            if key in ("workspace", "heatmaps") and entry["study"] != last_study:
+            if key in ("workspace", "heatmaps", "buildable") and entry["study"] != last_study:
                 parts.append(f"<h3>{_e(entry['study'])}</h3>")
                 last_study = entry["study"]
             parts.append(figure_html(entry))

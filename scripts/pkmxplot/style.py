@@ -32,6 +32,16 @@ STATUS_STYLE = {
     3: ("#a8a8a8", "II", "black"),
     4: ("#c8c8c8", "X", "black"),
     5: ("#ececec", "T", "black"),
+    # The buildable limits (issue 20; docs/hdf5-layout.md codes 6-14).
+    6: ("#8c6d62", "C", "white"),
+    7: ("#a1887f", "E", "white"),
+    8: ("#b49c93", "J", "black"),
+    9: ("#bcaaa4", "S", "black"),
+    10: ("#c8b8b2", "A", "black"),
+    11: ("#d7ccc8", "P", "black"),
+    12: ("#e0d6d2", "O", "black"),
+    13: ("#e8e0dd", "D", "black"),
+    14: ("#f2ecea", "F", "black"),
 }
 
 RC = {
