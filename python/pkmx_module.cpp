@@ -23,7 +23,9 @@
 #include "app.hpp"
 #include "common.hpp"
 #include "core/evaluate.hpp"
+#include "core/buildable.hpp"
 #include "core/kinematics.hpp"
+#include "engine/buildable.hpp"
 #include "job/job.hpp"
 #include "optimise_app.hpp"
 #include "pkmx/version.hpp"
@@ -287,6 +289,42 @@ std::string optimise_py(const std::string& job, const std::string& out, std::opt
   return report.written.string();
 }
 
+/// The buildable measures (core/buildable.hpp, evaluate_build) of a design along sampled poses:
+/// the explore output's buildable columns (the same names and units, angles in degrees) plus
+/// `evaluated` and the samples of the worst values.
+py::dict buildable_py(const PyDesign& d, const py::object& p_in, const py::object& pdot_in, const py::object& pddot_in,
+                      const std::string& mode_text, const std::array<bool, 3>& moving) {
+  const WorkingMode mode = parse_mode(mode_text);
+  const Triples p = triples(p_in, "p");
+  std::optional<Triples> pdot, pddot;
+  if (!pdot_in.is_none()) pdot = triples(pdot_in, "pdot");
+  if (!pddot_in.is_none()) pddot = triples(pddot_in, "pddot");
+  const py::ssize_t n = common_rows({{&p, "p"}, {pdot ? &*pdot : nullptr, "pdot"}, {pddot ? &*pddot : nullptr, "pddot"}});
+  SampledTrajectory traj;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    traj.t.push_back(static_cast<double>(i));
+    traj.p.push_back(p.at(i));
+    traj.pdot.push_back(pdot ? pdot->at(i) : Vec3::Zero());
+    traj.pddot.push_back(pddot ? pddot->at(i) : Vec3::Zero());
+  }
+  BuildMetrics b;
+  {
+    py::gil_scoped_release release;
+    b = evaluate_build(d.design, traj, mode, moving);
+  }
+  std::vector<double> values(build_columns().size());
+  build_values(b, values.data());
+  py::dict out;
+  out["evaluated"] = b.evaluated;
+  for (std::size_t c = 0; c < values.size(); ++c) out[build_columns()[c].name] = values[c];
+  out["position_error_sample"] = b.position_error_sample;
+  out["orientation_error_sample"] = b.orientation_error_sample;
+  out["dexterity_sample"] = b.dexterity_sample;
+  out["motor_speed_sample"] = b.motor_speed_sample;
+  out["motor_acceleration_sample"] = b.motor_acceleration_sample;
+  return out;
+}
+
 }  // namespace
 }  // namespace pkmx::python
 
@@ -408,6 +446,11 @@ PYBIND11_MODULE(_pkmx, m) {
         py::arg("pddot") = py::none(), py::arg("mode") = "-++", py::arg("axis_vel") = py::none(),
         py::arg("axis_acc") = py::none(), py::kw_only(), py::arg("threads") = py::none(),
         "Full pose evaluation (pkmx inspect) of N samples in parallel; see docs/python.md");
+
+  m.def("buildable", &buildable_py, py::arg("design"), py::arg("p"), py::arg("pdot") = py::none(),
+        py::arg("pddot") = py::none(), py::arg("mode") = "-++",
+        py::arg("moving") = std::array<bool, 3>{false, false, false},
+        "The buildable measures along N samples (the explore columns of a buildable study); see docs/python.md");
 
   m.def("_explore", &explore_py, py::arg("job"), py::arg("out"), py::arg("threads") = py::none(),
         py::arg("block") = 4096, py::arg("deflate") = 1, py::arg("resume") = false);

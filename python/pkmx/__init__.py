@@ -7,10 +7,10 @@ docs/python.md for the API and the mapping of errors to exceptions.
 import json as _json
 import os as _os
 
-from ._pkmx import Design, Job, __version__, evaluate, inverse_kinematics, load_job
+from ._pkmx import Design, Job, __version__, buildable, evaluate, inverse_kinematics, load_job
 from . import _pkmx
 
-__all__ = ["Design", "Job", "evaluate", "explore", "inverse_kinematics", "load_job", "optimise", "summary",
+__all__ = ["Design", "Job", "buildable", "evaluate", "explore", "inverse_kinematics", "load_job", "optimise", "summary",
            "__version__"]
 
 

@@ -50,6 +50,14 @@ def evaluate(
     *,
     threads: Optional[int] = None,
 ) -> dict[str, npt.NDArray[Any]]: ...
+def buildable(
+    design: Design,
+    p: _Triples,
+    pdot: Optional[_Triples] = None,
+    pddot: Optional[_Triples] = None,
+    mode: str = "-++",
+    moving: Sequence[bool] = (False, False, False),
+) -> dict[str, Any]: ...
 def explore(
     job: _Path, out: _Path, threads: Optional[int] = None, *, block: int = 4096, deflate: int = 1, resume: bool = False
 ) -> str: ...

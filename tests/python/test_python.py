@@ -390,5 +390,46 @@ class Parallel(Base):
         self.assertGreater(inside, 0, f"no Python progress during the middle half of a {t1 - t0:.3f} s call")
 
 
+class Buildable(Base):
+    """pkmx.buildable: the buildable measures of a design along samples, the values the explore
+    output of a buildable study stores for that design (its kept mode, the study's trajectory)."""
+
+    def test_equals_the_explore_columns(self):
+        import h5py
+        with open(SMALL) as f:
+            text = f.read()
+        text = text.replace("[design.crank]\nmass = 0.4\n", "[design.crank]\nmass = 0.4\nwidth = 0.015\nresolution = 4e-4\n")
+        text = text.replace("[design.coupler]\nmass = 0.4\n", "[design.coupler]\nmass = 0.4\nwidth = 0.01\nlayer = 1\n")
+        text = text.replace("crank_length = [1.0, { min = 0.9, max = 1.0, step = 0.1 }, 1.0]\n", "")
+        text = text.replace("details = [499, 0, 7]\n", "")
+        job = self.write(text)
+        out = pkmx.explore(job, self.path("b.h5"), threads=2)
+        loaded = pkmx.load_job(job)
+        checked = 0
+        with h5py.File(out) as f:
+            t = f["trajectories"]["line"]
+            p, v, a = t["p"][()], t["pdot"][()], t["pddot"][()]
+            g = f["studies"]["3(P)RRR"]
+            names = [c.decode() for c in g.attrs["extra_columns"]]
+            self.assertIn("min_clearance", names)
+            traj = g["trajectory"][()]
+            for row in range(0, g["status"].shape[0], 7):
+                if not g["feasible"][row] or traj[row] != 0:
+                    continue
+                d = loaded.design(offsets=tuple(g["offsets"][row]))
+                mode = MODES[int(g["mode"][row])]  # the working-mode code, as MODES lists them
+                b = pkmx.buildable(d, p, v, a, mode=mode, moving=(True, True, True))
+                self.assertTrue(b["evaluated"])
+                for name in (n for n in names if not n.startswith(("workspace_", "singularity_"))):
+                    self.assertEqual(np.float64(b[name]).tobytes(), np.float64(g[name][row]).tobytes(),
+                                     f"row {row} {name}")
+                checked += 1
+        self.assertGreater(checked, 3)
+        # Unreachable samples: not evaluated, NaN values.
+        b = pkmx.buildable(loaded.design(), [[3.0, 0.0, 0.0]])
+        self.assertFalse(b["evaluated"])
+        self.assertTrue(np.isnan(b["min_clearance"]))
+
+
 if __name__ == "__main__":
     unittest.main(argv=[sys.argv[0], *sys.argv[3:]])
