@@ -10,7 +10,7 @@ import math
 import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, PathPatch, Rectangle
+from matplotlib.patches import Circle, Patch, PathPatch, Polygon, Rectangle
 from matplotlib.path import Path
 
 from . import style, workspace
@@ -104,6 +104,52 @@ def _draw_machine(ax, design, pose, ghost=False):
         ax.plot(*A[i], "o", ms=11, mfc=c, mec="black", mew=1.2, alpha=alpha, zorder=z + 2)
     ax.plot(pose[0], pose[1], "+", color="#8a6d00", ms=7, alpha=alpha, zorder=z + 1)
     return reach
+
+
+def _per_leg(value):
+    v = np.atleast_1d(np.asarray(value, float))
+    return np.repeat(v, 3) if v.size == 1 else v
+
+
+def link_widths(job):
+    """The job's half-widths (m) of the cranks and couplers (per leg) and of the platform
+    ([design.crank|coupler|platform] width, docs/model.md "Buildable designs"); None when the
+    job gives none."""
+    design = job.get("design", {})
+    crank = design.get("crank", {}).get("width")
+    coupler = design.get("coupler", {}).get("width")
+    platform = design.get("platform", {}).get("width")
+    if crank is None and coupler is None and platform is None:
+        return None
+    return (_per_leg(crank or 0.0), _per_leg(coupler or 0.0), float(platform or 0.0))
+
+
+def _capsule(ax, P, Q, w, colour, z):
+    """The capsule of half-width w around segment PQ, filled (the body an interference check
+    sees)."""
+    d = np.asarray(Q, float) - np.asarray(P, float)
+    n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-300) * w
+    ax.add_patch(Polygon([P + n, Q + n, Q - n, P - n], closed=True, fc=colour, ec="none", alpha=0.28,
+                         zorder=z))
+    for c in (P, Q):
+        ax.add_patch(Circle(c, w, fc=colour, ec="none", alpha=0.28, zorder=z))
+
+
+def _draw_widths(ax, design, pose, widths):
+    """The links and the platform as the solids of the interference check at `pose`."""
+    crank, coupler, platform = widths
+    A, M, B, reach = design.legs(pose)
+    for i in range(3):
+        if not reach[i]:
+            continue
+        c = style.LEG_COLOURS[i]
+        if crank[i] > 0:
+            _capsule(ax, A[i], M[i], crank[i], c, 5)
+        if coupler[i] > 0:
+            _capsule(ax, M[i], B[i], coupler[i], c, 5)
+    if platform > 0:
+        for i in range(3):
+            _capsule(ax, B[i], B[(i + 1) % 3], platform, "#8a6d00", 5)
 
 
 def _draw_path(ax, p):
@@ -473,6 +519,7 @@ def best_designs(ctx, studies=None):
     if not studies:
         raise LayoutError("no study has a feasible design")
     designs = [ctx.design(s, s.best_rows[0]) for s in studies]
+    widths = link_widths(ctx.results.job)
     pts = [ctx.geometry.rail_ends().reshape(-1, 2)]
     for d in designs:
         p = ctx.path(d)
@@ -489,6 +536,8 @@ def best_designs(ctx, studies=None):
         p = ctx.path(d)
         _draw_rails(ax, ctx.geometry, d)
         _draw_machine(ax, d, p[-1], ghost=True)
+        if widths is not None:
+            _draw_widths(ax, d, p[0], widths)
         _draw_machine(ax, d, p[0])
         _draw_path(ax, p)
         ax.set_xlim(x0, x1)
@@ -502,6 +551,9 @@ def best_designs(ctx, studies=None):
                      f"{peak:.2f} N m", fontsize=11)
     handles = _machine_handles() + [Line2D([], [], color=style.LEG_COLOURS[0], lw=3, alpha=0.35,
                                            label="faded: pose at the trajectory end")]
+    if widths is not None:
+        handles.append(Patch(fc=style.LEG_COLOURS[0], alpha=0.28,
+                             label="shaded: body widths"))
     _legend_row(fig, gs[nrow, :], handles, ncol=3 if ncol > 1 else 2)
     fig.suptitle("Best design of each study (legs at the trajectory start)")
     return fig
