@@ -81,6 +81,24 @@ class BuildableOff(unittest.TestCase):
                 self.assertEqual(g[name].shape, g["status"].shape)
                 self.assertIn("units", g[name].attrs)
 
+    def test_on_does_not_depend_on_the_thread_count(self):
+        # The batch route's tables are built in parallel; every value is the same for 1 and 2
+        # threads (all modes, so that kept modes fall back to others).
+        text = self.text.replace("[design.coupler]\n", "[design.coupler]\nwidth = 0.015\n")
+        text = text.replace("[design.crank]\n", "[design.crank]\nwidth = 0.01\nresolution = 4e-4\n")
+        text = text.replace('mode = "-++"', 'mode = "all"')
+        with open(os.path.join(self.tmp, "job.toml"), "w") as f:
+            f.write(text)
+        for n in ("1", "2"):
+            subprocess.run([PKMX, "explore", "job.toml", "-o", f"t{n}.h5", "-q", "--threads", n], cwd=self.tmp,
+                           check=True)
+        with h5py.File(os.path.join(self.tmp, "t1.h5")) as a, h5py.File(os.path.join(self.tmp, "t2.h5")) as b:
+            g, h = a["studies"]["3(P)RRR-21"], b["studies"]["3(P)RRR-21"]
+            self.assertIn("min_clearance", g)
+            for k in g:
+                if isinstance(g[k], h5py.Dataset) and g[k].shape and 0 not in g[k].shape:
+                    self.assertEqual(g[k][()].tobytes(), h[k][()].tobytes(), k)
+
     def test_export_refuses_an_interfering_design(self):
         # Couplers in one plane with the platform: the paper's torque-optimal mode has two
         # couplers crossing, so rows interfere (status 6); export refuses them with exit 3.
