@@ -81,6 +81,24 @@ class BuildableOff(unittest.TestCase):
                 self.assertEqual(g[name].shape, g["status"].shape)
                 self.assertIn("units", g[name].attrs)
 
+    def test_on_does_not_depend_on_the_thread_count(self):
+        # The batch route's tables are built in parallel; every value is the same for 1 and 2
+        # threads (all modes, so that kept modes fall back to others).
+        text = self.text.replace("[design.coupler]\n", "[design.coupler]\nwidth = 0.015\n")
+        text = text.replace("[design.crank]\n", "[design.crank]\nwidth = 0.01\nresolution = 4e-4\n")
+        text = text.replace('mode = "-++"', 'mode = "all"')
+        with open(os.path.join(self.tmp, "job.toml"), "w") as f:
+            f.write(text)
+        for n in ("1", "2"):
+            subprocess.run([PKMX, "explore", "job.toml", "-o", f"t{n}.h5", "-q", "--threads", n], cwd=self.tmp,
+                           check=True)
+        with h5py.File(os.path.join(self.tmp, "t1.h5")) as a, h5py.File(os.path.join(self.tmp, "t2.h5")) as b:
+            g, h = a["studies"]["3(P)RRR-21"], b["studies"]["3(P)RRR-21"]
+            self.assertIn("min_clearance", g)
+            for k in g:
+                if isinstance(g[k], h5py.Dataset) and g[k].shape and 0 not in g[k].shape:
+                    self.assertEqual(g[k][()].tobytes(), h[k][()].tobytes(), k)
+
     def test_export_refuses_an_interfering_design(self):
         # Couplers in one plane with the platform: the paper's torque-optimal mode has two
         # couplers crossing, so rows interfere (status 6); export refuses them with exit 3.
@@ -104,6 +122,29 @@ class BuildableOff(unittest.TestCase):
         r = subprocess.run([PKMX, "export", "out.h5", "--best", "3(P)RRR-21", "-o", "exp2", "--rate", "500"],
                            cwd=self.tmp, capture_output=True, text=True)
         self.assertEqual(r.returncode, 0, r.stderr)
+
+    def test_export_refuses_a_joint_outside_the_machine_ranges(self):
+        # [machine] elbow_range / platform_joint_range describe the real joints: checked by the
+        # export along its path for any offline design, buildable study or not (exit 3).
+        def export(machine, name):
+            explore(self.tmp, self.text + "\n[machine]\n" + machine)
+            return subprocess.run([PKMX, "export", "out.h5", "--best", "3(P)RRR-21", "-o", name],
+                                  cwd=self.tmp, capture_output=True, text=True)
+        r = export("elbow_range = [0, 1]\n", "narrow")
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("pkmx: refused: machine.elbow_range: leg ", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "narrow")))
+        r = export("platform_joint_range = [-1, 0]\n", "narrow2")
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("pkmx: refused: machine.platform_joint_range: leg ", r.stderr)
+        r = export("elbow_range = [-720, 720]\nplatform_joint_range = [-720, 720]\n", "wide")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        # A bad range fails the job like any bad [machine] key (exit 2).
+        with open(os.path.join(self.tmp, "bad.toml"), "w") as f:
+            f.write(self.text + "\n[machine]\nelbow_range = [10, -10]\n")
+        r = subprocess.run([PKMX, "explore", "bad.toml", "-o", "bad.h5"], cwd=self.tmp, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("machine.elbow_range", r.stderr)
 
 
 if __name__ == "__main__":
