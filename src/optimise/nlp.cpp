@@ -105,6 +105,7 @@ NlpResult solve_nlp(const SmoothProblem& problem, std::span<const double> x0, co
   } catch (const std::runtime_error&) {
     r = nlopt::FAILURE;  // NLopt's generic failure (e.g. a singular QP)
   }
+  out.last = cache.x.empty() ? x : cache.x;
   out.x = x;
   cache.at(x.data(), false);
   out.f = cache.f;

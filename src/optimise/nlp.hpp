@@ -39,7 +39,8 @@ struct NlpSettings {
 };
 
 struct NlpResult {
-  std::vector<double> x;       ///< SLSQP's last point
+  std::vector<double> x;       ///< SLSQP's result (its best feasible point, else its start)
+  std::vector<double> last;    ///< the last point evaluated (may be infeasible)
   double f = 0.0;
   double max_violation = 0.0;  ///< max(0, c) at x
   int evaluations = 0;

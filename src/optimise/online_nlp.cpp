@@ -110,6 +110,13 @@ class OnlineProgram : public SmoothProblem {
       c[r] = row_value(rows_[r], t, g);
       if (gradients && rows_[r].role == Role::objective) jac[r * n + n_c_] = -1.0;
     }
+    if (std::getenv("PKMX_DEBUG_NLP2") && gradients && !rows_.empty()) {
+      double cmax = -1e300, gn = 0.0;
+      std::size_t rmax = 0;
+      for (std::size_t r = 0; r < rows_.size(); ++r) if (c[r] > cmax) { cmax = c[r]; rmax = r; }
+      for (std::size_t j = 0; j < n_c_; ++j) gn += jac[rmax * n + j] * jac[rmax * n + j];
+      std::fprintf(stderr, "  eval t=%.6g maxc=%.3g row %zu (q%d s%d k%u role%d) |grad|=%.3g\n", t, cmax, rmax, int(rows_[rmax].quantity), int(rows_[rmax].sign), rows_[rmax].sample, int(rows_[rmax].role), std::sqrt(gn));
+    }
     return true;
   }
 
@@ -552,6 +559,14 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
                    r.max_violation, int(m.design.status), int(m.axis_status), m.design.peak_torque, best, start);
     }
     if (r.result == -5 /* forced stop */) break;
+    {
+      // Rows SLSQP's iterates broke without knowing them (left out of the round): they join,
+      // whatever the round's result.
+      std::vector<double> at_last;
+      const auto xl = std::span<const double>(r.last).first(program.controls());
+      if (program.all_values(xl, program.epigraph() ? program.objective_level(xl) : 0.0, at_last))
+        program.screen(at_last, true);
+    }
     std::vector<double> trial = r.x;
     const auto x = std::span<const double>(trial).first(program.controls());
     if (program.epigraph()) trial.back() = program.objective_level(x);
