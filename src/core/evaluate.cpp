@@ -116,6 +116,8 @@ LegLanes pack_legs(const Design& design) {
     const LegConstants c = leg_constants(design.legs[std::min<std::size_t>(lane, 2)]);
     lanes.base_x[lane] = c.base_x;
     lanes.base_y[lane] = c.base_y;
+    lanes.base0_x[lane] = design.legs[std::min<std::size_t>(lane, 2)].base0.x();
+    lanes.base0_y[lane] = design.legs[std::min<std::size_t>(lane, 2)].base0.y();
     lanes.cb_x[lane] = c.cb_x;
     lanes.cb_y[lane] = c.cb_y;
     lanes.l1[lane] = c.l1;

@@ -43,8 +43,16 @@ struct LegOut {
   V td, ad, tdd, add, fx, fy, f_phi, axis_load, along;
 };
 
-template <class D, class V = hn::Vec<D>>
-HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length) {
+// The base's velocity and acceleration along its rail (v_A = sdot u, a_A = sddot u): the
+// moving-axis route (kMoving), leg_rates with (v_B - v_A, a_B - a_A) and leg_terms<true, true>.
+template <class V>
+struct BaseMotion {
+  V vx, vy, ax, ay;
+};
+
+template <bool kMoving, class D, class V = hn::Vec<D>>
+HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length,
+                                  const BaseMotion<V>& base) {
   const V zero = hn::Zero(d), one = hn::Set(d, 1.0), minus_one = hn::Set(d, -1.0), two = hn::Set(d, 2.0);
   const V l1 = leg.l1, l2 = leg.l2;
   LegOut<V> o;
@@ -92,10 +100,15 @@ HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx
   o.row_norm = hn::Sqrt(hn::Add(hn::Mul(uax, uax), hn::Add(hn::Mul(uay, uay), hn::Mul(o.type2_phi, o.type2_phi))));
 
   // platform_joint_motion: v_B = (xd, yd) + phid e_r; a_B = (xdd, ydd) + phidd e_r - (phid phid) r.
-  const V vx = hn::Add(p.xd, hn::Mul(p.phid, erx)), vy = hn::Add(p.yd, hn::Mul(p.phid, ery));
+  V vx = hn::Add(p.xd, hn::Mul(p.phid, erx)), vy = hn::Add(p.yd, hn::Mul(p.phid, ery));
   const V w2 = hn::Mul(p.phid, p.phid);
-  const V abx = hn::Sub(hn::Add(p.xdd, hn::Mul(p.phidd, erx)), hn::Mul(w2, rx));
-  const V aby = hn::Sub(hn::Add(p.ydd, hn::Mul(p.phidd, ery)), hn::Mul(w2, ry));
+  V abx = hn::Sub(hn::Add(p.xdd, hn::Mul(p.phidd, erx)), hn::Mul(w2, rx));
+  V aby = hn::Sub(hn::Add(p.ydd, hn::Mul(p.phidd, ery)), hn::Mul(w2, ry));
+  if constexpr (kMoving) {
+    // leg_rates(leg, s, v_B, a_B, v_A, a_A): the fixed-base rates of (v_B - v_A, a_B - a_A).
+    vx = hn::Sub(vx, base.vx), vy = hn::Sub(vy, base.vy);
+    abx = hn::Sub(abx, base.ax), aby = hn::Sub(aby, base.ay);
+  }
 
   // leg_rates.
   const V inv_gap = hn::Div(one, sin_gap);
@@ -108,7 +121,8 @@ HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx
   const V add = hn::Div(hn::Mul(hn::Neg(hn::Add(hn::Mul(hx, utx), hn::Mul(hy, uty))), inv_gap), l2);
   o.td = td, o.ad = ad, o.tdd = tdd, o.add = add;
 
-  // leg_terms<false, true>: generalised forces on theta and alpha, the force on B, the axis load.
+  // leg_terms<false, true> (kMoving: <true, true>): generalised forces on theta and alpha, the force on B,
+  // the axis load.
   const V m1 = leg.m1, c1 = leg.c1, m2 = leg.m2, c2 = leg.c2;
   const V g_dot = hn::Add(hn::Mul(gx, hn::Mul(c1, etx)), hn::Mul(gy, hn::Mul(c1, ety)));
   V q_theta = hn::Sub(hn::Mul(leg.crank_inertia, tdd), hn::Mul(m1, g_dot));
@@ -116,7 +130,12 @@ HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx
   // Crank and coupler accelerations: tdd e_theta - td^2 u_theta, add e_alpha - ad^2 u_alpha.
   const V ctx = hn::Sub(hn::Mul(tdd, etx), hn::Mul(td2, utx)), cty = hn::Sub(hn::Mul(tdd, ety), hn::Mul(td2, uty));
   const V cax = hn::Sub(hn::Mul(add, eax), hn::Mul(ad2, uax)), cay = hn::Sub(hn::Mul(add, eay), hn::Mul(ad2, uay));
-  const V acx = hn::Add(hn::Mul(l1, ctx), hn::Mul(c2, cax)), acy = hn::Add(hn::Mul(l1, cty), hn::Mul(c2, cay));
+  V acx = hn::Add(hn::Mul(l1, ctx), hn::Mul(c2, cax)), acy = hn::Add(hn::Mul(l1, cty), hn::Mul(c2, cay));
+  if constexpr (kMoving) {
+    // The crank's centre of mass moves with A: q_theta += m1 (a_A . (c1 e_theta)); a_coupler += a_A.
+    q_theta = hn::Add(q_theta, hn::Mul(m1, hn::Add(hn::Mul(base.ax, hn::Mul(c1, etx)), hn::Mul(base.ay, hn::Mul(c1, ety)))));
+    acx = hn::Add(acx, base.ax), acy = hn::Add(acy, base.ay);
+  }
   const V wx = hn::Mul(m2, hn::Sub(acx, gx)), wy = hn::Mul(m2, hn::Sub(acy, gy));
   q_theta = hn::Add(q_theta, hn::Add(hn::Mul(wx, hn::Mul(l1, etx)), hn::Mul(wy, hn::Mul(l1, ety))));
   const V q_alpha = hn::Add(hn::Add(hn::Mul(wx, hn::Mul(c2, eax)), hn::Mul(wy, hn::Mul(c2, eay))),
@@ -127,11 +146,22 @@ HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx
   o.f_phi = hn::Add(hn::Mul(o.fx, erx), hn::Mul(o.fy, ery));
   // q_A = (m1 (a_crank - g) + w) - m_carriage g; axis_load = (q_A - f) . u_i; along = n . u_i.
   const V mc = leg.carriage_mass;
-  const V qax = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, ctx), gx)), wx), hn::Mul(mc, gx));
-  const V qay = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, cty), gy)), wy), hn::Mul(mc, gy));
+  V qax = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, ctx), gx)), wx), hn::Mul(mc, gx));
+  V qay = hn::Sub(hn::Add(hn::Mul(m1, hn::Sub(hn::Mul(c1, cty), gy)), wy), hn::Mul(mc, gy));
+  if constexpr (kMoving) {
+    // q_A += (m1 + m_carriage) a_A.
+    const V m_base = hn::Add(m1, mc);
+    qax = hn::Add(qax, hn::Mul(m_base, base.ax)), qay = hn::Add(qay, hn::Mul(m_base, base.ay));
+  }
   o.axis_load = hn::Add(hn::Mul(hn::Sub(qax, o.fx), leg.ux), hn::Mul(hn::Sub(qay, o.fy), leg.uy));
   o.along = hn::Add(hn::Mul(nx, leg.ux), hn::Mul(ny, leg.uy));
   return o;
+}
+
+// The axes at rest: leg_rates(leg, s, v_B, a_B) and leg_terms<false, true>.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length) {
+  return SolveLegImpl<false>(d, leg, p, gx, gy, inv_length, BaseMotion<V>{leg.ax, leg.ay, leg.ax, leg.ay});
 }
 
 template <class D, class V = hn::Vec<D>>
@@ -449,7 +479,11 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
   return ev;
 }
 
-void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
+// evaluate_poses, and with axes (kMoving) evaluate_moving_poses: the bases A_i = base0_i + s_i u_i
+// per pose, their rates, and the axis forces, crank rates and u(theta) of every pose.
+template <bool kMoving>
+HWY_INLINE void EvaluatePosesImpl(const LegLanes& legs, const double* sigma, const PoseBlock& in,
+                                  const AxisBlock* axes, PoseSummary& out, MovingSummary* moving) {
   const hn::ScalableTag<double> d;
   using V = hn::Vec<decltype(d)>;
   const std::size_t N = hn::Lanes(d);
@@ -470,9 +504,22 @@ void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& i
     const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
     const PoseIn<V> p{load(in.x),  load(in.y),  load(in.cos_phi), load(in.sin_phi), load(in.xd),
                       load(in.yd), load(in.phid), load(in.xdd),   load(in.ydd),     load(in.phidd)};
-    const LegOut<V> a = SolveLeg(d, leg[0], p, gx, gy, inv_length);
-    const LegOut<V> b = SolveLeg(d, leg[1], p, gx, gy, inv_length);
-    const LegOut<V> c = SolveLeg(d, leg[2], p, gx, gy, inv_length);
+    LegOut<V> o[3];
+    for (std::size_t i = 0; i < 3; ++i) {
+      if constexpr (kMoving) {
+        // Leg::base() = base0 + offset rail with offset = s; v_A = sdot rail, a_A = sddot rail.
+        LegIn<V> li = leg[i];
+        const V s = load(axes->s[i]), s_dot = load(axes->s_dot[i]), s_ddot = load(axes->s_ddot[i]);
+        li.ax = hn::Add(hn::Set(d, legs.base0_x[i]), hn::Mul(s, li.ux));
+        li.ay = hn::Add(hn::Set(d, legs.base0_y[i]), hn::Mul(s, li.uy));
+        const BaseMotion<V> base{hn::Mul(s_dot, li.ux), hn::Mul(s_dot, li.uy), hn::Mul(s_ddot, li.ux),
+                                 hn::Mul(s_ddot, li.uy)};
+        o[i] = SolveLegImpl<true>(d, li, p, gx, gy, inv_length, base);
+      } else {
+        o[i] = SolveLeg(d, leg[i], p, gx, gy, inv_length);
+      }
+    }
+    const LegOut<V>&a = o[0], &b = o[1], &c = o[2];
     // jacobians: type1 = min_i |sin_gap_i| from 1; det J_p; type2 = min(1, |det N| / prod |N_i|).
     const V type1 = StdMin(StdMin(StdMin(one, hn::Abs(a.sin_gap)), hn::Abs(b.sin_gap)), hn::Abs(c.sin_gap));
     const V det_Jp = Det3(a.nx, a.ny, a.jp_phi, b.nx, b.ny, b.jp_phi, c.nx, c.ny, c.jp_phi);
@@ -487,7 +534,8 @@ void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& i
     fz = hn::Add(hn::Add(hn::Add(fz, a.f_phi), b.f_phi), c.f_phi);
     // cofactor_solve with rows r1 = a, r2 = b, r3 = c: c1 = r2 x r3, det = r1 . c1,
     // cf = (c1 . F, (r3 x r1) . F, (r1 x r2) . F); tau_i = (J_theta_i cf_i) / det as
-    // (J_theta_i cf_i) inv_det; tau stays 0 where det = 0.
+    // (J_theta_i cf_i) inv_det, force_i = load_i + (cf_i inv_det) along_i (torques_and_axis_forces);
+    // tau and force stay 0 where det = 0.
     const V c1x = hn::Sub(hn::Mul(b.ny, c.jp_phi), hn::Mul(b.jp_phi, c.ny));
     const V c1y = hn::Sub(hn::Mul(b.jp_phi, c.nx), hn::Mul(b.nx, c.jp_phi));
     const V c1z = hn::Sub(hn::Mul(b.nx, c.ny), hn::Mul(b.ny, c.nx));
@@ -500,17 +548,36 @@ void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& i
     const V det = Dot3(a.nx, a.ny, a.jp_phi, c1x, c1y, c1z);
     const auto solvable = hn::Gt(hn::Abs(det), zero);
     const V inv_det = hn::Div(one, det);
-    const V tau0 = hn::Mul(hn::Mul(a.j_theta, Dot3(c1x, c1y, c1z, fx, fy, fz)), inv_det);
-    const V tau1 = hn::Mul(hn::Mul(b.j_theta, Dot3(c2x, c2y, c2z, fx, fy, fz)), inv_det);
-    const V tau2 = hn::Mul(hn::Mul(c.j_theta, Dot3(c3x, c3y, c3z, fx, fy, fz)), inv_det);
+    const V cf0 = Dot3(c1x, c1y, c1z, fx, fy, fz);
+    const V cf1 = Dot3(c2x, c2y, c2z, fx, fy, fz);
+    const V cf2 = Dot3(c3x, c3y, c3z, fx, fy, fz);
     hn::Store(hn::Mul(hn::Mul(a.regular, b.regular), c.regular), d, out.regular + g);
     hn::Store(type1, d, out.type1_margin + g);
     hn::Store(type2, d, out.type2_margin + g);
     hn::Store(det_Jp, d, out.det_Jp + g);
-    hn::Store(hn::IfThenElseZero(solvable, tau0), d, out.tau0 + g);
-    hn::Store(hn::IfThenElseZero(solvable, tau1), d, out.tau1 + g);
-    hn::Store(hn::IfThenElseZero(solvable, tau2), d, out.tau2 + g);
+    hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(a.j_theta, cf0), inv_det)), d, out.tau0 + g);
+    hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(b.j_theta, cf1), inv_det)), d, out.tau1 + g);
+    hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(c.j_theta, cf2), inv_det)), d, out.tau2 + g);
+    if constexpr (kMoving) {
+      const V cf[3] = {cf0, cf1, cf2};
+      for (std::size_t i = 0; i < 3; ++i) {
+        const V force = hn::Add(o[i].axis_load, hn::Mul(hn::Mul(cf[i], inv_det), o[i].along));
+        hn::Store(hn::IfThenElseZero(solvable, force), d, moving->force[i] + g);
+        hn::Store(o[i].td, d, moving->theta_dot[i] + g);
+        hn::Store(o[i].utx, d, moving->u_theta_x[i] + g);
+        hn::Store(o[i].uty, d, moving->u_theta_y[i] + g);
+      }
+    }
   }
+}
+
+void EvaluatePoses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
+  EvaluatePosesImpl<false>(legs, sigma, in, nullptr, out, nullptr);
+}
+
+void EvaluateMovingPoses(const LegLanes& legs, const double* sigma, const PoseBlock& in, const AxisBlock& axes,
+                         PoseSummary& out, MovingSummary& moving) {
+  EvaluatePosesImpl<true>(legs, sigma, in, &axes, out, &moving);
 }
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
@@ -523,6 +590,7 @@ namespace pkmx::pose_kernel {
 
 HWY_EXPORT(EvaluatePose);
 HWY_EXPORT(EvaluatePoses);
+HWY_EXPORT(EvaluateMovingPoses);
 HWY_EXPORT(TargetName);
 
 PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
@@ -532,6 +600,11 @@ PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const
 
 void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out) {
   HWY_DYNAMIC_DISPATCH(EvaluatePoses)(legs, sigma, in, out);
+}
+
+void evaluate_moving_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, const AxisBlock& axes,
+                           PoseSummary& out, MovingSummary& moving) {
+  HWY_DYNAMIC_DISPATCH(EvaluateMovingPoses)(legs, sigma, in, axes, out, moving);
 }
 
 const char* dispatch_target_name() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }

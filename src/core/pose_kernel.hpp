@@ -29,6 +29,7 @@ inline constexpr std::size_t kLanes = 4;
 /// the Leg (same expressions, so the same bits). Built once per design (pack_legs).
 struct alignas(32) LegLanes {
   double base_x[kLanes], base_y[kLanes];  ///< A_i = leg.base()
+  double base0_x[kLanes], base0_y[kLanes];  ///< leg.base0: A_i = base0_i + s_i u_i on a moving axis
   double cb_x[kLanes], cb_y[kLanes];      ///< cb_i
   double l1[kLanes], l2[kLanes];
   double reach_max[kLanes];  ///< l1 + l2 + tol (solve_leg's bounds with its tolerance)
@@ -152,6 +153,27 @@ struct alignas(64) PoseSummary {
 /// Evaluates the poses of a block in one working mode (sigma: the three legs' mode signs),
 /// lanes across the poses: the same bits as evaluate_pose and the scalar route.
 void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, PoseSummary& out);
+
+/// The linear axes along a block of poses (online redundancy): per leg i and pose k the axis
+/// position s (the leg's offset at that pose), its rate and acceleration (AxisMotion). Lanes
+/// from count up to the next multiple of 8 must hold valid values, as in PoseBlock.
+struct alignas(64) AxisBlock {
+  double s[3][kBlock], s_dot[3][kBlock], s_ddot[3][kBlock];
+};
+
+/// Per leg i and pose k of a block with moving axes, beside its PoseSummary: the axis force F_i
+/// (PoseEvaluation::force), the crank rate thetadot_i (JointRates, moving-base rates) and
+/// u(theta_i) (LegSolution::u_theta), the scalar route's bits where the summary's regular is 1
+/// and both margins exceed kSingularMargin (force: 0 where tau is).
+struct alignas(64) MovingSummary {
+  double force[3][kBlock], theta_dot[3][kBlock], u_theta_x[3][kBlock], u_theta_y[3][kBlock];
+};
+
+/// evaluate_poses with the linear axes moving: the bases A_i = base0_i + s_i u_i of each pose
+/// and the moving-base terms of evaluate_pose_scalar with AxisMotion (leg_rates with v_A, a_A;
+/// leg_terms<true, true>), lanes across the poses: the scalar route's bits.
+void evaluate_moving_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, const AxisBlock& axes,
+                           PoseSummary& out, MovingSummary& moving);
 
 /// Name of the target evaluate_pose dispatches to now (e.g. "AVX2").
 const char* dispatch_target_name();

@@ -182,5 +182,100 @@ TEST(PoseKernel, EveryDispatchTargetGivesTheScalarRouteBits) {
   test::end_of_forced_targets(targets);
 }
 
+// The moving-axis batch kernel (evaluate_moving_poses) against evaluate_pose_scalar with the
+// axes' positions as the legs' offsets and their rates as AxisMotion, on every target: status,
+// margins, det J_p, tau, the axis forces, the crank rates and u(theta), for 1 to kBlock poses
+// with random axis states (some poses out of reach, some exactly stretched legs).
+TEST(PoseKernel, MovingAxesEveryDispatchTargetGivesTheScalarRouteBits) {
+  std::set<std::string> targets;
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    const std::string name = pose_kernel::dispatch_target_name();
+    targets.insert(name);
+    std::mt19937_64 rng(9);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::map<PoseStatus, int> statuses;
+    for (int k = 0; k < 1500; ++k) {
+      const Design d = random_design(rng, k);
+      const double reach = k % 5 == 0 ? 2.0 : 0.6;
+      const Pose p(reach * u(rng), reach * u(rng), 2 * u(rng));
+      const std::size_t count = 1 + static_cast<std::size_t>(k) % pose_kernel::kBlock;
+      pose_kernel::PoseBlock block;
+      pose_kernel::AxisBlock axes;
+      std::vector<Design> designs(count, d);
+      std::vector<Pose> ps(count);
+      std::vector<Vec3> vs(count), as(count);
+      std::vector<AxisMotion> motion(count);
+      block.count = count;
+      for (std::size_t j = 0; j < pose_kernel::kBlock; ++j) {
+        const std::size_t jj = std::min(j, count - 1);
+        if (j < count) {
+          ps[j] = p + 0.05 * Vec3(u(rng), u(rng), u(rng));
+          vs[j] = Vec3(u(rng), u(rng), 3 * u(rng));
+          as[j] = Vec3(5 * u(rng), 5 * u(rng), 10 * u(rng));
+          for (int i = 0; i < 3; ++i) {
+            designs[j].legs[static_cast<std::size_t>(i)].offset = 0.3 * u(rng);
+            motion[j].s_dot(i) = k % 7 == 0 ? 0.0 : 2 * u(rng);
+            motion[j].s_ddot(i) = k % 7 == 0 ? 0.0 : 20 * u(rng);
+          }
+          if (k % 29 == 0 && j == count / 2) {  // one leg exactly stretched: Type I
+            Leg& leg = designs[j].legs[static_cast<std::size_t>(k % 3)];
+            leg.offset = 0.0;
+            const double dist = (platform_joint_world(leg, ps[j]) - leg.base()).norm();
+            if (dist > 0.2 + leg.crank_length) {
+              for (Design& e : designs) e.legs[static_cast<std::size_t>(k % 3)].coupler_length = dist - leg.crank_length;
+            }
+          }
+        }
+        block.x[j] = ps[jj].x();
+        block.y[j] = ps[jj].y();
+        block.cos_phi[j] = std::cos(ps[jj].z());
+        block.sin_phi[j] = std::sin(ps[jj].z());
+        block.xd[j] = vs[jj].x(), block.yd[j] = vs[jj].y(), block.phid[j] = vs[jj].z();
+        block.xdd[j] = as[jj].x(), block.ydd[j] = as[jj].y(), block.phidd[j] = as[jj].z();
+        for (std::size_t i = 0; i < 3; ++i) {
+          axes.s[i][j] = designs[jj].legs[i].offset;
+          axes.s_dot[i][j] = motion[jj].s_dot(static_cast<int>(i));
+          axes.s_ddot[i][j] = motion[jj].s_ddot(static_cast<int>(i));
+        }
+      }
+      // Packed after any coupler change (the offsets are the block's, not the design's).
+      const pose_kernel::LegLanes packed = pose_kernel::pack_legs(designs[0]);
+      pose_kernel::PoseSummary out;
+      pose_kernel::MovingSummary moving;
+      pose_kernel::evaluate_moving_poses(packed, pose_kernel::kModeSigns[k % 8], block, axes, out, moving);
+      const WorkingMode mode{static_cast<std::uint8_t>(k % 8)};
+      for (std::size_t j = 0; j < count; ++j) {
+        const PoseEvaluation e = evaluate_pose_scalar(designs[j], ps[j], vs[j], as[j], mode, false, &motion[j]);
+        const std::string at = name + " case " + std::to_string(k) + " pose " + std::to_string(j);
+        ++statuses[e.status];
+        if (out.regular[j] == 0.0) {
+          // Not regular: the caller takes the scalar route; only out-of-reach or degenerate legs.
+          EXPECT_FALSE(e.ok() && e.jac.type1_margin > 1e-6) << at;
+          continue;
+        }
+        ASSERT_NE(e.status, PoseStatus::unreachable) << at;
+        EXPECT_TRUE(same_route_value(out.type1_margin[j], e.jac.type1_margin)) << at;
+        EXPECT_TRUE(same_route_value(out.type2_margin[j], e.jac.type2_margin)) << at;
+        EXPECT_TRUE(same_route_value(out.det_Jp[j], e.jac.det_Jp)) << at;
+        if (!e.ok()) continue;
+        const double c = 1.0 / std::max(1e-300, std::min(e.jac.type1_margin, e.jac.type2_margin));
+        EXPECT_TRUE(same_route_value(Vec3(out.tau0[j], out.tau1[j], out.tau2[j]), e.tau, c)) << at;
+        for (std::size_t i = 0; i < 3; ++i) {
+          const int r = static_cast<int>(i);
+          EXPECT_TRUE(same_route_value(moving.force[i][j], e.force(r), c)) << at << " leg " << i;
+          EXPECT_TRUE(same_route_value(moving.theta_dot[i][j], e.rates.theta_dot(r), c)) << at << " leg " << i;
+          EXPECT_TRUE(same_route_value(moving.u_theta_x[i][j], e.ik.legs[i].u_theta.x())) << at << " leg " << i;
+          EXPECT_TRUE(same_route_value(moving.u_theta_y[i][j], e.ik.legs[i].u_theta.y())) << at << " leg " << i;
+        }
+      }
+    }
+    EXPECT_GE(statuses[PoseStatus::ok], 5000) << name;
+    EXPECT_GE(statuses[PoseStatus::unreachable], 500) << name;
+    EXPECT_GE(statuses[PoseStatus::type1_singular], 5) << name;
+  }
+  test::end_of_forced_targets(targets);
+}
+
 }  // namespace
 }  // namespace pkmx
