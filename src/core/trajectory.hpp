@@ -4,6 +4,7 @@
 /// waypoint paths between poses, and pose trajectories read from CSV. Sampled into
 /// structure-of-arrays form, the layout every evaluator consumes.
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -51,6 +52,19 @@ struct SampledTrajectory {
   std::vector<Vec3> pddot;
   std::size_t size() const { return t.size(); }
   double duration() const { return t.empty() ? 0.0 : t.back(); }
+};
+
+/// cos and sin of every sample's orientation (std::cos, std::sin of p[k].z()), computed once for
+/// a caller that evaluates one trajectory many times (every mode of a design, many axis paths).
+struct OrientationTrig {
+  std::vector<double> cos_phi, sin_phi;
+  OrientationTrig() = default;
+  explicit OrientationTrig(const SampledTrajectory& traj) : cos_phi(traj.size()), sin_phi(traj.size()) {
+    for (std::size_t k = 0; k < traj.size(); ++k) {
+      cos_phi[k] = std::cos(traj.p[k].z());
+      sin_phi[k] = std::sin(traj.p[k].z());
+    }
+  }
 };
 
 /// How long one rest-to-rest segment lasts: a fixed duration, or the shortest duration that keeps

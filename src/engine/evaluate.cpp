@@ -14,6 +14,7 @@
 
 #include "core/dynamics.hpp"
 #include "core/evaluate.hpp"
+#include "engine/accumulator.hpp"
 #include "engine/evaluate_kernel.hpp"
 
 namespace pkmx {
@@ -40,115 +41,6 @@ const char* to_string(DesignStatus status) {
 }
 
 namespace {
-
-// Reduces per-sample results to DesignMetrics; shared by both routes so they cannot drift apart.
-class Accumulator {
- public:
-  Accumulator(const StudyLimits& limits, WorkingMode mode) : limits_(limits) {
-    m_.mode = mode.bits;
-    first_.fill(-1);
-    peak_motor_.fill(0.0);
-    sum_sq_.fill(0.0);
-  }
-
-  void flag(DesignStatus s, std::int32_t sample) {
-    std::int32_t& f = first_[static_cast<std::size_t>(s)];
-    if (f < 0 || sample < f) f = sample;
-    flagged_ = true;
-  }
-  /// Takes over lane l of the SIMD kernel's state (evaluate_kernel.hpp), which did this
-  /// accumulator's sample() for every sample from `start`.
-  void absorb(const kernel::TileState& st, std::size_t l, std::size_t start) {
-    if (st.first_type2[l] < kernel::kNone) flag(DesignStatus::type2, static_cast<std::int32_t>(st.first_type2[l]));
-    if (st.first_crossed[l] < kernel::kNone)
-      flag(DesignStatus::type2_crossed, static_cast<std::int32_t>(st.first_crossed[l]));
-    if (st.first_torque[l] < kernel::kNone)
-      flag(DesignStatus::torque_limit, static_cast<std::int32_t>(st.first_torque[l]));
-    if (st.failed[l] < kernel::kNone) undefined_ = true;
-    min_type2_ = st.min_type2[l];
-    peak_ = st.peak[l];
-    m_.peak_sample = static_cast<std::int32_t>(st.peak_sample[l]);
-    m_.peak_motor = static_cast<std::int8_t>(st.peak_motor_index[l]);
-    for (std::size_t i = 0; i < 3; ++i) {
-      sum_sq_[i] = st.sum_sq[i][l];
-      peak_motor_[i] = st.peak_motor[i][l];
-    }
-    last_positive_ = st.last_positive[l] > 0.0;
-    count_ = static_cast<std::int64_t>(st.next[l]) - static_cast<std::int64_t>(start);
-  }
-
-  /// Some condition of infeasibility holds at some sample seen so far.
-  bool flagged() const { return flagged_; }
-  /// The running peak |tau| over the samples seen so far (-1 before the first).
-  double peak() const { return peak_; }
-
-  /// A sample that cannot be evaluated: torque metrics become undefined.
-  void fail(DesignStatus s, std::int32_t sample) {
-    flag(s, sample);
-    undefined_ = true;
-  }
-  void set_min_type1(double m) { m_.min_type1_margin = m; }
-  void type1_sample(std::int32_t k, double margin) {
-    m_.min_type1_margin = std::isnan(m_.min_type1_margin) ? margin : std::min(m_.min_type1_margin, margin);
-    if (margin < limits_.min_type1_margin) flag(DesignStatus::type1, k);
-  }
-
-  void sample(std::int32_t k, const Vec3& tau, double type2_margin, double det_Jp) {
-    min_type2_ = std::min(min_type2_, type2_margin);
-    if (type2_margin < limits_.min_type2_margin) flag(DesignStatus::type2, k);
-    const bool positive = det_Jp > 0.0;
-    if (k > 0 && positive != last_positive_) flag(DesignStatus::type2_crossed, k);
-    last_positive_ = positive;
-    for (int i = 0; i < 3; ++i) {
-      const double a = std::abs(tau(i));
-      sum_sq_[static_cast<std::size_t>(i)] += tau(i) * tau(i);
-      peak_motor_[static_cast<std::size_t>(i)] = std::max(peak_motor_[static_cast<std::size_t>(i)], a);
-      if (a > peak_) {
-        peak_ = a;
-        m_.peak_sample = k;
-        m_.peak_motor = static_cast<std::int8_t>(i);
-      }
-      if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k);
-    }
-    ++count_;
-  }
-
-  DesignMetrics finish() {
-    if (!undefined_ && count_ > 0) {
-      m_.peak_torque = peak_;
-      for (std::size_t i = 0; i < 3; ++i) {
-        m_.peak_torque_motor[i] = peak_motor_[i];
-        m_.rms_torque[i] = std::sqrt(sum_sq_[i] / static_cast<double>(count_));
-      }
-      m_.min_type2_margin = min_type2_;
-    } else {
-      m_.peak_sample = -1;
-      m_.peak_motor = -1;
-    }
-    m_.status = DesignStatus::feasible;
-    m_.fail_sample = -1;
-    for (int s = 1; s < kDesignStatusCount; ++s) {
-      if (first_[static_cast<std::size_t>(s)] >= 0) {
-        m_.status = static_cast<DesignStatus>(s);
-        m_.fail_sample = first_[static_cast<std::size_t>(s)];
-        break;
-      }
-    }
-    return m_;
-  }
-
- private:
-  const StudyLimits& limits_;
-  DesignMetrics m_;
-  std::array<std::int32_t, kDesignStatusCount> first_{};
-  std::array<double, 3> peak_motor_{}, sum_sq_{};
-  double peak_ = -1.0;
-  double min_type2_ = 1.0;
-  bool last_positive_ = false;
-  bool undefined_ = false;
-  bool flagged_ = false;
-  std::int64_t count_ = 0;
-};
 
 template <class EvaluateMode>
 DesignMetrics best_of_modes(const std::vector<WorkingMode>& modes, EvaluateMode&& evaluate) {
@@ -177,24 +69,13 @@ bool better_candidate(const DesignMetrics& a, const DesignMetrics& b) {
 
 namespace {
 
-// cos and sin of every sample's orientation, computed once for all the modes of a design.
-struct OrientationTrig {
-  std::vector<double> cos_phi, sin_phi;
-  explicit OrientationTrig(const SampledTrajectory& traj) : cos_phi(traj.size()), sin_phi(traj.size()) {
-    for (std::size_t k = 0; k < traj.size(); ++k) {
-      cos_phi[k] = std::cos(traj.p[k].z());
-      sin_phi[k] = std::sin(traj.p[k].z());
-    }
-  }
-};
-
 // evaluate_mode_direct; with stop_if_infeasible it returns at the first sample where some
 // condition of infeasibility holds (the status is then infeasible, the other metrics partial).
 // The samples go through the kernel in batches (PoseEvaluator::evaluate_briefs), growing from 8
 // so that a mode that fails at once costs little; the accumulator sees them in order.
 DesignMetrics mode_direct(const PoseEvaluator& evaluator, const SampledTrajectory& traj, const OrientationTrig& trig,
                           WorkingMode mode, const StudyLimits& limits, TorqueSeries* series, bool stop_if_infeasible) {
-  Accumulator acc(limits, mode);
+  MetricsAccumulator acc(limits, mode);
   if (series) *series = TorqueSeries{};
   std::array<PoseBrief, PoseEvaluator::kMaxBatch> briefs;
   std::size_t batch = 8;
@@ -422,7 +303,7 @@ namespace {
 
 // One mode of one design point being evaluated from leg tables, sample range by sample range.
 struct ModeRun {
-  Accumulator acc;
+  MetricsAccumulator acc;
   const LegSummary* t[3] = {nullptr, nullptr, nullptr};
   std::array<std::uint32_t, 3> offset{};
   WorkingMode mode;
@@ -535,7 +416,7 @@ namespace {
 
 static_assert(kTile == kernel::kTileLanes);
 
-// Lane d of the kernel state for a fresh run (the Accumulator's initial state).
+// Lane d of the kernel state for a fresh run (the MetricsAccumulator's initial state).
 void start_lane(kernel::TileInput& in, kernel::TileState& st, std::size_t d, const ModeRun& run, bool live,
                 double bound) {
   for (std::size_t i = 0; i < 3; ++i) in.index[i][d] = run.offset[i];

@@ -1,6 +1,6 @@
 // The SIMD kernel of the per-leg-table route, compiled once per Highway target (foreach_target)
 // and dispatched at run time. Every operation is the scalar route's (ModeRun::full_sample with
-// Accumulator::sample in evaluate.cpp), in the same order, on independent lanes: no fused
+// MetricsAccumulator::sample in accumulator.hpp), in the same order, on independent lanes: no fused
 // multiply-add (this file is compiled with -ffp-contract=off), compares written as the scalar
 // std::min / std::max / if they stand for, so each target gives the scalar bits.
 #undef HWY_TARGET_INCLUDE
@@ -225,7 +225,7 @@ HWY_INLINE std::size_t Steps(const TileInput& in, const LegLoad (&L)[3], const S
     tau[1] = hn::Mul(hn::Mul(gb(3), Dot3(c2x, c2y, c2z, Fx, Fy, Fz)), inv_det);
     tau[2] = hn::Mul(hn::Mul(fc(3), Dot3(c3x, c3y, c3z, Fx, Fy, Fz)), inv_det);
 
-    // Accumulator::sample. std::min(min, type2) = type2 < min ? type2 : min = Min(type2, min),
+    // MetricsAccumulator::sample. std::min(min, type2) = type2 < min ? type2 : min = Min(type2, min),
     // neither being NaN. First samples: kNone until set, then min(first, k) keeps the first.
     s.min_type2 = keep(hn::Min(type2, s.min_type2), s.min_type2);
     const M below = on(hn::Lt(type2, min_type2_margin));
