@@ -21,7 +21,7 @@ pkmx_test(test_buildable core/test_buildable.cpp optimise/test_buildable_study.c
 target_link_libraries(test_buildable PRIVATE pkmx_engine pkmx_optimise)
 
 pkmx_test(test_no_alloc core/test_no_alloc.cpp)
-target_link_libraries(test_no_alloc PRIVATE pkmx_core)
+target_link_libraries(test_no_alloc PRIVATE pkmx_core pkmx_engine)
 target_include_directories(test_no_alloc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # The real-time API (core/realtime.hpp): its own executable, for the counting operator new.
@@ -54,6 +54,7 @@ if(PKMX_BUILD_BENCHMARKS)
   target_include_directories(bench_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_executable(bench_engine bench/bench_engine.cpp)
   target_link_libraries(bench_engine PRIVATE pkmx_engine benchmark::benchmark pkmx_warnings)
+  target_compile_definitions(bench_engine PRIVATE PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_executable(bench_optimise bench/bench_optimise.cpp)
   target_link_libraries(bench_optimise PRIVATE pkmx_optimise benchmark::benchmark pkmx_warnings)
   target_compile_definitions(bench_optimise PRIVATE PKMX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include "core/evaluate.hpp"
+#include "core/pose_kernel.hpp"
+#include "engine/accumulator.hpp"
 
 namespace pkmx {
 
@@ -18,147 +20,254 @@ const char* to_string(AxisStatus status) {
   return "unknown";
 }
 
+double trapezoid_weight(std::span<const double> t, std::size_t k) {
+  const std::size_t n = t.size();
+  if (n < 2) return 0.0;
+  if (k == 0) return (t[1] - t[0]) / 2.0;
+  if (k + 1 == n) return (t[n - 1] - t[n - 2]) / 2.0;
+  return (t[k + 1] - t[k - 1]) / 2.0;
+}
+
 namespace {
 
-/// First sample per condition (DesignStatus and AxisStatus), -1 when it never holds.
-struct FirstSamples {
-  std::array<std::int32_t, kDesignStatusCount> design;
-  std::array<std::int32_t, 5> axis;
-  FirstSamples() {
-    design.fill(-1);
-    axis.fill(-1);
-  }
-  void flag(DesignStatus s, std::int32_t k) {
-    auto& f = design[static_cast<std::size_t>(s)];
-    if (f < 0) f = k;
-  }
-  void flag(AxisStatus s, std::int32_t k) {
-    auto& f = axis[static_cast<std::size_t>(s)];
-    if (f < 0) f = k;
-  }
+using AxisStates = std::array<AxisState, 3>;
+
+/// What the reduction reads of one sample's pose evaluation (PoseEvaluation's fields): the
+/// margins and det J_p unless unreachable, tau, F, thetadot and theta when ok.
+struct SampleResult {
+  PoseStatus status = PoseStatus::unreachable;
+  double type1_margin = 0.0, type2_margin = 0.0, det_Jp = 0.0;
+  Vec3 tau = Vec3::Zero(), force = Vec3::Zero(), theta_dot = Vec3::Zero(), theta = Vec3::Zero();
 };
+
+SampleResult result_of(const PoseEvaluation& ev) {
+  SampleResult r;
+  r.status = ev.status;
+  r.type1_margin = ev.jac.type1_margin;
+  r.type2_margin = ev.jac.type2_margin;
+  r.det_Jp = ev.jac.det_Jp;
+  if (ev.ok()) {
+    r.tau = ev.tau;
+    r.force = ev.force;
+    r.theta_dot = ev.rates.theta_dot;
+    r.theta = ev.ik.theta();
+  }
+  return r;
+}
+
+/// The axes' states at sample k: from the paths, or the design's offset at rest.
+AxisStates axis_states(const Design& design, const AxisPaths& paths, std::size_t k) {
+  AxisStates a;
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (paths.values[i].empty()) {
+      a[i] = AxisState{design.legs[i].offset, 0.0, 0.0};
+    } else {
+      a[i] = paths.table->at(k, paths.values[i]);
+    }
+  }
+  return a;
+}
+
+/// The reduction of both routes, sample by sample in order: the offline reduction
+/// (MetricsAccumulator) for the design metrics, plus the axes, the forces and the energy.
+class OnlineReducer {
+ public:
+  OnlineReducer(const Design& design, const SampledTrajectory& traj, WorkingMode mode, const AxisPaths& paths,
+                const StudyLimits& limits, const AxisLimits& axis_limits, OnlineSeries* series)
+      : design_(design), traj_(traj), axis_limits_(axis_limits), series_(series), acc_(limits, mode) {
+    for (std::size_t i = 0; i < 3; ++i) moving_[i] = !paths.values[i].empty();
+    first_axis_.fill(-1);
+    if (series_) *series_ = OnlineSeries{};
+  }
+
+  /// Sample k, its axes first (also for a sample whose pose cannot be evaluated). False when
+  /// the pose could not be evaluated: the walk stops there.
+  bool sample(std::int32_t k, const AxisStates& a, const SampleResult& ev) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (!moving_[i]) continue;
+      const double excess = std::abs(a[i].s) - 0.5 * design_.legs[i].stroke;
+      if (excess > out_.stroke_excess) out_.stroke_excess = excess;
+      if (excess > 1e-12) flag(AxisStatus::stroke, k);
+      const double speed = std::abs(a[i].s_dot), accel = std::abs(a[i].s_ddot);
+      out_.peak_axis_speed = std::max(out_.peak_axis_speed, speed);
+      out_.peak_axis_acceleration = std::max(out_.peak_axis_acceleration, accel);
+      if (speed > axis_limits_.max_speed) flag(AxisStatus::speed, k);
+      if (accel > axis_limits_.max_acceleration) flag(AxisStatus::acceleration, k);
+    }
+    if (ev.status == PoseStatus::unreachable) {
+      acc_.fail(DesignStatus::unreachable, k);
+      return false;
+    }
+    acc_.type1_sample(k, ev.type1_margin);
+    if (ev.status == PoseStatus::type1_singular) {
+      acc_.fail(DesignStatus::type1, k);
+      return false;
+    }
+    if (ev.status == PoseStatus::type2_singular) {
+      acc_.fail(DesignStatus::type2, k);
+      return false;
+    }
+    acc_.sample(k, ev.tau, ev.type2_margin, ev.det_Jp);
+    // Power of sample k: sum_i |tau_i thetadot_i|, then sum over the moving axes of |F_i sdot_i|.
+    double power = 0.0;
+    for (int i = 0; i < 3; ++i) power += std::abs(ev.tau(i) * ev.theta_dot(i));
+    for (std::size_t i = 0; i < 3; ++i) {
+      const double f = std::abs(ev.force(static_cast<int>(i)));
+      peak_force_[i] = std::max(peak_force_[i], f);
+      if (f > axis_limits_.max_force) flag(AxisStatus::force, k);
+      if (moving_[i]) power += std::abs(ev.force(static_cast<int>(i)) * a[i].s_dot);
+    }
+    energy_ += trapezoid_weight(traj_.t, static_cast<std::size_t>(k)) * power;
+    if (series_) {
+      series_->s.emplace_back(a[0].s, a[1].s, a[2].s);
+      series_->s_dot.emplace_back(a[0].s_dot, a[1].s_dot, a[2].s_dot);
+      series_->s_ddot.emplace_back(a[0].s_ddot, a[1].s_ddot, a[2].s_ddot);
+      series_->tau.push_back(ev.tau);
+      series_->force.push_back(ev.force);
+      series_->theta.push_back(ev.theta);
+      series_->theta_dot.push_back(ev.theta_dot);
+      series_->type1_margin.push_back(ev.type1_margin);
+      series_->type2_margin.push_back(ev.type2_margin);
+      series_->det_Jp.push_back(ev.det_Jp);
+    }
+    return true;
+  }
+
+  OnlineMetrics finish() {
+    out_.design = acc_.finish();
+    out_.evaluated = static_cast<std::int32_t>(acc_.count());
+    if (!acc_.undefined() && acc_.count() > 0) {
+      for (std::size_t i = 0; i < 3; ++i) out_.peak_force_axis[i] = peak_force_[i];
+      out_.peak_force = std::max({peak_force_[0], peak_force_[1], peak_force_[2]});
+      out_.energy = energy_;
+    }
+    for (std::size_t s = 1; s < first_axis_.size(); ++s) {
+      if (first_axis_[s] >= 0) {
+        out_.axis_status = static_cast<AxisStatus>(s);
+        out_.axis_fail_sample = first_axis_[s];
+        break;
+      }
+    }
+    out_.design.feasible_modes = out_.design.feasible() ? 1 : 0;
+    return out_;
+  }
+
+ private:
+  void flag(AxisStatus s, std::int32_t k) {
+    std::int32_t& f = first_axis_[static_cast<std::size_t>(s)];
+    if (f < 0) f = k;
+  }
+
+  const Design& design_;
+  const SampledTrajectory& traj_;
+  const AxisLimits& axis_limits_;
+  OnlineSeries* series_;
+  MetricsAccumulator acc_;
+  OnlineMetrics out_;
+  std::array<bool, 3> moving_{};
+  std::array<std::int32_t, 5> first_axis_{};
+  std::array<double, 3> peak_force_{0.0, 0.0, 0.0};
+  double energy_ = 0.0;
+};
+
+/// evaluate_pose_scalar at sample k with the axes in a (positions as the legs' offsets of d).
+SampleResult scalar_sample(Design& d, const SampledTrajectory& traj, std::size_t k, WorkingMode mode,
+                           const AxisStates& a) {
+  AxisMotion axes;
+  for (std::size_t i = 0; i < 3; ++i) {
+    d.legs[i].offset = a[i].s;
+    axes.s_dot(static_cast<int>(i)) = a[i].s_dot;
+    axes.s_ddot(static_cast<int>(i)) = a[i].s_ddot;
+  }
+  return result_of(evaluate_pose_scalar(d, traj.p[k], traj.pdot[k], traj.pddot[k], mode, false, &axes));
+}
 
 }  // namespace
 
+OnlineMetrics evaluate_online_scalar(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                                     const AxisPaths& paths, const StudyLimits& limits,
+                                     const AxisLimits& axis_limits, OnlineSeries* series) {
+  OnlineReducer reducer(design, traj, mode, paths, limits, axis_limits, series);
+  Design d = design;  // offsets change per sample: a local copy (fixed-size, no heap)
+  for (std::size_t k = 0; k < traj.size(); ++k) {
+    const AxisStates a = axis_states(design, paths, k);
+    if (!reducer.sample(static_cast<std::int32_t>(k), a, scalar_sample(d, traj, k, mode, a))) break;
+  }
+  return reducer.finish();
+}
+
 OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                               const AxisPaths& paths, const StudyLimits& limits, const AxisLimits& axis_limits,
-                              OnlineSeries* series) {
-  OnlineMetrics out;
-  DesignMetrics& m = out.design;
-  m.mode = mode.bits;
-  if (series) *series = OnlineSeries{};
-  FirstSamples first;
-  Design d = design;  // offsets change per sample: a local copy (fixed-size, no heap)
-  std::array<double, 3> peak_motor{0.0, 0.0, 0.0}, sum_sq{0.0, 0.0, 0.0}, peak_force{0.0, 0.0, 0.0};
-  double peak = -1.0, min_type1 = DesignMetrics::nan(), min_type2 = 1.0;
-  bool last_positive = false, undefined = false;
-  std::int32_t count = 0;
-  for (std::size_t k = 0; k < traj.size(); ++k) {
-    const auto ks = static_cast<std::int32_t>(k);
-    AxisMotion axes;
-    for (std::size_t i = 0; i < 3; ++i) {
-      Leg& leg = d.legs[i];
-      if (paths.values[i].empty()) {
-        leg.offset = design.legs[i].offset;
-        continue;
+                              OnlineSeries* series, const OrientationTrig* trig) {
+  using namespace pose_kernel;
+  OnlineReducer reducer(design, traj, mode, paths, limits, axis_limits, series);
+  const LegLanes lanes = pack_legs(design);
+  const double* sigma = kModeSigns[mode.bits & 7U];
+  Design d = design;  // for the scalar route's special cases
+  PoseBlock block;
+  AxisBlock axes;
+  PoseSummary summary;
+  MovingSummary moving;
+  std::array<AxisStates, kBlock> states;
+  // Blocks growing from 8 poses, so that a design that fails at once costs little.
+  std::size_t batch = 8;
+  for (std::size_t first = 0; first < traj.size(); first += batch, batch = std::min(2 * batch, kBlock)) {
+    const std::size_t count = std::min(batch, traj.size() - first);
+    block.count = count;
+    // Lanes past count up to the next multiple of 8 repeat the last pose (evaluated, ignored).
+    for (std::size_t j = 0; j < kBlock; ++j) {
+      const std::size_t k = first + std::min(j, count - 1);
+      if (j < count) states[j] = axis_states(design, paths, k);
+      const AxisStates& a = states[std::min(j, count - 1)];
+      block.x[j] = traj.p[k].x();
+      block.y[j] = traj.p[k].y();
+      block.cos_phi[j] = trig ? trig->cos_phi[k] : std::cos(traj.p[k].z());
+      block.sin_phi[j] = trig ? trig->sin_phi[k] : std::sin(traj.p[k].z());
+      block.xd[j] = traj.pdot[k].x();
+      block.yd[j] = traj.pdot[k].y();
+      block.phid[j] = traj.pdot[k].z();
+      block.xdd[j] = traj.pddot[k].x();
+      block.ydd[j] = traj.pddot[k].y();
+      block.phidd[j] = traj.pddot[k].z();
+      for (std::size_t i = 0; i < 3; ++i) {
+        axes.s[i][j] = a[i].s;
+        axes.s_dot[i][j] = a[i].s_dot;
+        axes.s_ddot[i][j] = a[i].s_ddot;
       }
-      const AxisState a = paths.table->at(k, paths.values[i]);
-      leg.offset = a.s;
-      axes.s_dot(static_cast<int>(i)) = a.s_dot;
-      axes.s_ddot(static_cast<int>(i)) = a.s_ddot;
-      const double excess = std::abs(a.s) - 0.5 * leg.stroke;
-      if (excess > out.stroke_excess) out.stroke_excess = excess;
-      if (excess > 1e-12) first.flag(AxisStatus::stroke, ks);
-      const double speed = std::abs(a.s_dot), accel = std::abs(a.s_ddot);
-      out.peak_axis_speed = std::max(out.peak_axis_speed, speed);
-      out.peak_axis_acceleration = std::max(out.peak_axis_acceleration, accel);
-      if (speed > axis_limits.max_speed) first.flag(AxisStatus::speed, ks);
-      if (accel > axis_limits.max_acceleration) first.flag(AxisStatus::acceleration, ks);
+      if (j + 1 >= count && (j + 1) % 8 == 0) break;
     }
-    const PoseEvaluation ev = evaluate_pose(d, traj.p[k], traj.pdot[k], traj.pddot[k], mode, false, &axes);
-    if (ev.status == PoseStatus::unreachable) {
-      first.flag(DesignStatus::unreachable, ks);
-      undefined = true;
-      break;
-    }
-    min_type1 = std::isnan(min_type1) ? ev.jac.type1_margin : std::min(min_type1, ev.jac.type1_margin);
-    if (ev.jac.type1_margin < limits.min_type1_margin) first.flag(DesignStatus::type1, ks);
-    if (ev.status == PoseStatus::type1_singular) {
-      first.flag(DesignStatus::type1, ks);
-      undefined = true;
-      break;
-    }
-    if (ev.status == PoseStatus::type2_singular) {
-      first.flag(DesignStatus::type2, ks);
-      undefined = true;
-      break;
-    }
-    min_type2 = std::min(min_type2, ev.jac.type2_margin);
-    if (ev.jac.type2_margin < limits.min_type2_margin) first.flag(DesignStatus::type2, ks);
-    const bool positive = ev.jac.det_Jp > 0.0;
-    if (k > 0 && positive != last_positive) first.flag(DesignStatus::type2_crossed, ks);
-    last_positive = positive;
-    for (int i = 0; i < 3; ++i) {
-      const auto ui = static_cast<std::size_t>(i);
-      const double a = std::abs(ev.tau(i));
-      sum_sq[ui] += ev.tau(i) * ev.tau(i);
-      peak_motor[ui] = std::max(peak_motor[ui], a);
-      if (a > peak) {
-        peak = a;
-        m.peak_sample = ks;
-        m.peak_motor = static_cast<std::int8_t>(i);
+    evaluate_moving_poses(lanes, sigma, block, axes, summary, moving);
+    for (std::size_t j = 0; j < count; ++j) {
+      const std::size_t k = first + j;
+      SampleResult r;
+      if (summary.regular[j] == 0.0) {
+        // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
+        r = scalar_sample(d, traj, k, mode, states[j]);
+      } else {
+        // evaluate_pose's order of precedence.
+        r.type1_margin = summary.type1_margin[j];
+        r.type2_margin = summary.type2_margin[j];
+        r.det_Jp = summary.det_Jp[j];
+        if (r.type1_margin <= kSingularMargin) {
+          r.status = PoseStatus::type1_singular;
+        } else if (r.type2_margin <= kSingularMargin) {
+          r.status = PoseStatus::type2_singular;
+        } else {
+          r.status = PoseStatus::ok;
+          r.tau = Vec3(summary.tau0[j], summary.tau1[j], summary.tau2[j]);
+          r.force = Vec3(moving.force[0][j], moving.force[1][j], moving.force[2][j]);
+          r.theta_dot = Vec3(moving.theta_dot[0][j], moving.theta_dot[1][j], moving.theta_dot[2][j]);
+          if (series) {
+            for (std::size_t i = 0; i < 3; ++i) {
+              r.theta(static_cast<int>(i)) = std::atan2(moving.u_theta_y[i][j], moving.u_theta_x[i][j]);
+            }
+          }
+        }
       }
-      if (a > limits.max_torque) first.flag(DesignStatus::torque_limit, ks);
-      const double f = std::abs(ev.force(i));
-      peak_force[ui] = std::max(peak_force[ui], f);
-      if (f > axis_limits.max_force) first.flag(AxisStatus::force, ks);
-    }
-    ++count;
-    if (series) {
-      series->s.emplace_back(d.legs[0].offset, d.legs[1].offset, d.legs[2].offset);
-      series->s_dot.push_back(axes.s_dot);
-      series->s_ddot.push_back(axes.s_ddot);
-      series->tau.push_back(ev.tau);
-      series->force.push_back(ev.force);
-      series->theta.push_back(ev.ik.theta());
-      series->type1_margin.push_back(ev.jac.type1_margin);
-      series->type2_margin.push_back(ev.jac.type2_margin);
-      series->det_Jp.push_back(ev.jac.det_Jp);
+      if (!reducer.sample(static_cast<std::int32_t>(k), states[j], r)) return reducer.finish();
     }
   }
-  out.evaluated = count;
-  m.min_type1_margin = min_type1;
-  if (!undefined && count > 0) {
-    m.peak_torque = peak;
-    for (std::size_t i = 0; i < 3; ++i) {
-      m.peak_torque_motor[i] = peak_motor[i];
-      m.rms_torque[i] = std::sqrt(sum_sq[i] / static_cast<double>(count));
-      out.peak_force_axis[i] = peak_force[i];
-    }
-    out.peak_force = std::max({peak_force[0], peak_force[1], peak_force[2]});
-    m.min_type2_margin = min_type2;
-  } else {
-    m.peak_sample = -1;
-    m.peak_motor = -1;
-  }
-  m.status = DesignStatus::feasible;
-  m.fail_sample = -1;
-  for (int s = 1; s < kDesignStatusCount; ++s) {
-    if (first.design[static_cast<std::size_t>(s)] >= 0) {
-      m.status = static_cast<DesignStatus>(s);
-      m.fail_sample = first.design[static_cast<std::size_t>(s)];
-      break;
-    }
-  }
-  for (int s = 1; s < 5; ++s) {
-    if (first.axis[static_cast<std::size_t>(s)] >= 0) {
-      out.axis_status = static_cast<AxisStatus>(s);
-      out.axis_fail_sample = first.axis[static_cast<std::size_t>(s)];
-      break;
-    }
-  }
-  m.feasible_modes = m.feasible() ? 1 : 0;
-  return out;
+  return reducer.finish();
 }
 
 }  // namespace pkmx

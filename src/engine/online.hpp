@@ -2,9 +2,12 @@
 /// @file online.hpp
 /// Online redundancy: a design evaluated along a trajectory while its linear axes follow axis
 /// paths (core/axis_path.hpp). Per sample the axes' s, sdot, sddot come from the paths, the
-/// pose is evaluated with the moving bases (evaluate_pose with AxisMotion), and the samples
-/// reduce to the offline metrics (peak torque, margins, status) plus the axis quantities (peak
-/// |F|, |sdot|, |sddot|, stroke). No HDF5, no CLI; the sample loop allocates nothing.
+/// pose is evaluated with the moving bases, and the samples reduce to the offline metrics (peak
+/// torque, margins, status, by the offline reduction: engine/accumulator.hpp) plus the axis
+/// quantities (peak |F|, |sdot|, |sddot|, stroke) and the energy. Two routes with the same bits:
+/// evaluate_online, the poses in SIMD lanes (pose_kernel::evaluate_moving_poses), and the
+/// reference evaluate_online_scalar (evaluate_pose_scalar with AxisMotion, one pose at a time).
+/// No HDF5, no CLI; the sample loop allocates nothing.
 
 #include <array>
 #include <cstdint>
@@ -48,6 +51,11 @@ struct OnlineMetrics {
   double peak_axis_speed = 0.0;         ///< m/s, max |sdot_i| over every axis and sample
   double peak_axis_acceleration = 0.0;  ///< m/s^2, max |sddot_i|
   double stroke_excess = 0.0;           ///< m, max of |s_i| - stroke_i / 2 (0 when inside everywhere)
+  /// J, the energy the motors exchange with the machine along the trajectory:
+  /// sum_k w_k (sum_i |tau_i thetadot_i| + sum_{i moving} |F_i sdot_i|), w_k the trapezoid
+  /// weights on traj.t (trapezoid_weight); thetadot the moving-base crank rates. NaN when some
+  /// sample could not be evaluated, like peak_force.
+  double energy = std::numeric_limits<double>::quiet_NaN();
   std::int32_t evaluated = 0;           ///< samples evaluated before the first unevaluable one
 
   bool feasible() const { return design.feasible() && axis_status == AxisStatus::ok; }
@@ -62,15 +70,28 @@ struct AxisPaths {
 
 /// Per-sample series (optional output; allocates).
 struct OnlineSeries {
-  std::vector<Vec3> s, s_dot, s_ddot, tau, force, theta;
+  std::vector<Vec3> s, s_dot, s_ddot, tau, force, theta, theta_dot;
   std::vector<double> type1_margin, type2_margin, det_Jp;
 };
 
+/// Trapezoid weight of sample k on the times t (s): (t_1 - t_0) / 2 for the first,
+/// (t_{k+1} - t_{k-1}) / 2 inside, (t_n - t_{n-1}) / 2 for the last; 0 for a single sample.
+double trapezoid_weight(std::span<const double> t, std::size_t k);
+
 /// Evaluates `design` in `mode` along `traj` with the axes following `paths` (table samples ==
 /// traj samples). Stops at the first sample that cannot be evaluated (unreachable, exactly
-/// singular), like the offline evaluation.
+/// singular), like the offline evaluation. The poses go through the SIMD kernel in blocks (the
+/// special cases of solve_leg through the scalar route): evaluate_online_scalar's bits. trig:
+/// OrientationTrig(traj), for a caller that evaluates many paths along one trajectory, or
+/// nullptr to compute cos and sin of each sample here.
 OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                               const AxisPaths& paths, const StudyLimits& limits, const AxisLimits& axis_limits,
-                              OnlineSeries* series = nullptr);
+                              OnlineSeries* series = nullptr, const OrientationTrig* trig = nullptr);
+
+/// The reference route of evaluate_online: every sample by evaluate_pose_scalar with the moving
+/// bases (AxisMotion), reduced by the same code.
+OnlineMetrics evaluate_online_scalar(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                                     const AxisPaths& paths, const StudyLimits& limits,
+                                     const AxisLimits& axis_limits, OnlineSeries* series = nullptr);
 
 }  // namespace pkmx

@@ -41,6 +41,7 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
   if (trajectory.size() < 2 || !(trajectory.duration() > 0.0))
     throw std::invalid_argument("online: expected a trajectory of positive duration");
   table_ = AxisPathTable(basis_, trajectory.t);
+  trig_ = OrientationTrig(trajectory);
   for (const int a : active_) {
     const Leg& leg = design_.legs[static_cast<std::size_t>(a)];
     for (int j = 0; j < settings.knots; ++j) {
@@ -65,7 +66,7 @@ OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* se
   AxisPaths paths{&table_, {}};
   const std::size_t k = static_cast<std::size_t>(settings_.knots);
   for (std::size_t v = 0; v < active_.size(); ++v) paths.values[static_cast<std::size_t>(active_[v])] = x.subspan(v * k, k);
-  return evaluate_online(design_, *trajectory_, mode_, paths, limits_, settings_.axis_limits, series);
+  return evaluate_online(design_, *trajectory_, mode_, paths, limits_, settings_.axis_limits, series, &trig_);
 }
 
 Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> objectives,

@@ -1,15 +1,24 @@
 /// @file test_online.cpp
 /// Online evaluation (moving axes along axis paths): constant paths reproduce the offline
 /// evaluation exactly; moving paths agree with the core evaluated sample by sample with the
-/// paths' own s, sdot, sddot; axis limits and strokes are flagged at the right samples.
+/// paths' own s, sdot, sddot; axis limits and strokes are flagged at the right samples; the
+/// lanes route gives the scalar reference route's bits; the energy is the trapezoid sum of the
+/// per-sample power.
 
 #include <gtest/gtest.h>
+#include <hwy/targets.h>
 
 #include <cmath>
+#include <map>
+#include <random>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "../core/test_designs.hpp"
+#include "../support/dispatch_targets.hpp"
 #include "../support/route_bits.hpp"
+#include "core/pose_kernel.hpp"
 #include "core/evaluate.hpp"
 #include "engine/evaluate.hpp"
 #include "engine/online.hpp"
@@ -152,6 +161,184 @@ TEST(Online, AxisLimitsAndStrokeAreFlagged) {
   EXPECT_GT(s.stroke_excess, 0.05);
   EXPECT_EQ(s.axis_status, AxisStatus::stroke);
   EXPECT_GT(s.axis_fail_sample, 0);
+}
+
+
+/// A random machine around the paper's: rails in any direction, gravity in the plane or none,
+/// carriages of random mass on some legs, strokes that the random paths sometimes leave.
+Design random_online_design(std::mt19937_64& rng, int k) {
+  std::uniform_real_distribution<double> u(-1, 1);
+  Design d = test::paper_like_design();
+  for (Leg& leg : d.legs) {
+    leg.base0 += 0.05 * Vec2(u(rng), u(rng));
+    const double a = 3 * u(rng);
+    leg.rail = Vec2(std::cos(a), std::sin(a));
+    leg.offset = 0.1 * u(rng);
+    leg.stroke = 0.3 + 0.1 * u(rng);
+    leg.crank.mass *= 1 + 0.3 * u(rng);
+    leg.coupler.mass *= 1 + 0.3 * u(rng);
+    leg.carriage_mass = k % 3 == 0 ? 0.0 : 0.5 + 0.5 * u(rng);
+  }
+  d.gravity = k % 4 == 0 ? Vec2(0, 0) : k % 4 == 1 ? Vec2(0, -9.81) : Vec2(3 * u(rng), 3 * u(rng));
+  return d;
+}
+
+void expect_same_metrics(const OnlineMetrics& a, const OnlineMetrics& b, const std::string& where) {
+  using test::same_route_value;
+  const DesignMetrics &m = a.design, &n = b.design;
+  ASSERT_EQ(m.status, n.status) << where;
+  EXPECT_EQ(m.fail_sample, n.fail_sample) << where;
+  EXPECT_EQ(m.mode, n.mode) << where;
+  EXPECT_EQ(m.peak_sample, n.peak_sample) << where;
+  EXPECT_EQ(m.peak_motor, n.peak_motor) << where;
+  EXPECT_EQ(m.feasible_modes, n.feasible_modes) << where;
+  // How far a torque amplifies a rounding difference (PKMX_NATIVE only): 1 / the margins.
+  const double c = 1.0 / std::max(1e-300, std::min(n.min_type1_margin, n.min_type2_margin));
+  EXPECT_TRUE(same_route_value(m.peak_torque, n.peak_torque, c)) << where;
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_TRUE(same_route_value(m.peak_torque_motor[i], n.peak_torque_motor[i], c)) << where;
+    EXPECT_TRUE(same_route_value(m.rms_torque[i], n.rms_torque[i], c)) << where;
+    EXPECT_TRUE(same_route_value(a.peak_force_axis[i], b.peak_force_axis[i], c)) << where;
+  }
+  EXPECT_TRUE(same_route_value(m.min_type1_margin, n.min_type1_margin)) << where;
+  EXPECT_TRUE(same_route_value(m.min_type2_margin, n.min_type2_margin)) << where;
+  EXPECT_EQ(a.axis_status, b.axis_status) << where;
+  EXPECT_EQ(a.axis_fail_sample, b.axis_fail_sample) << where;
+  EXPECT_EQ(a.evaluated, b.evaluated) << where;
+  EXPECT_TRUE(same_route_value(a.peak_force, b.peak_force, c)) << where;
+  EXPECT_TRUE(same_route_value(a.energy, b.energy, c)) << where;
+  EXPECT_TRUE(same_route_value(a.peak_axis_speed, b.peak_axis_speed)) << where;
+  EXPECT_TRUE(same_route_value(a.peak_axis_acceleration, b.peak_axis_acceleration)) << where;
+  EXPECT_TRUE(same_route_value(a.stroke_excess, b.stroke_excess)) << where;
+}
+
+void expect_same_series(const OnlineSeries& a, const OnlineSeries& b, double c, const std::string& where) {
+  using test::same_route_value;
+  ASSERT_EQ(a.tau.size(), b.tau.size()) << where;
+  for (std::size_t k = 0; k < a.tau.size(); ++k) {
+    const std::string at = where + " sample " + std::to_string(k);
+    EXPECT_TRUE(same_route_value(a.s[k], b.s[k])) << at;
+    EXPECT_TRUE(same_route_value(a.s_dot[k], b.s_dot[k])) << at;
+    EXPECT_TRUE(same_route_value(a.s_ddot[k], b.s_ddot[k])) << at;
+    EXPECT_TRUE(same_route_value(a.tau[k], b.tau[k], c)) << at;
+    EXPECT_TRUE(same_route_value(a.force[k], b.force[k], c)) << at;
+    EXPECT_TRUE(same_route_value(a.theta[k], b.theta[k])) << at;
+    EXPECT_TRUE(same_route_value(a.theta_dot[k], b.theta_dot[k], c)) << at;
+    EXPECT_TRUE(same_route_value(a.type1_margin[k], b.type1_margin[k])) << at;
+    EXPECT_TRUE(same_route_value(a.type2_margin[k], b.type2_margin[k])) << at;
+    EXPECT_TRUE(same_route_value(a.det_Jp[k], b.det_Jp[k])) << at;
+  }
+}
+
+// The lanes route (evaluate_online) against the scalar reference (evaluate_online_scalar), on
+// every Highway target compiled in and supported, each forced in turn: random designs, modes,
+// sets of moving axes, paths (some leaving the workspace, the stroke or the axis limits),
+// gravity and carriage masses; every metric and the series, bit for bit in the portable build.
+TEST(Online, LanesGiveTheScalarRouteBits) {
+  const SampledTrajectory traj = line();
+  std::set<std::string> targets;
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    const std::string name = pose_kernel::dispatch_target_name();
+    targets.insert(name);
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(-1, 1);
+    std::map<DesignStatus, int> statuses;
+    std::map<AxisStatus, int> axis_statuses;
+    for (int k = 0; k < 160; ++k) {
+      const Design d = random_online_design(rng, k);
+      const int knots = 3 + k % 6;
+      const AxisPathBasis basis(knots, traj.duration());
+      const AxisPathTable table(basis, traj.t);
+      std::array<std::vector<double>, 3> v;
+      AxisPaths paths{&table, {}};
+      const int moving = 1 + k % 7;  // bit i: axis i moves
+      const double amplitude = k % 5 == 0 ? 0.4 : 0.12;
+      for (std::size_t i = 0; i < 3; ++i) {
+        if (!(moving & (1 << i))) continue;
+        for (int j = 0; j < knots; ++j) v[i].push_back(d.legs[i].offset + amplitude * u(rng));
+        paths.values[i] = v[i];
+      }
+      StudyLimits lim = limits();
+      if (k % 6 == 1) lim.max_torque = 5.0;
+      AxisLimits axis;
+      if (k % 4 == 2) axis = AxisLimits{1.0, 10.0, 50.0};
+      const WorkingMode mode{static_cast<std::uint8_t>(k % 8)};
+      const std::string where = name + " case " + std::to_string(k);
+      OnlineSeries sa, sb;
+      const OnlineMetrics a = evaluate_online(d, traj, mode, paths, lim, axis, &sa);
+      const OnlineMetrics b = evaluate_online_scalar(d, traj, mode, paths, lim, axis, &sb);
+      expect_same_metrics(a, b, where);
+      const double c = 1.0 / std::max(1e-300, std::min(b.design.min_type1_margin, b.design.min_type2_margin));
+      expect_same_series(sa, sb, c, where);
+      // Without the series, and with the orientations' cos and sin given: the same.
+      const OrientationTrig trig(traj);
+      expect_same_metrics(evaluate_online(d, traj, mode, paths, lim, axis, nullptr, &trig), b, where + " (trig)");
+      ++statuses[b.design.status];
+      ++axis_statuses[b.axis_status];
+    }
+    EXPECT_GE(statuses[DesignStatus::feasible], 10) << name;
+    EXPECT_GE(statuses[DesignStatus::unreachable] + statuses[DesignStatus::type1] + statuses[DesignStatus::type2], 10)
+        << name;
+    EXPECT_GE(axis_statuses[AxisStatus::ok], 10) << name;
+    EXPECT_GE(axis_statuses[AxisStatus::stroke], 5) << name;
+  }
+  test::end_of_forced_targets(targets);
+}
+
+// The energy is sum_k w_k (sum_i |tau_i thetadot_i| + sum_{i moving} |F_i sdot_i|) with the
+// trapezoid weights on t, recomputed here from the series; NaN once a sample fails.
+TEST(Online, EnergyIsTheTrapezoidSumOfThePower) {
+  const Design d = design();
+  const SampledTrajectory traj = line();
+  const AxisPathBasis basis(5, traj.duration());
+  const AxisPathTable table(basis, traj.t);
+  const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
+  const std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
+  const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
+  const WorkingMode mode = roomy_mode(d, traj);
+  for (const bool scalar : {false, true}) {
+    OnlineSeries series;
+    const OnlineMetrics on = scalar ? evaluate_online_scalar(d, traj, mode, paths, limits(), AxisLimits{}, &series)
+                                    : evaluate_online(d, traj, mode, paths, limits(), AxisLimits{}, &series);
+    ASSERT_TRUE(on.design.feasible());
+    ASSERT_EQ(series.theta_dot.size(), traj.size());
+    const std::size_t n = traj.size();
+    double energy = 0.0, rotary = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double t_prev = traj.t[k == 0 ? 0 : k - 1], t_next = traj.t[k + 1 == n ? n - 1 : k + 1];
+      const double w = 0.5 * (t_next - t_prev);
+      double p_rot = 0.0, p_lin = 0.0;
+      for (int i = 0; i < 3; ++i) p_rot += std::abs(series.tau[k](i) * series.theta_dot[k](i));
+      for (const int i : {0, 2}) p_lin += std::abs(series.force[k](i) * series.s_dot[k](i));
+      energy += w * (p_rot + p_lin);
+      rotary += w * p_rot;
+      // The series' crank rates are the moving-base rates: the core's, sample by sample.
+      Design dk = d;
+      dk.legs[0].offset = series.s[k](0);
+      dk.legs[2].offset = series.s[k](2);
+      const AxisMotion ax{series.s_dot[k], series.s_ddot[k]};
+      const PoseEvaluation ev = evaluate_pose(dk, traj.p[k], traj.pdot[k], traj.pddot[k], mode, false, &ax);
+      EXPECT_TRUE(test::same_route_value(ev.rates.theta_dot, series.theta_dot[k])) << k;
+    }
+    EXPECT_NEAR(on.energy, energy, 1e-12 * energy);
+    EXPECT_GT(energy, rotary);  // the moving axes do work
+    EXPECT_GT(rotary, 0.0);
+  }
+  // The weights: half intervals at the ends, the whole one between.
+  const std::vector<double> t = {0.0, 0.1, 0.3, 0.6};
+  EXPECT_EQ(trapezoid_weight(t, 0), 0.05);
+  EXPECT_DOUBLE_EQ(trapezoid_weight(t, 1), 0.15);
+  EXPECT_DOUBLE_EQ(trapezoid_weight(t, 2), 0.25);
+  EXPECT_DOUBLE_EQ(trapezoid_weight(t, 3), 0.15);
+  EXPECT_EQ(trapezoid_weight(std::vector<double>{1.0}, 0), 0.0);
+  // A path that leaves the workspace: no energy, like no peak force.
+  const std::vector<double> far = {0.0, 2.0, 2.0, 2.0, 0.0};
+  const OnlineMetrics bad =
+      evaluate_online(d, traj, mode, AxisPaths{&table, {std::span<const double>(far), {}, {}}}, limits(), AxisLimits{});
+  EXPECT_FALSE(bad.design.feasible());
+  EXPECT_TRUE(std::isnan(bad.energy));
+  EXPECT_TRUE(std::isnan(bad.peak_force));
 }
 
 }  // namespace
