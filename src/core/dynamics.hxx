@@ -109,14 +109,25 @@ inline bool cofactor_solve(const Mat3& J_p, const Vec3& F, Vec3& cf, double& inv
 
 }  // namespace detail
 
+namespace detail {
+
+/// The torque solve both callers share: y = J_p^-T F as cf * inv_det (cofactor_solve), then
+/// tau_i = (J_theta_i cf_i) inv_det. False (tau untouched) for a singular J_p.
+inline bool cofactor_torques(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, Vec3& tau, Vec3& cf,
+                             double& inv_det) {
+  if (!cofactor_solve(J_p, F, cf, inv_det)) return false;
+  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
+  return true;
+}
+
+}  // namespace detail
+
 inline bool torques_from_task_force(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, Vec3& tau) {
   // J^T tau = F with J = J_theta^-1 J_p  =>  J_p^T y = F, tau = J_theta y (no division by
   // J_theta). The product is taken as (J_theta_i cf_i) inv_det, the arithmetic both callers share.
   Vec3 cf;
   double inv_det = 0.0;
-  if (!detail::cofactor_solve(J_p, F, cf, inv_det)) return false;
-  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
-  return true;
+  return detail::cofactor_torques(J_p, J_theta, F, tau, cf, inv_det);
 }
 
 inline bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const Vec3& F, const Vec3& load,
@@ -127,8 +138,7 @@ inline bool torques_and_axis_forces(const Mat3& J_p, const Vec3& J_theta, const 
   // F_i = load_i + y_i n_i . u_i: no division.
   Vec3 cf;
   double inv_det = 0.0;
-  if (!detail::cofactor_solve(J_p, F, cf, inv_det)) return false;
-  tau << J_theta(0) * cf(0) * inv_det, J_theta(1) * cf(1) * inv_det, J_theta(2) * cf(2) * inv_det;
+  if (!detail::cofactor_torques(J_p, J_theta, F, tau, cf, inv_det)) return false;
   force = load + (cf * inv_det).cwiseProduct(along);
   return true;
 }

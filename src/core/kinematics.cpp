@@ -44,15 +44,25 @@ std::array<IkResult, 8> inverse_kinematics_all(const Design& design, const Pose&
   return out;
 }
 
-JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
-                       const IkResult& ik) {
+namespace {
+
+/// One body for both joint_rates: kMoving adds the bases' motion (v_A = sdot u, a_A = sddot u);
+/// without it, leg_rates' fixed-base arithmetic (the axes' rates are not read).
+template <bool kMoving>
+JointRates joint_rates_of(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                          const IkResult& ik, const AxisMotion& axes) {
   JointRates rates;
   for (int i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[static_cast<std::size_t>(i)];
     const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
     Vec2 v_B, a_B;
     platform_joint_motion(platform_arm(s, p), pdot, pddot, v_B, a_B);
-    const LegRates r = leg_rates(leg, s, v_B, a_B);
+    LegRates r;
+    if constexpr (kMoving) {
+      r = leg_rates(leg, s, v_B, a_B, axes.s_dot(i) * leg.rail, axes.s_ddot(i) * leg.rail);
+    } else {
+      r = leg_rates(leg, s, v_B, a_B);
+    }
     rates.theta_dot(i) = r.theta_dot;
     rates.alpha_dot(i) = r.alpha_dot;
     rates.theta_ddot(i) = r.theta_ddot;
@@ -61,21 +71,16 @@ JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, co
   return rates;
 }
 
+}  // namespace
+
+JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
+                       const IkResult& ik) {
+  return joint_rates_of<false>(design, p, pdot, pddot, ik, AxisMotion{});
+}
+
 JointRates joint_rates(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot,
                        const IkResult& ik, const AxisMotion& axes) {
-  JointRates rates;
-  for (int i = 0; i < 3; ++i) {
-    const Leg& leg = design.legs[static_cast<std::size_t>(i)];
-    const LegSolution& s = ik.legs[static_cast<std::size_t>(i)];
-    Vec2 v_B, a_B;
-    platform_joint_motion(platform_arm(s, p), pdot, pddot, v_B, a_B);
-    const LegRates r = leg_rates(leg, s, v_B, a_B, axes.s_dot(i) * leg.rail, axes.s_ddot(i) * leg.rail);
-    rates.theta_dot(i) = r.theta_dot;
-    rates.alpha_dot(i) = r.alpha_dot;
-    rates.theta_ddot(i) = r.theta_ddot;
-    rates.alpha_ddot(i) = r.alpha_ddot;
-  }
-  return rates;
+  return joint_rates_of<true>(design, p, pdot, pddot, ik, axes);
 }
 
 std::optional<Pose> forward_kinematics(const Design& design, const Vec3& theta, const Pose& guess, double tol,
