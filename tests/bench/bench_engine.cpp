@@ -1,12 +1,20 @@
 // Google Benchmark of the batch kernels: one design point along a trajectory, by the per-pose
 // route (the serial baseline any design can use) and by the per-leg tables route, and the
-// table build itself. build/tests/bench_engine
+// table build itself; and one online evaluation (moving axes) of the online benchmark's design
+// by the scalar reference route and by the lanes. build/tests/bench_engine
 #include <benchmark/benchmark.h>
+
+#include <string>
 
 #include "../core/test_designs.hpp"
 #include "engine/evaluate.hpp"
+#include "engine/online.hpp"
+#include "engine/sweep.hpp"
+#include "job/job.hpp"
 
 namespace {
+
+using namespace pkmx;
 
 struct Fixture {
   pkmx::Design design = pkmx::test::paper_like_design();
@@ -74,6 +82,62 @@ void BM_LegTableBuild(benchmark::State& state) {
   state.SetLabel("items = leg samples");
 }
 BENCHMARK(BM_LegTableBuild);
+
+// bench_online's design: the paper job's 3(P)RRR study (905 samples), its best grid design
+// (offsets 0.40, -0.50, 0.40, mode -++), 0.4 kg carriages, every axis on 6 control values
+// around its offset, as bench_online perturbs its start.
+struct OnlineFixture {
+  Job job = load_job(std::string(PKMX_SOURCE_DIR) + "/jobs/cobem2013.toml");
+  Design design = job.design;
+  SampledTrajectory traj;
+  StudyLimits limits;
+  AxisPathBasis basis{6, 1.0};
+  AxisPathTable table;
+  OrientationTrig trig;
+  std::array<std::vector<double>, 3> values;
+  AxisPaths paths;
+  WorkingMode mode = *WorkingMode::parse("-++");
+
+  OnlineFixture() {
+    int study = 0;
+    for (std::size_t s = 0; s < job.studies.size(); ++s)
+      if (job.studies[s].name == "3(P)RRR") study = static_cast<int>(s);
+    const StudyPlan plan(job, study);
+    traj = job.trajectories[static_cast<std::size_t>(plan.spec().trajectories[0])].sample();
+    limits = plan.spec().limits;
+    const double offsets[3] = {0.40, -0.50, 0.40};
+    for (std::size_t i = 0; i < 3; ++i) {
+      design.legs[i].offset = offsets[i];
+      design.legs[i].carriage_mass = 0.4;
+    }
+    basis = AxisPathBasis(6, traj.duration());
+    table = AxisPathTable(basis, traj.t);
+    trig = OrientationTrig(traj);
+    paths.table = &table;
+    for (std::size_t i = 0; i < 3; ++i) {
+      for (std::size_t j = 0; j < 6; ++j) values[i].push_back(offsets[i] + 0.02 * (((6 * i + j) % 3) - 1.0));
+      paths.values[i] = values[i];
+    }
+  }
+};
+
+// Arg 0: evaluate_online_scalar (the reference, what evaluate_online did before the lanes);
+// arg 1: evaluate_online with the orientations' cos and sin given (as OnlineProblem calls it).
+void BM_OnlineDesign(benchmark::State& state) {
+  const OnlineFixture f;
+  const bool lanes = state.range(0) != 0;
+  AxisLimits axis;
+  axis.max_speed = 2.0;
+  axis.max_acceleration = 20.0;
+  for (auto _ : state) {
+    const OnlineMetrics m = lanes ? evaluate_online(f.design, f.traj, f.mode, f.paths, f.limits, axis, nullptr, &f.trig)
+                                  : evaluate_online_scalar(f.design, f.traj, f.mode, f.paths, f.limits, axis);
+    benchmark::DoNotOptimize(m);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(f.traj.size()));
+  state.SetLabel(std::to_string(f.traj.size()) + " samples; items = samples");
+}
+BENCHMARK(BM_OnlineDesign)->ArgName("lanes")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
