@@ -33,7 +33,7 @@ pkmx_test(test_trajectory core/test_trajectory.cpp)
 target_link_libraries(test_trajectory PRIVATE pkmx_core)
 
 pkmx_test(test_axis_path core/test_axis_path.cpp)
-target_link_libraries(test_axis_path PRIVATE pkmx_core)
+target_link_libraries(test_axis_path PRIVATE pkmx_core hwy::hwy)
 
 pkmx_test(test_lagrange core/test_lagrange.cpp)
 target_link_libraries(test_lagrange PRIVATE pkmx_core)

@@ -1,8 +1,11 @@
 #include "core/axis_path.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <stdexcept>
 #include <string>
+
+#include "core/pose_kernel.hpp"
 
 namespace pkmx {
 
@@ -140,6 +143,35 @@ AxisPathTable::AxisPathTable(const AxisPathBasis& basis, std::span<const double>
         weights_[(m * 3 + d) * k + static_cast<std::size_t>(j)] = w[d][static_cast<std::size_t>(j)];
       }
     }
+  }
+  // Rows of samples_ + kMaxBlock (zeros past the end): a block's lanes never read past its row.
+  const std::size_t stride = samples_ + kMaxBlock;
+  weights_by_sample_.assign(stride * 3 * k, 0.0);
+  for (std::size_t m = 0; m < samples_; ++m)
+    for (std::size_t c = 0; c < 3 * k; ++c) weights_by_sample_[c * stride + m] = weights_[m * 3 * k + c];
+}
+
+void AxisPathTable::at_block(std::size_t m0, std::size_t count, std::span<const double> values, double* s,
+                             double* s_dot, double* s_ddot) const {
+  assert(count <= kMaxBlock && m0 + count <= samples_);
+  const std::size_t k = static_cast<std::size_t>(knots_);
+  // The sums in SIMD lanes (pose_kernel::path_sums), into local arrays of kMaxBlock (the lanes
+  // past count, up to the lane count, are computed and ignored).
+  alignas(64) std::array<double, kMaxBlock> ref, p, v1, v2;
+  for (std::size_t j = count; j < std::min(kMaxBlock, (count + 7) / 8 * 8); ++j) ref[j] = 0.0;
+  int lo = knots_, hi = 0;
+  for (std::size_t j = 0; j < count; ++j) {
+    const int first = first_[m0 + j];
+    lo = std::min(lo, first);
+    hi = std::max(hi, first + count_[m0 + j]);
+    ref[j] = values[static_cast<std::size_t>(first)];
+  }
+  pose_kernel::path_sums(&weights_by_sample_[m0], samples_ + kMaxBlock, k, lo, hi, values.data(), ref.data(), count,
+                         p.data(), v1.data(), v2.data());
+  for (std::size_t j = 0; j < count; ++j) {
+    s[j] = p[j] + ref[j];
+    s_dot[j] = v1[j];
+    s_ddot[j] = v2[j];
   }
 }
 

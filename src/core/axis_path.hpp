@@ -89,10 +89,20 @@ class AxisPathTable {
     return out;
   }
 
+  /// at(m) for the samples m0 .. m0 + count - 1 (count <= kMaxBlock), bit for bit, with the
+  /// samples side by side instead of one chain of dependent additions per sample: each sample
+  /// adds its terms in at()'s order, and the terms outside its support (its own first value's
+  /// included) are exact zeros, w = 0 or v - ref = 0, added to a sum that starts at +0 and so is
+  /// never -0. Requires finite values (all_finite): an infinite value would give 0 * inf.
+  void at_block(std::size_t m0, std::size_t count, std::span<const double> values, double* s, double* s_dot,
+                double* s_ddot) const;
+  static constexpr std::size_t kMaxBlock = 64;
+
  private:
   std::size_t samples_ = 0;
   int knots_ = 0;
   std::vector<double> weights_;  ///< [sample][derivative][knot]
+  std::vector<double> weights_by_sample_;  ///< the same as [derivative][knot][sample], for at_block
   std::vector<int> first_, count_;
 };
 

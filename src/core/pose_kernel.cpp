@@ -580,6 +580,28 @@ void EvaluateMovingPoses(const LegLanes& legs, const double* sigma, const PoseBl
   EvaluatePosesImpl<true>(legs, sigma, in, &axes, out, &moving);
 }
 
+void PathSums(const double* w, std::size_t stride, std::size_t k, int lo, int hi, const double* values,
+              const double* ref, std::size_t count, double* acc0, double* acc1, double* acc2) {
+  const hn::ScalableTag<double> d;
+  using V = hn::Vec<decltype(d)>;
+  const std::size_t N = hn::Lanes(d);
+  for (std::size_t g = 0; g < count; g += N) {
+    const V r = hn::LoadU(d, ref + g);
+    V a0 = hn::Zero(d), a1 = hn::Zero(d), a2 = hn::Zero(d);
+    for (int q = lo; q < hi; ++q) {
+      const auto uq = static_cast<std::size_t>(q);
+      // AxisPathTable::at: v = values[q] - ref, sum += w v, in increasing q.
+      const V v = hn::Sub(hn::Set(d, values[uq]), r);
+      a0 = hn::Add(a0, hn::Mul(hn::LoadU(d, w + uq * stride + g), v));
+      a1 = hn::Add(a1, hn::Mul(hn::LoadU(d, w + (k + uq) * stride + g), v));
+      a2 = hn::Add(a2, hn::Mul(hn::LoadU(d, w + (2 * k + uq) * stride + g), v));
+    }
+    hn::StoreU(a0, d, acc0 + g);
+    hn::StoreU(a1, d, acc1 + g);
+    hn::StoreU(a2, d, acc2 + g);
+  }
+}
+
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
 }  // namespace pkmx::pose_kernel::HWY_NAMESPACE
@@ -591,6 +613,7 @@ namespace pkmx::pose_kernel {
 HWY_EXPORT(EvaluatePose);
 HWY_EXPORT(EvaluatePoses);
 HWY_EXPORT(EvaluateMovingPoses);
+HWY_EXPORT(PathSums);
 HWY_EXPORT(TargetName);
 
 PoseEvaluation evaluate_pose(const Design& design, const LegLanes* packed, const PoseInput& in, double cos_phi,
@@ -605,6 +628,11 @@ void evaluate_poses(const LegLanes& legs, const double* sigma, const PoseBlock& 
 void evaluate_moving_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, const AxisBlock& axes,
                            PoseSummary& out, MovingSummary& moving) {
   HWY_DYNAMIC_DISPATCH(EvaluateMovingPoses)(legs, sigma, in, axes, out, moving);
+}
+
+void path_sums(const double* w, std::size_t stride, std::size_t k, int lo, int hi, const double* values,
+               const double* ref, std::size_t count, double* acc0, double* acc1, double* acc2) {
+  HWY_DYNAMIC_DISPATCH(PathSums)(w, stride, k, lo, hi, values, ref, count, acc0, acc1, acc2);
 }
 
 const char* dispatch_target_name() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }

@@ -175,6 +175,13 @@ struct alignas(64) MovingSummary {
 void evaluate_moving_poses(const LegLanes& legs, const double* sigma, const PoseBlock& in, const AxisBlock& axes,
                            PoseSummary& out, MovingSummary& moving);
 
+/// AxisPathTable::at_block's sums in lanes: for j < count (read and written up to count rounded
+/// up to the lane count, at most 64), acc0[j] = sum over q in [lo, hi), in increasing q from +0,
+/// of w[q stride + j] (values[q] - ref[j]); acc1 and acc2 the same with the rows k + q and
+/// 2k + q of w.
+void path_sums(const double* w, std::size_t stride, std::size_t k, int lo, int hi, const double* values,
+               const double* ref, std::size_t count, double* acc0, double* acc1, double* acc2);
+
 /// Name of the target evaluate_pose dispatches to now (e.g. "AVX2").
 const char* dispatch_target_name();
 

@@ -75,17 +75,21 @@ class OnlineReducer {
   OnlineReducer(const Design& design, const SampledTrajectory& traj, WorkingMode mode, const AxisPaths& paths,
                 const StudyLimits& limits, const AxisLimits& axis_limits, OnlineSeries* series)
       : design_(design), traj_(traj), axis_limits_(axis_limits), series_(series), acc_(limits, mode) {
-    for (std::size_t i = 0; i < 3; ++i) moving_[i] = !paths.values[i].empty();
+    for (std::size_t i = 0; i < 3; ++i) {
+      moving_[i] = !paths.values[i].empty();
+      if (moving_[i]) moving_axes_[moving_count_++] = i;
+      half_stroke_[i] = 0.5 * design.legs[i].stroke;
+    }
     first_axis_.fill(-1);
     if (series_) *series_ = OnlineSeries{};
   }
 
   /// Sample k, its axes first (also for a sample whose pose cannot be evaluated). False when
   /// the pose could not be evaluated: the walk stops there.
-  bool sample(std::int32_t k, const AxisStates& a, const SampleResult& ev) {
-    for (std::size_t i = 0; i < 3; ++i) {
-      if (!moving_[i]) continue;
-      const double excess = std::abs(a[i].s) - 0.5 * design_.legs[i].stroke;
+  [[gnu::always_inline]] bool sample(std::int32_t k, const AxisStates& a, const SampleResult& ev) {
+    for (std::size_t n = 0; n < moving_count_; ++n) {
+      const std::size_t i = moving_axes_[n];
+      const double excess = std::abs(a[i].s) - half_stroke_[i];
       if (excess > out_.stroke_excess) out_.stroke_excess = excess;
       if (excess > 1e-12) flag(AxisStatus::stroke, k);
       const double speed = std::abs(a[i].s_dot), accel = std::abs(a[i].s_ddot);
@@ -165,6 +169,9 @@ class OnlineReducer {
   MetricsAccumulator acc_;
   OnlineMetrics out_;
   std::array<bool, 3> moving_{};
+  std::array<std::size_t, 3> moving_axes_{};  ///< the axes that follow a path, in order
+  std::size_t moving_count_ = 0;
+  std::array<double, 3> half_stroke_{};
   std::array<std::int32_t, 5> first_axis_{};
   std::array<double, 3> peak_force_{0.0, 0.0, 0.0};
   double energy_ = 0.0;
@@ -208,17 +215,33 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
   AxisBlock axes;
   PoseSummary summary;
   MovingSummary moving;
-  std::array<AxisStates, kBlock> states;
+  // The paths' states a block at a time (AxisPathTable::at_block, at()'s bits for finite values).
+  bool by_block = true;
+  for (std::size_t i = 0; i < 3; ++i)
+    for (const double v : paths.values[i]) by_block = by_block && std::isfinite(v);
+  static_assert(kBlock <= AxisPathTable::kMaxBlock);
   // Blocks growing from 8 poses, so that a design that fails at once costs little.
   std::size_t batch = 8;
   for (std::size_t first = 0; first < traj.size(); first += batch, batch = std::min(2 * batch, kBlock)) {
     const std::size_t count = std::min(batch, traj.size() - first);
     block.count = count;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (paths.values[i].empty()) {
+        std::fill_n(axes.s[i], count, design.legs[i].offset);
+        std::fill_n(axes.s_dot[i], count, 0.0);
+        std::fill_n(axes.s_ddot[i], count, 0.0);
+      } else if (by_block) {
+        paths.table->at_block(first, count, paths.values[i], axes.s[i], axes.s_dot[i], axes.s_ddot[i]);
+      } else {
+        for (std::size_t j = 0; j < count; ++j) {
+          const AxisState a = paths.table->at(first + j, paths.values[i]);
+          axes.s[i][j] = a.s, axes.s_dot[i][j] = a.s_dot, axes.s_ddot[i][j] = a.s_ddot;
+        }
+      }
+    }
     // Lanes past count up to the next multiple of 8 repeat the last pose (evaluated, ignored).
     for (std::size_t j = 0; j < kBlock; ++j) {
       const std::size_t k = first + std::min(j, count - 1);
-      if (j < count) states[j] = axis_states(design, paths, k);
-      const AxisStates& a = states[std::min(j, count - 1)];
       block.x[j] = traj.p[k].x();
       block.y[j] = traj.p[k].y();
       block.cos_phi[j] = trig ? trig->cos_phi[k] : std::cos(traj.p[k].z());
@@ -229,20 +252,24 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
       block.xdd[j] = traj.pddot[k].x();
       block.ydd[j] = traj.pddot[k].y();
       block.phidd[j] = traj.pddot[k].z();
-      for (std::size_t i = 0; i < 3; ++i) {
-        axes.s[i][j] = a[i].s;
-        axes.s_dot[i][j] = a[i].s_dot;
-        axes.s_ddot[i][j] = a[i].s_ddot;
+      if (j >= count) {
+        for (std::size_t i = 0; i < 3; ++i) {
+          axes.s[i][j] = axes.s[i][count - 1];
+          axes.s_dot[i][j] = axes.s_dot[i][count - 1];
+          axes.s_ddot[i][j] = axes.s_ddot[i][count - 1];
+        }
       }
       if (j + 1 >= count && (j + 1) % 8 == 0) break;
     }
     evaluate_moving_poses(lanes, sigma, block, axes, summary, moving);
     for (std::size_t j = 0; j < count; ++j) {
       const std::size_t k = first + j;
+      AxisStates a;
+      for (std::size_t i = 0; i < 3; ++i) a[i] = AxisState{axes.s[i][j], axes.s_dot[i][j], axes.s_ddot[i][j]};
       SampleResult r;
       if (summary.regular[j] == 0.0) {
         // Out of reach, or a leg on its base or folded onto B: solve_leg's special cases.
-        r = scalar_sample(d, traj, k, mode, states[j]);
+        r = scalar_sample(d, traj, k, mode, a);
       } else {
         // evaluate_pose's order of precedence.
         r.type1_margin = summary.type1_margin[j];
@@ -264,7 +291,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
           }
         }
       }
-      if (!reducer.sample(static_cast<std::int32_t>(k), states[j], r)) return reducer.finish();
+      if (!reducer.sample(static_cast<std::int32_t>(k), a, r)) return reducer.finish();
     }
   }
   return reducer.finish();

@@ -2,11 +2,16 @@
 /// Axis paths (clamped degree-5 B-splines with rest ends): end conditions, derivatives against
 /// finite differences, C2 continuity across the interior knots, constant values give a constant
 /// path, the convex-hull bound (stroke at every sample), the sampled table against direct
-/// evaluation, and an independent evaluation by the Cox-de Boor recursion.
+/// evaluation, the table's blocks (SIMD lanes across the samples) bit for bit against its
+/// per-sample route, and an independent evaluation by the Cox-de Boor recursion.
 
 #include <gtest/gtest.h>
 
+#include <hwy/targets.h>
+
 #include <cmath>
+#include <cstring>
+#include <random>
 #include <stdexcept>
 #include <vector>
 
@@ -122,6 +127,38 @@ TEST(AxisPath, TableEqualsDirectEvaluationAndStaysInTheHull) {
     EXPECT_GE(x.s, -0.30 - 1e-15);
     EXPECT_LE(x.s, 0.35 + 1e-15);
   }
+}
+
+// at_block gives at()'s bits for every block position and length, on every Highway target
+// (its sums run in the pose kernel's lanes), for random control values and knot counts.
+TEST(AxisPath, BlocksGiveThePerSampleBits) {
+  const auto same = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u(-0.2, 0.2);
+    for (int knots = kMinAxisKnots; knots <= kMaxAxisKnots; knots += 3) {
+      const AxisPathBasis b(knots, kT);
+      std::vector<double> times;
+      for (int m = 0; m <= 300; ++m) times.push_back(kT * m / 300.0);
+      const AxisPathTable table(b, times);
+      std::vector<double> v(static_cast<std::size_t>(knots));
+      for (double& x : v) x = u(rng);
+      if (knots % 2 == 0) v[1] = v[0];  // equal neighbours: zero differences inside the support
+      double s[AxisPathTable::kMaxBlock], sd[AxisPathTable::kMaxBlock], sdd[AxisPathTable::kMaxBlock];
+      for (std::size_t m0 = 0; m0 < times.size();) {
+        const std::size_t count = std::min<std::size_t>(1 + (m0 * 7) % AxisPathTable::kMaxBlock, times.size() - m0);
+        table.at_block(m0, count, v, s, sd, sdd);
+        for (std::size_t j = 0; j < count; ++j) {
+          const AxisState a = table.at(m0 + j, v);
+          ASSERT_TRUE(same(s[j], a.s) && same(sd[j], a.s_dot) && same(sdd[j], a.s_ddot))
+              << hwy::TargetName(target) << " knots " << knots << " sample " << m0 + j;
+        }
+        m0 += count;
+      }
+    }
+  }
+  hwy::SetSupportedTargetsForTest(0);
 }
 
 TEST(AxisPath, RejectsBadArguments) {
