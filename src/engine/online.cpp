@@ -32,12 +32,16 @@ namespace {
 
 using AxisStates = std::array<AxisState, 3>;
 
+/// Samples per call of OnlineReducer::axes (the kernel's block).
+inline constexpr std::size_t kAxisBlockMax = pose_kernel::kBlock;
+
 /// What the reduction reads of one sample's pose evaluation (PoseEvaluation's fields): the
-/// margins and det J_p unless unreachable, tau, F, thetadot and theta when ok.
+/// margins and det J_p unless unreachable, tau, F and thetadot when ok, theta when ok and a
+/// series is kept (the vectors are left unset otherwise: nothing reads them).
 struct SampleResult {
   PoseStatus status = PoseStatus::unreachable;
   double type1_margin = 0.0, type2_margin = 0.0, det_Jp = 0.0;
-  Vec3 tau = Vec3::Zero(), force = Vec3::Zero(), theta_dot = Vec3::Zero(), theta = Vec3::Zero();
+  Vec3 tau, force, theta_dot, theta;
 };
 
 SampleResult result_of(const PoseEvaluation& ev) {
@@ -84,20 +88,32 @@ class OnlineReducer {
     if (series_) *series_ = OnlineSeries{};
   }
 
-  /// Sample k, its axes first (also for a sample whose pose cannot be evaluated). False when
-  /// the pose could not be evaluated: the walk stops there.
-  [[gnu::always_inline]] bool sample(std::int32_t k, const AxisStates& a, const SampleResult& ev) {
-    for (std::size_t n = 0; n < moving_count_; ++n) {
-      const std::size_t i = moving_axes_[n];
-      const double excess = std::abs(a[i].s) - half_stroke_[i];
-      if (excess > out_.stroke_excess) out_.stroke_excess = excess;
-      if (excess > 1e-12) flag(AxisStatus::stroke, k);
-      const double speed = std::abs(a[i].s_dot), accel = std::abs(a[i].s_ddot);
-      out_.peak_axis_speed = std::max(out_.peak_axis_speed, speed);
-      out_.peak_axis_acceleration = std::max(out_.peak_axis_acceleration, accel);
-      if (speed > axis_limits_.max_speed) flag(AxisStatus::speed, k);
-      if (accel > axis_limits_.max_acceleration) flag(AxisStatus::acceleration, k);
+  /// The axes of samples k0 .. k0 + n - 1 (s, sdot, sddot of axis i at sample k0 + j in
+  /// s[i][j], ...): every sample walked, its pose evaluated or not. Maxima and first samples only,
+  /// so a block at a time gives what sample by sample does.
+  void axes(std::int32_t k0, std::size_t n, const double (*s)[kAxisBlockMax], const double (*s_dot)[kAxisBlockMax],
+            const double (*s_ddot)[kAxisBlockMax]) {
+    for (std::size_t m = 0; m < moving_count_; ++m) {
+      const std::size_t i = moving_axes_[m];
+      double excess_max = out_.stroke_excess, speed_max = out_.peak_axis_speed, accel_max = out_.peak_axis_acceleration;
+      for (std::size_t j = 0; j < n; ++j) {
+        const auto k = k0 + static_cast<std::int32_t>(j);
+        const double excess = std::abs(s[i][j]) - half_stroke_[i];
+        if (excess > excess_max) excess_max = excess;
+        if (excess > 1e-12) flag(AxisStatus::stroke, k);
+        const double speed = std::abs(s_dot[i][j]), accel = std::abs(s_ddot[i][j]);
+        speed_max = std::max(speed_max, speed);
+        accel_max = std::max(accel_max, accel);
+        if (speed > axis_limits_.max_speed) flag(AxisStatus::speed, k);
+        if (accel > axis_limits_.max_acceleration) flag(AxisStatus::acceleration, k);
+      }
+      out_.stroke_excess = excess_max, out_.peak_axis_speed = speed_max, out_.peak_axis_acceleration = accel_max;
     }
+  }
+
+  /// The pose of sample k (after or before axes() for it) with the axes in a. False when the
+  /// pose could not be evaluated: the walk stops there.
+  [[gnu::always_inline]] bool pose(std::int32_t k, const AxisStates& a, const SampleResult& ev) {
     if (ev.status == PoseStatus::unreachable) {
       acc_.fail(DesignStatus::unreachable, k);
       return false;
@@ -157,9 +173,10 @@ class OnlineReducer {
   }
 
  private:
+  /// The earliest sample of each condition (axes() visits a block axis by axis).
   void flag(AxisStatus s, std::int32_t k) {
     std::int32_t& f = first_axis_[static_cast<std::size_t>(s)];
-    if (f < 0) f = k;
+    if (f < 0 || k < f) f = k;
   }
 
   const Design& design_;
@@ -198,7 +215,10 @@ OnlineMetrics evaluate_online_scalar(const Design& design, const SampledTrajecto
   Design d = design;  // offsets change per sample: a local copy (fixed-size, no heap)
   for (std::size_t k = 0; k < traj.size(); ++k) {
     const AxisStates a = axis_states(design, paths, k);
-    if (!reducer.sample(static_cast<std::int32_t>(k), a, scalar_sample(d, traj, k, mode, a))) break;
+    double s[3][kAxisBlockMax], s_dot[3][kAxisBlockMax], s_ddot[3][kAxisBlockMax];
+    for (std::size_t i = 0; i < 3; ++i) s[i][0] = a[i].s, s_dot[i][0] = a[i].s_dot, s_ddot[i][0] = a[i].s_ddot;
+    reducer.axes(static_cast<std::int32_t>(k), 1, s, s_dot, s_ddot);
+    if (!reducer.pose(static_cast<std::int32_t>(k), a, scalar_sample(d, traj, k, mode, a))) break;
   }
   return reducer.finish();
 }
@@ -291,8 +311,12 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
           }
         }
       }
-      if (!reducer.sample(static_cast<std::int32_t>(k), a, r)) return reducer.finish();
+      if (!reducer.pose(static_cast<std::int32_t>(k), a, r)) {
+        reducer.axes(static_cast<std::int32_t>(first), j + 1, axes.s, axes.s_dot, axes.s_ddot);
+        return reducer.finish();
+      }
     }
+    reducer.axes(static_cast<std::int32_t>(first), count, axes.s, axes.s_dot, axes.s_ddot);
   }
   return reducer.finish();
 }
