@@ -96,6 +96,51 @@ class MetricsAccumulator {
     ++count_;
   }
 
+  /// type1_sample then sample() for the samples k0 .. k0 + n - 1, all evaluated, with margins
+  /// that are not NaN (both above kSingularMargin), from arrays (tau_i of sample k0 + j in
+  /// tau[i][j]): the same state as the calls one by one. Each quantity in a tight loop of its own:
+  /// the sums of squares in sample order, the peak in (sample, motor) order, the minima, maxima
+  /// and first samples in any order (they do not depend on it).
+  void sample_block(std::int32_t k0, std::size_t n, const double* type1, const double* type2, const double* det,
+                    const double* const (&tau)[3]) {
+    if (n == 0) return;
+    double min1 = std::isnan(m_.min_type1_margin) ? type1[0] : m_.min_type1_margin, min2 = min_type2_;
+    for (std::size_t j = 0; j < n; ++j) {
+      const auto k = k0 + static_cast<std::int32_t>(j);
+      min1 = std::min(min1, type1[j]);
+      if (type1[j] < limits_.min_type1_margin) flag(DesignStatus::type1, k);
+      min2 = std::min(min2, type2[j]);
+      if (type2[j] < limits_.min_type2_margin) flag(DesignStatus::type2, k);
+      const bool positive = det[j] > 0.0;
+      if (k > 0 && positive != last_positive_) flag(DesignStatus::type2_crossed, k);
+      last_positive_ = positive;
+    }
+    m_.min_type1_margin = min1;
+    min_type2_ = min2;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const double* t = tau[i];
+      double sum = sum_sq_[i], peak = peak_motor_[i];
+      for (std::size_t j = 0; j < n; ++j) {
+        const double a = std::abs(t[j]);
+        sum += t[j] * t[j];
+        peak = std::max(peak, a);
+        if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k0 + static_cast<std::int32_t>(j));
+      }
+      sum_sq_[i] = sum, peak_motor_[i] = peak;
+    }
+    for (std::size_t j = 0; j < n; ++j) {
+      for (std::size_t i = 0; i < 3; ++i) {
+        const double a = std::abs(tau[i][j]);
+        if (a > peak_) {
+          peak_ = a;
+          m_.peak_sample = k0 + static_cast<std::int32_t>(j);
+          m_.peak_motor = static_cast<std::int8_t>(i);
+        }
+      }
+    }
+    count_ += static_cast<std::int64_t>(n);
+  }
+
   DesignMetrics finish() {
     if (!undefined_ && count_ > 0) {
       m_.peak_torque = peak_;

@@ -153,6 +153,34 @@ class OnlineReducer {
     return true;
   }
 
+  /// pose() for the samples k0 .. k0 + n - 1 of a kernel block, from lane j0 on, all of them
+  /// regular with both margins above kSingularMargin (so ok) and no series kept: the same state
+  /// (MetricsAccumulator::sample_block; the forces' maxima and first samples in any order, the
+  /// energy in sample order).
+  void poses_block(std::int32_t k0, std::size_t n, const pose_kernel::PoseSummary& ps,
+                   const pose_kernel::MovingSummary& ms, const pose_kernel::AxisBlock& ax, std::size_t j0) {
+    const double* const tau[3] = {ps.tau0 + j0, ps.tau1 + j0, ps.tau2 + j0};
+    acc_.sample_block(k0, n, ps.type1_margin + j0, ps.type2_margin + j0, ps.det_Jp + j0, tau);
+    for (std::size_t i = 0; i < 3; ++i) {
+      double peak = peak_force_[i];
+      for (std::size_t j = j0; j < j0 + n; ++j) {
+        const double f = std::abs(ms.force[i][j]);
+        peak = std::max(peak, f);
+        if (f > axis_limits_.max_force) flag(AxisStatus::force, k0 + static_cast<std::int32_t>(j - j0));
+      }
+      peak_force_[i] = peak;
+    }
+    for (std::size_t j = j0; j < j0 + n; ++j) {
+      double power = 0.0;
+      for (std::size_t i = 0; i < 3; ++i) power += std::abs(tau[i][j - j0] * ms.theta_dot[i][j]);
+      for (std::size_t m = 0; m < moving_count_; ++m) {
+        const std::size_t i = moving_axes_[m];
+        power += std::abs(ms.force[i][j] * ax.s_dot[i][j]);
+      }
+      energy_ += trapezoid_weight(traj_.t, static_cast<std::size_t>(k0) + (j - j0)) * power;
+    }
+  }
+
   OnlineMetrics finish() {
     out_.design = acc_.finish();
     out_.evaluated = static_cast<std::int32_t>(acc_.count());
@@ -283,6 +311,18 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
     }
     evaluate_moving_poses(lanes, sigma, block, axes, summary, moving);
     for (std::size_t j = 0; j < count; ++j) {
+      if (!series) {
+        // The run of samples from j on that the kernel solved, both margins above
+        // kSingularMargin (ok), reduced together; then the one after it (if any) on its own.
+        std::size_t e = j;
+        while (e < count && summary.regular[e] != 0.0 && summary.type1_margin[e] > kSingularMargin &&
+               summary.type2_margin[e] > kSingularMargin) {
+          ++e;
+        }
+        reducer.poses_block(static_cast<std::int32_t>(first + j), e - j, summary, moving, axes, j);
+        if (e == count) break;
+        j = e;
+      }
       const std::size_t k = first + j;
       AxisStates a;
       for (std::size_t i = 0; i < 3; ++i) a[i] = AxisState{axes.s[i][j], axes.s_dot[i][j], axes.s_ddot[i][j]};
