@@ -117,24 +117,33 @@ class MetricsAccumulator {
     }
     m_.min_type1_margin = min1;
     min_type2_ = min2;
-    for (std::size_t i = 0; i < 3; ++i) {
-      const double* t = tau[i];
-      double sum = sum_sq_[i], peak = peak_motor_[i];
-      for (std::size_t j = 0; j < n; ++j) {
-        const double a = std::abs(t[j]);
-        sum += t[j] * t[j];
-        peak = std::max(peak, a);
-        if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k0 + static_cast<std::int32_t>(j));
-      }
-      sum_sq_[i] = sum, peak_motor_[i] = peak;
-    }
+    // One loop for the three motors (their chains side by side): the sums in sample order, the
+    // maxima (also over the block alone, for the peak) in any.
+    double sum[3] = {sum_sq_[0], sum_sq_[1], sum_sq_[2]};
+    double peak[3] = {peak_motor_[0], peak_motor_[1], peak_motor_[2]};
+    double block_peak[3] = {-1.0, -1.0, -1.0};
     for (std::size_t j = 0; j < n; ++j) {
       for (std::size_t i = 0; i < 3; ++i) {
-        const double a = std::abs(tau[i][j]);
-        if (a > peak_) {
-          peak_ = a;
-          m_.peak_sample = k0 + static_cast<std::int32_t>(j);
-          m_.peak_motor = static_cast<std::int8_t>(i);
+        const double t = tau[i][j], a = std::abs(t);
+        sum[i] += t * t;
+        peak[i] = std::max(peak[i], a);
+        block_peak[i] = std::max(block_peak[i], a);
+        if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k0 + static_cast<std::int32_t>(j));
+      }
+    }
+    for (std::size_t i = 0; i < 3; ++i) sum_sq_[i] = sum[i], peak_motor_[i] = peak[i];
+    // sample()'s `a > peak_` in (sample, motor) order keeps the first place of the largest value
+    // when it exceeds the peak so far: found here only then.
+    const double top = std::max(std::max(block_peak[0], block_peak[1]), block_peak[2]);
+    if (top > peak_) {
+      for (std::size_t j = 0; j < n && top > peak_; ++j) {
+        for (std::size_t i = 0; i < 3; ++i) {
+          if (std::abs(tau[i][j]) == top) {
+            peak_ = top;
+            m_.peak_sample = k0 + static_cast<std::int32_t>(j);
+            m_.peak_motor = static_cast<std::int8_t>(i);
+            break;
+          }
         }
       }
     }

@@ -93,21 +93,31 @@ class OnlineReducer {
   /// so a block at a time gives what sample by sample does.
   void axes(std::int32_t k0, std::size_t n, const double (*s)[kAxisBlockMax], const double (*s_dot)[kAxisBlockMax],
             const double (*s_ddot)[kAxisBlockMax]) {
-    for (std::size_t m = 0; m < moving_count_; ++m) {
-      const std::size_t i = moving_axes_[m];
-      double excess_max = out_.stroke_excess, speed_max = out_.peak_axis_speed, accel_max = out_.peak_axis_acceleration;
-      for (std::size_t j = 0; j < n; ++j) {
-        const auto k = k0 + static_cast<std::int32_t>(j);
+    if (moving_count_ == 0) return;
+    // One loop for every axis, a running maximum per axis (their chains side by side), then the
+    // largest of them; the axes at rest are not read.
+    double excess_max[3], speed_max[3], accel_max[3];
+    for (std::size_t i = 0; i < 3; ++i) {
+      excess_max[i] = out_.stroke_excess, speed_max[i] = out_.peak_axis_speed, accel_max[i] = out_.peak_axis_acceleration;
+    }
+    for (std::size_t j = 0; j < n; ++j) {
+      const auto k = k0 + static_cast<std::int32_t>(j);
+      for (std::size_t i = 0; i < 3; ++i) {
+        if (!moving_[i]) continue;
         const double excess = std::abs(s[i][j]) - half_stroke_[i];
-        if (excess > excess_max) excess_max = excess;
+        if (excess > excess_max[i]) excess_max[i] = excess;
         if (excess > 1e-12) flag(AxisStatus::stroke, k);
         const double speed = std::abs(s_dot[i][j]), accel = std::abs(s_ddot[i][j]);
-        speed_max = std::max(speed_max, speed);
-        accel_max = std::max(accel_max, accel);
+        speed_max[i] = std::max(speed_max[i], speed);
+        accel_max[i] = std::max(accel_max[i], accel);
         if (speed > axis_limits_.max_speed) flag(AxisStatus::speed, k);
         if (accel > axis_limits_.max_acceleration) flag(AxisStatus::acceleration, k);
       }
-      out_.stroke_excess = excess_max, out_.peak_axis_speed = speed_max, out_.peak_axis_acceleration = accel_max;
+    }
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (excess_max[i] > out_.stroke_excess) out_.stroke_excess = excess_max[i];
+      out_.peak_axis_speed = std::max(out_.peak_axis_speed, speed_max[i]);
+      out_.peak_axis_acceleration = std::max(out_.peak_axis_acceleration, accel_max[i]);
     }
   }
 
@@ -161,24 +171,23 @@ class OnlineReducer {
                    const pose_kernel::MovingSummary& ms, const pose_kernel::AxisBlock& ax, std::size_t j0) {
     const double* const tau[3] = {ps.tau0 + j0, ps.tau1 + j0, ps.tau2 + j0};
     acc_.sample_block(k0, n, ps.type1_margin + j0, ps.type2_margin + j0, ps.det_Jp + j0, tau);
-    for (std::size_t i = 0; i < 3; ++i) {
-      double peak = peak_force_[i];
-      for (std::size_t j = j0; j < j0 + n; ++j) {
-        const double f = std::abs(ms.force[i][j]);
-        peak = std::max(peak, f);
-        if (f > axis_limits_.max_force) flag(AxisStatus::force, k0 + static_cast<std::int32_t>(j - j0));
-      }
-      peak_force_[i] = peak;
-    }
+    // One loop for the forces' maxima and first samples (in any order) and the energy (in
+    // sample order).
+    double peak[3] = {peak_force_[0], peak_force_[1], peak_force_[2]};
+    double energy = energy_;
     for (std::size_t j = j0; j < j0 + n; ++j) {
       double power = 0.0;
       for (std::size_t i = 0; i < 3; ++i) power += std::abs(tau[i][j - j0] * ms.theta_dot[i][j]);
-      for (std::size_t m = 0; m < moving_count_; ++m) {
-        const std::size_t i = moving_axes_[m];
-        power += std::abs(ms.force[i][j] * ax.s_dot[i][j]);
+      for (std::size_t i = 0; i < 3; ++i) {
+        const double f = std::abs(ms.force[i][j]);
+        peak[i] = std::max(peak[i], f);
+        if (f > axis_limits_.max_force) flag(AxisStatus::force, k0 + static_cast<std::int32_t>(j - j0));
+        if (moving_[i]) power += std::abs(ms.force[i][j] * ax.s_dot[i][j]);
       }
-      energy_ += trapezoid_weight(traj_.t, static_cast<std::size_t>(k0) + (j - j0)) * power;
+      energy += trapezoid_weight(traj_.t, static_cast<std::size_t>(k0) + (j - j0)) * power;
     }
+    for (std::size_t i = 0; i < 3; ++i) peak_force_[i] = peak[i];
+    energy_ = energy;
   }
 
   OnlineMetrics finish() {
