@@ -4,6 +4,7 @@
 /// waypoint paths between poses, and pose trajectories read from CSV. Sampled into
 /// structure-of-arrays form, the layout every evaluator consumes.
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -63,6 +64,27 @@ struct OrientationTrig {
     for (std::size_t k = 0; k < traj.size(); ++k) {
       cos_phi[k] = std::cos(traj.p[k].z());
       sin_phi[k] = std::sin(traj.p[k].z());
+    }
+  }
+};
+
+/// A trajectory's samples as a structure of arrays (x, y, cos and sin of phi, the rates),
+/// padded with kPadding copies of the last sample: what a SIMD block of poses loads, built once
+/// for a caller that evaluates one trajectory many times (the online evaluation's axis paths).
+/// cos_phi and sin_phi are std::cos and std::sin of p[k].z().
+struct TrajectoryLanes {
+  static constexpr std::size_t kPadding = 64;
+  std::vector<double> x, y, cos_phi, sin_phi, xd, yd, phid, xdd, ydd, phidd;
+  TrajectoryLanes() = default;
+  explicit TrajectoryLanes(const SampledTrajectory& traj) {
+    const std::size_t n = traj.size() + (traj.size() > 0 ? kPadding : 0);
+    for (std::vector<double>* v : {&x, &y, &cos_phi, &sin_phi, &xd, &yd, &phid, &xdd, &ydd, &phidd}) v->resize(n);
+    for (std::size_t m = 0; m < n; ++m) {
+      const std::size_t k = std::min(m, traj.size() - 1);
+      x[m] = traj.p[k].x(), y[m] = traj.p[k].y();
+      cos_phi[m] = std::cos(traj.p[k].z()), sin_phi[m] = std::sin(traj.p[k].z());
+      xd[m] = traj.pdot[k].x(), yd[m] = traj.pdot[k].y(), phid[m] = traj.pdot[k].z();
+      xdd[m] = traj.pddot[k].x(), ydd[m] = traj.pddot[k].y(), phidd[m] = traj.pddot[k].z();
     }
   }
 };

@@ -262,7 +262,7 @@ OnlineMetrics evaluate_online_scalar(const Design& design, const SampledTrajecto
 
 OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                               const AxisPaths& paths, const StudyLimits& limits, const AxisLimits& axis_limits,
-                              OnlineSeries* series, const OrientationTrig* trig) {
+                              OnlineSeries* series, const TrajectoryLanes* trig) {
   using namespace pose_kernel;
   OnlineReducer reducer(design, traj, mode, paths, limits, axis_limits, series);
   const LegLanes lanes = pack_legs(design);
@@ -296,27 +296,38 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
         }
       }
     }
-    // Lanes past count up to the next multiple of 8 repeat the last pose (evaluated, ignored).
-    for (std::size_t j = 0; j < kBlock; ++j) {
-      const std::size_t k = first + std::min(j, count - 1);
-      block.x[j] = traj.p[k].x();
-      block.y[j] = traj.p[k].y();
-      block.cos_phi[j] = trig ? trig->cos_phi[k] : std::cos(traj.p[k].z());
-      block.sin_phi[j] = trig ? trig->sin_phi[k] : std::sin(traj.p[k].z());
-      block.xd[j] = traj.pdot[k].x();
-      block.yd[j] = traj.pdot[k].y();
-      block.phid[j] = traj.pdot[k].z();
-      block.xdd[j] = traj.pddot[k].x();
-      block.ydd[j] = traj.pddot[k].y();
-      block.phidd[j] = traj.pddot[k].z();
-      if (j >= count) {
-        for (std::size_t i = 0; i < 3; ++i) {
-          axes.s[i][j] = axes.s[i][count - 1];
-          axes.s_dot[i][j] = axes.s_dot[i][count - 1];
-          axes.s_ddot[i][j] = axes.s_ddot[i][count - 1];
-        }
+    // Lanes past count up to the next multiple of 8 hold the next samples or copies of the last
+    // (evaluated, ignored); their axes repeat the last sample's.
+    const std::size_t padded = std::min(kBlock, (count + 7) / 8 * 8);
+    if (trig) {
+      const auto copy = [&](const std::vector<double>& from, double* to) {
+        std::copy_n(from.data() + first, padded, to);
+      };
+      copy(trig->x, block.x), copy(trig->y, block.y), copy(trig->cos_phi, block.cos_phi);
+      copy(trig->sin_phi, block.sin_phi), copy(trig->xd, block.xd), copy(trig->yd, block.yd);
+      copy(trig->phid, block.phid), copy(trig->xdd, block.xdd), copy(trig->ydd, block.ydd);
+      copy(trig->phidd, block.phidd);
+    } else {
+      for (std::size_t j = 0; j < padded; ++j) {
+        const std::size_t k = first + std::min(j, count - 1);
+        block.x[j] = traj.p[k].x();
+        block.y[j] = traj.p[k].y();
+        block.cos_phi[j] = std::cos(traj.p[k].z());
+        block.sin_phi[j] = std::sin(traj.p[k].z());
+        block.xd[j] = traj.pdot[k].x();
+        block.yd[j] = traj.pdot[k].y();
+        block.phid[j] = traj.pdot[k].z();
+        block.xdd[j] = traj.pddot[k].x();
+        block.ydd[j] = traj.pddot[k].y();
+        block.phidd[j] = traj.pddot[k].z();
       }
-      if (j + 1 >= count && (j + 1) % 8 == 0) break;
+    }
+    for (std::size_t j = count; j < padded; ++j) {
+      for (std::size_t i = 0; i < 3; ++i) {
+        axes.s[i][j] = axes.s[i][count - 1];
+        axes.s_dot[i][j] = axes.s_dot[i][count - 1];
+        axes.s_ddot[i][j] = axes.s_ddot[i][count - 1];
+      }
     }
     evaluate_moving_poses(lanes, sigma, block, axes, summary, moving);
     for (std::size_t j = 0; j < count; ++j) {

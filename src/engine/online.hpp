@@ -82,11 +82,11 @@ double trapezoid_weight(std::span<const double> t, std::size_t k);
 /// traj samples). Stops at the first sample that cannot be evaluated (unreachable, exactly
 /// singular), like the offline evaluation. The poses go through the SIMD kernel in blocks (the
 /// special cases of solve_leg through the scalar route): evaluate_online_scalar's bits. trig:
-/// OrientationTrig(traj), for a caller that evaluates many paths along one trajectory, or
-/// nullptr to compute cos and sin of each sample here.
+/// TrajectoryLanes(traj), for a caller that evaluates many paths along one trajectory, or
+/// nullptr to gather the samples (and compute cos and sin of each) here.
 OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                               const AxisPaths& paths, const StudyLimits& limits, const AxisLimits& axis_limits,
-                              OnlineSeries* series = nullptr, const OrientationTrig* trig = nullptr);
+                              OnlineSeries* series = nullptr, const TrajectoryLanes* trig = nullptr);
 
 /// The reference route of evaluate_online: every sample by evaluate_pose_scalar with the moving
 /// bases (AxisMotion), reduced by the same code.

@@ -41,7 +41,7 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
   if (trajectory.size() < 2 || !(trajectory.duration() > 0.0))
     throw std::invalid_argument("online: expected a trajectory of positive duration");
   table_ = AxisPathTable(basis_, trajectory.t);
-  trig_ = OrientationTrig(trajectory);
+  trig_ = TrajectoryLanes(trajectory);
   for (const int a : active_) {
     const Leg& leg = design_.legs[static_cast<std::size_t>(a)];
     for (int j = 0; j < settings.knots; ++j) {

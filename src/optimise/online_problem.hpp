@@ -70,7 +70,7 @@ class OnlineProblem : public Problem {
   OnlineSettings settings_;
   AxisPathBasis basis_;
   AxisPathTable table_;
-  OrientationTrig trig_;  ///< cos and sin of the trajectory's orientations, once for every evaluation
+  TrajectoryLanes trig_;  ///< the trajectory in SIMD lanes, once for every evaluation
   ProblemInfo info_;
 };
 

@@ -93,7 +93,7 @@ struct OnlineFixture {
   StudyLimits limits;
   AxisPathBasis basis{6, 1.0};
   AxisPathTable table;
-  OrientationTrig trig;
+  TrajectoryLanes trig;
   std::array<std::vector<double>, 3> values;
   AxisPaths paths;
   WorkingMode mode = *WorkingMode::parse("-++");
@@ -112,7 +112,7 @@ struct OnlineFixture {
     }
     basis = AxisPathBasis(6, traj.duration());
     table = AxisPathTable(basis, traj.t);
-    trig = OrientationTrig(traj);
+    trig = TrajectoryLanes(traj);
     paths.table = &table;
     for (std::size_t i = 0; i < 3; ++i) {
       for (std::size_t j = 0; j < 6; ++j) values[i].push_back(offsets[i] + 0.02 * (((6 * i + j) % 3) - 1.0));
@@ -122,7 +122,7 @@ struct OnlineFixture {
 };
 
 // Arg 0: evaluate_online_scalar (the reference, what evaluate_online did before the lanes);
-// arg 1: evaluate_online with the orientations' cos and sin given (as OnlineProblem calls it).
+// arg 1: evaluate_online with the trajectory in lanes given (as OnlineProblem calls it).
 void BM_OnlineDesign(benchmark::State& state) {
   const OnlineFixture f;
   const bool lanes = state.range(0) != 0;

@@ -38,7 +38,7 @@ TEST(NoAllocation, OnlineEvaluationAllocatesNothing) {
                                              400.0);
   const AxisPathBasis basis(5, traj.duration());
   const AxisPathTable table(basis, traj.t);
-  const OrientationTrig trig(traj);
+  const TrajectoryLanes trig(traj);
   const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05}, v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
   const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
   const StudyLimits limits;

@@ -271,8 +271,8 @@ TEST(Online, LanesGiveTheScalarRouteBits) {
       expect_same_metrics(a, b, where);
       const double c = 1.0 / std::max(1e-300, std::min(b.design.min_type1_margin, b.design.min_type2_margin));
       expect_same_series(sa, sb, c, where);
-      // Without the series, and with the orientations' cos and sin given: the same.
-      const OrientationTrig trig(traj);
+      // Without the series, and with the trajectory in lanes given: the same.
+      const TrajectoryLanes trig(traj);
       expect_same_metrics(evaluate_online(d, traj, mode, paths, lim, axis, nullptr, &trig), b, where + " (trig)");
       ++statuses[b.design.status];
       ++axis_statuses[b.axis_status];
