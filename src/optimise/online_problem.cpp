@@ -63,6 +63,7 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
   if (trajectory.size() < 2 || !(trajectory.duration() > 0.0))
     throw std::invalid_argument("online: expected a trajectory of positive duration");
   table_ = AxisPathTable(basis_, trajectory.t);
+  trig_ = TrajectoryLanes(trajectory);
   for (const int a : active_) {
     const Leg& leg = design_.legs[static_cast<std::size_t>(a)];
     for (int j = 0; j < settings.knots; ++j) {
@@ -102,7 +103,7 @@ double OnlineProblem::stroke() const {
 }
 
 OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* series) const {
-  return evaluate_online(design_, *trajectory_, mode_, paths(x), limits_, settings_.axis_limits, series);
+  return evaluate_online(design_, *trajectory_, mode_, paths(x), limits_, settings_.axis_limits, series, &trig_);
 }
 
 Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> objectives,

@@ -95,6 +95,7 @@ class OnlineProblem : public Problem {
   OnlineSettings settings_;
   AxisPathBasis basis_;
   AxisPathTable table_;
+  TrajectoryLanes trig_;  ///< the trajectory in SIMD lanes, once for every evaluation
   ProblemInfo info_;
 };
 
