@@ -178,6 +178,8 @@ TEST(AxisPath, LiftToANonNestedBasisIsTheClosestPath) {
     EXPECT_GE(x, -0.3);
     EXPECT_LE(x, 0.35);
   }
+}
+
 // at_block gives at()'s bits for every block position and length, on every Highway target
 // (its sums run in the pose kernel's lanes), for random control values and knot counts.
 TEST(AxisPath, BlocksGiveThePerSampleBits) {
