@@ -99,6 +99,8 @@ inline Dual<N> sqrt(const Dual<N>& a) {
   return r;
 }
 inline double value(double a) { return a; }
+inline double inverse(double a) { return 1.0 / a; }
+using std::sqrt;
 template <int N>
 inline double value(const Dual<N>& a) {
   return a.v;
@@ -229,10 +231,26 @@ std::array<D9, 3> cross3(const std::array<D9, 3>& a, const std::array<D9, 3>& b)
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
+/// A leg's values as a dual with zero partials.
+LegOut<D3> constant(const LegOut<double>& a) {
+  LegOut<D3> r;
+  for (std::size_t j = 0; j < 3; ++j) {
+    r.jp_row[j] = D3(a.jp_row[j]);
+    r.n_row[j] = D3(a.n_row[j]);
+    r.force[j] = D3(a.force[j]);
+  }
+  r.j_theta = D3(a.j_theta);
+  r.axis_load = D3(a.axis_load);
+  r.along = D3(a.along);
+  r.theta_dot = D3(a.theta_dot);
+  r.sin_gap = D3(a.sin_gap);
+  return r;
+}
+
 }  // namespace
 
 bool sample_sensitivity(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
-                        const AxisMotion& axes, SampleSensitivity& out) {
+                        const AxisMotion& axes, SampleSensitivity& out, unsigned moving) {
   const double c = std::cos(p.z()), sn = std::sin(p.z());
   std::array<LegOut<D3>, 3> legs;
   for (int i = 0; i < 3; ++i) {
@@ -242,13 +260,20 @@ bool sample_sensitivity(const Design& design, const Pose& p, const Vec3& pdot, c
     const Vec2 arm = B - Vec2(p.x(), p.y());
     Vec2 v_B, a_B;
     platform_joint_motion(arm, pdot, pddot, v_B, a_B);
-    D3 s(leg.offset), sd(axes.s_dot(i)), sdd(axes.s_ddot(i));
-    s.d[0] = 1.0;
-    sd.d[1] = 1.0;
-    sdd.d[2] = 1.0;
-    if (!leg_generic(leg, B, v_B, a_B, arm, mode.sign(i), design.gravity, 1.0 / design.characteristic_length, s, sd,
-                     sdd, legs[ui]))
-      return false;
+    const double inv_length = 1.0 / design.characteristic_length;
+    if (moving & (1U << ui)) {
+      D3 s(leg.offset), sd(axes.s_dot(i)), sdd(axes.s_ddot(i));
+      s.d[0] = 1.0;
+      sd.d[1] = 1.0;
+      sdd.d[2] = 1.0;
+      if (!leg_generic(leg, B, v_B, a_B, arm, mode.sign(i), design.gravity, inv_length, s, sd, sdd, legs[ui])) return false;
+    } else {
+      LegOut<double> plain;
+      if (!leg_generic(leg, B, v_B, a_B, arm, mode.sign(i), design.gravity, inv_length, leg.offset, axes.s_dot(i),
+                       axes.s_ddot(i), plain))
+        return false;
+      legs[ui] = constant(plain);
+    }
     if (!(std::abs(legs[ui].sin_gap.v) > kSingularMargin)) return false;
   }
   // The task wrench: platform plus legs; J_p^T y = F by cofactors (dynamics.hxx cofactor_solve).

@@ -39,8 +39,9 @@ struct SampleSensitivity {
 
 /// Values and partials at one sample: the design's leg offsets are the axis positions s_i,
 /// `axes` their rates. False when the pose is unreachable or exactly singular (no partials).
-/// Allocation-free.
+/// `moving` (bit i: axis i) names the axes whose partials are wanted: the others' columns are
+/// zero and their legs are evaluated without dual numbers. Allocation-free.
 bool sample_sensitivity(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot, WorkingMode mode,
-                        const AxisMotion& axes, SampleSensitivity& out);
+                        const AxisMotion& axes, SampleSensitivity& out, unsigned moving = 7U);
 
 }  // namespace pkmx

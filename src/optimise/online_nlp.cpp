@@ -59,6 +59,7 @@ class OnlineProgram : public SmoothProblem {
     needed_.assign(n_samples, 0);
     n_c_ = problem.info().dimension();
     epigraph_ = cost != OnlineCost::energy;
+    for (const int a : problem.active()) moving_ |= 1U << a;
     all_rows_ = build_rows(x0);
   }
 
@@ -329,7 +330,7 @@ class OnlineProgram : public SmoothProblem {
         axes.s_dot(static_cast<int>(i)) = sd.state[i].s_dot;
         axes.s_ddot(static_cast<int>(i)) = sd.state[i].s_ddot;
       }
-      sd.ok = sample_sensitivity(d, traj.p[k], traj.pdot[k], traj.pddot[k], problem_.mode(), axes, sd.s);
+      sd.ok = sample_sensitivity(d, traj.p[k], traj.pdot[k], traj.pddot[k], problem_.mode(), axes, sd.s, moving_);
       if (!sd.ok) return false;
     }
     return true;
@@ -467,6 +468,7 @@ class OnlineProgram : public SmoothProblem {
   double scale_ = 1.0;
   std::size_t n_c_ = 0;
   bool epigraph_ = true;
+  unsigned moving_ = 0;
   std::vector<Row> all_rows_, rows_;
   std::vector<double> centre_, radius_;
   std::vector<std::vector<std::uint32_t>> families_;

@@ -135,6 +135,37 @@ TEST(OnlineGradient, TorquesAreAffineInTheAxisAccelerations) {
   }
 }
 
+TEST(OnlineGradient, AxesLeftOutHaveZeroColumnsAndTheSameValues) {
+  std::mt19937_64 rng(21);
+  for (int n = 0; n < 20; ++n) {
+    const Case c = random_case(rng);
+    SampleSensitivity all, some;
+    ASSERT_TRUE(sample_sensitivity(c.design, c.p, c.pdot, c.pddot, c.mode, c.axes, all));
+    const unsigned moving = 1U + static_cast<unsigned>(n % 6);  // 1 .. 6: every proper subset pattern
+    ASSERT_TRUE(sample_sensitivity(c.design, c.p, c.pdot, c.pddot, c.mode, c.axes, some, moving));
+    // The same values to rounding (a leg without duals divides where a dual multiplies by an
+    // inverse); the columns of the axes left out exactly zero.
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(some.tau(i), all.tau(i), 1e-12 * (1.0 + std::abs(all.tau(i))));
+      EXPECT_NEAR(some.force(i), all.force(i), 1e-12 * (1.0 + std::abs(all.force(i))));
+    }
+    EXPECT_NEAR(some.type2, all.type2, 1e-13);
+    for (int col = 0; col < 9; ++col) {
+      const bool on = (moving >> (col / 3)) & 1U;
+      for (int i = 0; i < 3; ++i) {
+        if (on) {
+          EXPECT_NEAR(some.dtau(i, col), all.dtau(i, col), 1e-10 * (1.0 + std::abs(all.dtau(i, col))));
+          EXPECT_NEAR(some.dforce(i, col), all.dforce(i, col), 1e-10 * (1.0 + std::abs(all.dforce(i, col))));
+        } else {
+          EXPECT_EQ(some.dtau(i, col), 0.0);
+          EXPECT_EQ(some.dforce(i, col), 0.0);
+        }
+      }
+      if (!on) EXPECT_EQ(some.dtype2(col), 0.0);
+    }
+  }
+}
+
 TEST(OnlineGradient, UnreachableSampleIsReported) {
   Design d = test::paper_like_design();
   SampleSensitivity s;
