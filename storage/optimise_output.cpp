@@ -283,6 +283,8 @@ void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
   for (std::size_t r = 0; r < o.trace.size(); ++r) axis_status[r] = o.trace.status[r] >= 10 ? o.trace.status[r] - 10 : 0;
   write_trace(g.create_group("trace"), o.trace, o.info, deflate, &axis_status);
   write_restarts(g.create_group("restarts"), o.restarts);
+  g.write_attribute("front_size", static_cast<std::int64_t>(o.front.size()));
+  if (!o.front.empty()) put(g, "front", o.front, o.front.size(), 1, 0, "row of trace/");
 
   if (o.optimum) {
     const OnlineStudyResult::Optimum& m = *o.optimum;
@@ -351,12 +353,17 @@ OnlineStudyResult read_online(const h5::Group& g, const std::string& where) {
   o.knot_vector = get<double>(g, "knot_vector");
   o.trace = read_trace(g.open_group("trace"), o.info, true);
   o.restarts = read_restarts(g.open_group("restarts"));
+  if (g.exists("front")) {
+    o.front = get<std::int64_t>(g, "front");
+    for (const std::int64_t r : o.front)
+      if (r < 0 || static_cast<std::uint64_t>(r) >= o.trace.size()) bad_online(where, "front: rows outside the trace");
+  }
   {
     const opt::Trace& t = o.trace;
     const std::size_t n = t.violation.size();
     if (o.knots < kMinAxisKnots || o.knots > kMaxAxisKnots || o.info.dimension() % static_cast<std::size_t>(o.knots) != 0 ||
         o.info.lower.size() != o.info.dimension() || o.info.upper.size() != o.info.dimension() ||
-        o.info.objective_count() != 1 || o.info.maximise.size() != 1)
+        o.info.objective_count() < 1 || o.info.objective_count() > 2 || o.info.maximise.size() != o.info.objective_count())
       bad_online(where, "knots, variables, bounds and objectives do not agree");
     if (t.x.size() != n * t.dimension || t.f.size() != n * t.objectives || t.extra.size() != n * t.extras ||
         t.status.size() != n || t.generation.size() != n || t.restart.size() != n)

@@ -57,6 +57,7 @@ struct OnlineStudyResult {
     double cost = 0.0;                   ///< best feasible cost found (NaN: none)
   };
   std::vector<Stage> stages;
+  std::vector<std::int64_t> front;       ///< two objectives: the trace's non-dominated usable rows
   opt::ProblemInfo info;
   opt::Trace trace;
   std::vector<opt::RestartSummary> restarts;

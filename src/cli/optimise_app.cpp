@@ -81,20 +81,18 @@ opt::OnlineCost online_cost(OptimiseObjective objective) {
     case OptimiseObjective::rms_torque: return opt::OnlineCost::rms_torque;
     case OptimiseObjective::energy: return opt::OnlineCost::energy;
     case OptimiseObjective::peak_force: return opt::OnlineCost::peak_force;
+    case OptimiseObjective::peak_axis_acceleration: return opt::OnlineCost::peak_axis_acceleration;
     default: return opt::OnlineCost::peak_torque;
   }
 }
 
-bool online_objective(OptimiseObjective objective) {
-  return objective == OptimiseObjective::peak_torque || objective == OptimiseObjective::rms_torque ||
-         objective == OptimiseObjective::energy || objective == OptimiseObjective::peak_force;
-}
 
-opt::OnlineSettings online_settings(const OnlineSpec& spec, const OptimiseSpec& optimise, int knots = 0) {
+opt::OnlineSettings online_settings(const OnlineSpec& spec, int knots = 0, bool first_only = false) {
   opt::OnlineSettings o;
   o.knots = knots > 0 ? knots : spec.knots;
   o.costs.clear();
-  for (const OptimiseObjective obj : optimise.objectives) o.costs.push_back(online_cost(obj));
+  for (const OptimiseObjective obj : spec.objectives) o.costs.push_back(online_cost(obj));
+  if (first_only) o.costs.resize(1);
   o.axis_limits.max_speed = spec.max_axis_speed;
   o.axis_limits.max_acceleration = spec.max_axis_acceleration;
   o.axis_limits.max_force = spec.max_axis_force.value_or(std::numeric_limits<double>::infinity());
@@ -111,9 +109,9 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
   o.degree = kAxisPathDegree;
   o.duration = problem.trajectory().duration();
   for (const int a : problem.study().active) o.active.push_back(a + 1);
-  const opt::OnlineSettings settings = online_settings(spec, *problem.study().optimise);
+  const opt::OnlineSettings settings = online_settings(spec);
   o.method = to_string(spec.method);
-  o.objective = to_string(problem.study().optimise->objectives.at(0));
+  o.objective = to_string(spec.objectives.at(0));
   o.max_axis_speed = settings.axis_limits.max_speed;
   o.max_axis_acceleration = settings.axis_limits.max_acceleration;
   o.max_axis_force = settings.axis_limits.max_force;
@@ -138,7 +136,7 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
 opt::OnlineProblem online_problem(const opt::DesignProblem& problem, const OptimiseStudyResult& s) {
   return opt::OnlineProblem(problem.design(s.optimum->x), WorkingMode{s.optimum->metrics.mode}, problem.trajectory(),
                             problem.study().active, problem.study().limits,
-                            online_settings(*problem.study().online, *problem.study().optimise));
+                            online_settings(*problem.study().online));
 }
 
 // The knot counts an online study solves at: coarse_knots, 2k - 1, ... up to knots (the last
@@ -194,12 +192,17 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   const WorkingMode mode{s.optimum->metrics.mode};
   auto make = [&](int knots) {
     return opt::OnlineProblem(design, mode, problem.trajectory(), study.active, study.limits,
-                              online_settings(spec, *study.optimise, knots));
+                              online_settings(spec, knots));
   };
   std::vector<opt::OnlineProblem> problems;
   for (const int k : levels) problems.push_back(make(k));
   const opt::OnlineProblem& coarse = problems.front();
   const opt::OnlineProblem& fine = problems.back();
+  // The global stage minimises the first objective alone (CMA-ES is single-objective); with two
+  // objectives its rows are not stored (the trace has both objectives).
+  const bool front = spec.objectives.size() > 1;
+  const opt::OnlineProblem coarse_single(design, mode, problem.trajectory(), study.active, study.limits,
+                                         online_settings(spec, levels.front(), true));
   const double nan = DesignMetrics::nan();
   OnlineSearch out;
   out.run.trace = opt::Trace(fine.info());
@@ -213,14 +216,14 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
     std::optional<OnlineStudyResult::Stage> stage;  // the global restart's
   };
   std::vector<Group> groups;
-  const bool global_at_fine = levels.size() == 1;
+  const bool global_at_fine = levels.size() == 1 && !front;
   if (spec.method != OnlineMethod::nlp) {
     opt::DriverSettings os = base;
     os.first_restart = first_restart;
     os.restarts = restarts;
     os.initial = {coarse.start()};  // the offline optimum (constant paths): never worse than offline
     os.progress = progress;
-    opt::RunResult global = opt::optimise(coarse, os);
+    opt::RunResult global = opt::optimise(coarse_single, os);
     if (global.stopped) {
       out.stopped = true;
       return out;
@@ -234,12 +237,13 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
     for (const opt::RestartSummary& r : global.restarts) {
       Group g;
       g.restart = r.restart;
-      opt::Trace rows(coarse.info());
+      opt::Trace rows(coarse_single.info());
       {
-        opt::Trace one(coarse.info());
+        opt::Trace one(coarse_single.info());
         const std::size_t first = r.first_row, n = r.evaluations;
         one.grow(n);
-        const std::size_t d = coarse.info().dimension(), no = coarse.info().objective_count(), ne = coarse.info().extra_count();
+        const std::size_t d = coarse_single.info().dimension(), no = coarse_single.info().objective_count(),
+                          ne = coarse_single.info().extra_count();
         std::copy_n(global.trace.x.begin() + static_cast<std::ptrdiff_t>(first * d), n * d, one.x.begin());
         std::copy_n(global.trace.f.begin() + static_cast<std::ptrdiff_t>(first * no), n * no, one.f.begin());
         std::copy_n(global.trace.extra.begin() + static_cast<std::ptrdiff_t>(first * ne), n * ne, one.extra.begin());
@@ -251,11 +255,11 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       }
       std::vector<std::vector<double>> starts;
       if (r.restart == 0) starts.push_back(coarse.start());
-      for (const std::size_t row : opt::best_rows(coarse.info(), rows, static_cast<std::size_t>(spec.starts)))
+      for (const std::size_t row : opt::best_rows(coarse_single.info(), rows, static_cast<std::size_t>(spec.starts)))
         starts.emplace_back(rows.x_row(row).begin(), rows.x_row(row).end());
       g.starts = distinct_starts(std::move(starts), coarse.info());
       if (spec.method == OnlineMethod::cmaes && g.starts.size() > 2) g.starts.resize(2);  // its best, carried on
-      const std::size_t best = opt::best_row(coarse.info(), rows);
+      const std::size_t best = opt::best_row(coarse_single.info(), rows);
       g.stage = OnlineStudyResult::Stage{"cmaes", levels.front(), -1, static_cast<std::int64_t>(rows.size()), 0,
                                          best != opt::npos && opt::usable(rows, best) ? rows.f_row(best)[0] : nan};
       if (global_at_fine) {
@@ -364,6 +368,58 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       for (auto& st : stage_rows[t]) out.stages.push_back(st);
     }
   }
+  if (front) {
+    // The trade-off: from the best row in the first objective (A), SLSQP on the second alone (B),
+    // then the first minimised with the second bounded by epsilon, front_points values evenly
+    // between B's and A's, each warm-started by the last: an epsilon-constraint sweep. Every
+    // point is an ordinary evaluation in the trace; the front is the trace's non-dominated rows.
+    auto best_in = [&](std::size_t j) {
+      std::size_t best = opt::npos;
+      for (std::size_t r = 0; r < out.run.trace.size(); ++r)
+        if (opt::usable(out.run.trace, r) && (best == opt::npos || out.run.trace.f_row(r)[j] < out.run.trace.f_row(best)[j]))
+          best = r;
+      return best;
+    };
+    const std::size_t a = best_in(0);
+    if (a != opt::npos) {
+      int id = kNlpRestart + 9900;
+      auto solve = [&](std::span<const double> x0, std::size_t objective, std::optional<std::pair<opt::OnlineCost, double>> bound) {
+        opt::OnlineNlpSettings ns;
+        ns.nlp.max_evaluations = spec.nlp_evaluations;
+        ns.objective = objective;
+        ns.bound = bound;
+        if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+        opt::RestartSummary rs;
+        rs.restart = id;
+        rs.seed = 0;
+        rs.first_row = out.run.trace.size();
+        const opt::OnlineNlpResult r = opt::solve_online_nlp(fine, x0, ns, &out.run.trace, id++);
+        rs.evaluations = out.run.trace.size() - rs.first_row;
+        rs.generations = r.evaluations;
+        rs.converged = true;
+        out.run.restarts.push_back(rs);
+        out.stages.push_back({"front", fine.settings().knots, id - kNlpRestart - 9901, static_cast<std::int64_t>(rs.evaluations),
+                              r.evaluations, r.feasible ? r.cost : nan});
+        return r;
+      };
+      const std::vector<double> xa(out.run.trace.x_row(a).begin(), out.run.trace.x_row(a).end());
+      const double hi = out.run.trace.f_row(a)[1];
+      (void)solve(xa, 1, std::nullopt);
+      const std::size_t b = best_in(1);
+      const double lo = out.run.trace.f_row(b)[1];
+      std::vector<double> x = xa;
+      const opt::OnlineCost second = fine.settings().costs[1];
+      for (int j = 1; j <= spec.front_points && hi > lo; ++j) {
+        const double eps = hi - (hi - lo) * static_cast<double>(j) / static_cast<double>(spec.front_points + 1);
+        const opt::OnlineNlpResult r = solve(x, 0, std::make_pair(second, eps));
+        if (r.feasible) x = r.x;
+      }
+    }
+    if (base.stop && base.stop->load()) {
+      out.stopped = true;
+      return out;
+    }
+  }
   opt::select_results(fine.info(), out.run);
   return out;
 }
@@ -378,6 +434,13 @@ void finish_online(const opt::OnlineProblem& online, const OptimiseStudyResult& 
   o.feasible_count = 0;
   for (std::size_t r = 0; r < o.trace.size(); ++r) o.feasible_count += opt::usable(o.trace, r) ? 1 : 0;
   o.optimum.reset();
+  o.front.assign(run.front.begin(), run.front.end());
+  if (run.best == opt::npos && !run.front.empty()) {
+    // A front: the optimum reported beside it is its member best in the first objective.
+    run.best = run.front.front();
+    for (const std::size_t r : run.front)
+      if (o.trace.f_row(r)[0] < o.trace.f_row(run.best)[0]) run.best = r;
+  }
   if (run.best != opt::npos) {
     const auto x = o.trace.x_row(run.best);
     OnlineStudyResult::Optimum m;
@@ -479,17 +542,6 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     if (!o.study.empty() && spec.name != o.study) continue;
     if (!o.study.empty() && !spec.optimise)
       throw OptimiseUsageError("--study: study '" + o.study + "' has no [study.optimise] table");
-    if (spec.optimise && spec.strategy == StudyStrategy::online) {
-      for (const OptimiseObjective obj : spec.optimise->objectives)
-        if (!online_objective(obj))
-          throw OptimiseUsageError(job.file.string() + ": study '" + spec.name + "': [study.optimise] objectives: an online " +
-                                   "study takes peak_torque, rms_torque, energy or peak_force, got \"" + to_string(obj) + "\"");
-    }
-    if (spec.optimise && spec.strategy == StudyStrategy::online && spec.optimise->objectives.size() != 1) {
-      throw OptimiseUsageError("study '" + spec.name + "': strategy = \"online\" takes one objective in [study.optimise] " +
-                               "(its offline optimum is where the online search starts), got " +
-                               std::to_string(spec.optimise->objectives.size()));
-    }
     if (spec.optimise) chosen.push_back(s);
   }
   if (chosen.empty()) {
@@ -602,7 +654,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       } else {
         // Not run: the variables and bounds still describe the search it would have been.
         const opt::OnlineProblem shape(problem.design(problem.info().lower), WorkingMode{0}, problem.trajectory(),
-                                       spec.active, spec.limits, online_settings(*spec.online, *spec.optimise));
+                                       spec.active, spec.limits, online_settings(*spec.online));
         rec.info = shape.info();
         rec.trace = opt::Trace(rec.info);
       }

@@ -82,6 +82,7 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
         j["objective"] = o.objective;
         j["objective_value"] = m && !m->objectives.empty() ? number_or_null(m->objectives[0]) : J();
         j["method"] = o.method;
+        j["front_size"] = o.front.size();
         {
           J stages = J::array();
           for (const auto& st : o.stages)

@@ -102,6 +102,7 @@ enum class OptimiseObjective : std::uint8_t {
   min_dexterity,          ///< 1, maximised: min 1/cond of the homogeneous Jacobian
   energy,                 ///< J, minimised: integral of sum |tau_i thetadot_i| + sum |F_i sdot_i| (moving axes)
   peak_force,             ///< N, minimised: max over axes and samples of the linear-motor force |F_i|
+  peak_axis_acceleration, ///< m/s^2, minimised: max over moving axes and samples of |sddot_i| (0 at rest)
 };
 /// True for the objectives that need the buildable measures (core/buildable.hpp).
 bool needs_build(OptimiseObjective objective);
@@ -173,6 +174,11 @@ struct OnlineSpec {
   int coarse_knots = 6;                 ///< first level with refine (<= knots)
   int starts = 4;                       ///< SLSQP starts from the global stage's best distinct points
   int nlp_evaluations = 150;            ///< SLSQP evaluations per round and start
+  /// The online search's objectives ([study.optimise] objectives): one, or two for a front. The
+  /// offline stage before it takes the first (the parser leaves only that one in the study's
+  /// OptimiseSpec).
+  std::vector<OptimiseObjective> objectives{OptimiseObjective::peak_torque};
+  int front_points = 8;                 ///< two objectives: epsilon-constraint solves between the ends
 };
 
 /// One [[study]] entry.

@@ -18,6 +18,7 @@ const char* to_string(OptimiseObjective objective) {
     case OptimiseObjective::min_dexterity: return "min_dexterity";
     case OptimiseObjective::energy: return "energy";
     case OptimiseObjective::peak_force: return "peak_force";
+    case OptimiseObjective::peak_axis_acceleration: return "peak_axis_acceleration";
   }
   return "unknown";
 }
@@ -25,7 +26,8 @@ const char* to_string(OptimiseObjective objective) {
 bool maximised(OptimiseObjective objective) {
   return objective != OptimiseObjective::peak_torque && objective != OptimiseObjective::rms_torque &&
          objective != OptimiseObjective::max_position_error && objective != OptimiseObjective::footprint_area &&
-         objective != OptimiseObjective::energy && objective != OptimiseObjective::peak_force;
+         objective != OptimiseObjective::energy && objective != OptimiseObjective::peak_force &&
+         objective != OptimiseObjective::peak_axis_acceleration;
 }
 
 bool needs_build(OptimiseObjective objective) {

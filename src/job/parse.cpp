@@ -1033,7 +1033,7 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
   constexpr std::string_view kObjectives =
       "a non-empty array of distinct names among peak_torque, rms_torque, workspace_area, singularity_free_area, "
       "min_type1_margin, min_type2_margin, min_clearance, max_position_error, footprint_area, min_dexterity, energy, "
-      "peak_force";
+      "peak_force, peak_axis_acceleration";
   if (const auto objs = table.find("objectives")) {
     const auto items = objs->array(kObjectives);
     if (items.empty()) objs->fail(kObjectives);
@@ -1041,7 +1041,7 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
     for (const Value& item : items) {
       const std::string name = item.string(kObjectives);
       std::optional<OptimiseObjective> found;
-      for (int k = 0; k <= static_cast<int>(OptimiseObjective::peak_force); ++k) {
+      for (int k = 0; k <= static_cast<int>(OptimiseObjective::peak_axis_acceleration); ++k) {
         if (name == to_string(static_cast<OptimiseObjective>(k))) found = static_cast<OptimiseObjective>(k);
       }
       if (!found) item.fail(kObjectives, in_quotes(name));
@@ -1051,7 +1051,8 @@ OptimiseSpec read_optimise(const Value& value, const StudySpec& study, const Job
       o.objectives.push_back(*found);
     }
   }
-  const bool front = o.objectives.size() > 1;
+  // An online study's objectives are its online search's: its offline stage takes the first.
+  const bool front = o.objectives.size() > 1 && study.strategy != StudyStrategy::online;
   o.algorithm = front ? OptimiseAlgorithm::nsga2 : OptimiseAlgorithm::cmaes;
   if (const auto algo = table.find("algorithm")) {
     constexpr std::string_view kAlgorithms = "one of cmaes, xnes, sade, pso, nelder-mead, nsga2, moead";
@@ -1114,7 +1115,7 @@ static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKno
 OnlineSpec read_online(const Value& value) {
   const Table table = value.table("a [study.online] table",
                                   {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight",
-                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations"});
+                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations", "front_points"});
   OnlineSpec o;
   const std::string knot_range = "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
                                  std::to_string(kMaxOnlineKnots) + " (control values per axis path)";
@@ -1136,6 +1137,8 @@ OnlineSpec read_online(const Value& value) {
                                                           std::to_string(o.knots) + ")"));
   }
   if (const auto starts = table.find("starts")) o.starts = static_cast<int>(starts->integer(1, 64, "an integer from 1 to 64"));
+  if (const auto points = table.find("front_points"))
+    o.front_points = static_cast<int>(points->integer(1, 256, "an integer from 1 to 256"));
   if (const auto evals = table.find("nlp_evaluations"))
     o.nlp_evaluations = static_cast<int>(evals->integer(1, 100000, "an integer from 1 to 100000"));
   o.max_axis_speed = table.require("max_axis_speed", "a positive number (m/s)").number(kPositive);
@@ -1213,12 +1216,12 @@ StudySpec read_study(const Value& value, const Job& job) {
   if (const auto res = table.find("workspace_resolution")) {
     study.workspace_resolution = static_cast<int>(res->integer(8, 4096, "an integer from 8 to 4096"));
   }
-  if (const auto optimise = table.find("optimise")) study.optimise = read_optimise(*optimise, study, job);
   if (const auto strategy = table.find("strategy")) {
     const std::string name = strategy->string("\"offline\" or \"online\"");
     if (name != "offline" && name != "online") strategy->fail("\"offline\" or \"online\"", in_quotes(name));
     study.strategy = name == "online" ? StudyStrategy::online : StudyStrategy::offline;
   }
+  if (const auto optimise = table.find("optimise")) study.optimise = read_optimise(*optimise, study, job);
   const auto online = table.find("online");
   if (study.strategy == StudyStrategy::online) {
     if (study.active.empty()) {
@@ -1230,6 +1233,29 @@ StudySpec read_study(const Value& value, const Job& job) {
     }
     if (!online) table.require("online", "a [study.online] table (knots, max_axis_speed, max_axis_acceleration)");
     study.online = read_online(*online);
+    // The objectives are the online search's (one, or two for a front); the offline stage before
+    // it minimises the first, with a single-objective algorithm.
+    std::vector<OptimiseObjective>& objectives = study.optimise->objectives;
+    const Value opt_value = table.require("optimise", "");
+    constexpr std::string_view kOnlineObjectives =
+        "objectives: one or two of peak_torque, rms_torque, energy, peak_force, peak_axis_acceleration for an online "
+        "study";
+    if (objectives.size() > 2) opt_value.fail(kOnlineObjectives, std::to_string(objectives.size()) + " objectives");
+    for (const OptimiseObjective o : objectives) {
+      const bool ok = o == OptimiseObjective::peak_torque || o == OptimiseObjective::rms_torque ||
+                      o == OptimiseObjective::energy || o == OptimiseObjective::peak_force ||
+                      o == OptimiseObjective::peak_axis_acceleration;
+      if (!ok) opt_value.fail(kOnlineObjectives, in_quotes(to_string(o)));
+    }
+    if (objectives.size() == 2 && objectives[0] == OptimiseObjective::peak_axis_acceleration)
+      opt_value.fail("objectives: a front's first objective other than peak_axis_acceleration (the offline stage "
+                     "minimises it, and with the axes at rest it is 0)", "\"peak_axis_acceleration\" first");
+    if (objectives.size() == 2 && study.online->method == OnlineMethod::cmaes)
+      opt_value.fail("objectives: one objective with [study.online] method = \"cmaes\" (a front is an SLSQP sweep: "
+                     "method \"hybrid\" or \"nlp\")", "two");
+    study.online->objectives = objectives;
+    objectives.resize(1);
+    if (multi_objective(study.optimise->algorithm)) study.optimise->algorithm = OptimiseAlgorithm::cmaes;
   } else if (online) {
     only_with(*online, "with strategy = \"online\"", "strategy = \"offline\"");
   }

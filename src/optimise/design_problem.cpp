@@ -209,6 +209,7 @@ Outcome DesignProblem::evaluate(std::span<const double> x, std::span<double> obj
       case OptimiseObjective::min_dexterity: v = b.min_dexterity; break;
       case OptimiseObjective::energy: v = energy; break;
       case OptimiseObjective::peak_force: v = peak_force; break;
+      case OptimiseObjective::peak_axis_acceleration: v = m.feasible() ? 0.0 : DesignMetrics::nan(); break;
     }
     objectives[j] = v;
   }

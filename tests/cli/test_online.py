@@ -275,8 +275,8 @@ class BadInput(unittest.TestCase):
             text = f.read()
         old = 'variables = ["offsets"]\nalgorithm = "cmaes"\npopulation = 8\ngenerations = 20'
         self.assertIn(old, text)
-        bad = text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "rms_torque"]\n'
-                                'algorithm = "nsga2"\npopulation = 8\ngenerations = 20', 1)
+        bad = text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "rms_torque", "energy"]\n'
+                                'algorithm = "cmaes"\npopulation = 8\ngenerations = 20', 1)
         with tempfile.TemporaryDirectory() as tmp:
             job, out = os.path.join(tmp, "bad.toml"), os.path.join(tmp, "out.h5")
             with open(job, "w") as f:
@@ -285,7 +285,8 @@ class BadInput(unittest.TestCase):
             self.assertEqual(r.returncode, 2, r.stderr)
             lines = r.stderr.strip().split("\n")
             self.assertEqual(len(lines), 1, r.stderr)
-            self.assertIn("study '3(P)RRR': strategy = \"online\" takes one objective", lines[0])
+            self.assertIn("optimise': expected objectives: one or two of peak_torque, rms_torque, energy, peak_force, "
+                          "peak_axis_acceleration for an online study, got 3 objectives", lines[0])
             self.assertFalse(os.path.exists(out) or os.path.exists(out + ".partial"))
 
 
@@ -322,7 +323,17 @@ class BadInput(unittest.TestCase):
                 f.write(bad)
             r = run("optimise", job, "-o", os.path.join(tmp, "out.h5"))
             self.assertEqual(r.returncode, 2, r.stderr)
-            self.assertIn('an online study takes peak_torque, rms_torque, energy or peak_force, got "min_type2_margin"', r.stderr)
+            self.assertIn('for an online study, got "min_type2_margin"', r.stderr)
+        # A front needs the SLSQP sweep.
+        bad = text.replace('variables = ["offsets"]\nalgorithm = "cmaes"', 'variables = ["offsets"]\nobjectives = ["peak_torque", "peak_axis_acceleration"]\nalgorithm = "cmaes"', 1)
+        bad = bad.replace(old, old + 'method = "cmaes"\n', 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "bad.toml")
+            with open(job, "w") as f:
+                f.write(bad)
+            r = run("optimise", job, "-o", os.path.join(tmp, "out.h5"))
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn('method = \"cmaes\" (a front is an SLSQP sweep', r.stderr)
 
 
 class Methods(unittest.TestCase):
@@ -414,6 +425,65 @@ class Methods(unittest.TestCase):
                 # Never worse than the offline start (constant paths) in that cost.
                 first = o["restarts/first_row"][()][0]
                 self.assertLessEqual(value, o["trace/objectives"][first] if o["trace/objectives"].ndim == 1 else o["trace/objectives"][first][0])
+
+
+class Front(unittest.TestCase):
+    """Two objectives (peak torque, peak axis acceleration): the online front of an epsilon-constraint
+    sweep of SLSQP, stored like the offline fronts; its members are non-dominated, feasible,
+    reproducible at any thread count, and span from the offline design (axes at rest) to the
+    torque optimum."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        with open(JOB) as f:
+            text = f.read()
+        old = 'variables = ["offsets"]\nalgorithm = "cmaes"\npopulation = 8\ngenerations = 20'
+        assert old in text
+        job = os.path.join(cls.tmp.name, "front.toml")
+        with open(job, "w") as f:
+            f.write(text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "peak_axis_acceleration"]\n'
+                                      'algorithm = "cmaes"\npopulation = 8\ngenerations = 20', 1))
+        cls.files = []
+        for threads in ("1", "2"):
+            out = os.path.join(cls.tmp.name, "front-%s.h5" % threads)
+            r = run("optimise", job, "--study", "3(P)RRR", "-o", out, "-q", "--threads", threads)
+            assert r.returncode == 0, r.stderr
+            cls.files.append(out)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_front_is_non_dominated_and_feasible(self):
+        with h5py.File(self.files[0], "r") as f:
+            o = f["studies/3(P)RRR/online"]
+            self.assertEqual([n.decode() for n in o.attrs["objectives"]], ["peak_torque", "peak_axis_acceleration"])
+            front = o["front"][()].ravel()
+            self.assertEqual(o.attrs["front_size"], len(front))
+            self.assertGreater(len(front), 3)
+            F, v = o["trace/objectives"][()], o["trace/violation"][()]
+            usable = (v == 0) & np.isfinite(F).all(axis=1)
+            self.assertTrue(usable[front].all())
+            for r in front:
+                dominated = (F[usable] <= F[r]).all(axis=1) & (F[usable] < F[r]).any(axis=1)
+                self.assertFalse(dominated.any(), r)
+            # The ends: the axes at rest (acceleration 0, the offline torque) and the optimum.
+            self.assertEqual(F[front, 1].min(), 0.0)
+            self.assertEqual(F[front, 0].min(), o.attrs["max_torque"])
+            self.assertLess(o.attrs["max_torque"], o.attrs["offline_max_torque"])
+            kinds = [k.decode() for k in o.attrs["stage_kind"]]
+            self.assertIn("front", kinds)
+
+    def test_front_reproducible_at_any_thread_count(self):
+        common.assert_same_contents(self, self.files[0], self.files[1], "studies/3(P)RRR/online")
+
+    def test_summary_reports_the_front(self):
+        r = run("summary", self.files[0], "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        s = {x["study"]: x for x in json.loads(r.stdout)}["3(P)RRR"]
+        self.assertGreater(s["front_size"], 3)
+        self.assertEqual(s["objective"], "peak_torque")
 
 
 class Interrupted(unittest.TestCase):
