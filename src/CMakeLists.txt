@@ -73,6 +73,7 @@ add_library(pkmx_optimise
   optimise/online_problem.cpp
   optimise/nlp.cpp
   optimise/online_nlp.cpp
+  optimise/codesign.cpp
   $<TARGET_OBJECTS:pkmx_pagmo_bridge>
 )
 target_include_directories(pkmx_optimise PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)

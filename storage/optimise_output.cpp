@@ -284,6 +284,19 @@ void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
   write_trace(g.create_group("trace"), o.trace, o.info, deflate, &axis_status);
   write_restarts(g.create_group("restarts"), o.restarts);
   g.write_attribute("front_size", static_cast<std::int64_t>(o.front.size()));
+  if (o.codesign) {
+    const OnlineStudyResult::CoDesign& c = *o.codesign;
+    h5::Group cg = g.create_group("codesign");
+    write_info(cg, c.info);
+    cg.write_attribute("cost", c.cost);
+    cg.write_attribute("baseline_cost", c.baseline_cost);
+    cg.write_attribute("improved", static_cast<std::int64_t>(c.improved ? 1 : 0));
+    cg.write_attribute("mode", static_cast<std::int64_t>(c.mode));
+    put(cg, "x", c.x, c.x.size(), 1, 0, "the variables' units");
+    put(cg, "control", c.control, 3, static_cast<hsize_t>(o.knots), 0, "m");
+    write_trace(cg.create_group("trace"), c.trace, c.info, deflate, nullptr);
+    write_restarts(cg.create_group("restarts"), c.restarts);
+  }
   if (!o.front.empty()) put(g, "front", o.front, o.front.size(), 1, 0, "row of trace/");
 
   if (o.optimum) {
@@ -353,6 +366,22 @@ OnlineStudyResult read_online(const h5::Group& g, const std::string& where) {
   o.knot_vector = get<double>(g, "knot_vector");
   o.trace = read_trace(g.open_group("trace"), o.info, true);
   o.restarts = read_restarts(g.open_group("restarts"));
+  if (g.exists("codesign")) {
+    const h5::Group cg = g.open_group("codesign");
+    OnlineStudyResult::CoDesign c;
+    c.info = read_info(cg);
+    c.cost = cg.read_attribute<double>("cost");
+    c.baseline_cost = cg.read_attribute<double>("baseline_cost");
+    c.improved = cg.read_attribute<std::int64_t>("improved") != 0;
+    c.mode = static_cast<std::int32_t>(cg.read_attribute<std::int64_t>("mode"));
+    c.x = get<double>(cg, "x");
+    c.control = get<double>(cg, "control");
+    c.trace = read_trace(cg.open_group("trace"), c.info, false);
+    c.restarts = read_restarts(cg.open_group("restarts"));
+    if (c.x.size() != c.info.dimension() || c.control.size() != 3 * static_cast<std::size_t>(o.knots))
+      bad_online(where, "codesign/: x or control of the wrong size");
+    o.codesign = std::move(c);
+  }
   if (g.exists("front")) {
     o.front = get<std::int64_t>(g, "front");
     for (const std::int64_t r : o.front)

@@ -58,6 +58,19 @@ struct OnlineStudyResult {
   };
   std::vector<Stage> stages;
   std::vector<std::int64_t> front;       ///< two objectives: the trace's non-dominated usable rows
+  /// [study.online] codesign: the outer search over the dimensions for the best online cost.
+  struct CoDesign {
+    opt::ProblemInfo info;
+    opt::Trace trace;
+    std::vector<opt::RestartSummary> restarts;
+    std::vector<double> x;                   ///< the design chosen (the problem's variables)
+    std::vector<double> control;             ///< its axis paths, 3 x knots
+    std::int32_t mode = -1;
+    double cost = 0.0;                       ///< its online cost, re-evaluated from control
+    double baseline_cost = 0.0;              ///< the online search's with the offline optimum's dimensions
+    bool improved = false;                   ///< cost < baseline_cost (else x is the offline optimum's)
+  };
+  std::optional<CoDesign> codesign;
   opt::ProblemInfo info;
   opt::Trace trace;
   std::vector<opt::RestartSummary> restarts;

@@ -18,6 +18,7 @@
 #include "workspace_extension.hpp"
 #include "engine/explore.hpp"
 #include "optimise/design_problem.hpp"
+#include "optimise/codesign.hpp"
 #include "optimise/online_nlp.hpp"
 #include "optimise/online_problem.hpp"
 
@@ -481,6 +482,87 @@ void finish_online(const opt::OnlineProblem& online, const OptimiseStudyResult& 
   o.offline = std::move(f);
 }
 
+// [study.online] codesign: an outer CMA-ES over the design problem's variables whose every
+// evaluation is the online search (SLSQP from constant paths) of that design. Starts from the
+// offline optimum; the result is never worse than the online optimum with the offline optimum's
+// dimensions (the baseline): when the outer search finds nothing better, that is what is kept.
+std::optional<OnlineStudyResult::CoDesign> run_codesign(const opt::DesignProblem& problem, const OptimiseStudyResult& s,
+                                                        const OnlineStudyResult& rec, const opt::DriverSettings& base,
+                                                        const std::function<void(const opt::Progress&)>& progress) {
+  const OnlineSpec& spec = *problem.study().online;
+  opt::OnlineNlpSettings ns;
+  ns.nlp.max_evaluations = spec.nlp_evaluations;
+  if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+  const opt::OnlineSettings settings = online_settings(spec, 0, true);
+  const opt::CoDesignProblem cp(problem, settings, ns);
+  opt::DriverSettings ds = base;
+  ds.algorithm = OptimiseAlgorithm::cmaes;
+  ds.population = spec.codesign_population;
+  ds.generations = spec.codesign_generations;
+  ds.budget = 0;
+  ds.first_restart = 0;
+  ds.restarts = 1;
+  ds.initial = {s.optimum->x};
+  ds.progress = progress;
+  opt::RunResult r = opt::optimise(cp, ds);
+  if (r.stopped) return std::nullopt;
+  OnlineStudyResult::CoDesign c;
+  c.info = cp.info();
+  c.trace = std::move(r.trace);
+  c.restarts = std::move(r.restarts);
+  const opt::OnlineProblem base_problem = online_problem(problem, s);
+  const std::size_t k = static_cast<std::size_t>(spec.knots);
+  const auto active_part = [&](const std::vector<double>& control) {
+    std::vector<double> x;
+    for (const int a : problem.study().active)
+      x.insert(x.end(), control.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(a) * k),
+               control.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(a + 1) * k));
+    return x;
+  };
+  c.baseline_cost = opt::cost_value(base_problem.metrics(active_part(rec.optimum->control)), settings.costs[0]);
+  c.x = s.optimum->x;
+  c.control = rec.optimum->control;
+  c.mode = rec.mode;
+  c.cost = c.baseline_cost;
+  c.improved = false;
+  if (r.best != opt::npos && opt::usable(c.trace, r.best) && c.trace.f_row(r.best)[0] < c.baseline_cost) {
+    const std::vector<double> x(c.trace.x_row(r.best).begin(), c.trace.x_row(r.best).end());
+    std::vector<double> control;
+    double cost = 0.0;
+    WorkingMode mode;
+    if (cp.solve(x, control, cost, mode)) {
+      // Re-evaluated by the ordinary evaluation from the control values kept.
+      const opt::OnlineProblem p = cp.online(x, mode);
+      const double again = opt::cost_value(p.metrics(control), settings.costs[0]);
+      if (p.metrics(control).feasible() && again < c.baseline_cost) {
+        c.x = x;
+        c.mode = mode.bits;
+        c.cost = again;
+        c.improved = true;
+        const Design d = problem.design(x);
+        c.control.assign(3 * k, 0.0);
+        for (std::size_t i = 0; i < 3; ++i)
+          for (std::size_t j = 0; j < k; ++j) c.control[i * k + j] = d.legs[i].offset;
+        for (std::size_t v = 0; v < problem.study().active.size(); ++v) {
+          const auto axis = static_cast<std::size_t>(problem.study().active[v]);
+          for (std::size_t j = 0; j < k; ++j) c.control[axis * k + j] = control[v * k + j];
+        }
+      }
+    }
+  }
+  return c;
+}
+
+std::string codesign_line(const opt::DesignProblem& problem, const std::string& name, const OnlineStudyResult::CoDesign& c) {
+  std::string dims;
+  const opt::ProblemInfo& info = problem.info();
+  for (std::size_t j = 0; j < info.dimension(); ++j)
+    dims += (j ? ", " : "") + info.variables[j] + " " + fmt(c.x[j], "%.4f");
+  return "study '" + name + "' codesign: online " + fmt(c.baseline_cost, "%.4f") + " with the offline optimum's dimensions -> " +
+         fmt(c.cost, "%.4f") + (c.improved ? " with " + dims : " (no better design found)") + ", " +
+         std::to_string(c.trace.size()) + " outer evaluations";
+}
+
 std::string online_line(const OptimiseStudyResult& s) {
   const std::string head = "study '" + s.name + "' online: ";
   const OnlineStudyResult& o = *s.online;
@@ -632,6 +714,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     s.strategy = spec.strategy;
     if (online) {
       OnlineStudyResult rec = online_header(problem, s);
+      std::string codesign_text;
       rec.first_restart = sharded ? o.shard_k - 1 : 0;
       rec.restart_count = sharded ? 1 : s.spec.restarts;
       if (s.optimum) {
@@ -651,6 +734,21 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
         for (const auto& st : search.stages) report.online_evaluations += static_cast<std::size_t>(st.evaluations);
         rec.stages = std::move(search.stages);
         finish_online(online_search, s, search.run, rec);
+        if (spec.online->codesign && rec.optimum && (!sharded || o.shard_k == 1)) {
+          std::function<void(const opt::Progress&)> cprogress;
+          if (o.progress) {
+            cprogress = [&](const opt::Progress& p) {
+              std::lock_guard lock(progress_mutex);
+              o.progress(spec.name + " (codesign)", p);
+            };
+          }
+          rec.codesign = run_codesign(problem, s, rec, settings, cprogress);
+          if (!rec.codesign) {
+            report.stopped = true;
+            return report;
+          }
+          codesign_text = codesign_line(problem, spec.name, *rec.codesign);
+        }
       } else {
         // Not run: the variables and bounds still describe the search it would have been.
         const opt::OnlineProblem shape(problem.design(problem.info().lower), WorkingMode{0}, problem.trajectory(),
@@ -660,6 +758,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       }
       s.online = std::move(rec);
       report.lines.push_back(online_line(s));
+      if (!codesign_text.empty()) report.lines.push_back(codesign_text);
     }
     file.studies.push_back(std::move(s));
   }

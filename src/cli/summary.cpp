@@ -83,6 +83,14 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
         j["objective_value"] = m && !m->objectives.empty() ? number_or_null(m->objectives[0]) : J();
         j["method"] = o.method;
         j["front_size"] = o.front.size();
+        if (o.codesign) {
+          const auto& c = *o.codesign;
+          J x = J::object();
+          for (std::size_t v = 0; v < c.info.dimension() && v < c.x.size(); ++v) x[c.info.variables[v]] = c.x[v];
+          j["codesign"] = {{"cost", number_or_null(c.cost)}, {"baseline_cost", number_or_null(c.baseline_cost)},
+                           {"improved", c.improved}, {"mode", WorkingMode{static_cast<std::uint8_t>(c.mode)}.to_string()},
+                           {"design", x}, {"evaluations", c.trace.size()}};
+        }
         {
           J stages = J::array();
           for (const auto& st : o.stages)

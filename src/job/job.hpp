@@ -179,6 +179,11 @@ struct OnlineSpec {
   /// OptimiseSpec).
   std::vector<OptimiseObjective> objectives{OptimiseObjective::peak_torque};
   int front_points = 8;                 ///< two objectives: epsilon-constraint solves between the ends
+  /// Online co-design: the dimensions searched for the best online cost (an outer CMA-ES whose
+  /// evaluations each run SLSQP on the axis paths); needs dimension variables in [study.optimise].
+  bool codesign = false;
+  int codesign_population = 8;
+  int codesign_generations = 6;
 };
 
 /// One [[study]] entry.

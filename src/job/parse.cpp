@@ -1115,7 +1115,8 @@ static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKno
 OnlineSpec read_online(const Value& value) {
   const Table table = value.table("a [study.online] table",
                                   {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight",
-                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations", "front_points"});
+                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations", "front_points", "codesign",
+                                   "codesign_population", "codesign_generations"});
   OnlineSpec o;
   const std::string knot_range = "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
                                  std::to_string(kMaxOnlineKnots) + " (control values per axis path)";
@@ -1137,6 +1138,15 @@ OnlineSpec read_online(const Value& value) {
                                                           std::to_string(o.knots) + ")"));
   }
   if (const auto starts = table.find("starts")) o.starts = static_cast<int>(starts->integer(1, 64, "an integer from 1 to 64"));
+  if (const auto c = table.find("codesign")) o.codesign = c->boolean();
+  if (const auto c = table.find("codesign_population")) {
+    if (!o.codesign) only_with(*c, "with codesign = true", "codesign = false");
+    o.codesign_population = static_cast<int>(c->integer(5, 10000, "an integer from 5 to 10000"));
+  }
+  if (const auto c = table.find("codesign_generations")) {
+    if (!o.codesign) only_with(*c, "with codesign = true", "codesign = false");
+    o.codesign_generations = static_cast<int>(c->integer(1, 100000, "an integer from 1 to 100000"));
+  }
   if (const auto points = table.find("front_points"))
     o.front_points = static_cast<int>(points->integer(1, 256, "an integer from 1 to 256"));
   if (const auto evals = table.find("nlp_evaluations"))
@@ -1255,6 +1265,14 @@ StudySpec read_study(const Value& value, const Job& job) {
                      "method \"hybrid\" or \"nlp\")", "two");
     study.online->objectives = objectives;
     objectives.resize(1);
+    if (study.online->codesign) {
+      const OptimiseSpec& o = *study.optimise;
+      if (!o.crank_length && !o.coupler_length && !o.platform_radius)
+        table.require("online", "").fail("codesign = true with crank_length, coupler_length or platform_radius among "
+                                         "[study.optimise] variables (the dimensions it searches)", "none of them");
+      if (objectives.empty() || study.online->objectives.size() != 1)
+        table.require("online", "").fail("codesign = true with one objective", "a front");
+    }
     if (multi_objective(study.optimise->algorithm)) study.optimise->algorithm = OptimiseAlgorithm::cmaes;
   } else if (online) {
     only_with(*online, "with strategy = \"online\"", "strategy = \"offline\"");

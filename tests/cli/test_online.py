@@ -486,6 +486,72 @@ class Front(unittest.TestCase):
         self.assertEqual(s["objective"], "peak_torque")
 
 
+class CoDesign(unittest.TestCase):
+    """[study.online] codesign: the link lengths searched for the best online peak torque (an outer
+    CMA-ES whose every evaluation is SLSQP on the axis paths)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        with open(JOB) as f:
+            text = f.read()
+        old = 'variables = ["offsets"]\nalgorithm = "cmaes"\npopulation = 8\ngenerations = 20'
+        assert old in text
+        text = text.replace(old, 'variables = ["offsets", "crank_length", "coupler_length"]\n'
+                                 'crank_length = { min = 0.9, max = 1.1 }\ncoupler_length = { min = 0.9, max = 1.1 }\n'
+                                 'algorithm = "cmaes"\npopulation = 8\ngenerations = 20', 1)
+        cls.text = text
+        job = os.path.join(cls.tmp.name, "codesign.toml")
+        with open(job, "w") as f:
+            f.write(text.replace("[study.online]\nknots = 4\n", "[study.online]\nknots = 4\ncodesign = true\n", 1))
+        cls.files = []
+        for threads in ("1", "2"):
+            out = os.path.join(cls.tmp.name, "cd-%s.h5" % threads)
+            r = run("optimise", job, "--study", "3(P)RRR", "-o", out, "--threads", threads)
+            assert r.returncode == 0, r.stderr
+            cls.stderr = r.stderr
+            cls.files.append(out)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_never_worse_than_online_with_the_offline_dimensions(self):
+        with h5py.File(self.files[0], "r") as f:
+            o = f["studies/3(P)RRR/online"]
+            c = o["codesign"]
+            self.assertLessEqual(c.attrs["cost"], c.attrs["baseline_cost"])
+            # The baseline is the online optimum with the offline optimum's dimensions.
+            self.assertEqual(c.attrs["baseline_cost"], o.attrs["max_torque"])
+            x, variables = c["x"][()].ravel(), [v.decode() for v in c.attrs["variables"]]
+            self.assertIn("crank_length", variables)
+            F, v = c["trace/objectives"][()].ravel(), c["trace/violation"][()]
+            best = F[(v == 0) & np.isfinite(F)].min()
+            if c.attrs["improved"]:
+                # The chosen design is the outer search's best, solved again and re-evaluated.
+                self.assertLess(c.attrs["cost"], c.attrs["baseline_cost"])
+                self.assertAlmostEqual(c.attrs["cost"], best, delta=1e-9 * best)
+            else:
+                np.testing.assert_array_equal(x, f["studies/3(P)RRR/optimum/design/x"][0])
+            self.assertEqual(c["control"].shape, (3, o.attrs["knots"]))
+        self.assertIn("study '3(P)RRR' codesign: online ", self.stderr)
+
+    def test_reproducible_at_any_thread_count(self):
+        common.assert_same_contents(self, self.files[0], self.files[1], "studies/3(P)RRR/online")
+
+    def test_codesign_needs_dimension_variables(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            with open(JOB) as f:
+                text = f.read()
+            job = os.path.join(tmp, "bad.toml")
+            with open(job, "w") as f:
+                f.write(text.replace("[study.online]\nknots = 4\n", "[study.online]\nknots = 4\ncodesign = true\n", 1))
+            r = run("optimise", job, "-o", os.path.join(tmp, "out.h5"))
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertEqual(len(r.stderr.strip().split("\n")), 1, r.stderr)
+            self.assertIn("codesign = true with crank_length, coupler_length or platform_radius", r.stderr)
+
+
 class Interrupted(unittest.TestCase):
     def test_sigterm_during_the_online_stage_leaves_nothing(self):
         # One single-axis study: its offline search converges within seconds, the online one
