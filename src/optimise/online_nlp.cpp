@@ -111,13 +111,6 @@ class OnlineProgram : public SmoothProblem {
       c[r] = row_value(rows_[r], t, g);
       if (gradients && rows_[r].role == Role::objective) jac[r * n + n_c_] = -1.0;
     }
-    if (std::getenv("PKMX_DEBUG_NLP2") && gradients && !rows_.empty()) {
-      double cmax = -1e300, gn = 0.0;
-      std::size_t rmax = 0;
-      for (std::size_t r = 0; r < rows_.size(); ++r) if (c[r] > cmax) { cmax = c[r]; rmax = r; }
-      for (std::size_t j = 0; j < n_c_; ++j) gn += jac[rmax * n + j] * jac[rmax * n + j];
-      std::fprintf(stderr, "  eval t=%.6g maxc=%.3g row %zu (q%d s%d k%u role%d) |grad|=%.3g\n", t, cmax, rmax, int(rows_[rmax].quantity), int(rows_[rmax].sign), rows_[rmax].sample, int(rows_[rmax].role), std::sqrt(gn));
-    }
     return true;
   }
 
