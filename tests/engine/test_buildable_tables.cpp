@@ -3,7 +3,6 @@
 
 #include <gtest/gtest.h>
 
-#include <bit>
 #include <cstdio>
 #include <random>
 
@@ -12,6 +11,7 @@
 #include "engine/buildable_tables.hpp"
 #include "engine/evaluate.hpp"
 #include "../core/test_designs.hpp"
+#include "../support/route_bits.hpp"
 
 namespace pkmx {
 namespace {
@@ -33,7 +33,6 @@ SampledTrajectory line(const Pose& a, const Pose& b, int samples, double duratio
   return traj;
 }
 
-std::uint64_t bits(double x) { return std::bit_cast<std::uint64_t>(x); }
 
 void expect_same(const BuildMetrics& a, const BuildMetrics& b, const std::string& where) {
   ASSERT_EQ(a.evaluated, b.evaluated) << where;
@@ -41,9 +40,16 @@ void expect_same(const BuildMetrics& a, const BuildMetrics& b, const std::string
   build_values(a, va.data());
   build_values(b, vb.data());
   for (std::size_t c = 0; c < build_columns().size(); ++c) {
-    EXPECT_EQ(bits(va[c]), bits(vb[c])) << where << " column " << build_columns()[c].name << ": " << va[c] << " vs "
-                                        << vb[c];
+    // The same bits in the portable build; under PKMX_NATIVE (Eigen contracts into FMA where the
+    // two routes' plain arithmetic does not) the same to 1e-11 (tests/support/route_bits.hpp).
+    const std::string name = build_columns()[c].name;
+    const bool where_column = name.find("_sample") != std::string::npos || name.find("_pair") != std::string::npos ||
+                              name.find("_body") != std::string::npos;
+    if (!test::kRoutesBitIdentical && where_column) continue;  // where a minimum is reached can move on a near-tie
+    EXPECT_TRUE(test::same_route_value(va[c], vb[c]))
+        << where << " column " << build_columns()[c].name << ": " << va[c] << " vs " << vb[c];
   }
+  if (!test::kRoutesBitIdentical) return;  // where a maximum is reached can move on a near-tie
   EXPECT_EQ(a.position_error_sample, b.position_error_sample) << where;
   EXPECT_EQ(a.orientation_error_sample, b.orientation_error_sample) << where;
   EXPECT_EQ(a.dexterity_sample, b.dexterity_sample) << where;
@@ -145,7 +151,7 @@ TEST(BuildTables, FeasibleModesCountTheBuildableLimits) {
         EXPECT_EQ(batch.feasible_modes, expected);
         EXPECT_EQ(batch.mode, scalar.mode);
         EXPECT_EQ(batch.status, scalar.status);
-        EXPECT_EQ(bits(batch.peak_torque), bits(scalar.peak_torque));
+        EXPECT_TRUE(test::same_route_value(batch.peak_torque, scalar.peak_torque));
         EXPECT_EQ(scalar.feasible(), expected > 0);
         fewer += expected < before;
       }
