@@ -142,7 +142,7 @@ void write_trace(h5::Group t, const opt::Trace& trace, const opt::ProblemInfo& i
   if (axis_status) {
     // Online traces: the problem's combined code split into DesignStatus and AxisStatus.
     std::vector<std::int32_t> design(n);
-    for (std::size_t r = 0; r < n; ++r) design[r] = trace.status[r] >= 10 ? 0 : trace.status[r];
+    for (std::size_t r = 0; r < n; ++r) design[r] = trace.status[r] >= kAxisStatusCode ? 0 : trace.status[r];
     put(t, "status", design, n, 1, deflate, nullptr);
     put(t, "axis_status", *axis_status, n, 1, deflate, nullptr);
   } else {
@@ -162,7 +162,7 @@ opt::Trace read_trace(const h5::Group& t, const opt::ProblemInfo& info, bool onl
   if (online) {
     const auto axis = get<std::int32_t>(t, "axis_status");
     for (std::size_t r = 0; r < trace.status.size() && r < axis.size(); ++r)
-      if (trace.status[r] == 0 && axis[r] != 0) trace.status[r] = 10 + axis[r];
+      if (trace.status[r] == 0 && axis[r] != 0) trace.status[r] = kAxisStatusCode + axis[r];
   }
   trace.generation = get<std::int32_t>(t, "generation");
   trace.restart = get<std::int32_t>(t, "restart");
@@ -280,7 +280,7 @@ void write_online(h5::Group g, const OnlineStudyResult& o, int deflate) {
   put(g, "knot_vector", o.knot_vector, o.knot_vector.size(), 1, 0, "s");
 
   std::vector<std::int32_t> axis_status(o.trace.size(), 0);
-  for (std::size_t r = 0; r < o.trace.size(); ++r) axis_status[r] = o.trace.status[r] >= 10 ? o.trace.status[r] - 10 : 0;
+  for (std::size_t r = 0; r < o.trace.size(); ++r) axis_status[r] = o.trace.status[r] >= kAxisStatusCode ? o.trace.status[r] - kAxisStatusCode : 0;
   write_trace(g.create_group("trace"), o.trace, o.info, deflate, &axis_status);
   write_restarts(g.create_group("restarts"), o.restarts);
   g.write_attribute("front_size", static_cast<std::int64_t>(o.front.size()));

@@ -88,8 +88,10 @@ opt::OnlineCost online_cost(OptimiseObjective objective) {
 }
 
 
-opt::OnlineSettings online_settings(const OnlineSpec& spec, int knots = 0, bool first_only = false) {
+opt::OnlineSettings online_settings(const StudySpec& study, int knots = 0, bool first_only = false) {
+  const OnlineSpec& spec = *study.online;
   opt::OnlineSettings o;
+  o.buildable = study.buildable;
   o.knots = knots > 0 ? knots : spec.knots;
   o.costs.clear();
   for (const OptimiseObjective obj : spec.objectives) o.costs.push_back(online_cost(obj));
@@ -110,7 +112,7 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
   o.degree = kAxisPathDegree;
   o.duration = problem.trajectory().duration();
   for (const int a : problem.study().active) o.active.push_back(a + 1);
-  const opt::OnlineSettings settings = online_settings(spec);
+  const opt::OnlineSettings settings = online_settings(problem.study());
   o.method = to_string(spec.method);
   o.objective = to_string(spec.objectives.at(0));
   o.max_axis_speed = settings.axis_limits.max_speed;
@@ -137,7 +139,7 @@ OnlineStudyResult online_header(const opt::DesignProblem& problem, const Optimis
 opt::OnlineProblem online_problem(const opt::DesignProblem& problem, const OptimiseStudyResult& s) {
   return opt::OnlineProblem(problem.design(s.optimum->x), WorkingMode{s.optimum->metrics.mode}, problem.trajectory(),
                             problem.study().active, problem.study().limits,
-                            online_settings(*problem.study().online));
+                            online_settings(problem.study()));
 }
 
 // The knot counts an online study solves at: coarse_knots, 2k - 1, ... up to knots (the last
@@ -193,7 +195,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   const WorkingMode mode{s.optimum->metrics.mode};
   auto make = [&](int knots) {
     return opt::OnlineProblem(design, mode, problem.trajectory(), study.active, study.limits,
-                              online_settings(spec, knots));
+                              online_settings(study, knots));
   };
   std::vector<opt::OnlineProblem> problems;
   for (const int k : levels) problems.push_back(make(k));
@@ -203,7 +205,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   // objectives its rows are not stored (the trace has both objectives).
   const bool front = spec.objectives.size() > 1;
   const opt::OnlineProblem coarse_single(design, mode, problem.trajectory(), study.active, study.limits,
-                                         online_settings(spec, levels.front(), true));
+                                         online_settings(study, levels.front(), true));
   const double nan = DesignMetrics::nan();
   OnlineSearch out;
   out.run.trace = opt::Trace(fine.info());
@@ -493,7 +495,7 @@ std::optional<OnlineStudyResult::CoDesign> run_codesign(const opt::DesignProblem
   opt::OnlineNlpSettings ns;
   ns.nlp.max_evaluations = spec.nlp_evaluations;
   if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
-  const opt::OnlineSettings settings = online_settings(spec, 0, true);
+  const opt::OnlineSettings settings = online_settings(problem.study(), 0, true);
   const opt::CoDesignProblem cp(problem, settings, ns);
   opt::DriverSettings ds = base;
   ds.algorithm = OptimiseAlgorithm::cmaes;
@@ -752,7 +754,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       } else {
         // Not run: the variables and bounds still describe the search it would have been.
         const opt::OnlineProblem shape(problem.design(problem.info().lower), WorkingMode{0}, problem.trajectory(),
-                                       spec.active, spec.limits, online_settings(*spec.online));
+                                       spec.active, spec.limits, online_settings(spec));
         rec.info = shape.info();
         rec.trace = opt::Trace(rec.info);
       }

@@ -1,4 +1,5 @@
 // pkmx summary: the best design of each study of an explore output.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -43,6 +44,19 @@ const OptimisedDesign* grid_reported(const OptimiseStudyResult& s) {
   return best;
 }
 
+// The buildable measures of trace row `row` (a buildable study's extras: min_clearance,
+// max_position_error, footprint_area, min_dexterity) as j["buildable"]; nothing for the others.
+void add_buildable(nlohmann::ordered_json& j, const opt::ProblemInfo& info, const opt::Trace& trace, std::int64_t row) {
+  if (row < 0 || static_cast<std::size_t>(row) >= trace.size()) return;
+  nlohmann::ordered_json b = nlohmann::ordered_json::object();
+  const auto extras = trace.extra_row(static_cast<std::size_t>(row));
+  for (const char* name : {"min_clearance", "max_position_error", "footprint_area", "min_dexterity"}) {
+    const auto it = std::find(info.extras.begin(), info.extras.end(), name);
+    if (it != info.extras.end()) b[name] = number_or_null(extras[static_cast<std::size_t>(it - info.extras.begin())]);
+  }
+  if (!b.empty()) j["buildable"] = b;
+}
+
 nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
   {
     using J = nlohmann::ordered_json;
@@ -68,6 +82,7 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
       };
       if (s.info.objective_count() > 1) j["front_size"] = s.front.size();
       j["strategy"] = to_string(s.strategy);
+      if (d) add_buildable(j, s.info, s.trace, d->row);
       if (s.online) {
         // An online study reports its online optimum (offsets: the axis positions at t = 0)
         // beside the offline optimum it started from; feasible_count/total_count stay offline.
@@ -104,6 +119,9 @@ nlohmann::ordered_json optimise_summary_json(const OptimiseFile& file) {
         j["max_axis_acceleration"] = o.optimum ? number_or_null(o.optimum->peak_axis_acceleration) : J();
         j["online_evaluations"] = o.trace.size();
         j["online_feasible_count"] = o.feasible_count;
+        // A buildable study's online optimum, measured along its moving axes.
+        j.erase("buildable");
+        if (m) add_buildable(j, o.info, o.trace, m->row);
         j["start_reason"] = o.start_reason;
       }
       list.push_back(j);

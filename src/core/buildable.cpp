@@ -251,6 +251,12 @@ void add_rail_footprint(Box& box, const Design& design, const std::array<bool, 3
 
 BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                             const std::array<bool, 3>& moving) {
+  return evaluate_build(design, traj, mode, moving, nullptr, {});
+}
+
+BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                            const std::array<bool, 3>& moving, const AxisPathTable* table,
+                            const std::array<std::span<const double>, 3>& values) {
   constexpr double inf = std::numeric_limits<double>::infinity();
   BuildMetrics out;
   Clearance all, links;
@@ -261,14 +267,27 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
   double position = 0.0, orientation = 0.0, dex = inf, speed = 0.0, accel = 0.0;
   Box box;
   add_rail_footprint(box, design, moving);
+  // The design with the axes where they are at the sample (a fixed-size copy), and the bases'
+  // velocity and acceleration (exact zeros at rest: leg_rates' moving-base form is then the
+  // fixed-base one bit for bit).
+  Design at = design;
+  std::array<Vec2, 3> v_A{Vec2::Zero(), Vec2::Zero(), Vec2::Zero()}, a_A = v_A;
   for (std::size_t k = 0; k < traj.size(); ++k) {
     const Pose& p = traj.p[k];
-    const IkResult ik = inverse_kinematics(design, p, mode);
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (table == nullptr || values[i].empty()) continue;
+      const AxisState a = table->at(k, values[i]);
+      Leg& leg = at.legs[i];
+      leg.offset = a.s;
+      v_A[i] = a.s_dot * leg.rail;
+      a_A[i] = a.s_ddot * leg.rail;
+    }
+    const IkResult ik = inverse_kinematics(at, p, mode);
     if (!ik.reachable) return BuildMetrics{};
-    const Jacobians jac = jacobians(design, p, ik);
+    const Jacobians jac = jacobians(at, p, ik);
     if (!(jac.type1_margin > 0.0) || jac.det_Jp == 0.0) return BuildMetrics{};
 
-    const PoseClearance c = pose_clearance(design, ik, PoseClearance{all, links});
+    const PoseClearance c = pose_clearance(at, ik, PoseClearance{all, links});
     if (c.all.value < all.value) {
       all = c.all;
       all_k = static_cast<std::int32_t>(k);
@@ -293,7 +312,7 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
     }
 
     const auto ks = static_cast<std::int32_t>(k);
-    const PoseError err = resolution_error(design, ik, jac, moving);
+    const PoseError err = resolution_error(at, ik, jac, moving);
     if (err.position > position || k == 0) {
       position = err.position;
       out.position_error_sample = ks;
@@ -302,7 +321,7 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
       orientation = err.orientation;
       out.orientation_error_sample = ks;
     }
-    const double d = dexterity(design, jac);
+    const double d = dexterity(at, jac);
     if (d < dex) {
       dex = d;
       out.dexterity_sample = ks;
@@ -311,7 +330,8 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
     for (int i = 0; i < 3; ++i) {
       Vec2 v_B, a_B;
       platform_joint_motion(platform_arm(ik.legs[i], p), traj.pdot[k], traj.pddot[k], v_B, a_B);
-      const LegRates r = leg_rates(design.legs[i], ik.legs[i], v_B, a_B);
+      const LegRates r = leg_rates(at.legs[i], ik.legs[i], v_B, a_B, v_A[static_cast<std::size_t>(i)],
+                                   a_A[static_cast<std::size_t>(i)]);
       if (std::abs(r.theta_dot) > speed || out.motor_speed_sample < 0) {
         speed = std::max(speed, std::abs(r.theta_dot));
         out.motor_speed_sample = ks;
@@ -321,7 +341,7 @@ BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj,
         out.motor_acceleration_sample = ks;
       }
     }
-    add_pose_footprint(box, design, ik);
+    add_pose_footprint(box, at, ik);
   }
   if (traj.size() == 0) return out;
   out.evaluated = true;

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <limits>
 
+#include "core/axis_path.hpp"
 #include "core/kinematics.hpp"
 #include "core/model.hpp"
 #include "core/trajectory.hpp"
@@ -164,5 +165,14 @@ struct BuildMetrics {
 /// offsets; `moving` marks the study's active axes (their rails and carriage resolution count).
 BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
                             const std::array<bool, 3>& moving);
+/// The same with the axes moving during the motion (an online design): axis i follows the path
+/// with control values values[i] on `table` (table samples == traj samples; an empty span, or a
+/// null table, keeps it at its design offset). Per sample the legs' bases sit at s_i(t_k), the
+/// motor rates are the moving-base ones (leg_rates with v_A = sdot_i u_i, a_A = sddot_i u_i) and
+/// the rails of `moving` count over their whole strokes. With every axis at rest it is the
+/// overload above, bit for bit.
+BuildMetrics evaluate_build(const Design& design, const SampledTrajectory& traj, WorkingMode mode,
+                            const std::array<bool, 3>& moving, const AxisPathTable* table,
+                            const std::array<std::span<const double>, 3>& values);
 
 }  // namespace pkmx

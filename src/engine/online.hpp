@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/axis_path.hpp"
+#include "core/buildable.hpp"
 #include "core/model.hpp"
 #include "core/trajectory.hpp"
 #include "engine/metrics.hpp"
@@ -39,6 +40,11 @@ enum class AxisStatus : std::uint8_t {
   force = 4,         ///< |F_i| > max_force
 };
 const char* to_string(AxisStatus status);
+/// An online evaluation's one status code (opt::Outcome, the in-memory trace): its DesignStatus,
+/// or, for a design feasible in every other respect, this plus its AxisStatus. Above every
+/// DesignStatus (the buildable ones included); the files store the two apart (trace/status,
+/// trace/axis_status).
+inline constexpr std::int32_t kAxisStatusCode = 100;
 
 /// What a design with moving axes reduces to along its trajectory.
 struct OnlineMetrics {
@@ -57,6 +63,9 @@ struct OnlineMetrics {
   /// sample could not be evaluated, like peak_force.
   double energy = std::numeric_limits<double>::quiet_NaN();
   std::int32_t evaluated = 0;           ///< samples evaluated before the first unevaluable one
+  /// The buildable measures along the moving axes (core/buildable.hpp), where the caller asks
+  /// for them (opt::OnlineProblem of a buildable study); not evaluated otherwise.
+  BuildMetrics build;
 
   bool feasible() const { return design.feasible() && axis_status == AxisStatus::ok; }
 };

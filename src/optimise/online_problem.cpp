@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "engine/buildable.hpp"
 #include "optimise/design_problem.hpp"
 
 namespace pkmx::opt {
@@ -81,6 +82,10 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
   }
   info_.extras = {"peak_torque", "peak_force", "peak_axis_speed", "peak_axis_acceleration",
                   "min_type1_margin", "min_type2_margin", "design_status", "axis_status", "rms_torque", "energy"};
+  if (settings_.buildable) {
+    for (const char* name : {"min_clearance", "max_position_error", "footprint_area", "min_dexterity"})
+      info_.extras.push_back(name);
+  }
 }
 
 std::vector<double> OnlineProblem::start() const {
@@ -103,7 +108,21 @@ double OnlineProblem::stroke() const {
 }
 
 OnlineMetrics OnlineProblem::metrics(std::span<const double> x, OnlineSeries* series) const {
-  return evaluate_online(design_, *trajectory_, mode_, paths(x), limits_, settings_.axis_limits, series, &trig_);
+  OnlineMetrics m = evaluate_online(design_, *trajectory_, mode_, paths(x), limits_, settings_.axis_limits, series, &trig_);
+  if (settings_.buildable && m.design.feasible()) {
+    // The buildable limits, after the others (as offline, engine/buildable.hpp): the measures
+    // along the moving axes, and the first limit they break as the design's status.
+    std::array<bool, 3> moving{};
+    for (const int a : active_) moving[static_cast<std::size_t>(a)] = true;
+    m.build = evaluate_build(design_, *trajectory_, mode_, moving, &table_, paths(x).values);
+    std::int32_t fail_sample = -1;
+    const DesignStatus status = build_status(m.build, limits_, fail_sample);
+    if (status != DesignStatus::feasible) {
+      m.design.status = status;
+      m.design.fail_sample = fail_sample;
+    }
+  }
+  return m;
 }
 
 Outcome OnlineProblem::evaluate(std::span<const double> x, std::span<double> objectives,
@@ -128,10 +147,16 @@ Outcome OnlineProblem::describe(const OnlineMetrics& m, std::span<double> object
     extras[extra_axis_status] = static_cast<double>(m.axis_status);
     extras[extra_rms_torque] = cost_value(m, OnlineCost::rms_torque);
     extras[extra_energy] = m.energy;
+    if (settings_.buildable) {
+      extras[extra_min_clearance] = m.build.min_clearance;
+      extras[extra_max_position_error] = m.build.max_position_error;
+      extras[extra_footprint_area] = m.build.footprint_area;
+      extras[extra_min_dexterity] = m.build.min_dexterity;
+    }
   }
   const std::int32_t status = m.design.status != DesignStatus::feasible
                                   ? static_cast<std::int32_t>(m.design.status)
-                                  : (m.axis_status != AxisStatus::ok ? 10 + static_cast<std::int32_t>(m.axis_status) : 0);
+                                  : (m.axis_status != AxisStatus::ok ? kAxisStatusCode + static_cast<std::int32_t>(m.axis_status) : 0);
   return {dv + av, status};
 }
 

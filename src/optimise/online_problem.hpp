@@ -44,6 +44,10 @@ struct OnlineSettings {
   /// The objectives, in order (one: a single optimum; two: a front). force_weight applies to a
   /// single peak_torque objective only.
   std::vector<OnlineCost> costs{OnlineCost::peak_torque};
+  /// The study is buildable (StudySpec::buildable): every evaluation also measures the design
+  /// along its moving axes (evaluate_build), the buildable limits make it infeasible (status
+  /// interference .. footprint, as offline) and the four buildable extras are stored.
+  bool buildable = false;
 };
 
 /// Violation of the axis limits (0 iff within them): for each violated limit r/(1 + r) with r
@@ -83,7 +87,9 @@ class OnlineProblem : public Problem {
   enum Extra : std::size_t {
     extra_peak_torque = 0, extra_peak_force, extra_peak_axis_speed, extra_peak_axis_acceleration,
     extra_min_type1_margin, extra_min_type2_margin, extra_design_status, extra_axis_status, extra_rms_torque,
-    extra_energy, extra_count
+    extra_energy, extra_count,
+    // Buildable studies only, after the others.
+    extra_min_clearance = extra_count, extra_max_position_error, extra_footprint_area, extra_min_dexterity
   };
 
  private:

@@ -552,6 +552,71 @@ class CoDesign(unittest.TestCase):
             self.assertIn("codesign = true with crank_length, coupler_length or platform_radius", r.stderr)
 
 
+
+class Buildable(unittest.TestCase):
+    """A buildable online study (link widths, resolutions, a position-error limit): the online
+    search measures every candidate along its moving axes, keeps the limit, stores the four
+    buildable extras, and the summary reports them for the online optimum."""
+
+    LIMIT = 8.1e-4  # m: above the offline optimum's 8.0e-4, below the unlimited online optimum's
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        with open(JOB) as f:
+            text = f.read()
+        text = text.replace("[design.crank]\nmass = 0.4\n", "[design.crank]\nmass = 0.4\nwidth = 0.015\nresolution = 3.8e-4\n", 1)
+        text = text.replace("[design.carriage]\nmass = 0.4\n", "[design.carriage]\nmass = 0.4\nresolution = 5e-6\n", 1)
+        cls.files = {}
+        for name, extra in (("free", ""), ("limited", "max_position_error = %r\n" % cls.LIMIT)):
+            job = os.path.join(cls.tmp.name, name + ".toml")
+            with open(job, "w") as f:
+                f.write(text.replace("[study.limits]\n", "[study.limits]\n" + extra, 1))
+            out = os.path.join(cls.tmp.name, name + ".h5")
+            r = run("optimise", job, "-o", out, "-q", "--study", "3(P)RRR", "--threads", "2")
+            assert r.returncode == 0, r.stderr
+            cls.files[name] = out
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def extras(self, o, name):
+        names = [n.decode() for n in o.attrs["extras"]]
+        return o["trace/extra"][()][:, names.index(name)]
+
+    def test_the_limit_holds_along_the_moving_axes(self):
+        with h5py.File(self.files["free"], "r") as f, h5py.File(self.files["limited"], "r") as g:
+            free, limited = f["studies/3(P)RRR/online"], g["studies/3(P)RRR/online"]
+            for o in (free, limited):
+                for name in ("min_clearance", "max_position_error", "footprint_area", "min_dexterity"):
+                    self.assertTrue(np.isfinite(self.extras(o, name)[o["trace/violation"][()] == 0]).all(), name)
+            # Without the limit the online optimum goes past it: the limit bites.
+            row = free["optimum/design/row"][0]
+            self.assertGreater(self.extras(free, "max_position_error")[row], self.LIMIT)
+            # With it, every feasible row keeps it, rows beyond it are refused as position_error
+            # (status 11), and the optimum keeps it while still better than offline.
+            err = self.extras(limited, "max_position_error")
+            feasible = limited["trace/violation"][()] == 0
+            self.assertTrue((err[feasible] <= self.LIMIT).all())
+            status = limited["trace/status"][()]
+            self.assertTrue(((status == 11) & (err > self.LIMIT)).any())
+            self.assertTrue((err[status == 11] > self.LIMIT).all())
+            self.assertEqual(limited.attrs["has_optimum"], 1)
+            self.assertLessEqual(err[limited["optimum/design/row"][0]], self.LIMIT)
+            self.assertLess(limited.attrs["max_torque"], limited.attrs["offline_max_torque"])
+
+    def test_summary_reports_the_online_optimum_buildable_measures(self):
+        r = run("summary", self.files["limited"], "--json")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        study = {s["study"]: s for s in json.loads(r.stdout)}["3(P)RRR"]
+        with h5py.File(self.files["limited"], "r") as f:
+            o = f["studies/3(P)RRR/online"]
+            row = o["optimum/design/row"][0]
+            for name in ("min_clearance", "max_position_error", "footprint_area", "min_dexterity"):
+                self.assertEqual(study["buildable"][name], self.extras(o, name)[row], name)
+
+
 class Interrupted(unittest.TestCase):
     def test_sigterm_during_the_online_stage_leaves_nothing(self):
         # One single-axis study: its offline search converges within seconds, the online one

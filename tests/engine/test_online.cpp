@@ -18,6 +18,7 @@
 #include "../core/test_designs.hpp"
 #include "../support/dispatch_targets.hpp"
 #include "../support/route_bits.hpp"
+#include "core/buildable.hpp"
 #include "core/pose_kernel.hpp"
 #include "core/evaluate.hpp"
 #include "engine/evaluate.hpp"
@@ -339,6 +340,124 @@ TEST(Online, EnergyIsTheTrapezoidSumOfThePower) {
   EXPECT_FALSE(bad.design.feasible());
   EXPECT_TRUE(std::isnan(bad.energy));
   EXPECT_TRUE(std::isnan(bad.peak_force));
+}
+
+
+/// A design with link widths and resolutions, so that every buildable measure is non-trivial.
+Design build_design() {
+  Design d = design();
+  for (int i = 0; i < 3; ++i) {
+    d.build[i].crank.width = 0.015;
+    d.build[i].coupler.width = 0.01;
+    d.build[i].crank_resolution = 3.8e-4;
+    d.build[i].carriage_resolution = 5e-6;
+  }
+  d.platform_shape.width = 0.01;
+  return d;
+}
+
+void expect_same_build(const BuildMetrics& a, const BuildMetrics& b) {
+  auto same = [](double x, double y) { return (std::isnan(x) && std::isnan(y)) || x == y; };
+  EXPECT_EQ(a.evaluated, b.evaluated);
+  EXPECT_TRUE(same(a.min_clearance, b.min_clearance));
+  EXPECT_EQ(a.min_clearance_sample, b.min_clearance_sample);
+  EXPECT_EQ(a.min_clearance_body_a, b.min_clearance_body_a);
+  EXPECT_EQ(a.min_clearance_body_b, b.min_clearance_body_b);
+  EXPECT_TRUE(same(a.min_link_clearance, b.min_link_clearance));
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE(same(a.elbow_min[i], b.elbow_min[i]));
+    EXPECT_TRUE(same(a.elbow_max[i], b.elbow_max[i]));
+    EXPECT_TRUE(same(a.platform_joint_min[i], b.platform_joint_min[i]));
+    EXPECT_TRUE(same(a.platform_joint_max[i], b.platform_joint_max[i]));
+  }
+  EXPECT_TRUE(same(a.max_position_error, b.max_position_error));
+  EXPECT_TRUE(same(a.max_orientation_error, b.max_orientation_error));
+  EXPECT_TRUE(same(a.min_dexterity, b.min_dexterity));
+  EXPECT_TRUE(same(a.max_motor_speed, b.max_motor_speed));
+  EXPECT_TRUE(same(a.max_motor_acceleration, b.max_motor_acceleration));
+  EXPECT_TRUE(same(a.footprint_area, b.footprint_area));
+  EXPECT_EQ(a.position_error_sample, b.position_error_sample);
+  EXPECT_EQ(a.dexterity_sample, b.dexterity_sample);
+  EXPECT_EQ(a.motor_speed_sample, b.motor_speed_sample);
+}
+
+TEST(OnlineBuildable, AxesAtRestGiveTheOfflineMeasuresBitForBit) {
+  const Design d = build_design();
+  const SampledTrajectory traj = line();
+  const AxisPathBasis basis(6, traj.duration());
+  const AxisPathTable table(basis, traj.t);
+  std::array<std::vector<double>, 3> v;
+  std::array<std::span<const double>, 3> constant{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    v[i].assign(6, d.legs[i].offset);
+    constant[i] = v[i];
+  }
+  const std::array<bool, 3> moving{true, false, true};
+  for (const WorkingMode mode : all_working_modes()) {
+    const BuildMetrics off = evaluate_build(d, traj, mode, moving);
+    expect_same_build(evaluate_build(d, traj, mode, moving, &table, {}), off);
+    expect_same_build(evaluate_build(d, traj, mode, moving, &table, constant), off);
+    expect_same_build(evaluate_build(d, traj, mode, moving, nullptr, constant), off);
+  }
+}
+
+TEST(OnlineBuildable, MeasuresFollowTheMovingAxes) {
+  const Design d = build_design();
+  const SampledTrajectory traj = line();
+  const AxisPathBasis basis(5, traj.duration());
+  const AxisPathTable table(basis, traj.t);
+  const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
+  const std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
+  const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
+  const std::array<bool, 3> moving{true, false, true};
+  const WorkingMode mode = roomy_mode(d, traj);
+  const BuildMetrics b = evaluate_build(d, traj, mode, moving, &table, paths.values);
+  ASSERT_TRUE(b.evaluated);
+  // The reference: every sample from the core with the design's axes where the paths put them
+  // (the paths evaluated by the basis, not the table), no pair skipped, the motor rates from
+  // the online evaluation (its kernel, another route to the moving-base rates).
+  OnlineSeries series;
+  const OnlineMetrics on = evaluate_online(d, traj, mode, paths, limits(), AxisLimits{}, &series);
+  ASSERT_TRUE(on.design.feasible()) << to_string(on.design.status);
+  double clearance = std::numeric_limits<double>::infinity(), position = 0.0, orientation = 0.0, dex = 1.0, speed = 0.0;
+  std::int32_t clearance_k = -1, position_k = -1;
+  Box box;
+  add_rail_footprint(box, d, moving);
+  for (std::size_t k = 0; k < traj.size(); ++k) {
+    Design dk = d;
+    dk.legs[0].offset = basis.evaluate(v0, traj.t[k]).s;
+    dk.legs[2].offset = basis.evaluate(v2, traj.t[k]).s;
+    const IkResult ik = inverse_kinematics(dk, traj.p[k], mode);
+    ASSERT_TRUE(ik.reachable);
+    const Jacobians jac = jacobians(dk, traj.p[k], ik);
+    const PoseClearance c = pose_clearance(dk, ik);
+    if (c.all.value < clearance - 1e-12) {
+      clearance = c.all.value;
+      clearance_k = static_cast<std::int32_t>(k);
+    }
+    const PoseError e = resolution_error_vertices(dk, ik, jac, moving);
+    if (e.position > position + 1e-15) {
+      position = e.position;
+      position_k = static_cast<std::int32_t>(k);
+    }
+    orientation = std::max(orientation, e.orientation);
+    dex = std::min(dex, dexterity(dk, jac));
+    speed = std::max(speed, series.theta_dot[k].cwiseAbs().maxCoeff());
+    add_pose_footprint(box, dk, ik);
+  }
+  EXPECT_NEAR(b.min_clearance, clearance, 1e-12);
+  EXPECT_EQ(b.min_clearance_sample, clearance_k);
+  EXPECT_NEAR(b.max_position_error, position, 1e-12 * position);
+  EXPECT_EQ(b.position_error_sample, position_k);
+  EXPECT_NEAR(b.max_orientation_error, orientation, 1e-12 * orientation);
+  EXPECT_NEAR(b.min_dexterity, dex, 1e-12);
+  EXPECT_NEAR(b.max_motor_speed, speed, 1e-9 * speed);
+  EXPECT_NEAR(b.footprint_area, box.area(), 1e-12);
+  // The moving axes change the measures: the motor speeds with moving bases are not the
+  // offline ones.
+  const BuildMetrics rest = evaluate_build(d, traj, mode, moving);
+  EXPECT_GT(std::abs(rest.max_motor_speed - b.max_motor_speed), 1e-3);
+  // (The other extremes sit at the ends of the motion, where the paths are at the offsets.)
 }
 
 }  // namespace
