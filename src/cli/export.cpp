@@ -19,9 +19,22 @@ struct ExportCliOptions {
   std::string format = "all";
   std::string max_torque, max_speed, max_accel, stroke;
   std::string axis_max_speed, axis_max_accel, axis_max_force;
+  std::string elbow_range, platform_joint_range;
   double min_margin = -1.0, axis_speed = 0.0;
   std::string check;
 };
+
+// "MIN,MAX" in degrees (MIN <= MAX, both finite) as radians: a real joint's range.
+std::array<double, 2> parse_degree_range(const std::string& option, const std::string& text) {
+  const std::size_t comma = text.find(',');
+  const std::optional<double> lo = comma == std::string::npos ? std::nullopt : parse_finite(text.substr(0, comma));
+  const std::optional<double> hi = comma == std::string::npos ? std::nullopt : parse_finite(text.substr(comma + 1));
+  if (!lo || !hi || *lo > *hi) {
+    throw UsageError(option + ": expected MIN,MAX in degrees with MIN <= MAX, got '" + text + "'");
+  }
+  constexpr double rad = 3.14159265358979323846 / 180.0;
+  return {*lo * rad, *hi * rad};
+}
 
 void print_verification(const Verification& v, bool online) {
   std::printf("verification: FK max error %.3g m, %.3g rad; rebuilt platform rates max relative error %.3g/%.3g; "
@@ -63,7 +76,8 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
                                  sub.count("--rate") || sub.count("--format") || !o.max_torque.empty() ||
                                  !o.max_speed.empty() || !o.max_accel.empty() || !o.stroke.empty() ||
                                  sub.count("--min-margin") || sub.count("--axis-speed") ||
-                                 !o.axis_max_speed.empty() || !o.axis_max_accel.empty() || !o.axis_max_force.empty();
+                                 !o.axis_max_speed.empty() || !o.axis_max_accel.empty() || !o.axis_max_force.empty() ||
+                                 !o.elbow_range.empty() || !o.platform_joint_range.empty();
   if (!o.check.empty()) {
     if (any_export_option) throw UsageError("--check: expected no other argument or option (pkmx export --check DIR)");
     return run_check(o);
@@ -100,6 +114,10 @@ int run_export(const ExportCliOptions& o, const CLI::App& sub) {
   if (!o.axis_max_speed.empty()) req.limits.axis_max_speed = parse_one_or_three("--axis-max-speed", o.axis_max_speed, false);
   if (!o.axis_max_accel.empty()) req.limits.axis_max_acceleration = parse_one_or_three("--axis-max-accel", o.axis_max_accel, false);
   if (!o.axis_max_force.empty()) req.limits.axis_max_force = parse_one_or_three("--axis-max-force", o.axis_max_force, false);
+  if (!o.elbow_range.empty()) req.limits.elbow_range = parse_degree_range("--elbow-range", o.elbow_range);
+  if (!o.platform_joint_range.empty()) {
+    req.limits.platform_joint_range = parse_degree_range("--platform-joint-range", o.platform_joint_range);
+  }
   if (sub.count("--min-margin")) {
     if (!(o.min_margin >= 0.0 && o.min_margin <= 1.0)) throw UsageError("--min-margin: expected a number in [0, 1]");
     req.limits.min_margin = o.min_margin;
@@ -156,6 +174,10 @@ Runner add_export(CLI::App& app) {
                   "Online designs: linear-axis acceleration limit, m/s^2 (one or three values)");
   sub->add_option("--axis-max-force", o->axis_max_force,
                   "Online designs: linear-motor force limit, N (one or three values)");
+  sub->add_option("--elbow-range", o->elbow_range,
+                  "Range of the real elbow joints, degrees, MIN,MAX (every leg, continuous along the path); wins over [machine]");
+  sub->add_option("--platform-joint-range", o->platform_joint_range,
+                  "Range of the real platform joints, degrees, MIN,MAX; wins over [machine]");
   sub->add_option("--check", o->check, "Re-read the export in DIR and re-run its verification (nothing else given)");
   return [o, sub] {
     try {

@@ -252,6 +252,18 @@ CheckReport check(const fs::path& dir, const Json& config) {
     limits.axis_max_force = opt3(l.at("axis_max_force"));
   }
   check_limits(design, joints, measures, limits);
+  // The real joints' ranges (degrees in the file), along the exported motion.
+  MachineLimits ranges;
+  auto range = [&](const char* key) -> std::optional<std::array<double, 2>> {
+    if (!l.contains(key) || l.at(key).is_null()) return std::nullopt;
+    constexpr double rad = 3.14159265358979323846 / 180.0;
+    const double lo = l.at(key).at(0).get<double>(), hi = l.at(key).at(1).get<double>();
+    if (!(lo <= hi)) throw ExportRefused(std::string("machine.json: limits.") + key + ": expected [min, max] with min <= max");
+    return std::array<double, 2>{lo * rad, hi * rad};
+  };
+  ranges.elbow_range = range("elbow_range");
+  ranges.platform_joint_range = range("platform_joint_range");
+  check_joint_ranges(design, path, mode, axis_paths ? &*axis_paths : nullptr, ranges);
 
   report.expected = expected_metrics(joints, measures);
   const Json& e = config.at("expected");

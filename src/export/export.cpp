@@ -485,9 +485,44 @@ namespace {
 
 // Refuses an interfering path (a buildable study's) or a passive joint outside the study's or the
 // real machine's ranges (exit 3).
+// The buildable measures along `path`; an online design with its bases where its axis paths put
+// them at every sample.
+BuildMetrics measure_path(const Design& design, const SampledTrajectory& path, WorkingMode mode,
+                          const std::array<bool, 3>& moving, const AxisPathDefinition* axes) {
+  if (!axes) return evaluate_build(design, path, mode, moving);
+  const AxisPathBasis basis(axes->knots, axes->duration);
+  const AxisPathTable table(basis, path.t);
+  std::array<std::span<const double>, 3> values{};
+  for (const int a : axes->active) values[static_cast<std::size_t>(a)] = axes->control[static_cast<std::size_t>(a)];
+  return evaluate_build(design, path, mode, moving, &table, values);
+}
+
+// Refuses a leg whose passive joint leaves r along the motion (what: the limit's name).
+void refuse_outside(const char* what, const std::array<double, 3>& lo, const std::array<double, 3>& hi,
+                    const std::optional<Range>& r) {
+  constexpr double deg = 180.0 / 3.14159265358979323846;
+  if (!r) return;
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (lo[i] < r->min || hi[i] > r->max) {
+      throw ExportRefused(std::string(what) + ": leg " + std::to_string(i + 1) + " turns over [" + num(lo[i] * deg) + ", " +
+                          num(hi[i] * deg) + "] deg, outside [" + num(r->min * deg) + ", " + num(r->max * deg) + "] deg");
+    }
+  }
+}
+
+void refuse_outside_machine(const BuildMetrics& b, const MachineLimits& machine) {
+  auto machine_range = [](const std::optional<std::array<double, 2>>& r) -> std::optional<Range> {
+    if (!r) return std::nullopt;
+    return Range{(*r)[0], (*r)[1]};
+  };
+  refuse_outside("machine.elbow_range", b.elbow_min, b.elbow_max, machine_range(machine.elbow_range));
+  refuse_outside("machine.platform_joint_range", b.platform_joint_min, b.platform_joint_max,
+                 machine_range(machine.platform_joint_range));
+}
+
 void check_buildable(const Design& design, const SampledTrajectory& path, WorkingMode mode, const StudySpec& spec,
-                     const MachineLimits& machine) {
-  const BuildMetrics b = evaluate_build(design, path, mode, moving_axes(spec));
+                     const MachineLimits& machine, const AxisPathDefinition* axes) {
+  const BuildMetrics b = measure_path(design, path, mode, moving_axes(spec), axes);
   if (!b.evaluated) return;  // an unreachable or singular sample: refused by the verification
   auto at = [&](std::int32_t k) {
     return k >= 0 && static_cast<std::size_t>(k) < path.size()
@@ -499,30 +534,22 @@ void check_buildable(const Design& design, const SampledTrajectory& path, Workin
                         body_name(b.min_clearance_body_b) + " clearance " + num(b.min_clearance) + " m" +
                         at(b.min_clearance_sample) + " is below the minimum " + num(spec.limits.min_clearance) + " m");
   }
-  constexpr double deg = 180.0 / 3.14159265358979323846;
-  auto range = [&](const char* what, const std::array<double, 3>& lo, const std::array<double, 3>& hi,
-                   const std::optional<Range>& r) {
-    if (!r) return;
-    for (std::size_t i = 0; i < 3; ++i) {
-      if (lo[i] < r->min || hi[i] > r->max) {
-        throw ExportRefused(std::string(what) + ": leg " + std::to_string(i + 1) + " turns over [" + num(lo[i] * deg) +
-                            ", " + num(hi[i] * deg) + "] deg, outside [" + num(r->min * deg) + ", " +
-                            num(r->max * deg) + "] deg");
-      }
-    }
-  };
-  range("elbow_range", b.elbow_min, b.elbow_max, spec.limits.elbow_range);
-  range("platform_joint_range", b.platform_joint_min, b.platform_joint_max, spec.limits.platform_joint_range);
-  auto machine_range = [](const std::optional<std::array<double, 2>>& r) -> std::optional<Range> {
-    if (!r) return std::nullopt;
-    return Range{(*r)[0], (*r)[1]};
-  };
-  range("machine.elbow_range", b.elbow_min, b.elbow_max, machine_range(machine.elbow_range));
-  range("machine.platform_joint_range", b.platform_joint_min, b.platform_joint_max,
-        machine_range(machine.platform_joint_range));
+  refuse_outside("elbow_range", b.elbow_min, b.elbow_max, spec.limits.elbow_range);
+  refuse_outside("platform_joint_range", b.platform_joint_min, b.platform_joint_max, spec.limits.platform_joint_range);
+  refuse_outside_machine(b, machine);
 }
 
 }  // namespace
+
+void check_joint_ranges(const Design& design, const SampledTrajectory& path, WorkingMode mode,
+                        const AxisPathDefinition* axes, const MachineLimits& machine) {
+  if (!machine.elbow_range && !machine.platform_joint_range) return;
+  std::array<bool, 3> moving{};
+  if (axes)
+    for (const int a : axes->active) moving[static_cast<std::size_t>(a)] = true;
+  const BuildMetrics b = measure_path(design, path, mode, moving, axes);
+  if (b.evaluated) refuse_outside_machine(b, machine);
+}
 
 ExportReport export_design(const ExportRequest& req) {
   const fs::path out_dir = normalised_out_dir(req.out_dir);
@@ -619,11 +646,11 @@ ExportReport export_design(const ExportRequest& req) {
   // A buildable study (docs/model.md, "Buildable designs"): along the emitted path (which --rate
   // may make finer than the study's), no two bodies may overlap beyond the study's minimum
   // clearance and every passive joint must stay in the study's ranges; and, any study, in the
-  // real machine's ([machine] elbow_range, platform_joint_range). Offline designs only (an
-  // online design's bases move).
+  // real machine's ([machine] elbow_range, platform_joint_range, or the command line's). An
+  // online design is measured with its bases moving along the axis paths.
   const MachineLimits machine = (job_limits ? *job_limits : MachineLimits{}).overridden_by(req.limits);
-  if ((spec.buildable || machine.elbow_range || machine.platform_joint_range) && !online) {
-    check_buildable(design, path, mode, spec, machine);
+  if (spec.buildable || machine.elbow_range || machine.platform_joint_range) {
+    check_buildable(design, path, mode, spec, machine, axis_paths);
   }
   const VerifyTolerances tol;
   const Verification verification = verify_joint_trajectory(design, mode, path, joints, tol, axis_paths);
@@ -745,6 +772,16 @@ ExportReport export_design(const ExportRequest& req) {
   }
   Json sources = Json::object();
   for (const auto& [name, source] : limits.sources) sources[name] = source;
+  // The real joints' ranges (degrees), checked along the path when given.
+  auto joint_range = [&](const char* name, const std::optional<std::array<double, 2>>& r,
+                         const std::optional<std::array<double, 2>>& cli) {
+    constexpr double deg = 180.0 / 3.14159265358979323846;
+    sources[name] = cli ? "command line" : r ? "job" : "not given";
+    return r ? Json::array({(*r)[0] * deg, (*r)[1] * deg}) : Json();
+  };
+  const Json elbow_range = joint_range("elbow_range", machine.elbow_range, req.limits.elbow_range);
+  const Json platform_joint_range =
+      joint_range("platform_joint_range", machine.platform_joint_range, req.limits.platform_joint_range);
   Json config = {
       {"format", kMachineConfigFormat},
       {"format_version", online ? kMachineConfigOnlineVersion : kMachineConfigVersion},
@@ -776,6 +813,8 @@ ExportReport export_design(const ExportRequest& req) {
         {"min_type2_margin", limits.min_type2_margin},
         {"stroke", arr3(limits.stroke)},
         {"axis_speed", limits.axis_speed},
+        {"elbow_range", elbow_range},
+        {"platform_joint_range", platform_joint_range},
         {"sources", sources}}},
       {"expected",
        {{"peak_torque", expected.peak_torque},

@@ -269,6 +269,12 @@ struct CheckReport {
 /// for an export that is corrupt or fails a check, ExportInputError when DIR is not an export.
 CheckReport check_export(const std::filesystem::path& dir);
 
+/// The passive joints along `path` (the bases moving along `axes`, when given) against the real
+/// machine's elbow_range / platform_joint_range (radians): ExportRefused naming the limit, the
+/// leg and the range it turns over when one is left; nothing when neither range is given.
+void check_joint_ranges(const Design& design, const SampledTrajectory& path, WorkingMode mode,
+                        const AxisPathDefinition* axes, const MachineLimits& machine);
+
 /// The shortest decimal text that reads back as exactly `value` and that YAML 1.1 readers
 /// (PyYAML, hence `ros2 action send_goal`) take as a float: always a '.' in the mantissa and a
 /// signed exponent ("0.0", "1.5", "1.0e-05"). Finite values only.

@@ -6,6 +6,7 @@ folder); the same job with link widths and a resolution gains the buildable colu
 15 status names, and keeps every other dataset's shape.
 
 Usage: test_buildable_off.py PKMX SOURCE_DIR"""
+import json
 import os
 import shutil
 import subprocess
@@ -139,6 +140,39 @@ class BuildableOff(unittest.TestCase):
         self.assertIn("pkmx: refused: machine.platform_joint_range: leg ", r.stderr)
         r = export("elbow_range = [-720, 720]\nplatform_joint_range = [-720, 720]\n", "wide")
         self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(self.tmp, "wide", "machine.json")) as f:
+            limits = json.load(f)["limits"]
+        self.assertEqual(limits["elbow_range"], [-720.0, 720.0])
+        self.assertEqual(limits["platform_joint_range"], [-720.0, 720.0])
+        self.assertEqual(limits["sources"]["elbow_range"], "job")
+        # The command line wins over [machine]: narrow there refuses the wide job's design,
+        # wide there exports the narrow job's; machine.json records what was checked.
+        def export_cli(name, *args):
+            return subprocess.run([PKMX, "export", "out.h5", "--best", "3(P)RRR-21", "-o", name, *args],
+                                  cwd=self.tmp, capture_output=True, text=True)
+        r = export_cli("cli-narrow", "--elbow-range", "0,1")
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("pkmx: refused: machine.elbow_range: leg ", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "cli-narrow")))
+        explore(self.tmp, self.text + "\n[machine]\nelbow_range = [0, 1]\n")
+        r = export_cli("cli-wide", "--elbow-range=-360,360", "--platform-joint-range=-400,400")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(self.tmp, "cli-wide", "machine.json")) as f:
+            limits = json.load(f)["limits"]
+        self.assertEqual(limits["elbow_range"], [-360.0, 360.0])
+        self.assertEqual(limits["platform_joint_range"], [-400.0, 400.0])
+        self.assertEqual(limits["sources"]["elbow_range"], "command line")
+        explore(self.tmp, self.text)
+        r = export_cli("none")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(self.tmp, "none", "machine.json")) as f:
+            limits = json.load(f)["limits"]
+        self.assertIsNone(limits["elbow_range"])
+        self.assertEqual(limits["sources"]["platform_joint_range"], "not given")
+        for bad in ("10,-10", "10", "a,b", "0,inf"):
+            r = export_cli("bad", "--elbow-range=" + bad)
+            self.assertEqual(r.returncode, 2, bad + ": " + r.stderr)
+            self.assertIn("--elbow-range: expected MIN,MAX in degrees", r.stderr)
         # A bad range fails the job like any bad [machine] key (exit 2).
         with open(os.path.join(self.tmp, "bad.toml"), "w") as f:
             f.write(self.text + "\n[machine]\nelbow_range = [10, -10]\n")

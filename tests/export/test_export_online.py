@@ -310,6 +310,58 @@ class Online(unittest.TestCase):
         self.assertLess(c["results_online"]["max_torque"], c["results_online"]["offline_max_torque"])
         self.assertEqual(c["ros2"]["motion_joints"], ["axis_1", "axis_2", "axis_3", "motor_1", "motor_2", "motor_3"])
 
+    def elbow_ranges(self):
+        """Each leg's elbow angle (coupler relative to crank, degrees, continuous) along the
+        exported motion, from the CSV's theta and s with the bases moved: M = A(s) + l1 u(theta),
+        the coupler towards B of the line path."""
+        machine = Machine(self.config)
+        j = self.j
+        p, _, _ = base.line_path(j[:, 0])
+        angles = np.zeros((len(j), 3))
+        for k in range(len(j)):
+            machine.at(j[k, 13:16])
+            for i, leg in enumerate(machine.legs):
+                u = np.array([math.cos(j[k, 1 + i]), math.sin(j[k, 1 + i])])
+                M = leg["A"] + leg["crank_length"] * u
+                w = p[k, :2] + base.rot(p[k, 2], leg["platform_joint"]) - M
+                angles[k, i] = math.atan2(base.cross(u, w), u @ w)
+        angles = np.degrees(np.unwrap(angles, axis=0))
+        return angles.min(axis=0), angles.max(axis=0)
+
+    def test_joint_ranges_along_the_moving_bases(self):
+        """--elbow-range (or [machine] elbow_range) is checked with the bases moving: a range that
+        leaves out one leg's extreme by 0.01 deg is refused, naming the range pkmx measured,
+        which is the one recomputed here from the exported files; one that holds them passes."""
+        lo, hi = self.elbow_ranges()
+        leg = int(np.argmax(hi))
+        narrow = f"{np.min(lo) - 1:.6f},{hi[leg] - 0.01:.6f}"
+        out, r = export(self.results, "elbow-narrow", "--max-torque", "10", "--elbow-range=" + narrow)
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertFalse(os.path.exists(out))
+        msg = r.stderr
+        self.assertIn(f"pkmx: refused: machine.elbow_range: leg {leg + 1} turns over [", msg)
+        reported = [float(v) for v in msg.split("turns over [")[1].split("]")[0].split(",")]
+        self.assertAlmostEqual(reported[0], lo[leg], delta=1e-3)
+        self.assertAlmostEqual(reported[1], hi[leg], delta=1e-3)
+        wide = f"{np.min(lo) - 0.01:.6f},{np.max(hi) + 0.01:.6f}"
+        out, r = export(self.results, "elbow-wide", "--max-torque", "10", "--elbow-range=" + wide)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(os.path.join(out, "machine.json")) as f:
+            lim = json.load(f)["limits"]
+        self.assertEqual(lim["sources"]["elbow_range"], "command line")
+        self.assertAlmostEqual(lim["elbow_range"][1], np.max(hi) + 0.01, delta=1e-6)
+        # --check re-checks the recorded ranges along the exported motion: a file narrowed
+        # afterwards is refused.
+        self.assertEqual(run(PKMX, "export", "--check", out).returncode, 0)
+        with open(os.path.join(out, "machine.json")) as f:
+            config = json.load(f)
+        config["limits"]["elbow_range"][1] = hi[leg] - 0.01
+        with open(os.path.join(out, "machine.json"), "w") as f:
+            json.dump(config, f)
+        r = run(PKMX, "export", "--check", out)
+        self.assertEqual(r.returncode, 3, r.stderr)
+        self.assertIn("machine.elbow_range: leg ", r.stderr)
+
     def test_check_and_tampering(self):
         r = run(PKMX, "export", "--check", self.out)
         self.assertEqual(r.returncode, 0, r.stderr)
