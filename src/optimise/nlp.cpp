@@ -106,6 +106,9 @@ NlpResult solve_nlp(const SmoothProblem& problem, std::span<const double> x0, co
     r = nlopt::FAILURE;  // NLopt's generic failure (e.g. a singular QP)
   }
   out.last = cache.x.empty() ? x : cache.x;
+  cache.at(out.last.data(), false);
+  out.last_f = cache.f;
+  for (const double v : cache.c) out.last_violation = std::max(out.last_violation, v);
   out.x = x;
   cache.at(x.data(), false);
   out.f = cache.f;

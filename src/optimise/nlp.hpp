@@ -41,6 +41,7 @@ struct NlpSettings {
 struct NlpResult {
   std::vector<double> x;       ///< SLSQP's result (its best feasible point, else its start)
   std::vector<double> last;    ///< the last point evaluated (may be infeasible)
+  double last_f = 0.0, last_violation = 0.0;  ///< f and max(0, c) at last
   double f = 0.0;
   double max_violation = 0.0;  ///< max(0, c) at x
   int evaluations = 0;

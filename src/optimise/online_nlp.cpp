@@ -16,6 +16,13 @@ namespace pkmx::opt {
 
 namespace {
 
+/// How far inside their values the rows put the limits, margins and bounds (relative), and the
+/// row value (normalised) up to which a point counts as on the rows: a point within kTolerance
+/// of every row is inside the true limits. SLSQP's iterates on fine paths end ~1e-6 off its
+/// rows; its own tolerance (NlpSettings::constraint_tol) is far smaller.
+constexpr double kInside = 1e-5;
+constexpr double kTolerance = 0.5 * kInside;
+
 /// A per-sample quantity of the program.
 enum class Quantity : std::uint8_t { tau, force, accel, speed, gap, type2, rms, energy };
 
@@ -137,7 +144,7 @@ class OnlineProgram : public SmoothProblem {
   /// are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP small.
   /// The set only grows within a solve.
   void screen(const std::vector<double>& values, bool violated_only = false) {
-    constexpr std::size_t kWindow = 8, kStride = 4;
+    constexpr std::size_t kWindow = 8, kStride = 4, kSparse = 16;
     for (const std::vector<std::uint32_t>& family : families_) {
       const std::size_t n = family.size();
       for (std::size_t p = 0; p < n; ++p) {
@@ -147,7 +154,13 @@ class OnlineProgram : public SmoothProblem {
             for (std::size_t q = p > 2 ? p - 2 : 0; q < std::min(n, p + 3); ++q) kept_[family[q]] = 1;
           continue;
         }
-        if (v < -settings_.screen) continue;
+        if (v < -settings_.screen) {
+          // Far from active: a sparse grid still, so that no control value is left free to
+          // move a part of the motion no kept row watches (with fine paths each value moves
+          // only the samples under its short support).
+          if (p % kSparse == 0) kept_[family[p]] = 1;
+          continue;
+        }
         if (v >= -0.1 * settings_.screen || p % kStride == 0) {  // near active, or on the coarse grid
           kept_[family[p]] = 1;
           continue;
@@ -162,6 +175,17 @@ class OnlineProgram : public SmoothProblem {
     rows_.clear();
     for (std::size_t r = 0; r < all_rows_.size(); ++r)
       if (kept_[r]) rows_.push_back(all_rows_[r]);
+  }
+  /// Whether a row broken in `values` (every row's) is a nonlinear one: the torques, forces,
+  /// margins, RMS or energy. The axis speed and acceleration rows are linear in the control
+  /// values, so SLSQP's model of them is exact: a result that breaks only those broke rows the
+  /// round left out, not its trust region.
+  bool nonlinear_violation(const std::vector<double>& values, double tol) const {
+    for (std::size_t r = 0; r < all_rows_.size(); ++r) {
+      const Quantity q = all_rows_[r].quantity;
+      if (values[r] > tol && q != Quantity::accel && q != Quantity::speed) return true;
+    }
+    return false;
   }
   bool epigraph() const { return epigraph_; }
   std::size_t controls() const { return n_c_; }
@@ -219,9 +243,8 @@ class OnlineProgram : public SmoothProblem {
 
  private:
   std::vector<Row> build_rows(std::span<const double> x0) {
-    // Limits, margins and bounds a little inside their values: SLSQP ends on active rows, which
-    // must pass the ordinary evaluation's strict checks, not miss them by a rounding.
-    constexpr double kInside = 1e-7;
+    // Limits, margins and bounds a little inside their values (kInside): SLSQP ends on active
+    // rows, which must pass the ordinary evaluation's strict checks, not miss them by a rounding.
     std::vector<Row> rows;
     const std::size_t n = data_.size();
     const StudyLimits& lim = problem_.limits();
@@ -539,6 +562,8 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   double fraction = settings.trust;
   double level = program.epigraph() ? z.back() : 0.0;
   int stalled = 0;
+  constexpr int kLinearRetries = 3;
+  int linear_retries = 0;
   for (int round = 0; round < settings.rounds; ++round) {
     out.rounds = round + 1;
     const auto t0 = std::chrono::steady_clock::now();
@@ -548,10 +573,10 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     out.message = r.message;
     if (debug) {
       const OnlineMetrics m = problem.metrics(std::span<const double>(r.x).first(program.controls()));
-      std::fprintf(stderr, "nlp: knots %d round %d: %zu of %zu rows, region %.3g, %d evaluations, %.3f s, %s, f %g viol %g -> status %d/%d peak %g; best %g (start %g)\n",
+      std::fprintf(stderr, "nlp: knots %d round %d: %zu of %zu rows, region %.3g, %d evaluations, %.3f s, %s, f %g viol %g (last %g, %g) -> status %d/%d peak %g; best %g (start %g)\n",
                    problem.settings().knots, round, program.constraint_count(), values.size(), fraction, r.evaluations,
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), r.message.c_str(), r.f,
-                   r.max_violation, int(m.design.status), int(m.axis_status), m.design.peak_torque, best, start);
+                   r.max_violation, r.last_f, r.last_violation, int(m.design.status), int(m.axis_status), m.design.peak_torque, best, start);
     }
     if (r.result == -5 /* forced stop */) break;
     {
@@ -562,7 +587,10 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
       if (program.all_values(xl, program.epigraph() ? program.objective_level(xl) : 0.0, at_last))
         program.screen(at_last, true);
     }
-    std::vector<double> trial = r.x;
+    // SLSQP reports its best point within its constraint tolerance (1e-9), else its start; its
+    // last iterate may be better and off by a rounding's worth (with fine paths, ~1e-6): within
+    // kTolerance it is the trial, every row checked below and the ordinary evaluation judging it.
+    std::vector<double> trial = r.last_f < r.f && r.last_violation <= kTolerance ? r.last : r.x;
     const auto x = std::span<const double>(trial).first(program.controls());
     if (program.epigraph()) trial.back() = program.objective_level(x);
     if (!program.all_values(x, program.epigraph() ? trial.back() : 0.0, values)) {
@@ -570,13 +598,21 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
       continue;
     }
     bool violated = false;
-    for (const double v : values) violated |= v > 1e-6;
+    for (const double v : values) violated |= v > kTolerance;
     program.screen(values, violated);
     if (violated) {
+      // Only linear rows broken: they join and the round is solved again in the same region
+      // (a few times at most); a nonlinear row broken: the region halves.
+      if (!program.nonlinear_violation(values, kTolerance) && linear_retries < kLinearRetries) {
+        ++linear_retries;
+        --round;
+        continue;
+      }
       fraction *= 0.5;
       if (fraction < 1e-4) break;
       continue;
     }
+    linear_retries = 0;
     // The best point the ordinary evaluation judged feasible may beat SLSQP's own (whose
     // feasibility test is stricter by the rows' margins): the next round starts from it.
     if (out.feasible && best < std::numeric_limits<double>::infinity()) {

@@ -168,6 +168,40 @@ TEST(OnlineNlp, ReturnsAFeasiblePointNoWorseThanItsStart) {
   }
 }
 
+// Fine paths (many control values, each moving only the samples under its short support) gain
+// about what coarse ones gain from the same start: the rows far from active are still watched on a sparse grid,
+// so no control value is free to wreck a part of the motion the round does not see (with 24
+// values per axis the rounds used to end at the start).
+TEST(OnlineNlp, FinePathsGainAtLeastWhatCoarseOnesGain) {
+  for (const std::uint64_t seed : {4ULL}) {
+    Scenario sc(seed);
+    ASSERT_EQ(sc.active.size(), 3U);
+    sc.traj = sample_line(sc.traj.p.front(), sc.traj.p.back(), TimeScaling(Profile::quintic),
+                          SegmentTiming{0.5, std::nullopt, std::nullopt}, 200.0);
+    double coarse = 0.0;
+    for (const int knots : {8, 24}) {
+      OnlineSettings settings = sc.settings;
+      settings.knots = knots;
+      const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings);
+      const double start = cost_value(p.metrics(p.start()), OnlineCost::peak_torque);
+      OnlineNlpSettings ns;
+      ns.nlp.max_evaluations = 60;
+      ns.rounds = 4;
+      const OnlineNlpResult r = solve_online_nlp(p, p.start(), ns, nullptr, 0);
+      ASSERT_TRUE(r.feasible);
+      EXPECT_TRUE(p.metrics(r.x).feasible());
+      const double gain = 1.0 - r.cost / start;
+      if (std::getenv("PKMX_DEBUG_NLP")) std::printf("seed %d knots %d: %g -> %g (%.2f %%)\n", int(seed), knots, start, r.cost, 100 * gain);
+      if (knots == 8) {
+        coarse = gain;
+        EXPECT_GT(gain, 0.05);
+      } else {
+        EXPECT_GE(gain, 0.7 * coarse) << "seed " << seed;
+      }
+    }
+  }
+}
+
 TEST(OnlineNlp, AnEpsilonBoundHolds) {
   const Scenario sc(1);
   OnlineSettings settings = sc.settings;
