@@ -158,9 +158,40 @@ def front(study, geometry, chosen=3):
     return fig
 
 
+def online_front(study):
+    """An online study's trade-off (dataset online/front: rows of online/trace): every feasible
+    online evaluation in grey, the non-dominated ones joined in red, the offline start (its
+    constant axis paths, the first trace row) and the online optimum marked."""
+    g = study.g["online"]
+    f = np.atleast_2d(g["trace/objectives"][()])
+    names = [_text(n) for n in np.atleast_1d(g.attrs["objectives"])]
+    ok = g["trace/violation"][()] == 0
+    rows = np.asarray(g["front"][()], dtype=int)
+    fig = style.figure(7.0, 4.8)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(f[ok, 0], f[ok, 1], ".", color="#bbbbbb", ms=3, label="feasible online evaluations")
+    pts = f[rows][np.argsort(f[rows, 0])]
+    ax.plot(pts[:, 0], pts[:, 1], "o-", color="#c0392b", ms=4, lw=1, label=f"online front ({len(rows)} designs)")
+    first = int(g["restarts/first_row"][()][0]) if "restarts" in g else 0
+    if ok[first]:
+        ax.plot(f[first, 0], f[first, 1], "s", color="black", ms=7, label="offline optimum (axes at rest)")
+    if int(g.attrs.get("has_optimum", 0)) == 1:
+        best = int(g["optimum/design/row"][0])
+        ax.plot(f[best, 0], f[best, 1], "*", color="#2c7fb8", ms=14, label="online optimum (reported)")
+    ax.set_xlabel(names[0] + " (minimised)")
+    ax.set_ylabel(names[1] + " (minimised)")
+    ax.set_title(f"{study.name}: online trade-off (axis paths)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
 ONLINE_CAPTIONS = {
     "online_convergence": "The online search: best feasible objective against the evaluations of each restart, "
                           "from the offline optimum's constant axis paths (dashed).",
+    "online_front": "The online trade-off: every feasible online evaluation (grey), the non-dominated axis paths "
+                    "(red, the epsilon-constraint sweep of the NLP), the offline optimum with its axes at rest "
+                    "(square) and the online optimum reported (star).",
     "axis_paths": "Axis paths of the online optimum: position s, speed, acceleration and linear-motor force "
                   "of each axis against time; dashed: the stroke (per axis colour) and the study's axis limits.",
     "torque_online": "Rotary torques of the offline optimum (axes parked, dashed) and of the online optimum "
@@ -180,8 +211,12 @@ def _online_images(study, job, geometry, tmp, safe, dpi, gif_frames, log):
         reason = r.start_reason or f"no feasible online design in {r.evaluations} evaluations"
         return [], f"{study.name}: no online optimum ({reason})."
     images = []
-    for kind, fig in (("online_convergence", online_convergence(study)), ("axis_paths", online.axis_paths(r)), ("torque_online", online.torque_offline_online(r)),
-                      ("snapshots", online.snapshots(r))):
+    figs = [("online_convergence", online_convergence(study))]
+    if "front" in study.g["online"] and len(study.g["online/front"]) and study.g["online/trace/objectives"].ndim == 2:
+        figs.append(("online_front", online_front(study)))
+    figs += [("axis_paths", online.axis_paths(r)), ("torque_online", online.torque_offline_online(r)),
+             ("snapshots", online.snapshots(r))]
+    for kind, fig in figs:
         file = f"{safe}-{kind}.png"
         style.save(fig, tmp / file, dpi)
         images.append({"file": file, "kind": kind, "study": study.name})

@@ -168,6 +168,47 @@ class OnlineReport(unittest.TestCase):
                                    atol=1e-15)
 
 
+
+class OnlineFrontReport(unittest.TestCase):
+    """Two online objectives (peak torque, peak axis acceleration): the report draws the online
+    front, its red line through the stored front rows' objectives."""
+
+    def test_online_front_figure(self):
+        tmp = Path(tempfile.mkdtemp(prefix="pkmx-online-front-report-"))
+        try:
+            text = (SOURCE / "tests" / "export" / "online_job.toml").read_text()
+            old = "[study.optimise]\n"
+            assert old in text
+            job = tmp / "front.toml"
+            job.write_text(text.replace(old, old + 'objectives = ["peak_torque", "peak_axis_acceleration"]\n', 1))
+            h5 = tmp / "front.h5"
+            run([PKMX, "optimise", job, "-o", h5, "-q"])
+            out = tmp / "report"
+            run([PY, SOURCE / "scripts" / "report", h5, "-o", out, "-q", "--dpi", "60", "--gif-frames", "0"])
+            manifest = json.loads((out / "manifest.json").read_text())
+            kinds = {i["kind"]: i["file"] for i in manifest["images"]}
+            self.assertIn("online_front", kinds)
+            sys.path.insert(0, str(SOURCE / "tests" / "plots"))
+            import test_report
+            std, nonwhite, colours = test_report.pixel_stats(out / kinds["online_front"])
+            self.assertGreater(nonwhite, 0.03)
+            self.assertIn(f'src="{kinds["online_front"]}"', (out / "index.html").read_text())
+            sys.path.insert(0, str(SOURCE / "scripts"))
+            from pkmxplot import optimise as optimise_plots
+            with h5py.File(h5, "r") as f:
+                g = f["studies/online/online"]
+                rows = g["front"][()]
+                self.assertGreater(len(rows), 2)
+                study = optimise_plots.OptimiseStudy(f["studies/online"], {}, [])
+                fig = optimise_plots.online_front(study)
+                line = [ln for ln in fig.axes[0].lines if ln.get_label().startswith("online front")][0]
+                drawn = np.column_stack([line.get_xdata(), line.get_ydata()])
+                stored = g["trace/objectives"][()][rows]
+                np.testing.assert_array_equal(drawn, stored[np.argsort(stored[:, 0])])
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
 if __name__ == "__main__":
     PKMX, SOURCE = Path(sys.argv[1]).resolve(), Path(sys.argv[2]).resolve()
     unittest.main(argv=sys.argv[:1], verbosity=2)
