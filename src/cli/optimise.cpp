@@ -24,6 +24,7 @@ struct OptimiseCliOptions {
   int threads = 0;
   std::int64_t seed = -1;
   bool quiet = false;
+  bool resume = false;
 };
 
 int run(const OptimiseCliOptions& o) {
@@ -33,6 +34,7 @@ int run(const OptimiseCliOptions& o) {
   options.threads = o.threads;
   options.study = o.study;
   options.quiet = o.quiet;
+  options.resume = o.resume;
   if (o.seed >= 0) options.seed = static_cast<std::uint64_t>(o.seed);
   if (!o.shard.empty()) {
     int k = 0, n = 0;
@@ -70,8 +72,17 @@ int run(const OptimiseCliOptions& o) {
   if (bar) std::fputc('\n', stderr);
   if (report.stopped) {
     const int sig = g_signal.load();
-    std::fprintf(stderr, "pkmx: interrupted by signal %d; nothing written\n", sig);
+    std::fprintf(stderr, "pkmx: interrupted by signal %d; nothing written (%s kept: --resume continues)\n", sig,
+                 report.checkpoint.string().c_str());
     return 128 + sig;
+  }
+  if (report.already_complete) {
+    if (!o.quiet) std::fprintf(stderr, "pkmx: %s is complete: nothing to do\n", report.written.string().c_str());
+    return kExitOk;
+  }
+  if (!o.quiet && report.replayed > 0) {
+    std::fprintf(stderr, "pkmx: resumed from the checkpoint (%llu evaluations logged)\n",
+                 static_cast<unsigned long long>(report.replayed));
   }
   if (!o.quiet) {
     for (const std::string& line : report.lines) std::fprintf(stderr, "pkmx: %s\n", line.c_str());
@@ -104,6 +115,9 @@ Runner add_optimise(CLI::App& app) {
                   "Run restart K of N (K/N, 1 <= K <= N; seed derived from the job's seed and K) into -o "
                   "DIR/optimise-K-of-N.h5; pkmx merge joins them");
   sub->add_flag("-q,--quiet", o->quiet, "No progress line and no closing lines");
+  sub->add_flag("--resume", o->resume,
+                "Continue a stopped or killed run from OUT.ckpt (the same result as an uninterrupted run; nothing to do "
+                "when OUT is complete)");
   return [o] { return run(*o); };
 }
 

@@ -12,6 +12,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 
@@ -21,6 +22,7 @@
 #include "optimise/codesign.hpp"
 #include "optimise/online_nlp.hpp"
 #include "optimise/online_problem.hpp"
+#include "storage/optimise_checkpoint.hpp"
 
 namespace pkmx::app {
 
@@ -644,6 +646,13 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     out = std::filesystem::path(job.file).filename().replace_extension(".optimise.h5");
   }
 
+  OptimiseRunReport report;
+  std::error_code exists_ec;
+  if (o.resume && std::filesystem::exists(out, exists_ec)) {
+    report.already_complete = true;
+    report.written = out;
+    return report;
+  }
   const auto trajectories = sample_trajectories(job);
   const cli::WorkspaceExtension workspace;
   OptimiseFile file;
@@ -651,7 +660,31 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
   file.job_text = job.text;
   file.job_hash = job_hash(job.text);
   if (sharded) file.shard = std::to_string(o.shard_k) + "/" + std::to_string(o.shard_n);
-  OptimiseRunReport report;
+  // The log of this run's evaluations, per generation (storage/optimise_checkpoint.hpp): kept
+  // when the run stops or fails, removed once the output is committed.
+  const std::filesystem::path ckpt_path = std::filesystem::path(out.string() + ".ckpt");
+  std::unique_ptr<OptimiseCheckpoint> ckpt;
+  try {
+    ckpt = std::make_unique<OptimiseCheckpoint>(ckpt_path, file.job_hash, file.shard, o.resume);
+  } catch (const std::invalid_argument& e) {
+    throw OptimiseUsageError(e.what());
+  }
+  report.replayed = ckpt->replayable_rows();
+  // The settings of one search stage, with its replay and record hooks.
+  auto staged = [&](opt::DriverSettings d, const std::string& stage) {
+    OptimiseCheckpoint* c = ckpt.get();
+    d.replay = [c, stage](int restart, const opt::ProblemInfo& info) { return c->rows(stage, restart, info); };
+    d.record = [c, stage](int restart, const opt::Trace& t, std::size_t first, std::size_t n) {
+      c->append(stage, restart, t, first, n);
+    };
+    return d;
+  };
+  auto stopped = [&] {
+    ckpt->sync();
+    report.stopped = true;
+    report.checkpoint = ckpt_path;
+    return report;
+  };
   const auto t0 = std::chrono::steady_clock::now();
   std::mutex progress_mutex;
   for (const int index : chosen) {
@@ -705,11 +738,8 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
         s.grid_best.push_back(std::move(d));
       }
     }
-    opt::RunResult run = opt::optimise(problem, settings);
-    if (run.stopped) {
-      report.stopped = true;
-      return report;
-    }
+    opt::RunResult run = opt::optimise(problem, staged(settings, spec.name + "/offline"));
+    if (run.stopped) return stopped();
     report.evaluations += run.trace.size();
     finish(problem, run, s);
     report.lines.push_back(describe_result(s));
@@ -728,11 +758,9 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
             o.progress(spec.name + " (online)", p);
           };
         }
-        OnlineSearch search = run_online_search(problem, s, settings, rec.first_restart, rec.restart_count, progress);
-        if (search.stopped) {
-          report.stopped = true;
-          return report;
-        }
+        OnlineSearch search = run_online_search(problem, s, staged(settings, spec.name + "/online"), rec.first_restart,
+                                                rec.restart_count, progress);
+        if (search.stopped) return stopped();
         for (const auto& st : search.stages) report.online_evaluations += static_cast<std::size_t>(st.evaluations);
         rec.stages = std::move(search.stages);
         finish_online(online_search, s, search.run, rec);
@@ -744,11 +772,8 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
               o.progress(spec.name + " (codesign)", p);
             };
           }
-          rec.codesign = run_codesign(problem, s, rec, settings, cprogress);
-          if (!rec.codesign) {
-            report.stopped = true;
-            return report;
-          }
+          rec.codesign = run_codesign(problem, s, rec, staged(settings, spec.name + "/codesign"), cprogress);
+          if (!rec.codesign) return stopped();
           codesign_text = codesign_line(problem, spec.name, *rec.codesign);
         }
       } else {
@@ -766,6 +791,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_optimise_file(out, file);
+  ckpt->remove();
   report.written = out;
   return report;
 }

@@ -31,6 +31,10 @@ struct OptimiseRunOptions {
   std::string study;                   ///< only this study ("" = every study with [study.optimise])
   int shard_k = 0, shard_n = 0;        ///< 1-based shard K of N (0: no shard); runs restart K-1 of N
   bool quiet = false;                  ///< no closing lines on stderr
+  /// Continue from OUT.ckpt (storage/optimise_checkpoint.hpp), the log every run keeps while it
+  /// runs: the searches retrace the logged evaluations without their cost and the file is the
+  /// one an uninterrupted run writes. With a complete OUT: nothing to do.
+  bool resume = false;
   const std::atomic<bool>* stop = nullptr;  ///< set to stop after the current generations (nothing written)
   /// Called under a lock after each generation: (study name, progress).
   std::function<void(const std::string&, const opt::Progress&)> progress;
@@ -39,6 +43,9 @@ struct OptimiseRunOptions {
 struct OptimiseRunReport {
   std::filesystem::path written;  ///< the file written (empty when stopped)
   bool stopped = false;
+  bool already_complete = false;  ///< --resume found the output complete: nothing was run
+  std::filesystem::path checkpoint;  ///< the log kept when stopped (for --resume)
+  std::uint64_t replayed = 0;     ///< rows of the log a --resume run could replay
   std::uint64_t evaluations = 0;       ///< optimiser evaluations (trace rows), every study
   std::uint64_t grid_evaluations = 0;  ///< grid-start evaluations, every study
   std::uint64_t online_evaluations = 0;  ///< online-stage evaluations (axis paths), every online study

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <mutex>
 #include <nlopt.hpp>
 #include <random>
@@ -22,22 +23,52 @@ using vector_double = std::vector<double>;
 // Used from one thread at a time (the restart's); batches fan out inside evaluate_rows.
 class Recorder final : public pagmo_bridge::Fitness {
  public:
-  Recorder(const Problem& problem, int restart) : problem_(problem), info_(problem.info()), trace_(info_), restart_(restart) {}
+  Recorder(const Problem& problem, int restart, const DriverSettings& s)
+      : problem_(problem), info_(problem.info()), trace_(info_), restart_(restart), settings_(s) {
+    if (s.replay) replay_ = s.replay(restart, info_);
+  }
 
   const ProblemInfo& info() const { return info_; }
   Trace& trace() { return trace_; }
   void set_generation(int g) { generation_ = g; }
 
-  // Evaluates n points (row-major) as new rows; returns the first row.
+  // Evaluates n points (row-major) as new rows (the replayed ones from the log); returns the
+  // first row.
   std::size_t add(const double* x, std::size_t n) {
     const std::size_t first = trace_.grow(n);
-    std::copy(x, x + n * info_.dimension(), trace_.x.begin() + static_cast<std::ptrdiff_t>(first * info_.dimension()));
-    for (std::size_t r = first; r < first + n; ++r) {
-      trace_.generation[r] = generation_;
-      trace_.restart[r] = restart_;
+    const std::size_t d = info_.dimension();
+    std::copy(x, x + n * d, trace_.x.begin() + static_cast<std::ptrdiff_t>(first * d));
+    std::size_t r = first;
+    for (; replay_ && r < first + n && r < replay_->size(); ++r) {
+      // evaluate_rows' clipping, then the logged row if its point is this one bit for bit.
+      double* xr = trace_.x.data() + r * d;
+      for (std::size_t i = 0; i < d; ++i) xr[i] = std::clamp(xr[i], info_.lower[i], info_.upper[i]);
+      const auto logged = replay_->x_row(r);
+      if (std::memcmp(logged.data(), xr, d * sizeof(double)) != 0) {
+        replay_ = nullptr;
+        break;
+      }
+      std::copy_n(replay_->f.begin() + static_cast<std::ptrdiff_t>(r * trace_.objectives), trace_.objectives,
+                  trace_.f.begin() + static_cast<std::ptrdiff_t>(r * trace_.objectives));
+      std::copy_n(replay_->extra.begin() + static_cast<std::ptrdiff_t>(r * trace_.extras), trace_.extras,
+                  trace_.extra.begin() + static_cast<std::ptrdiff_t>(r * trace_.extras));
+      trace_.violation[r] = replay_->violation[r];
+      trace_.status[r] = replay_->status[r];
     }
-    evaluate_rows(problem_, trace_, first, n);
+    if (replay_ && r >= replay_->size()) replay_ = nullptr;  // the log is used up: evaluate from here on
+    recorded_ = std::max(recorded_, r);
+    for (std::size_t k = first; k < first + n; ++k) {
+      trace_.generation[k] = generation_;
+      trace_.restart[k] = restart_;
+    }
+    if (r < first + n) evaluate_rows(problem_, trace_, r, first + n - r);
     return first;
+  }
+
+  // The rows not logged (nor replayed) yet go to the checkpoint.
+  void record() {
+    if (settings_.record && trace_.size() > recorded_) settings_.record(restart_, trace_, recorded_, trace_.size() - recorded_);
+    recorded_ = trace_.size();
   }
 
   void penalised_into(std::size_t row, vector_double& out) const {
@@ -66,6 +97,9 @@ class Recorder final : public pagmo_bridge::Fitness {
   Trace trace_;
   int restart_ = 0;
   int generation_ = 0;
+  const DriverSettings& settings_;
+  const Trace* replay_ = nullptr;
+  std::size_t recorded_ = 0;  // rows [0, recorded_) are in the checkpoint
 };
 
 std::uint64_t splitmix64(std::uint64_t z) {
@@ -141,7 +175,7 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
   const ProblemInfo& info = problem.info();
   const std::size_t dim = info.dimension();
   const auto seed = derive_seed(s.seed, restart);
-  Recorder rec(problem, restart);
+  Recorder rec(problem, restart, s);
   RestartSummary summary;
   summary.restart = restart;
   summary.seed = seed;
@@ -164,6 +198,7 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
   }
   rec.set_generation(0);
   rec.add(x0.data(), population);
+  rec.record();
   state.report(restart, 0, population, best_value(rec, rec.trace(), 0));
 
   auto budget_left = [&] { return s.budget == 0 || rec.trace().size() < s.budget; };
@@ -207,7 +242,10 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
             const int generation = static_cast<int>(done / c->population) + 1;
             c->rec->set_generation(generation);
             const vector_double f = c->rec->fitness(vector_double(xv, xv + n));
-            if ((done + 1) % c->population == 0) c->state->report(c->restart, generation, c->population, f[0]);
+            if ((done + 1) % c->population == 0) {
+              c->rec->record();
+              c->state->report(c->restart, generation, c->population, f[0]);
+            }
             if (stop_requested(*c->s)) c->opt->force_stop();
             return f[0];
           },
@@ -235,6 +273,7 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
       const std::size_t before = rec.trace().size();
       rec.set_generation(g);
       pop.evolve();
+      rec.record();
       summary.generations = g;
       state.report(restart, g, rec.trace().size() - before, best_value(rec, rec.trace(), before));
       if (info.objective_count() == 1 && converged(info, pop, s.ftol, s.xtol)) {
@@ -243,6 +282,7 @@ RestartRun run_restart(const Problem& problem, const DriverSettings& s, int rest
       }
     }
   }
+  rec.record();
   summary.evaluations = rec.trace().size();
   return {std::move(rec.trace()), summary};
 }

@@ -53,6 +53,17 @@ struct DriverSettings {
   const std::atomic<bool>* stop = nullptr;
   /// Called under a lock after each generation of each restart.
   std::function<void(const Progress&)> progress;
+  /// Checkpointing (pkmx optimise --resume; storage/optimise_checkpoint.hpp). replay(restart,
+  /// info): the rows an earlier run of that restart evaluated, in order, as a trace of the
+  /// problem's shape (nullptr: none). Each is taken
+  /// in place of evaluating its point when the point (clipped into the bounds) is that row's bit
+  /// for bit; the first that differs ends the replay. Evaluations are deterministic, so the
+  /// restart retraces its steps without their cost and ends where an uninterrupted run ends.
+  std::function<const Trace*(int restart, const ProblemInfo& info)> replay;
+  /// record(restart, trace, first, n): the restart's rows [first, first + n) not recorded (nor
+  /// replayed) before, after its initial population and after each generation; called from the
+  /// restart's thread (several restarts at once: it must be thread-safe).
+  std::function<void(int restart, const Trace& trace, std::size_t first, std::size_t n)> record;
 };
 
 struct RestartSummary {

@@ -222,6 +222,94 @@ class Interrupted(unittest.TestCase):
             self.assertFalse(os.path.exists(out + ".partial"))
 
 
+
+class Resume(unittest.TestCase):
+    """--resume after SIGKILL or SIGTERM at any moment gives the file an uninterrupted run gives,
+    retracing the logged evaluations (OUT.ckpt) without their cost; a complete output needs
+    nothing; a checkpoint of another job is refused (exit 2)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        with open(JOB) as f:
+            text = f.read()
+        # Several seconds of CMA-ES and NSGA-II generations (ftol = xtol = 0: no early stop).
+        text = text.replace("generations = 30\nrestarts = 2", "generations = 500\nrestarts = 2\nftol = 0\nxtol = 0")
+        text = text.replace("generations = 4", "generations = 40").replace("rate = 200", "rate = 1000")
+        cls.job = os.path.join(cls.tmp.name, "long.toml")
+        with open(cls.job, "w") as f:
+            f.write(text)
+        cls.ref = os.path.join(cls.tmp.name, "ref.h5")
+        r = common.run(PKMX, "optimise", cls.job, "-o", cls.ref, "-q", "--threads", "2")
+        assert r.returncode == 0, r.stderr
+        assert not os.path.exists(cls.ref + ".ckpt")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def interrupted(self, name, sig, min_bytes):
+        """A run stopped by sig once its checkpoint holds min_bytes: its output path."""
+        out = os.path.join(self.tmp.name, name + ".h5")
+        p = subprocess.Popen([PKMX, "optimise", self.job, "-o", out, "-q", "--threads", "2"], stderr=subprocess.PIPE,
+                             text=True)
+        start = time.monotonic()
+        while time.monotonic() - start < 60 and p.poll() is None:
+            if os.path.exists(out + ".ckpt") and os.path.getsize(out + ".ckpt") >= min_bytes:
+                break
+            time.sleep(0.02)
+        self.assertIsNone(p.poll(), "the run ended before it could be interrupted")
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        self.assertFalse(os.path.exists(out))
+        self.assertTrue(os.path.exists(out + ".ckpt"))
+        return out, p.returncode, err
+
+    def resumed(self, out):
+        r = common.run(PKMX, "optimise", self.job, "-o", out, "--resume", "--threads", "2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("pkmx: resumed from the checkpoint (", r.stderr)
+        self.assertFalse(os.path.exists(out + ".ckpt"), "the checkpoint is removed once the output is whole")
+        common.assert_same_contents(self, self.ref, out)
+
+    def test_sigkill_at_several_moments_then_resume(self):
+        for k, size in enumerate((2_000, 20_000, 60_000)):
+            out, code, _ = self.interrupted("kill%d" % k, signal.SIGKILL, size)
+            self.assertEqual(code, -signal.SIGKILL)
+            self.resumed(out)
+
+    def test_sigterm_keeps_the_checkpoint(self):
+        out, code, err = self.interrupted("term", signal.SIGTERM, 15_000)
+        self.assertEqual(code, 143, err)
+        self.assertIn("nothing written (" + out + ".ckpt kept: --resume continues)", err)
+        self.resumed(out)
+        # Complete: nothing to do, the file untouched.
+        before = os.stat(out).st_mtime_ns
+        r = common.run(PKMX, "optimise", self.job, "-o", out, "--resume")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("is complete: nothing to do", r.stderr)
+        self.assertEqual(os.stat(out).st_mtime_ns, before)
+
+    def test_a_torn_or_foreign_checkpoint(self):
+        out, _, _ = self.interrupted("torn", signal.SIGKILL, 15_000)
+        with open(out + ".ckpt", "r+b") as f:  # a torn last record: discarded
+            f.truncate(os.path.getsize(out + ".ckpt") - 7)
+        self.resumed(out)
+        # Another job's checkpoint: refused, named, nothing written.
+        other = os.path.join(self.tmp.name, "other.toml")
+        with open(self.job) as f, open(other, "w") as g:
+            g.write(f.read().replace("seed", "# seed") + "\n# edited\n")
+        out2, _, _ = self.interrupted("foreign", signal.SIGKILL, 2_000)
+        r = common.run(PKMX, "optimise", other, "-o", out2, "--resume")
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("belongs to another job", r.stderr)
+        self.assertFalse(os.path.exists(out2))
+        # Without --resume a stale checkpoint is no matter: the run starts afresh.
+        r = common.run(PKMX, "optimise", self.job, "-o", out2, "-q", "--threads", "2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        common.assert_same_contents(self, self.ref, out2)
+
+
 if __name__ == "__main__":
     PKMX, SOURCE = sys.argv[1], sys.argv[2]
     JOB = os.path.join(SOURCE, "tests", "cli", "optimise.toml")
