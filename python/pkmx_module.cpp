@@ -273,7 +273,7 @@ std::string explore_py(const std::string& job, const std::string& out, std::opti
 }
 
 std::string optimise_py(const std::string& job, const std::string& out, std::optional<int> threads,
-                        std::optional<std::uint64_t> seed) {
+                        std::optional<std::uint64_t> seed, bool resume) {
   if (threads && *threads < 1) throw py::value_error("threads: expected a number >= 1 or None, got " + std::to_string(*threads));
   app::OptimiseRunOptions o;
   o.job = job;
@@ -281,6 +281,7 @@ std::string optimise_py(const std::string& job, const std::string& out, std::opt
   o.threads = threads.value_or(0);
   o.seed = seed;
   o.quiet = true;
+  o.resume = resume;
   app::OptimiseRunReport report;
   {
     py::gil_scoped_release release;
@@ -456,7 +457,7 @@ PYBIND11_MODULE(_pkmx, m) {
         py::arg("block") = 4096, py::arg("deflate") = 1, py::arg("resume") = false);
 
   m.def("_optimise", &optimise_py, py::arg("job"), py::arg("out"), py::arg("threads") = py::none(),
-        py::arg("seed") = py::none());
+        py::arg("seed") = py::none(), py::arg("resume") = false);
 
   m.def("_summary_json", [](const std::filesystem::path& file) { return cli::summary_json(file).dump(); },
         py::arg("path"));

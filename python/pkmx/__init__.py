@@ -21,10 +21,11 @@ def explore(job, out, threads=None, *, block=4096, deflate=1, resume=False):
     return _pkmx._explore(_os.fspath(job), _os.fspath(out), threads, block, deflate, resume)
 
 
-def optimise(job, out, threads=None, seed=None):
-    """Runs ``pkmx optimise JOB -o OUT --quiet [--seed SEED]`` (the CLI's own code, the GIL released)
-    and returns the file written. threads=None uses every core; the file does not depend on it."""
-    return _pkmx._optimise(_os.fspath(job), _os.fspath(out), threads, seed)
+def optimise(job, out, threads=None, seed=None, *, resume=False):
+    """Runs ``pkmx optimise JOB -o OUT --quiet [--seed SEED] [--resume]`` (the CLI's own code, the
+    GIL released) and returns the file written. threads=None uses every core; the file does not
+    depend on it. resume=True continues from OUT.ckpt (docs/cluster.md)."""
+    return _pkmx._optimise(_os.fspath(job), _os.fspath(out), threads, seed, resume)
 
 
 def summary(path):
