@@ -17,6 +17,8 @@ namespace {
 constexpr char kMagic[8] = {'P', 'K', 'M', 'X', 'O', 'P', 'T', '1'};
 // A record larger than this is a damaged length, not a generation's rows.
 constexpr std::uint32_t kMaxRecord = 1U << 30;
+// The dimension field of a blob record (OptimiseCheckpoint::append_blob).
+constexpr std::uint32_t kBlob = 0xFFFFFFFFU;
 
 double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -153,6 +155,14 @@ void OptimiseCheckpoint::read(const std::string& job_hash, const std::string& sh
     std::uint32_t dim = 0, nobj = 0, nextra = 0;
     std::uint64_t n = 0;
     if (!r.get_string(stage) || !r.get(restart) || !r.get(dim) || !r.get(nobj) || !r.get(nextra) || !r.get(n)) break;
+    if (dim == kBlob) {
+      std::vector<unsigned char> bytes;
+      if (!r.get_array(bytes, n)) break;
+      blobs_[{stage, restart}] = std::move(bytes);
+      c.pos = start + len + sizeof crc;
+      valid_ = c.pos;
+      continue;
+    }
     Rows chunk;
     if (!r.get_array(chunk.x, n * dim) || !r.get_array(chunk.f, n * nobj) || !r.get_array(chunk.extra, n * nextra) ||
         !r.get_array(chunk.violation, n) || !r.get_array(chunk.status, n) || !r.get_array(chunk.generation, n) ||
@@ -218,6 +228,27 @@ void OptimiseCheckpoint::append(const std::string& stage, int restart, const opt
   put_array(payload, trace.status.data() + first, n);
   put_array(payload, trace.generation.data() + first, n);
   put_array(payload, trace.restart.data() + first, n);
+  write_record(payload);
+}
+
+void OptimiseCheckpoint::append_blob(const std::string& stage, int id, const std::vector<unsigned char>& bytes) {
+  std::vector<unsigned char> payload;
+  put_string(payload, stage);
+  put(payload, static_cast<std::int32_t>(id));
+  put(payload, kBlob);
+  put(payload, std::uint32_t{0});
+  put(payload, std::uint32_t{0});
+  put(payload, static_cast<std::uint64_t>(bytes.size()));
+  payload.insert(payload.end(), bytes.begin(), bytes.end());
+  write_record(payload);
+}
+
+const std::vector<unsigned char>* OptimiseCheckpoint::blob(const std::string& stage, int id) const {
+  const auto it = blobs_.find({stage, id});
+  return it == blobs_.end() ? nullptr : &it->second;
+}
+
+void OptimiseCheckpoint::write_record(const std::vector<unsigned char>& payload) {
   std::vector<unsigned char> b;
   put(b, static_cast<std::uint32_t>(payload.size()));
   b.insert(b.end(), payload.begin(), payload.end());

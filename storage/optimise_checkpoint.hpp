@@ -6,7 +6,8 @@
 /// An append-only log next to the output (OUT.h5.ckpt): a header naming the job (hash) and the
 /// shard, then one record per generation of each restart of each search stage — the stage's name
 /// ("STUDY/offline", "STUDY/online", "STUDY/codesign"), the restart, and the trace rows that
-/// generation evaluated — each closed by a CRC-32. A kill at any moment leaves a valid prefix plus
+/// generation evaluated — and one per finished SLSQP start of the online search ("STUDY/online-nlp",
+/// an opaque blob), each closed by a CRC-32. A kill at any moment leaves a valid prefix plus
 /// at most one torn record, which reading discards.
 ///
 /// Resuming replays, it does not restore: the searches run again from their seeds, and every
@@ -45,6 +46,11 @@ class OptimiseCheckpoint {
   /// Appends rows [first, first + n) of `trace` as one record of (stage, restart). Thread-safe.
   /// Synced to disk at most once a second (and by sync()).
   void append(const std::string& stage, int restart, const opt::Trace& trace, std::size_t first, std::size_t n);
+  /// A finished unit of work that is not a generation (an SLSQP start of the online search) as
+  /// one opaque record: bytes the caller encodes and decodes. Thread-safe.
+  void append_blob(const std::string& stage, int id, const std::vector<unsigned char>& bytes);
+  /// The bytes logged for (stage, id), nullptr when none.
+  const std::vector<unsigned char>* blob(const std::string& stage, int id) const;
   /// Flushes and fsyncs now.
   void sync();
   /// Closes and deletes the log (after the output was committed).
@@ -60,12 +66,14 @@ class OptimiseCheckpoint {
     std::size_t size() const { return violation.size(); }
   };
   void read(const std::string& job_hash, const std::string& shard);
+  void write_record(const std::vector<unsigned char>& payload);
 
   std::filesystem::path path_;
   int fd_ = -1;
   std::mutex mutex_;
   std::map<std::pair<std::string, int>, Rows> logged_;
   std::map<std::pair<std::string, int>, opt::Trace> traces_;
+  std::map<std::pair<std::string, int>, std::vector<unsigned char>> blobs_;
   std::uint64_t valid_ = 0, replayable_ = 0;
   double last_sync_ = 0.0;
 };

@@ -159,6 +159,104 @@ struct OnlineSearch {
   bool stopped = false;
 };
 
+// One finished SLSQP start of the online search as a checkpoint blob (OptimiseCheckpoint::
+// append_blob): its stage rows, its SLSQP evaluations and its trace rows at the finest level.
+struct StartRecord {
+  std::vector<OnlineStudyResult::Stage> stages;
+  int slsqp_evaluations = 0;
+  opt::Trace trace;
+};
+
+class Bytes {
+ public:
+  std::vector<unsigned char> data;
+  template <class T>
+  void put(const T& v) {
+    const auto* p = reinterpret_cast<const unsigned char*>(&v);
+    data.insert(data.end(), p, p + sizeof(T));
+  }
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    put(static_cast<std::uint64_t>(v.size()));
+    const auto* p = reinterpret_cast<const unsigned char*>(v.data());
+    data.insert(data.end(), p, p + v.size() * sizeof(T));
+  }
+};
+
+class Reader {
+ public:
+  explicit Reader(const std::vector<unsigned char>& d) : d_(d) {}
+  template <class T>
+  bool get(T& v) {
+    if (d_.size() - pos_ < sizeof(T)) return false;
+    std::memcpy(&v, d_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  template <class T>
+  bool get_vector(std::vector<T>& v) {
+    std::uint64_t n = 0;
+    if (!get(n) || n > (d_.size() - pos_) / sizeof(T)) return false;
+    v.resize(n);
+    std::memcpy(v.data(), d_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return true;
+  }
+  bool done() const { return pos_ == d_.size(); }
+
+ private:
+  const std::vector<unsigned char>& d_;
+  std::size_t pos_ = 0;
+};
+
+std::vector<unsigned char> encode(const StartRecord& r) {
+  Bytes b;
+  b.put(static_cast<std::uint64_t>(r.stages.size()));
+  for (const auto& st : r.stages) {
+    b.put_vector(std::vector<char>(st.kind.begin(), st.kind.end()));
+    b.put(st.knots);
+    b.put(st.start);
+    b.put(st.evaluations);
+    b.put(st.gradient_evaluations);
+    b.put(st.cost);
+  }
+  b.put(static_cast<std::int64_t>(r.slsqp_evaluations));
+  b.put_vector(r.trace.x);
+  b.put_vector(r.trace.f);
+  b.put_vector(r.trace.extra);
+  b.put_vector(r.trace.violation);
+  b.put_vector(r.trace.status);
+  b.put_vector(r.trace.generation);
+  b.put_vector(r.trace.restart);
+  return std::move(b.data);
+}
+
+// False for bytes of another shape (the start is then solved again).
+bool decode(const std::vector<unsigned char>& bytes, const opt::ProblemInfo& info, StartRecord& r) {
+  Reader in(bytes);
+  std::uint64_t n = 0;
+  if (!in.get(n) || n > 1000) return false;
+  r.stages.resize(n);
+  for (auto& st : r.stages) {
+    std::vector<char> kind;
+    if (!in.get_vector(kind) || !in.get(st.knots) || !in.get(st.start) || !in.get(st.evaluations) ||
+        !in.get(st.gradient_evaluations) || !in.get(st.cost))
+      return false;
+    st.kind.assign(kind.begin(), kind.end());
+  }
+  std::int64_t evals = 0;
+  if (!in.get(evals)) return false;
+  r.slsqp_evaluations = static_cast<int>(evals);
+  r.trace = opt::Trace(info);
+  opt::Trace& t = r.trace;
+  if (!in.get_vector(t.x) || !in.get_vector(t.f) || !in.get_vector(t.extra) || !in.get_vector(t.violation) ||
+      !in.get_vector(t.status) || !in.get_vector(t.generation) || !in.get_vector(t.restart) || !in.done())
+    return false;
+  const std::size_t rows = t.violation.size();
+  return t.x.size() == rows * t.dimension && t.f.size() == rows * t.objectives && t.extra.size() == rows * t.extras &&
+         t.status.size() == rows && t.generation.size() == rows && t.restart.size() == rows;
+}
+
 // SLSQP starts appear in the online trace as restarts kNlpRestart + 100 g + i: start i of global
 // restart g (the same numbers whether a process runs every restart or a shard one).
 constexpr int kNlpRestart = 10000;
@@ -189,7 +287,7 @@ std::vector<std::vector<double>> distinct_starts(std::vector<std::vector<double>
 // and their rows are placed in that fixed order, so shards merge to one process's file.
 OnlineSearch run_online_search(const opt::DesignProblem& problem, const OptimiseStudyResult& s,
                                const opt::DriverSettings& base, int first_restart, int restarts,
-                               const std::function<void(const opt::Progress&)>& progress) {
+                               const std::function<void(const opt::Progress&)>& progress, OptimiseCheckpoint* ckpt) {
   const StudySpec& study = problem.study();
   const OnlineSpec& spec = *study.online;
   const std::vector<int> levels = online_levels(spec);
@@ -306,9 +404,22 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   std::vector<std::vector<OnlineStudyResult::Stage>> stage_rows(tasks.size());
   std::vector<int> slsqp_evals(tasks.size(), 0);
   const bool local = spec.method != OnlineMethod::cmaes;
+  // Each finished start is logged whole (--resume takes it instead of solving it again).
+  const std::string start_key = study.name + "/online-nlp";
   oneapi::tbb::parallel_for(std::size_t{0}, tasks.size(), [&](std::size_t t) {
     const Group& g = groups[tasks[t].group];
     const int restart_id = kNlpRestart + 100 * g.restart + static_cast<int>(tasks[t].index);
+    if (ckpt) {
+      if (const std::vector<unsigned char>* b = ckpt->blob(start_key, restart_id)) {
+        StartRecord r;
+        if (decode(*b, fine.info(), r)) {
+          traces[t] = std::move(r.trace);
+          stage_rows[t] = std::move(r.stages);
+          slsqp_evals[t] = r.slsqp_evaluations;
+          return;
+        }
+      }
+    }
     std::vector<double> x = g.starts[tasks[t].index];
     for (std::size_t l = 0; l < levels.size(); ++l) {
       const opt::OnlineProblem& p = problems[l];
@@ -340,6 +451,13 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
                                r.evaluations, r.feasible ? r.cost : nan});
       slsqp_evals[t] += r.evaluations;
       x = r.x;
+    }
+    if (ckpt && !(base.stop && base.stop->load())) {
+      StartRecord r;
+      r.stages = stage_rows[t];
+      r.slsqp_evaluations = slsqp_evals[t];
+      r.trace = traces[t];
+      ckpt->append_blob(start_key, restart_id, encode(r));
     }
   });
   if (base.stop && base.stop->load()) {
@@ -759,7 +877,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
           };
         }
         OnlineSearch search = run_online_search(problem, s, staged(settings, spec.name + "/online"), rec.first_restart,
-                                                rec.restart_count, progress);
+                                                rec.restart_count, progress, ckpt.get());
         if (search.stopped) return stopped();
         for (const auto& st : search.stages) report.online_evaluations += static_cast<std::size_t>(st.evaluations);
         rec.stages = std::move(search.stages);

@@ -617,6 +617,41 @@ class Buildable(unittest.TestCase):
                 self.assertEqual(study["buildable"][name], self.extras(o, name)[row], name)
 
 
+
+class Resume(unittest.TestCase):
+    """--resume of an online run killed (SIGKILL) at several moments — in the offline stage, the
+    online global stage, between SLSQP starts — gives the uninterrupted run's file: the logged
+    generations are replayed, the logged SLSQP starts taken whole."""
+
+    def test_killed_then_resumed_equals_uninterrupted(self):
+        with open(JOB) as f:
+            text = f.read().replace("rate = 100\n", "rate = 1000\n")
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "job.toml")
+            with open(job, "w") as f:
+                f.write(text)
+            ref = os.path.join(tmp, "ref.h5")
+            r = run("optimise", job, "-o", ref, "-q", "--threads", "2")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            for k, size in enumerate((40_000, 140_000, 190_000)):
+                out = os.path.join(tmp, "kill%d.h5" % k)
+                p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "-q", "--threads", "2"],
+                                     stderr=subprocess.DEVNULL)
+                start = time.monotonic()
+                while p.poll() is None and time.monotonic() - start < 120:
+                    if os.path.exists(out + ".ckpt") and os.path.getsize(out + ".ckpt") >= size:
+                        break
+                    time.sleep(0.01)
+                self.assertIsNone(p.poll(), "the run ended before it could be killed")
+                p.kill()
+                p.wait(timeout=60)
+                self.assertFalse(os.path.exists(out))
+                r = run("optimise", job, "-o", out, "--resume", "--threads", "2")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                self.assertIn("pkmx: resumed from the checkpoint (", r.stderr)
+                common.assert_same_contents(self, ref, out)
+
+
 class Interrupted(unittest.TestCase):
     def test_sigterm_during_the_online_stage_leaves_nothing(self):
         # One single-axis study: its offline search converges within seconds, the online one
