@@ -4,7 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
+#include <cstdio>
+#include <cstdlib>
 
 #include "core/kinematics.hpp"
 
@@ -294,9 +295,11 @@ struct Rows {
 
 // Bounds at sample k: pos2, the square of the worst position error over the resolution box
 // (of its value: the bound is the value computed another way); ori, the orientation error
-// (likewise); dex2, a lower bound of the squared dexterity, tightened by `newton` steps.
+// (likewise); dex2, a lower bound of the squared dexterity, tightened by kNewton steps; top, the
+// upper bound of the largest eigenvalue of J_h^T J_h those steps reach.
 template <int kNewton>
-[[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2) {
+[[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2,
+                                               double& top) {
   const double x1 = r.x1[k], y1 = r.y1[k], z1 = r.z1[k], x2 = r.x2[k], y2 = r.y2[k], z2 = r.z2[k];
   const double x3 = r.x3[k], y3 = r.y3[k], z3 = r.z3[k];
   // J_p^-1 = [r2 x r3, r3 x r1, r1 x r2] / det: column i is leg i's direction in dp.
@@ -346,16 +349,108 @@ template <int kNewton>
   // A step gone astray (an overflow in the shared division) leaves the trivial bound 0.
   if (!(lo >= 0.0 && lo <= hi)) lo = 0.0;
   dex2 = lo / hi;
+  top = hi;
 }
 
-// Newton steps of the bounds at every sample, and where those cannot rule a sample out.
-constexpr int kNewtonSteps = 3, kNewtonRefine = 4;
+// Newton steps of the bounds (enough for top to be close to the eigenvalue, which mark's
+// dexterity test needs).
+constexpr int kNewtonSteps = 7;
+// Seeds: the bounds at every kStride-th sample (and the last), whose extremes are evaluated
+// exactly before the pass over every sample: the values kept so are a stride's travel away from
+// the extremes at most, close enough that the pass leaves a few samples only (the tightest of
+// those then gives better kept values).
+constexpr std::size_t kStride = 32;
+// The pass compares cross-multiplied quantities (no division): they differ from the divided
+// bound by a few roundings, far below kRelativeSlack; the thresholds are widened by this too.
+constexpr double kCrossSlack = 1e-12;
 
-// bound_sample at samples [0, n): a loop of lanes (compiled for the widest vectors the machine
+// The rows at samples index[0, m), copied into buffer (15 m doubles): Rows over [0, m), so that
+// bound_samples runs over contiguous lanes (a sample at a time, its Newton steps are one chain
+// of divisions: latency-bound).
+Rows pack(const Rows& r, const std::uint32_t* __restrict index, std::size_t m, double* __restrict buffer) {
+  const std::array<const double*, 15> from{r.x1, r.y1, r.z1, r.x2, r.y2, r.z2, r.x3, r.y3,
+                                           r.z3, r.w1, r.w2, r.w3, r.q1, r.q2, r.q3};
+  for (std::size_t f = 0; f < from.size(); ++f)
+    for (std::size_t j = 0; j < m; ++j) buffer[f * m + j] = from[f][index[j]];
+  const double* b = buffer;
+  return Rows{b,          b + m,      b + 2 * m,  b + 3 * m,  b + 4 * m,  b + 5 * m,  b + 6 * m, b + 7 * m,
+              b + 8 * m,  b + 9 * m,  b + 10 * m, b + 11 * m, b + 12 * m, b + 13 * m, b + 14 * m, r.inv_l};
+}
+
+// bound_sample at samples [0, n) of contiguous rows (compiled for the widest vectors the machine
 // has, chosen at load time).
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void bound_samples(
-    const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2) {
-  for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k]);
+    const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2,
+    double* __restrict top) {
+  for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k], top[k]);
+}
+
+// The pass over every sample, division-free: bit 0 where the position error can reach v_pos
+// (its square), bit 1 the orientation error v_ori, bit 2 where the dexterity (squared) cannot be
+// shown above v_dex. The error tests are bound_sample's with both sides multiplied by the
+// positive divisor (det^2, |det|). The dexterity's: with p(l) = l^3 - t l^2 + c l - g, the
+// characteristic cubic of A = J_h^T J_h (eigenvalues l1 <= l2 <= l3, three real roots), p' > 0
+// outside the roots r1 <= r2 of p' (r1 + r2 = 2 t / 3, l1 <= r1 <= l2 <= r2 <= l3), so
+//   3 x < t, p'(x) > 0, p(x) < 0 give x < r1 with p increasing up to r1: x < l1;
+//   3 y > t, p'(y) > 0, p(y) > 0 give y > r2 with p increasing from r2: y > l3;
+// then l1 / l3 > x / y. y (ytop): the larger of the strided samples' upper bounds of l3 around
+// the sample, a little above; x = v_dex y. Each sign is required by more than a bound of
+// its evaluation's rounding (the sums of the terms' magnitudes times kSignSlack), so a sample is
+// ruled out only where the tests hold for the computed t, c, g (whose own rounding the slack
+// constants cover, as for bound_sample). NaN anywhere flags the sample.
+constexpr double kSignSlack = 1e-13;
+constexpr double kTopMargin = 1e-7;  // how far above the strided bounds y is taken
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
+    const Rows& r, std::size_t k0, std::size_t k1, const double* __restrict ytop, double v_pos, double v_ori,
+    double v_dex, std::uint64_t* __restrict flags) {
+  const double vp = v_pos * (1.0 - kCrossSlack), vo = v_ori * (1.0 - kCrossSlack), vd = v_dex * (1.0 + kCrossSlack);
+  const double inv_l = r.inv_l;
+  const double *__restrict rx1 = r.x1, *__restrict ry1 = r.y1, *__restrict rz1 = r.z1, *__restrict rx2 = r.x2,
+               *__restrict ry2 = r.y2, *__restrict rz2 = r.z2, *__restrict rx3 = r.x3, *__restrict ry3 = r.y3,
+               *__restrict rz3 = r.z3, *__restrict rw1 = r.w1, *__restrict rw2 = r.w2, *__restrict rw3 = r.w3,
+               *__restrict rq1 = r.q1, *__restrict rq2 = r.q2, *__restrict rq3 = r.q3;
+  for (std::size_t k = k0; k < k1; ++k) {
+    const double y = ytop[k / kStride], x = vd * y;
+    const double x1 = rx1[k], y1 = ry1[k], z1 = rz1[k], x2 = rx2[k], y2 = ry2[k], z2 = rz2[k];
+    const double x3 = rx3[k], y3 = ry3[k], z3 = rz3[k];
+    const double c1x = y2 * z3 - z2 * y3, c1y = z2 * x3 - x2 * z3, c1z = x2 * y3 - y2 * x3;
+    const double c2x = y3 * z1 - z3 * y1, c2y = z3 * x1 - x3 * z1, c2z = x3 * y1 - y3 * x1;
+    const double c3x = y1 * z2 - z1 * y2, c3y = z1 * x2 - x1 * z2, c3z = x1 * y2 - y1 * x2;
+    const double det = x1 * c1x + y1 * c1y + z1 * c1z;
+    const double w1 = rw1[k], w2 = rw2[k], w3 = rw3[k];
+    const double ax = w1 * c1x, ay = w1 * c1y, bx = w2 * c2x, by = w2 * c2y, cx = w3 * c3x, cy = w3 * c3y;
+    const double pp = (ax + bx + cx) * (ax + bx + cx) + (ay + by + cy) * (ay + by + cy);
+    const double pm = (ax + bx - cx) * (ax + bx - cx) + (ay + by - cy) * (ay + by - cy);
+    const double mp = (ax - bx + cx) * (ax - bx + cx) + (ay - by + cy) * (ay - by + cy);
+    const double mm = (ax - bx - cx) * (ax - bx - cx) + (ay - by - cy) * (ay - by - cy);
+    const double vertex = std::max(std::max(pp, pm), std::max(mp, mm));
+    const double o = w1 * std::abs(c1z) + w2 * std::abs(c2z) + w3 * std::abs(c3z);
+    const bool pos_out = vertex < vp * (det * det), ori_out = o < vo * std::abs(det);
+    // t, c, g of A = H^T H, H = diag(q) J_p diag(1, 1, 1 / L) (rows h_i = q_i r_i'), from
+    // the cofactors already at hand, without forming A: t = sum |h_i|^2, c = sum over pairs
+    // |h_j x h_k|^2 (Cauchy-Binet), h_j x h_k = q_j q_k (c_ix / L, c_iy / L, c_iz), and
+    // g = det(H)^2. Sums of squares: no cancellation.
+    const double q1 = rq1[k], q2 = rq2[k], q3 = rq3[k];
+    const double il2 = inv_l * inv_l;
+    const double t = q1 * q1 * (x1 * x1 + y1 * y1 + z1 * z1 * il2) + q2 * q2 * (x2 * x2 + y2 * y2 + z2 * z2 * il2) +
+                     q3 * q3 * (x3 * x3 + y3 * y3 + z3 * z3 * il2);
+    const double q23 = q2 * q3, q31 = q3 * q1, q12 = q1 * q2;
+    const double c = q23 * q23 * ((c1x * c1x + c1y * c1y) * il2 + c1z * c1z) +
+                     q31 * q31 * ((c2x * c2x + c2y * c2y) * il2 + c2z * c2z) +
+                     q12 * q12 * ((c3x * c3x + c3y * c3y) * il2 + c3z * c3z);
+    const double dh = det * q1 * q23 * inv_l;
+    const double g = dh * dh;
+    // p and p' at x and y, with the sums of their terms' magnitudes (t, c, g, x, y >= 0).
+    const double px = ((x - t) * x + c) * x - g, px_abs = ((x + t) * x + c) * x + g;
+    const double dx = (3.0 * x - 2.0 * t) * x + c, dx_abs = (3.0 * x + 2.0 * t) * x + c;
+    const double py = ((y - t) * y + c) * y - g, py_abs = ((y + t) * y + c) * y + g;
+    const double dy = (3.0 * y - 2.0 * t) * y + c, dy_abs = (3.0 * y + 2.0 * t) * y + c;
+    const bool below = (3.0 * x < t) & (dx > kSignSlack * dx_abs) & (px < -kSignSlack * px_abs);
+    const bool above = (3.0 * y > t) & (dy > kSignSlack * dy_abs) & (py > kSignSlack * py_abs);
+    const bool dex_out = below & above;  // & not &&: no branch, so that the loop vectorises
+    // 64-bit flags: lanes as wide as the doubles', so that the vectors stay 8 lanes wide.
+    flags[k] = static_cast<std::uint64_t>((pos_out ? 0 : 1) | (ori_out ? 0 : 2) | (dex_out ? 0 : 4));
+  }
 }
 
 // The first sample of the largest pos2, of the largest ori and of the smallest dex2 over
@@ -400,27 +495,13 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
   kd = first(md, id, false);
 }
 
-// Bit 0: the position error's bound reaches v_pos (squared), bit 1 the orientation's v_ori,
-// bit 2 the dexterity's bound (squared) is at most v_dex; NaN bounds reach everything.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
-    const double* __restrict pos2, const double* __restrict ori, const double* __restrict dex2, std::size_t n,
-    double v_pos, double v_ori, double v_dex, std::uint8_t* __restrict flags) {
-  for (std::size_t k = 0; k < n; ++k) {
-    flags[k] = static_cast<std::uint8_t>((pos2[k] < v_pos ? 0 : 1) | (ori[k] < v_ori ? 0 : 2) |
-                                         (dex2[k] > v_dex ? 0 : 4));
-  }
-}
-
-// The first sample at or after k with a flag in `mask` (n if none), eight flags at a time.
-std::size_t next_flagged(const std::uint8_t* flags, std::size_t k, std::size_t n, std::uint8_t mask) {
-  const std::uint64_t wide = 0x0101010101010101ULL * mask;
-  while (k + 8 <= n) {
-    std::uint64_t w;
-    std::memcpy(&w, flags + k, 8);
-    if (w & wide) break;
+// The first sample at or after k with a flag (n if none), eight flags at a time.
+std::size_t next_flagged(const std::uint64_t* flags, std::size_t k, std::size_t n) {
+  while (k + 8 <= n && (flags[k] | flags[k + 1] | flags[k + 2] | flags[k + 3] | flags[k + 4] | flags[k + 5] |
+                        flags[k + 6] | flags[k + 7]) == 0) {
     k += 8;
   }
-  while (k < n && !(flags[k] & mask)) ++k;
+  while (k < n && flags[k] == 0) ++k;
   return k;
 }
 
@@ -488,37 +569,73 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   out.footprint_height = box.height();
   out.footprint_area = box.area();
 
-  // Resolution error and dexterity: bounds per sample (branch-free, over contiguous rows), then
-  // the scalar route at the samples they leave.
-  scratch.position.resize(K);
-  scratch.orientation.resize(K);
-  scratch.dexterity.resize(K);
+  // Resolution error and dexterity: values kept from a stride of samples, a division-free pass
+  // over every sample against them, bounds at the samples it leaves, then the scalar route at
+  // the samples those leave.
+  const std::size_t strided = (K + kStride - 1) / kStride + 1;
+  scratch.position.resize(std::max(K, strided));
+  scratch.orientation.resize(std::max(K, strided));
+  scratch.dexterity.resize(std::max(K, strided));
   double* pos2 = scratch.position.data();
   double* ori = scratch.orientation.data();
   double* dex2 = scratch.dexterity.data();
   const Rows rows{row(e[0], kRx), row(e[0], kRy), row(e[0], kRz), row(e[1], kRx), row(e[1], kRy), row(e[1], kRz),
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
-  bound_samples(rows, K, pos2, ori, dex2);
   std::size_t kp = 0, ko = 0, kd = 0;
-  extrema(pos2, ori, dex2, K, kp, ko, kd);
+  scratch.top.resize(2 * strided + K);
+  double* top = scratch.top.data();
+  scratch.index.resize(K);
+  scratch.packed.resize(15 * K);
+  std::uint32_t* index = scratch.index.data();
+  std::size_t m = 0;
+  for (std::size_t k = 0; k < K; k += kStride) index[m++] = static_cast<std::uint32_t>(k);
+  if ((K - 1) % kStride != 0) index[m++] = static_cast<std::uint32_t>(K - 1);
+  bound_samples(pack(rows, index, m, scratch.packed.data()), m, pos2, ori, dex2, top);
+  extrema(pos2, ori, dex2, m, kp, ko, kd);
+  kp = index[kp];
+  ko = index[ko];
+  kd = index[kd];
   struct Exact {
     PoseError err;
     double dex = 0.0;
-    bool ok = false;
+    bool ok = false, has_err = false, has_dex = false;
   };
-  // The scalar route at sample k: the resolution error and (or) the dexterity.
-  auto exact = [&](std::size_t k, bool error = true, bool dex = true) {
-    ++scratch.exact;
+  // The scalar route at sample k: the resolution error and (or) the dexterity. The samples
+  // evaluated before the last pass are kept, so that it does not evaluate them again.
+  struct Kept {
+    std::size_t k;
     Exact x;
+  };
+  std::array<Kept, 6> kept{};
+  std::size_t n_kept = 0;
+  auto exact = [&](std::size_t k, bool error, bool dex) {
+    Kept* slot = nullptr;
+    for (std::size_t j = 0; j < n_kept; ++j) {
+      if (kept[j].k != k) continue;
+      const Exact& x = kept[j].x;
+      if (!x.ok || ((!error || x.has_err) && (!dex || x.has_dex))) return x;
+      slot = &kept[j];
+    }
+    ++scratch.exact;
+    Exact x = slot ? slot->x : Exact{};
     const Pose& p = traj_->p[k];
     const IkResult ik = inverse_kinematics(design, p, mode);
-    if (!ik.reachable) return x;
-    const Jacobians jac = jacobians(design, p, ik);
-    if (!(jac.type1_margin > 0.0) || jac.det_Jp == 0.0) return x;
-    if (error) x.err = resolution_error(design, ik, jac, moving_);
-    if (dex) x.dex = dexterity(design, jac);
-    x.ok = true;
+    if (ik.reachable) {
+      const Jacobians jac = jacobians(design, p, ik);
+      if (jac.type1_margin > 0.0 && jac.det_Jp != 0.0) {
+        if (error && !x.has_err) x.err = resolution_error(design, ik, jac, moving_);
+        if (dex && !x.has_dex) x.dex = dexterity(design, jac);
+        x.has_err |= error;
+        x.has_dex |= dex;
+        x.ok = true;
+      }
+    }
+    if (slot) {
+      slot->x = x;
+    } else if (n_kept < kept.size()) {
+      kept[n_kept++] = {k, x};
+    }
     return x;
   };
   const bool any_resolution = [&] {
@@ -526,41 +643,66 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
       if (design.build[i].crank_resolution > 0.0 || (moving_[i] && design.build[i].carriage_resolution > 0.0)) return true;
     return false;
   }();
-  const Exact xp = exact(kp, true, false), xo = ko == kp ? xp : exact(ko, true, false), xd = exact(kd, false, true);
+  const Exact xp = exact(kp, true, false), xo = exact(ko, true, false), xd = exact(kd, false, true);
   if (!xp.ok || !xo.ok || !xd.ok) return evaluate_build(design, *traj_, mode, moving_);
   // A sample can matter only where its bound, widened by the slack, reaches a value reached.
-  const double u_pos = (xp.err.position - kPositionSlack) / (1.0 + kRelativeSlack);
-  const double v_pos = u_pos > 0.0 ? u_pos * u_pos : -1.0;
-  const double v_ori = (xo.err.orientation - kPositionSlack) / (1.0 + kRelativeSlack);
-  // The dexterity's cheap bound (no Newton step) is loose where the Jacobian is near isotropic:
-  // where it reaches the kept value, Newton steps tighten it, and the tightest sample so found
-  // gives a better kept value.
+  auto pos_threshold = [](double value) {
+    const double u = (value - kPositionSlack) / (1.0 + kRelativeSlack);
+    return u > 0.0 ? u * u : -1.0;
+  };
+  auto ori_threshold = [](double value) { return (value - kPositionSlack) / (1.0 + kRelativeSlack); };
   auto dex_threshold = [](double u) {
     const double v = (u + kDexteritySlack) / (1.0 - kRelativeSlack);
     return v * v;
   };
+  double v_pos = any_resolution ? pos_threshold(xp.err.position) : kInf;
+  double v_ori = any_resolution ? ori_threshold(xo.err.orientation) : kInf;
   double v_dex = dex_threshold(xd.dex);
-  const double v_pos_mark = any_resolution ? v_pos : kInf, v_ori_mark = any_resolution ? v_ori : kInf;
   scratch.candidate.resize(K);
-  std::uint8_t* flags = scratch.candidate.data();
-  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
-  std::size_t kd2 = K;
-  for (std::size_t k = next_flagged(flags, 0, K, 4); k < K; k = next_flagged(flags, k + 1, K, 4)) {
-    double p_unused = 0.0, o_unused = 0.0;
-    bound_sample<kNewtonSteps + kNewtonRefine>(rows, k, p_unused, o_unused, dex2[k]);
-    if (kd2 == K || dex2[k] < dex2[kd2]) kd2 = k;
+  std::uint64_t* flags = scratch.candidate.data();
+  // y per run of kStride samples for mark: the larger of its ends' upper bounds of l3, widened.
+  double* ytop = top + strided;
+  const std::size_t last = (K - 1) / kStride + ((K - 1) % kStride != 0 ? 1 : 0);
+  for (std::size_t j = 0; j <= last; ++j) ytop[j] = std::max(top[j], top[std::min(j + 1, last)]) * (1.0 + kTopMargin);
+  // The division-free pass over every sample, then bound_sample's bounds at the samples it
+  // leaves, packed.
+  mark(rows, 0, K, ytop, v_pos, v_ori, v_dex, flags);
+  std::size_t n = 0;
+  for (std::size_t k = next_flagged(flags, 0, K); k < K; k = next_flagged(flags, k + 1, K)) {
+    index[n++] = static_cast<std::uint32_t>(k);
   }
-  if (kd2 < K && kd2 != kd) {
-    const Exact x = exact(kd2, false, true);
+  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, top + 2 * strided);
+  // The tightest of those bounds, where it is not a seed's, gives a better kept value.
+  std::size_t jp = n, jo = n, jd = n;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (jp == n || pos2[j] > pos2[jp]) jp = j;
+    if (jo == n || ori[j] > ori[jo]) jo = j;
+    if (jd == n || dex2[j] < dex2[jd]) jd = j;
+  }
+  if (any_resolution && jp < n && index[jp] != kp && pos2[jp] >= v_pos) {
+    const Exact x = exact(index[jp], true, false);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    v_pos = std::max(v_pos, pos_threshold(x.err.position));
+  }
+  if (any_resolution && jo < n && index[jo] != ko && ori[jo] >= v_ori) {
+    const Exact x = exact(index[jo], true, false);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    v_ori = std::max(v_ori, ori_threshold(x.err.orientation));
+  }
+  if (jd < n && index[jd] != kd && dex2[jd] <= v_dex) {
+    const Exact x = exact(index[jd], false, true);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     v_dex = std::min(v_dex, dex_threshold(x.dex));
   }
-  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
   // evaluate_build's updates: the first sample counts whatever its value, then strictly better.
+  // Samples whose bounds miss the kept values (NaN bounds miss nothing) cannot be the first
+  // extreme; the others are evaluated in sample order.
   double position = 0.0, orientation = 0.0, dexterity_min = kInf;
   out.position_error_sample = out.orientation_error_sample = 0;
-  for (std::size_t k = next_flagged(flags, 0, K, 7); k < K; k = next_flagged(flags, k + 1, K, 7)) {
-    const bool need_pos = flags[k] & 1, need_ori = flags[k] & 2, need_dex = flags[k] & 4;
+  for (std::size_t j = 0; j < n; ++j) {
+    const bool need_pos = !(pos2[j] < v_pos), need_ori = !(ori[j] < v_ori), need_dex = !(dex2[j] > v_dex);
+    if (!need_pos && !need_ori && !need_dex) continue;
+    const std::size_t k = index[j];
     const Exact x = exact(k, need_pos || need_ori, need_dex);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     const auto ks = static_cast<std::int32_t>(k);

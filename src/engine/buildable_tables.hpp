@@ -6,10 +6,12 @@
 /// offsets) is reduced once per leg, sign and offset, as the torque route's leg tables are; the
 /// link pairs of two legs once per pair of their offsets, with a box test per run of samples and
 /// per sample before any exact capsule distance. Per design there remain the error from the
-/// motors' resolution and the dexterity, which need the three legs together: a short branch-free
-/// pass over the samples bounds them from the legs' Jacobian rows (tabled), and only the samples
-/// the bounds cannot rule out are evaluated by the scalar route (in sample order, with its update
-/// rules, so the sample and value kept are its own).
+/// motors' resolution and the dexterity, which need the three legs together: bounds from the
+/// legs' Jacobian rows (tabled) at a stride of samples give values to beat (the scalar route at
+/// their extremes), a branch-free, division-free pass over every sample rules out those that
+/// cannot reach them, bounds at the samples left tighten them, and only the samples the bounds
+/// cannot rule out are evaluated by the scalar route (in sample order, with its update rules, so
+/// the sample and value kept are its own).
 
 #include <array>
 #include <cstdint>
@@ -25,8 +27,9 @@ namespace pkmx {
 
 /// Per-thread buffers of BuildTables::evaluate (sized on first use, then reused).
 struct BuildScratch {
-  std::vector<double> position, orientation, dexterity;
-  std::vector<std::uint8_t> candidate;
+  std::vector<double> position, orientation, dexterity, top, packed;
+  std::vector<std::uint64_t> candidate;
+  std::vector<std::uint32_t> index;
   std::size_t exact = 0;  ///< samples evaluated by the scalar route (for tests and benchmarks)
 };
 

@@ -112,6 +112,120 @@ TEST(BuildTables, MatchTheScalarRouteOnRandomDesigns) {
               100.0 * static_cast<double>(exact) / static_cast<double>(samples));
 }
 
+// A closed loop of poses (a circle with a rocking turn), never at rest: the extremes of the
+// resolution error and the dexterity fall inside the runs of samples between the strided seeds.
+SampledTrajectory loop(const Pose& centre, double radius, double turn, int samples, double duration) {
+  SampledTrajectory traj;
+  constexpr double two_pi = 6.283185307179586;
+  for (int k = 0; k < samples; ++k) {
+    const double t = duration * k / (samples - 1), w = two_pi / duration, a = w * t;
+    traj.t.push_back(t);
+    traj.p.push_back(centre + Pose(radius * std::cos(a), radius * std::sin(a), turn * std::sin(2.0 * a)));
+    traj.pdot.push_back(Pose(-radius * w * std::sin(a), radius * w * std::cos(a), 2.0 * turn * w * std::cos(2.0 * a)));
+    traj.pddot.push_back(Pose(-radius * w * w * std::cos(a), -radius * w * w * std::sin(a),
+                              -4.0 * turn * w * w * std::sin(2.0 * a)));
+  }
+  return traj;
+}
+
+// A symmetric machine (equilateral bases and platform, equal links): near its centre the
+// Jacobian is near isotropic, where the dexterity's bounds are loosest.
+Design symmetric_design() {
+  Design d = test::paper_like_design();
+  constexpr double c30 = 0.8660254037844386;
+  const Vec2 bases[3] = {{0.0, 1.3}, {1.3 * c30, -0.65}, {-1.3 * c30, -0.65}};
+  const Vec2 joints[3] = {{0.0, 0.2}, {0.2 * c30, -0.1}, {-0.2 * c30, -0.1}};
+  for (int i = 0; i < 3; ++i) {
+    d.legs[i].base0 = bases[i];
+    d.legs[i].offset = 0.0;
+    d.legs[i].crank_length = 1.0;
+    d.legs[i].coupler_length = 1.0;
+    d.legs[i].platform_joint = joints[i];
+  }
+  d.characteristic_length = platform_circumradius(d);
+  return d;
+}
+
+// The batch route against the scalar one on every mode and offset of a small grid.
+std::size_t compare_grid(const Design& d, const SampledTrajectory& traj, const std::array<bool, 3>& moving,
+                         const std::string& what) {
+  std::array<Grid, 3> offsets;
+  for (auto& g : offsets) g = {-0.1, 0.0, 0.1};
+  std::vector<WorkingMode> modes;
+  for (std::uint8_t m = 0; m < 8; ++m) modes.push_back(WorkingMode{m});
+  const BuildTables tables(d, offsets, traj, modes, moving, false);
+  BuildScratch scratch;
+  std::size_t compared = 0;
+  for (std::uint32_t a = 0; a < 3; ++a)
+    for (std::uint32_t b = 0; b < 3; ++b)
+      for (std::uint32_t c = 0; c < 3; ++c) {
+        Design x = d;
+        x.legs[0].offset = offsets[0][a];
+        x.legs[1].offset = offsets[1][b];
+        x.legs[2].offset = offsets[2][c];
+        for (const WorkingMode m : modes) {
+          const BuildMetrics ref = evaluate_build(x, traj, m, moving);
+          if (!ref.evaluated) continue;
+          expect_same(tables.evaluate(x, {a, b, c}, m, scratch), ref,
+                      what + " offsets " + std::to_string(a) + std::to_string(b) + std::to_string(c) + " mode " +
+                          std::to_string(m.bits));
+          ++compared;
+        }
+      }
+  return compared;
+}
+
+TEST(BuildTables, MatchTheScalarRouteWhereTheExtremesAreInsideARun) {
+  Design d = test::paper_like_design();
+  for (int i = 0; i < 3; ++i) {
+    d.build[i].crank_resolution = 1e-4 * (i + 1);
+    d.build[i].carriage_resolution = 2e-6 * (3 - i);
+  }
+  std::size_t compared = 0;
+  // 211 samples: runs of the stride and a shorter last one.
+  compared += compare_grid(d, loop(Pose(0.02, -0.01, 0.05), 0.12, 0.25, 211, 0.9), {true, true, true}, "loop");
+  compared += compare_grid(d, loop(Pose(-0.03, 0.02, -0.1), 0.07, 0.4, 97, 0.5), {false, true, false}, "small loop");
+  EXPECT_GT(compared, 100U);
+}
+
+TEST(BuildTables, MatchTheScalarRouteNearIsotropicJacobians) {
+  Design d = symmetric_design();
+  for (int i = 0; i < 3; ++i) {
+    d.build[i].crank_resolution = 3e-4;
+    d.build[i].carriage_resolution = 1e-5;
+  }
+  std::size_t compared = 0;
+  compared += compare_grid(d, loop(Pose(0.0, 0.0, 0.0), 0.01, 0.02, 129, 0.4), {true, true, true}, "isotropic loop");
+  compared += compare_grid(d, line(Pose(-0.02, 0.0, -0.05), Pose(0.02, 0.01, 0.05), 101, 0.3), {true, true, true},
+                           "isotropic line");
+  EXPECT_GT(compared, 50U);
+}
+
+// Every sample the same pose: every sample ties with every other, and the scalar route keeps
+// the first; a pose repeated after a motion ties with the motion's first sample.
+TEST(BuildTables, MatchTheScalarRouteOnTies) {
+  Design d = test::paper_like_design();
+  for (int i = 0; i < 3; ++i) d.build[i].crank_resolution = 2e-4;
+  SampledTrajectory still;
+  for (int k = 0; k < 70; ++k) {
+    still.t.push_back(0.01 * k);
+    still.p.push_back(test::central_pose());
+    still.pdot.push_back(Pose::Zero());
+    still.pddot.push_back(Pose::Zero());
+  }
+  std::size_t compared = compare_grid(d, still, {true, true, true}, "still");
+  // There and back: the samples of the way back repeat the way out's (mirrored) poses.
+  SampledTrajectory back = line(Pose(-0.1, -0.05, 0.0), Pose(0.1, 0.08, 0.3), 65, 0.5);
+  for (int k = 63; k >= 0; --k) {
+    back.t.push_back(back.t.back() + 0.5 / 64);
+    back.p.push_back(back.p[static_cast<std::size_t>(k)]);
+    back.pdot.push_back(-back.pdot[static_cast<std::size_t>(k)]);
+    back.pddot.push_back(back.pddot[static_cast<std::size_t>(k)]);
+  }
+  compared += compare_grid(d, back, {true, false, true}, "there and back");
+  EXPECT_GT(compared, 50U);
+}
+
 // feasible_modes of a buildable study counts the modes that keep every limit, the buildable ones
 // included; the kept mode is the best of them, by either route.
 TEST(BuildTables, FeasibleModesCountTheBuildableLimits) {
