@@ -25,9 +25,11 @@ constexpr double kDexteritySlack = 1e-9;   // 1
 
 using Reach = BuildTables::Reach;
 
-// pose_clearance's update: strictly smaller values win, so the first sample (and pair) stays.
+// The least (value, sample, pair) of those offered, whatever their order: pose_clearance's update
+// (strictly smaller values win, so the first sample and pair stay) when offered in its order.
 void offer(Reach& r, double value, std::size_t sample, int order) {
-  if (value < r.value) {
+  const auto k = static_cast<std::int32_t>(sample);
+  if (value < r.value || (value == r.value && (k < r.sample || (k == r.sample && order < r.order)))) {
     r.value = value;
     r.sample = static_cast<std::int32_t>(sample);
     r.order = static_cast<std::int8_t>(order);
@@ -85,6 +87,7 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
   legs_.resize(entries);
   rows_ = std::make_unique_for_overwrite<double[]>(entries * kFields * samples_count_);
   chunk_boxes_.resize(entries * chunks_);
+  chunk_radius_.resize(entries * chunks_);
   struct LegJob {
     int leg, sign_index;
     std::uint32_t offset;
@@ -200,6 +203,22 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
     chunk[1].add(s.elbow_M);
     chunk[1].add(s.platform_B);
   }
+  // Per run: how far the elbow and the platform joint stray from their places at the run's
+  // middle sample (build_pair's Lipschitz bound).
+  const double* mx = row + kMx * samples_count_;
+  const double* my = row + kMy * samples_count_;
+  for (std::size_t c = 0; c < chunks_; ++c) {
+    const std::size_t k0 = c * kChunk, k1 = std::min(samples_count_, k0 + kChunk), kc = (k0 + k1 - 1) / 2;
+    const Vec2 m_c(mx[kc], my[kc]), b_c = triangle_[kc][i];
+    double r_m = 0.0, r_b = 0.0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      r_m = std::max(r_m, (Vec2(mx[k], my[k]) - m_c).norm());
+      r_b = std::max(r_b, (triangle_[k][i] - b_c).norm());
+    }
+    // The crank's base joint does not move: its ends stray by r_m at most, the coupler's by
+    // the larger of the two.
+    chunk_radius_[e * chunks_ + c] = {r_m, std::max(r_m, r_b)};
+  }
   out.ok = true;
 }
 
@@ -254,31 +273,51 @@ void BuildTables::build_pair(const Design& design, int pair, int si, int sj, std
       offer(r, segment_distance(a0, a1, b0, b1) - x.wi - x.wj, k, x.order);
     }
   };
-  // A lower bound per run of samples from the links' boxes over the run.
+  // A lower bound per run of samples, the tighter of two: the distance of the links' boxes over
+  // the run, and the links' distance at the run's middle sample less how far their ends stray
+  // from there over the run (a segment whose two ends move by r at most moves by r at most: the
+  // distance of two is 1-Lipschitz in each one's displacement). The middle samples' values are
+  // reached values: offered first, they start the minimum low.
   std::array<double, (4096 + kChunk - 1) / kChunk> bound_small{};
+  std::array<std::uint32_t, (4096 + kChunk - 1) / kChunk> order_small{};
   std::vector<double> bound_large;
+  std::vector<std::uint32_t> order_large;
   double* bound = bound_small.data();
+  std::uint32_t* order = order_small.data();
   if (chunks_ > bound_small.size()) {
     bound_large.resize(chunks_);
+    order_large.resize(chunks_);
     bound = bound_large.data();
+    order = order_large.data();
   }
-  std::size_t tightest = 0;
   for (std::size_t c = 0; c < chunks_; ++c) {
+    const std::size_t k0 = c * kChunk, k1 = std::min(samples_count_, k0 + kChunk), kc = (k0 + k1 - 1) / 2;
     double b = kInf;
     for (int l = 0; l < n_links; ++l) {
-      const Box& x = chunk_boxes_[ei * chunks_ + c][links[l].ki];
-      const Box& y = chunk_boxes_[ej * chunks_ + c][links[l].kj];
-      b = std::min(b, box_distance(lo(x), hi(x), lo(y), hi(y)) - (links[l].wi + links[l].wj) - kClearanceSlack);
+      const Link& x = links[l];
+      const Box& bx = chunk_boxes_[ei * chunks_ + c][x.ki];
+      const Box& by = chunk_boxes_[ej * chunks_ + c][x.kj];
+      Vec2 a0, a1, b0, b1;
+      end_points(i, x.ki, ai, mxi, myi, kc, a0, a1);
+      end_points(j, x.kj, aj, mxj, myj, kc, b0, b1);
+      const double at_middle = segment_distance(a0, a1, b0, b1) - x.wi - x.wj;
+      offer(out, at_middle, kc, x.order);
+      const double stray = chunk_radius_[ei * chunks_ + c][x.ki] + chunk_radius_[ej * chunks_ + c][x.kj];
+      const double boxes = box_distance(lo(bx), hi(bx), lo(by), hi(by)) - (x.wi + x.wj);
+      b = std::min(b, std::max(boxes, at_middle - stray) - kClearanceSlack);
     }
-    bound[c] = b;
-    if (b < bound[tightest]) tightest = c;
+    bound[c] = std::isnan(b) ? -kInf : b;  // no bound: visited first
+    order[c] = static_cast<std::uint32_t>(c);
   }
-  // A value reached somewhere (the run with the lowest bound): runs whose bound exceeds it
-  // cannot hold the minimum.
-  Reach reached;
-  for (std::size_t k = tightest * kChunk; k < std::min(samples_count_, (tightest + 1) * kChunk); ++k) sample(k, reached);
-  for (std::size_t c = 0; c < chunks_; ++c) {
-    if (bound[c] > reached.value || bound[c] >= out.value) continue;
+  // The runs by their bounds, lowest first: once a bound reaches the minimum so far, no run left
+  // can hold a smaller value. offer keeps the least (value, sample, pair) whatever the order of
+  // visit, so the minimum is pose_clearance's first one.
+  std::sort(order, order + chunks_, [&](std::uint32_t a, std::uint32_t b) {
+    return bound[a] < bound[b] || (bound[a] == bound[b] && a < b);
+  });
+  for (std::size_t r = 0; r < chunks_; ++r) {
+    const std::size_t c = order[r];
+    if (!(bound[c] < out.value)) break;
     for (std::size_t k = c * kChunk; k < std::min(samples_count_, (c + 1) * kChunk); ++k) sample(k, out);
   }
 }

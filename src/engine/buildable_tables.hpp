@@ -4,8 +4,10 @@
 /// the bits of evaluate_build. What depends on one leg only (its joint angles, motor rates, its
 /// part of the footprint, its crank against the platform, whose joints do not move with the
 /// offsets) is reduced once per leg, sign and offset, as the torque route's leg tables are; the
-/// link pairs of two legs once per pair of their offsets, with a box test per run of samples and
-/// per sample before any exact capsule distance. Per design there remain the error from the
+/// link pairs of two legs once per pair of their offsets: a lower bound per run of samples (the
+/// links' boxes over it, or their distance at its middle sample less how far their ends stray),
+/// the runs visited lowest bound first until the bound reaches the minimum, and a box test per
+/// sample before any exact capsule distance. Per design there remain the error from the
 /// motors' resolution and the dexterity, which need the three legs together: bounds from the
 /// legs' Jacobian rows (tabled) at a stride of samples give values to beat (the scalar route at
 /// their extremes), a branch-free, division-free pass over every sample rules out those that
@@ -87,6 +89,7 @@ class BuildTables {
   std::vector<LegEntry> legs_;
   std::unique_ptr<double[]> rows_;  // written where a leg is built, never read elsewhere
   std::vector<std::array<Box, 2>> chunk_boxes_;  // per entry and chunk: crank, coupler
+  std::vector<std::array<double, 2>> chunk_radius_;  // per entry and chunk: how far crank, coupler stray
   std::vector<Reach> pairs_;
   std::array<BodyShape, 3> crank_{}, coupler_{};
 };
