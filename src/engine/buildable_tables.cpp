@@ -432,8 +432,8 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
 // outside the roots r1 <= r2 of p' (r1 + r2 = 2 t / 3, l1 <= r1 <= l2 <= r2 <= l3), so
 //   3 x < t, p'(x) > 0, p(x) < 0 give x < r1 with p increasing up to r1: x < l1;
 //   3 y > t, p'(y) > 0, p(y) > 0 give y > r2 with p increasing from r2: y > l3;
-// then l1 / l3 > x / y. y (ytop): the larger of the strided samples' upper bounds of l3 around
-// the sample, a little above; x = v_dex y. Each sign is required by more than a bound of
+// then l1 / l3 > x / y. y (ytop, per sample: a load, not a gather): the larger of the strided
+// samples' upper bounds of l3 around the sample, a little above; x = v_dex y. Each sign is required by more than a bound of
 // its evaluation's rounding (the sums of the terms' magnitudes times kSignSlack), so a sample is
 // ruled out only where the tests hold for the computed t, c, g (whose own rounding the slack
 // constants cover, as for bound_sample). NaN anywhere flags the sample.
@@ -449,7 +449,7 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
                *__restrict rz3 = r.z3, *__restrict rw1 = r.w1, *__restrict rw2 = r.w2, *__restrict rw3 = r.w3,
                *__restrict rq1 = r.q1, *__restrict rq2 = r.q2, *__restrict rq3 = r.q3;
   for (std::size_t k = k0; k < k1; ++k) {
-    const double y = ytop[k / kStride], x = vd * y;
+    const double y = ytop[k], x = vd * y;
     const double x1 = rx1[k], y1 = ry1[k], z1 = rz1[k], x2 = rx2[k], y2 = ry2[k], z2 = rz2[k];
     const double x3 = rx3[k], y3 = ry3[k], z3 = rz3[k];
     const double c1x = y2 * z3 - z2 * y3, c1y = z2 * x3 - x2 * z3, c1z = x2 * y3 - y2 * x3;
@@ -622,6 +622,8 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
   std::size_t kp = 0, ko = 0, kd = 0;
+  // The strided samples' upper bounds of l3, then mark's y per sample (once mark is done, the
+  // packed samples' bounds overwrite it).
   scratch.top.resize(2 * strided + K);
   double* top = scratch.top.data();
   scratch.index.resize(K);
@@ -699,10 +701,13 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   double v_dex = dex_threshold(xd.dex);
   scratch.candidate.resize(K);
   std::uint64_t* flags = scratch.candidate.data();
-  // y per run of kStride samples for mark: the larger of its ends' upper bounds of l3, widened.
-  double* ytop = top + strided;
+  // y for mark per sample: the larger of its run's ends' upper bounds of l3, widened.
+  double* ytop = top + 2 * strided;
   const std::size_t last = (K - 1) / kStride + ((K - 1) % kStride != 0 ? 1 : 0);
-  for (std::size_t j = 0; j <= last; ++j) ytop[j] = std::max(top[j], top[std::min(j + 1, last)]) * (1.0 + kTopMargin);
+  for (std::size_t j = 0; j <= last; ++j) {
+    const double y = std::max(top[j], top[std::min(j + 1, last)]) * (1.0 + kTopMargin);
+    for (std::size_t k = j * kStride; k < std::min(K, (j + 1) * kStride); ++k) ytop[k] = y;
+  }
   // The division-free pass over every sample, then bound_sample's bounds at the samples it
   // leaves, packed.
   mark(rows, 0, K, ytop, v_pos, v_ori, v_dex, flags);
@@ -710,7 +715,7 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   for (std::size_t k = next_flagged(flags, 0, K); k < K; k = next_flagged(flags, k + 1, K)) {
     index[n++] = static_cast<std::uint32_t>(k);
   }
-  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, top + 2 * strided);
+  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, top + strided);
   // The tightest of those bounds, where it is not a seed's, gives a better kept value.
   std::size_t jp = n, jo = n, jd = n;
   for (std::size_t j = 0; j < n; ++j) {
