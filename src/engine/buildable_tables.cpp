@@ -15,6 +15,22 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Samples per run of the link-pair box test.
 constexpr std::size_t kChunk = 32;
+// Seeds: the bounds at every kStride-th sample (and the last), whose extremes are evaluated
+// exactly before the pass over every sample: the values kept so are a stride's travel away from
+// the extremes at most, close enough that the pass leaves a few samples only (the tightest of
+// those then gives better kept values).
+constexpr std::size_t kStride = 16;
+// Half runs of the stride: each is bounded from its nearer strided sample (the first half's
+// start, the second's end) and how far the legs' rows drift from there over the half.
+constexpr std::size_t kHalf = kStride / 2;
+// The strided sample a half run is bounded from (its index among them; the last is K - 1).
+std::size_t half_reference(std::size_t u, std::size_t samples) {
+  const std::size_t last = (samples - 1) / kStride + ((samples - 1) % kStride != 0 ? 1 : 0);
+  return std::min((u + 1) / 2, last);  // u / 2 for even u
+}
+std::size_t strided_at(std::size_t j, std::size_t samples) { return std::min(j * kStride, samples - 1); }
+// Roundings of the perturbation bounds' few positive terms: far below this.
+constexpr double kIntervalSlack = 1e-12;
 // The per-design bounds of the resolution error and the dexterity are computed in another
 // order than the scalar route's (cross products instead of Eigen's inverse, Newton steps on
 // the characteristic cubic instead of the closed form): a sample is ruled out only when its
@@ -88,6 +104,8 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
   rows_ = std::make_unique_for_overwrite<double[]>(entries * kFields * samples_count_);
   chunk_boxes_.resize(entries * chunks_);
   chunk_radius_.resize(entries * chunks_);
+  halves_ = (samples_count_ + kHalf - 1) / kHalf;
+  drift_.resize(entries * kDriftFields * halves_);
   struct LegJob {
     int leg, sign_index;
     std::uint32_t offset;
@@ -219,6 +237,32 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
     // the larger of the two.
     chunk_radius_[e * chunks_ + c] = {r_m, std::max(r_m, r_b)};
   }
+  // Per half run: how far the leg's J_p row, its weight and its row of J_h (but for 1 / L)
+  // drift from their values at the half's strided sample (evaluate's perturbation bounds).
+  const double* rx = row + kRx * samples_count_;
+  const double* ry = row + kRy * samples_count_;
+  const double* rz = row + kRz * samples_count_;
+  const double* rw = row + kW * samples_count_;
+  const double* rq = row + kQ * samples_count_;
+  for (std::size_t u = 0; u < halves_; ++u) {
+    const std::size_t k0 = u * kHalf, k1 = std::min(samples_count_, k0 + kHalf);
+    const std::size_t f = strided_at(half_reference(u, samples_count_), samples_count_);
+    double d_row = 0.0, d_weight = 0.0, d_hxy = 0.0, d_hz = 0.0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      const double dx = rx[k] - rx[f], dy = ry[k] - ry[f], dz = rz[k] - rz[f];
+      const double hx = rq[k] * rx[k] - rq[f] * rx[f], hy = rq[k] * ry[k] - rq[f] * ry[f];
+      const double hz = rq[k] * rz[k] - rq[f] * rz[f], dw = rw[k] - rw[f];
+      d_row = std::max(d_row, dx * dx + dy * dy + dz * dz);
+      d_weight = std::max(d_weight, dw * dw);
+      d_hxy = std::max(d_hxy, hx * hx + hy * hy);
+      d_hz = std::max(d_hz, hz * hz);
+    }
+    double* d = drift_.data() + e * kDriftFields * halves_ + u;
+    d[kDriftRow * halves_] = d_row;
+    d[kDriftWeight * halves_] = d_weight;
+    d[kDriftHxy * halves_] = d_hxy;
+    d[kDriftHz * halves_] = d_hz;
+  }
   out.ok = true;
 }
 
@@ -334,11 +378,12 @@ struct Rows {
 
 // Bounds at sample k: pos2, the square of the worst position error over the resolution box
 // (of its value: the bound is the value computed another way); ori, the orientation error
-// (likewise); dex2, a lower bound of the squared dexterity, tightened by kNewton steps; top, the
-// upper bound of the largest eigenvalue of J_h^T J_h those steps reach.
+// (likewise); dex2, a lower bound of the squared dexterity, tightened by kNewton steps; top and
+// bottom, the upper bound of the largest eigenvalue of J_h^T J_h and the lower of the smallest
+// those steps reach.
 template <int kNewton>
 [[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2,
-                                               double& top) {
+                                               double& top, double& bottom, double& inverse) {
   const double x1 = r.x1[k], y1 = r.y1[k], z1 = r.z1[k], x2 = r.x2[k], y2 = r.y2[k], z2 = r.z2[k];
   const double x3 = r.x3[k], y3 = r.y3[k], z3 = r.z3[k];
   // J_p^-1 = [r2 x r3, r3 x r1, r1 x r2] / det: column i is leg i's direction in dp.
@@ -347,6 +392,8 @@ template <int kNewton>
   const double c3x = y1 * z2 - z1 * y2, c3y = z1 * x2 - x1 * z2, c3z = x1 * y2 - y1 * x2;
   const double det = x1 * c1x + y1 * c1y + z1 * c1z;
   const double inv = 1.0 / std::abs(det);
+  inverse = std::sqrt(c1x * c1x + c1y * c1y + c1z * c1z + c2x * c2x + c2y * c2y + c2z * c2z + c3x * c3x +
+                      c3y * c3y + c3z * c3z) * inv;  // ||J_p^-1||_F
   // The box's worst vertex: |a_i| = w_i (the leg's motor and carriage steps add along one
   // column), the signs of legs 2 and 3 free, the first fixed.
   const double w1 = r.w1[k], w2 = r.w2[k], w3 = r.w3[k];
@@ -389,16 +436,12 @@ template <int kNewton>
   if (!(lo >= 0.0 && lo <= hi)) lo = 0.0;
   dex2 = lo / hi;
   top = hi;
+  bottom = lo;
 }
 
 // Newton steps of the bounds (enough for top to be close to the eigenvalue, which mark's
 // dexterity test needs).
 constexpr int kNewtonSteps = 7;
-// Seeds: the bounds at every kStride-th sample (and the last), whose extremes are evaluated
-// exactly before the pass over every sample: the values kept so are a stride's travel away from
-// the extremes at most, close enough that the pass leaves a few samples only (the tightest of
-// those then gives better kept values).
-constexpr std::size_t kStride = 32;
 // The pass compares cross-multiplied quantities (no division): they differ from the divided
 // bound by a few roundings, far below kRelativeSlack; the thresholds are widened by this too.
 constexpr double kCrossSlack = 1e-12;
@@ -420,8 +463,9 @@ Rows pack(const Rows& r, const std::uint32_t* __restrict index, std::size_t m, d
 // has, chosen at load time).
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void bound_samples(
     const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2,
-    double* __restrict top) {
-  for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k], top[k]);
+    double* __restrict top, double* __restrict bottom, double* __restrict inverse) {
+  for (std::size_t k = 0; k < n; ++k)
+    bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k], top[k], bottom[k], inverse[k]);
 }
 
 // The pass over every sample, division-free: bit 0 where the position error can reach v_pos
@@ -489,6 +533,56 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
     const bool dex_out = below & above;  // & not &&: no branch, so that the loop vectorises
     // 64-bit flags: lanes as wide as the doubles', so that the vectors stay 8 lanes wide.
     flags[k] = static_cast<std::uint64_t>((pos_out ? 0 : 1) | (ori_out ? 0 : 2) | (dex_out ? 0 : 4));
+  }
+}
+
+// Per strided sample (contiguous; sr: their packed rows): the values the perturbation bounds
+// start from: sqrt(pos2), s1 >= sigma_min(J_h), s3 >= sigma_max(J_h) and mu >= ||J_p^-1||, the
+// smaller of ||J_p^-1||_F and max(1, 1 / L) max |q_i| / s1 (J_p^-1 = diag(1, 1, 1 / L) J_h^-1
+// diag(q)).
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void references(
+    const Rows& sr, std::size_t m, const double* __restrict pos2, const double* __restrict top,
+    const double* __restrict bottom, const double* __restrict inverse, double* __restrict sp, double* __restrict s1,
+    double* __restrict s3, double* __restrict mu) {
+  const double scale = std::max(1.0, sr.inv_l);
+  const double *__restrict q1 = sr.q1, *__restrict q2 = sr.q2, *__restrict q3 = sr.q3;
+  for (std::size_t j = 0; j < m; ++j) {
+    sp[j] = std::sqrt(pos2[j]);
+    s1[j] = std::sqrt(std::max(bottom[j], 0.0));
+    s3[j] = std::sqrt(top[j]);
+    const double q = std::max(std::max(std::abs(q1[j]), std::abs(q2[j])), std::abs(q3[j]));
+    mu[j] = std::min(scale * q / s1[j], inverse[j] * (1.0 + kIntervalSlack));
+  }
+}
+
+// 1 for each half run of samples that the perturbation bounds from its strided sample j rule out
+// for all three measures. With J_p = J_f + E (||E|| <= ||E||_F <= eps, from the legs' row
+// drifts), M = J_p^-1, ||M_f|| <= mu and mu eps < 1: ||M|| <= mu / (1 - mu eps) and
+// M - M_f = -M E M_f, so for each error (the worst |P M D sigma| over the signs, D = diag(w), P
+// the rows of x, y or of phi), with |M_f D sigma| <= |M_f D_f sigma| + mu |w - w_f| and
+// |M_f D_f sigma| <= hypot(position, orientation error at f): it is at most its value at f plus
+// mu |w - w_f| + mu eps / (1 - mu eps) (hypot(...) + mu |w - w_f|). J_h's singular
+// values move by ||J_h - J_h,f||_F <= delta at most (Weyl), so l1 / l3 >= ((s1 - delta) /
+// (s3 + delta))^2. drift: per leg, its kDriftFields rows over the halves.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void rule_out(
+    const std::array<const double*, 3>& drift, std::size_t halves, std::size_t last, const double* __restrict sp,
+    const double* __restrict ori, const double* __restrict s1, const double* __restrict s3,
+    const double* __restrict mu, double il2, double v_pos, double v_ori, double v_dex, std::uint64_t* __restrict out) {
+  const double *__restrict a = drift[0], *__restrict b = drift[1], *__restrict c = drift[2];
+  const std::size_t h = halves;
+  for (std::size_t u = 0; u < halves; ++u) {
+    const std::size_t j = std::min((u + 1) / 2, last);
+    const double eps = std::sqrt(a[u] + b[u] + c[u]);
+    const double dw = std::sqrt(a[h + u] + b[h + u] + c[h + u]);
+    const double delta =
+        std::sqrt(a[2 * h + u] + b[2 * h + u] + c[2 * h + u] + (a[3 * h + u] + b[3 * h + u] + c[3 * h + u]) * il2);
+    const double m = mu[j], me = m * eps;
+    const double drift_error = (m * dw + m * eps / (1.0 - me) * (std::sqrt(sp[j] * sp[j] + ori[j] * ori[j]) + m * dw)) * (1.0 + kIntervalSlack);
+    const double p = (sp[j] + drift_error) * (1.0 + kIntervalSlack);
+    const double r = (s1[j] - delta) / (s3[j] + delta);
+    const bool ruled = (me < 1.0) & (s1[j] > delta) & (p * p < v_pos) &
+                       ((ori[j] + drift_error) * (1.0 + kIntervalSlack) < v_ori) & (r * r * (1.0 - kIntervalSlack) > v_dex);
+    out[u] = ruled ? 1 : 0;
   }
 }
 
@@ -622,17 +716,20 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
   std::size_t kp = 0, ko = 0, kd = 0;
-  // The strided samples' upper bounds of l3, then mark's y per sample (once mark is done, the
-  // packed samples' bounds overwrite it).
-  scratch.top.resize(2 * strided + K);
+  // The strided samples' upper bounds of l3, lower of l1 and ||J_p^-1||_F, mark's y per sample,
+  // the packed samples' bounds (their lower bounds of l1 over mark's y, dead by then).
+  scratch.top.resize(3 * strided + 3 * K);
   double* top = scratch.top.data();
+  double* bottom = top + strided;
+  double* inverse = top + 2 * strided;
   scratch.index.resize(K);
   scratch.packed.resize(15 * K);
   std::uint32_t* index = scratch.index.data();
   std::size_t m = 0;
   for (std::size_t k = 0; k < K; k += kStride) index[m++] = static_cast<std::uint32_t>(k);
   if ((K - 1) % kStride != 0) index[m++] = static_cast<std::uint32_t>(K - 1);
-  bound_samples(pack(rows, index, m, scratch.packed.data()), m, pos2, ori, dex2, top);
+  const Rows strided_rows = pack(rows, index, m, scratch.packed.data());
+  bound_samples(strided_rows, m, pos2, ori, dex2, top, bottom, inverse);
   extrema(pos2, ori, dex2, m, kp, ko, kd);
   kp = index[kp];
   ko = index[ko];
@@ -702,20 +799,36 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   scratch.candidate.resize(K);
   std::uint64_t* flags = scratch.candidate.data();
   // y for mark per sample: the larger of its run's ends' upper bounds of l3, widened.
-  double* ytop = top + 2 * strided;
+  double* ytop = top + 3 * strided;
   const std::size_t last = (K - 1) / kStride + ((K - 1) % kStride != 0 ? 1 : 0);
   for (std::size_t j = 0; j <= last; ++j) {
     const double y = std::max(top[j], top[std::min(j + 1, last)]) * (1.0 + kTopMargin);
     for (std::size_t k = j * kStride; k < std::min(K, (j + 1) * kStride); ++k) ytop[k] = y;
   }
-  // The division-free pass over every sample, then bound_sample's bounds at the samples it
-  // leaves, packed.
-  mark(rows, 0, K, ytop, v_pos, v_ori, v_dex, flags);
+  // Half runs of samples ruled out whole by perturbation bounds from their strided sample
+  // (rule_out); in the others, the division-free pass over each sample. Then bound_sample's
+  // bounds at the samples the pass leaves, packed.
+  scratch.reference.resize(4 * strided);
+  scratch.ruled_out.resize(halves_);
+  double* sp = scratch.reference.data();
+  references(strided_rows, m, pos2, top, bottom, inverse, sp, sp + strided, sp + 2 * strided, sp + 3 * strided);
+  const std::size_t drift_entry = kDriftFields * halves_;
+  rule_out({drift_.data() + e[0] * drift_entry, drift_.data() + e[1] * drift_entry, drift_.data() + e[2] * drift_entry},
+           halves_, m - 1, sp, ori, sp + strided, sp + 2 * strided, sp + 3 * strided, rows.inv_l * rows.inv_l, v_pos,
+           v_ori, v_dex, scratch.ruled_out.data());
   std::size_t n = 0;
-  for (std::size_t k = next_flagged(flags, 0, K); k < K; k = next_flagged(flags, k + 1, K)) {
-    index[n++] = static_cast<std::uint32_t>(k);
+  for (std::size_t u = 0; u < halves_; ++u) {
+    if (scratch.ruled_out[u]) continue;
+    // Consecutive half runs left in one call: the pass's vectors stay full.
+    const std::size_t k0 = u * kHalf;
+    while (u + 1 < halves_ && !scratch.ruled_out[u + 1]) ++u;
+    const std::size_t k1 = std::min(K, (u + 1) * kHalf);
+    mark(rows, k0, k1, ytop, v_pos, v_ori, v_dex, flags);
+    for (std::size_t k = next_flagged(flags, k0, k1); k < k1; k = next_flagged(flags, k + 1, k1)) {
+      index[n++] = static_cast<std::uint32_t>(k);
+    }
   }
-  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, top + strided);
+  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, ytop + K, ytop, ytop + 2 * K);
   // The tightest of those bounds, where it is not a seed's, gives a better kept value.
   std::size_t jp = n, jo = n, jd = n;
   for (std::size_t j = 0; j < n; ++j) {

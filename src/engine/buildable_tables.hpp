@@ -10,10 +10,11 @@
 /// sample before any exact capsule distance. Per design there remain the error from the
 /// motors' resolution and the dexterity, which need the three legs together: bounds from the
 /// legs' Jacobian rows (tabled) at a stride of samples give values to beat (the scalar route at
-/// their extremes), a branch-free, division-free pass over every sample rules out those that
-/// cannot reach them, bounds at the samples left tighten them, and only the samples the bounds
-/// cannot rule out are evaluated by the scalar route (in sample order, with its update rules, so
-/// the sample and value kept are its own).
+/// their extremes), perturbation bounds from the strided samples and the legs' row drifts (tabled
+/// per half run) rule out whole runs of samples, a branch-free, division-free pass over each
+/// sample of the others rules out those that cannot reach them, bounds at the samples left
+/// tighten them, and only the samples the bounds cannot rule out are evaluated by the scalar
+/// route (in sample order, with its update rules, so the sample and value kept are its own).
 
 #include <array>
 #include <cstdint>
@@ -32,6 +33,8 @@ struct BuildScratch {
   std::vector<double> position, orientation, dexterity, top, packed;
   std::vector<std::uint64_t> candidate;
   std::vector<std::uint32_t> index;
+  std::vector<double> reference;        ///< per strided sample: the perturbation bounds' values
+  std::vector<std::uint64_t> ruled_out;  ///< per half run
   std::size_t exact = 0;  ///< samples evaluated by the scalar route (for tests and benchmarks)
 };
 
@@ -83,13 +86,18 @@ class BuildTables {
 
   const SampledTrajectory* traj_;
   std::array<bool, 3> moving_{};
-  std::size_t samples_count_ = 0, max_offsets_ = 0, chunks_ = 0;
+  std::size_t samples_count_ = 0, max_offsets_ = 0, chunks_ = 0, halves_ = 0;
   std::array<std::size_t, 3> offsets_{};
   std::vector<std::array<Vec2, 3>> triangle_;  // platform joints B_i per sample (no offset in them)
   std::vector<LegEntry> legs_;
   std::unique_ptr<double[]> rows_;  // written where a leg is built, never read elsewhere
   std::vector<std::array<Box, 2>> chunk_boxes_;  // per entry and chunk: crank, coupler
   std::vector<std::array<double, 2>> chunk_radius_;  // per entry and chunk: how far crank, coupler stray
+  // Per entry, field and half run (fields contiguous over the halves): the largest |r - r_f|^2
+  // of the J_p row, |w - w_f|^2 of the weight, |(q x, q y) - (q x, q y)_f|^2 and
+  // |q z - (q z)_f|^2 (f the half's strided sample).
+  enum DriftField : std::size_t { kDriftRow, kDriftWeight, kDriftHxy, kDriftHz, kDriftFields };
+  std::vector<double> drift_;
   std::vector<Reach> pairs_;
   std::array<BodyShape, 3> crank_{}, coupler_{};
 };
