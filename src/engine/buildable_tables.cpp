@@ -105,6 +105,8 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
   chunk_boxes_.resize(entries * chunks_);
   chunk_radius_.resize(entries * chunks_);
   halves_ = (samples_count_ + kHalf - 1) / kHalf;
+  strided_count_ = samples_count_ == 0 ? 0 : (samples_count_ - 1) / kStride + 1 + ((samples_count_ - 1) % kStride != 0 ? 1 : 0);
+  strided_rows_ = std::make_unique_for_overwrite<double[]>(entries * 5 * strided_count_);
   drift_.resize(entries * kDriftFields * halves_);
   struct LegJob {
     int leg, sign_index;
@@ -164,8 +166,9 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
   double elbow_raw = 0.0, joint_raw = 0.0, elbow = 0.0, joint = 0.0;
   for (std::size_t k = 0; k < samples_count_; ++k) {
     const Pose& p = traj_->p[k];
-    // evaluate_build's leg: inverse_kinematics solves each leg with exactly these arguments.
-    const LegSolution s = solve_leg(leg, leg.base(), platform_joint_world(leg, p), sign);
+    // evaluate_build's leg: inverse_kinematics solves each leg with exactly these arguments (the
+    // platform joint from the table of them: the offset does not enter it).
+    const LegSolution s = solve_leg(leg, leg.base(), triangle_[k][i], sign);
     if (!s.reachable || !(std::abs(s.sin_gap) > 0.0)) return;  // out.ok stays false: the scalar route
     const double e_raw = elbow_angle(s), j_raw = platform_joint_angle(s, p);
     if (k == 0) {
@@ -262,6 +265,12 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
     d[kDriftWeight * halves_] = d_weight;
     d[kDriftHxy * halves_] = d_hxy;
     d[kDriftHz * halves_] = d_hz;
+  }
+  // The rows at the strided samples, contiguous (evaluate's seeds read them in lanes).
+  static constexpr Field kStridedFields[5] = {kRx, kRy, kRz, kW, kQ};
+  for (std::size_t f = 0; f < 5; ++f) {
+    double* to = strided_rows_.get() + (e * 5 + f) * strided_count_;
+    for (std::size_t j = 0; j < strided_count_; ++j) to[j] = row[kStridedFields[f] * samples_count_ + strided_at(j, samples_count_)];
   }
   out.ok = true;
 }
@@ -725,15 +734,16 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   scratch.index.resize(K);
   scratch.packed.resize(15 * K);
   std::uint32_t* index = scratch.index.data();
-  std::size_t m = 0;
-  for (std::size_t k = 0; k < K; k += kStride) index[m++] = static_cast<std::uint32_t>(k);
-  if ((K - 1) % kStride != 0) index[m++] = static_cast<std::uint32_t>(K - 1);
-  const Rows strided_rows = pack(rows, index, m, scratch.packed.data());
+  const std::size_t m = strided_count_;
+  auto srow = [&](std::size_t leg_entry, std::size_t f) { return strided_rows_.get() + (leg_entry * 5 + f) * m; };
+  const Rows strided_rows{srow(e[0], 0), srow(e[0], 1), srow(e[0], 2), srow(e[1], 0), srow(e[1], 1), srow(e[1], 2),
+                          srow(e[2], 0), srow(e[2], 1), srow(e[2], 2), srow(e[0], 3), srow(e[1], 3), srow(e[2], 3),
+                          srow(e[0], 4), srow(e[1], 4), srow(e[2], 4), rows.inv_l};
   bound_samples(strided_rows, m, pos2, ori, dex2, top, bottom, inverse);
   extrema(pos2, ori, dex2, m, kp, ko, kd);
-  kp = index[kp];
-  ko = index[ko];
-  kd = index[kd];
+  kp = strided_at(kp, K);
+  ko = strided_at(ko, K);
+  kd = strided_at(kd, K);
   struct Exact {
     PoseError err;
     double dex = 0.0;

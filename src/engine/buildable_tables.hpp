@@ -91,6 +91,9 @@ class BuildTables {
   std::vector<std::array<Vec2, 3>> triangle_;  // platform joints B_i per sample (no offset in them)
   std::vector<LegEntry> legs_;
   std::unique_ptr<double[]> rows_;  // written where a leg is built, never read elsewhere
+  // Per entry: the rows x, y, z, w, q at the strided samples (evaluate's seeds), contiguous.
+  std::unique_ptr<double[]> strided_rows_;
+  std::size_t strided_count_ = 0;
   std::vector<std::array<Box, 2>> chunk_boxes_;  // per entry and chunk: crank, coupler
   std::vector<std::array<double, 2>> chunk_radius_;  // per entry and chunk: how far crank, coupler stray
   // Per entry, field and half run (fields contiguous over the halves): the largest |r - r_f|^2
