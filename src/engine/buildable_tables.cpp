@@ -4,8 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 #include "core/kinematics.hpp"
 
@@ -47,7 +45,7 @@ void offer(Reach& r, double value, std::size_t sample, int order) {
   const auto k = static_cast<std::int32_t>(sample);
   if (value < r.value || (value == r.value && (k < r.sample || (k == r.sample && order < r.order)))) {
     r.value = value;
-    r.sample = static_cast<std::int32_t>(sample);
+    r.sample = k;
     r.order = static_cast<std::int8_t>(order);
   }
 }
@@ -105,7 +103,9 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
   chunk_boxes_.resize(entries * chunks_);
   chunk_radius_.resize(entries * chunks_);
   halves_ = (samples_count_ + kHalf - 1) / kHalf;
-  strided_count_ = samples_count_ == 0 ? 0 : (samples_count_ - 1) / kStride + 1 + ((samples_count_ - 1) % kStride != 0 ? 1 : 0);
+  strided_count_ = samples_count_ == 0
+                       ? 0
+                       : (samples_count_ - 1) / kStride + 1 + ((samples_count_ - 1) % kStride != 0 ? 1 : 0);
   strided_rows_ = std::make_unique_for_overwrite<double[]>(entries * 5 * strided_count_);
   drift_.resize(entries * kDriftFields * halves_);
   struct LegJob {
@@ -270,7 +270,8 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
   static constexpr Field kStridedFields[5] = {kRx, kRy, kRz, kW, kQ};
   for (std::size_t f = 0; f < 5; ++f) {
     double* to = strided_rows_.get() + (e * 5 + f) * strided_count_;
-    for (std::size_t j = 0; j < strided_count_; ++j) to[j] = row[kStridedFields[f] * samples_count_ + strided_at(j, samples_count_)];
+    const double* from = row + kStridedFields[f] * samples_count_;
+    for (std::size_t j = 0; j < strided_count_; ++j) to[j] = from[strided_at(j, samples_count_)];
   }
   out.ok = true;
 }
@@ -486,10 +487,11 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
 //   3 x < t, p'(x) > 0, p(x) < 0 give x < r1 with p increasing up to r1: x < l1;
 //   3 y > t, p'(y) > 0, p(y) > 0 give y > r2 with p increasing from r2: y > l3;
 // then l1 / l3 > x / y. y (ytop, per sample: a load, not a gather): the larger of the strided
-// samples' upper bounds of l3 around the sample, a little above; x = v_dex y. Each sign is required by more than a bound of
-// its evaluation's rounding (the sums of the terms' magnitudes times kSignSlack), so a sample is
-// ruled out only where the tests hold for the computed t, c, g (whose own rounding the slack
-// constants cover, as for bound_sample). NaN anywhere flags the sample.
+// samples' upper bounds of l3 around the sample, a little above; x = v_dex y. Each sign is
+// required by more than a bound of its evaluation's rounding (the sums of the terms' magnitudes
+// times kSignSlack), so a sample is ruled out only where the tests hold for the computed t, c, g
+// (whose own rounding the slack constants cover, as for bound_sample). NaN anywhere flags the
+// sample.
 constexpr double kSignSlack = 1e-13;
 constexpr double kTopMargin = 1e-7;  // how far above the strided bounds y is taken
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
@@ -586,11 +588,13 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
     const double delta =
         std::sqrt(a[2 * h + u] + b[2 * h + u] + c[2 * h + u] + (a[3 * h + u] + b[3 * h + u] + c[3 * h + u]) * il2);
     const double m = mu[j], me = m * eps;
-    const double drift_error = (m * dw + m * eps / (1.0 - me) * (std::sqrt(sp[j] * sp[j] + ori[j] * ori[j]) + m * dw)) * (1.0 + kIntervalSlack);
+    const double at_f = std::sqrt(sp[j] * sp[j] + ori[j] * ori[j]);  // hypot (no libm call: lanes)
+    const double drift_error = (m * dw + m * eps / (1.0 - me) * (at_f + m * dw)) * (1.0 + kIntervalSlack);
     const double p = (sp[j] + drift_error) * (1.0 + kIntervalSlack);
     const double r = (s1[j] - delta) / (s3[j] + delta);
     const bool ruled = (me < 1.0) & (s1[j] > delta) & (p * p < v_pos) &
-                       ((ori[j] + drift_error) * (1.0 + kIntervalSlack) < v_ori) & (r * r * (1.0 - kIntervalSlack) > v_dex);
+                       ((ori[j] + drift_error) * (1.0 + kIntervalSlack) < v_ori) &
+                       (r * r * (1.0 - kIntervalSlack) > v_dex);  // & not &&: lanes
     out[u] = ruled ? 1 : 0;
   }
 }
