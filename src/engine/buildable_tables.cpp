@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 
 #include "core/kinematics.hpp"
 
@@ -14,6 +13,22 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Samples per run of the link-pair box test.
 constexpr std::size_t kChunk = 32;
+// Seeds: the bounds at every kStride-th sample (and the last), whose extremes are evaluated
+// exactly before the pass over every sample: the values kept so are a stride's travel away from
+// the extremes at most, close enough that the pass leaves a few samples only (the tightest of
+// those then gives better kept values).
+constexpr std::size_t kStride = 16;
+// Half runs of the stride: each is bounded from its nearer strided sample (the first half's
+// start, the second's end) and how far the legs' rows drift from there over the half.
+constexpr std::size_t kHalf = kStride / 2;
+// The strided sample a half run is bounded from (its index among them; the last is K - 1).
+std::size_t half_reference(std::size_t u, std::size_t samples) {
+  const std::size_t last = (samples - 1) / kStride + ((samples - 1) % kStride != 0 ? 1 : 0);
+  return std::min((u + 1) / 2, last);  // u / 2 for even u
+}
+std::size_t strided_at(std::size_t j, std::size_t samples) { return std::min(j * kStride, samples - 1); }
+// Roundings of the perturbation bounds' few positive terms: far below this.
+constexpr double kIntervalSlack = 1e-12;
 // The per-design bounds of the resolution error and the dexterity are computed in another
 // order than the scalar route's (cross products instead of Eigen's inverse, Newton steps on
 // the characteristic cubic instead of the closed form): a sample is ruled out only when its
@@ -24,11 +39,13 @@ constexpr double kDexteritySlack = 1e-9;   // 1
 
 using Reach = BuildTables::Reach;
 
-// pose_clearance's update: strictly smaller values win, so the first sample (and pair) stays.
+// The least (value, sample, pair) of those offered, whatever their order: pose_clearance's update
+// (strictly smaller values win, so the first sample and pair stay) when offered in its order.
 void offer(Reach& r, double value, std::size_t sample, int order) {
-  if (value < r.value) {
+  const auto k = static_cast<std::int32_t>(sample);
+  if (value < r.value || (value == r.value && (k < r.sample || (k == r.sample && order < r.order)))) {
     r.value = value;
-    r.sample = static_cast<std::int32_t>(sample);
+    r.sample = k;
     r.order = static_cast<std::int8_t>(order);
   }
 }
@@ -84,6 +101,13 @@ BuildTables::BuildTables(const Design& design, const std::array<Grid, 3>& offset
   legs_.resize(entries);
   rows_ = std::make_unique_for_overwrite<double[]>(entries * kFields * samples_count_);
   chunk_boxes_.resize(entries * chunks_);
+  chunk_radius_.resize(entries * chunks_);
+  halves_ = (samples_count_ + kHalf - 1) / kHalf;
+  strided_count_ = samples_count_ == 0
+                       ? 0
+                       : (samples_count_ - 1) / kStride + 1 + ((samples_count_ - 1) % kStride != 0 ? 1 : 0);
+  strided_rows_ = std::make_unique_for_overwrite<double[]>(entries * 5 * strided_count_);
+  drift_.resize(entries * kDriftFields * halves_);
   struct LegJob {
     int leg, sign_index;
     std::uint32_t offset;
@@ -142,8 +166,9 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
   double elbow_raw = 0.0, joint_raw = 0.0, elbow = 0.0, joint = 0.0;
   for (std::size_t k = 0; k < samples_count_; ++k) {
     const Pose& p = traj_->p[k];
-    // evaluate_build's leg: inverse_kinematics solves each leg with exactly these arguments.
-    const LegSolution s = solve_leg(leg, leg.base(), platform_joint_world(leg, p), sign);
+    // evaluate_build's leg: inverse_kinematics solves each leg with exactly these arguments (the
+    // platform joint from the table of them: the offset does not enter it).
+    const LegSolution s = solve_leg(leg, leg.base(), triangle_[k][i], sign);
     if (!s.reachable || !(std::abs(s.sin_gap) > 0.0)) return;  // out.ok stays false: the scalar route
     const double e_raw = elbow_angle(s), j_raw = platform_joint_angle(s, p);
     if (k == 0) {
@@ -199,6 +224,55 @@ void BuildTables::build_leg(const Design& design, int i, int sign_index, std::ui
     chunk[1].add(s.elbow_M);
     chunk[1].add(s.platform_B);
   }
+  // Per run: how far the elbow and the platform joint stray from their places at the run's
+  // middle sample (build_pair's Lipschitz bound).
+  const double* mx = row + kMx * samples_count_;
+  const double* my = row + kMy * samples_count_;
+  for (std::size_t c = 0; c < chunks_; ++c) {
+    const std::size_t k0 = c * kChunk, k1 = std::min(samples_count_, k0 + kChunk), kc = (k0 + k1 - 1) / 2;
+    const Vec2 m_c(mx[kc], my[kc]), b_c = triangle_[kc][i];
+    double r_m = 0.0, r_b = 0.0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      r_m = std::max(r_m, (Vec2(mx[k], my[k]) - m_c).norm());
+      r_b = std::max(r_b, (triangle_[k][i] - b_c).norm());
+    }
+    // The crank's base joint does not move: its ends stray by r_m at most, the coupler's by
+    // the larger of the two.
+    chunk_radius_[e * chunks_ + c] = {r_m, std::max(r_m, r_b)};
+  }
+  // Per half run: how far the leg's J_p row, its weight and its row of J_h (but for 1 / L)
+  // drift from their values at the half's strided sample (evaluate's perturbation bounds).
+  const double* rx = row + kRx * samples_count_;
+  const double* ry = row + kRy * samples_count_;
+  const double* rz = row + kRz * samples_count_;
+  const double* rw = row + kW * samples_count_;
+  const double* rq = row + kQ * samples_count_;
+  for (std::size_t u = 0; u < halves_; ++u) {
+    const std::size_t k0 = u * kHalf, k1 = std::min(samples_count_, k0 + kHalf);
+    const std::size_t f = strided_at(half_reference(u, samples_count_), samples_count_);
+    double d_row = 0.0, d_weight = 0.0, d_hxy = 0.0, d_hz = 0.0;
+    for (std::size_t k = k0; k < k1; ++k) {
+      const double dx = rx[k] - rx[f], dy = ry[k] - ry[f], dz = rz[k] - rz[f];
+      const double hx = rq[k] * rx[k] - rq[f] * rx[f], hy = rq[k] * ry[k] - rq[f] * ry[f];
+      const double hz = rq[k] * rz[k] - rq[f] * rz[f], dw = rw[k] - rw[f];
+      d_row = std::max(d_row, dx * dx + dy * dy + dz * dz);
+      d_weight = std::max(d_weight, dw * dw);
+      d_hxy = std::max(d_hxy, hx * hx + hy * hy);
+      d_hz = std::max(d_hz, hz * hz);
+    }
+    double* d = drift_.data() + e * kDriftFields * halves_ + u;
+    d[kDriftRow * halves_] = d_row;
+    d[kDriftWeight * halves_] = d_weight;
+    d[kDriftHxy * halves_] = d_hxy;
+    d[kDriftHz * halves_] = d_hz;
+  }
+  // The rows at the strided samples, contiguous (evaluate's seeds read them in lanes).
+  static constexpr Field kStridedFields[5] = {kRx, kRy, kRz, kW, kQ};
+  for (std::size_t f = 0; f < 5; ++f) {
+    double* to = strided_rows_.get() + (e * 5 + f) * strided_count_;
+    const double* from = row + kStridedFields[f] * samples_count_;
+    for (std::size_t j = 0; j < strided_count_; ++j) to[j] = from[strided_at(j, samples_count_)];
+  }
   out.ok = true;
 }
 
@@ -253,31 +327,51 @@ void BuildTables::build_pair(const Design& design, int pair, int si, int sj, std
       offer(r, segment_distance(a0, a1, b0, b1) - x.wi - x.wj, k, x.order);
     }
   };
-  // A lower bound per run of samples from the links' boxes over the run.
+  // A lower bound per run of samples, the tighter of two: the distance of the links' boxes over
+  // the run, and the links' distance at the run's middle sample less how far their ends stray
+  // from there over the run (a segment whose two ends move by r at most moves by r at most: the
+  // distance of two is 1-Lipschitz in each one's displacement). The middle samples' values are
+  // reached values: offered first, they start the minimum low.
   std::array<double, (4096 + kChunk - 1) / kChunk> bound_small{};
+  std::array<std::uint32_t, (4096 + kChunk - 1) / kChunk> order_small{};
   std::vector<double> bound_large;
+  std::vector<std::uint32_t> order_large;
   double* bound = bound_small.data();
+  std::uint32_t* order = order_small.data();
   if (chunks_ > bound_small.size()) {
     bound_large.resize(chunks_);
+    order_large.resize(chunks_);
     bound = bound_large.data();
+    order = order_large.data();
   }
-  std::size_t tightest = 0;
   for (std::size_t c = 0; c < chunks_; ++c) {
+    const std::size_t k0 = c * kChunk, k1 = std::min(samples_count_, k0 + kChunk), kc = (k0 + k1 - 1) / 2;
     double b = kInf;
     for (int l = 0; l < n_links; ++l) {
-      const Box& x = chunk_boxes_[ei * chunks_ + c][links[l].ki];
-      const Box& y = chunk_boxes_[ej * chunks_ + c][links[l].kj];
-      b = std::min(b, box_distance(lo(x), hi(x), lo(y), hi(y)) - (links[l].wi + links[l].wj) - kClearanceSlack);
+      const Link& x = links[l];
+      const Box& bx = chunk_boxes_[ei * chunks_ + c][x.ki];
+      const Box& by = chunk_boxes_[ej * chunks_ + c][x.kj];
+      Vec2 a0, a1, b0, b1;
+      end_points(i, x.ki, ai, mxi, myi, kc, a0, a1);
+      end_points(j, x.kj, aj, mxj, myj, kc, b0, b1);
+      const double at_middle = segment_distance(a0, a1, b0, b1) - x.wi - x.wj;
+      offer(out, at_middle, kc, x.order);
+      const double stray = chunk_radius_[ei * chunks_ + c][x.ki] + chunk_radius_[ej * chunks_ + c][x.kj];
+      const double boxes = box_distance(lo(bx), hi(bx), lo(by), hi(by)) - (x.wi + x.wj);
+      b = std::min(b, std::max(boxes, at_middle - stray) - kClearanceSlack);
     }
-    bound[c] = b;
-    if (b < bound[tightest]) tightest = c;
+    bound[c] = std::isnan(b) ? -kInf : b;  // no bound: visited first
+    order[c] = static_cast<std::uint32_t>(c);
   }
-  // A value reached somewhere (the run with the lowest bound): runs whose bound exceeds it
-  // cannot hold the minimum.
-  Reach reached;
-  for (std::size_t k = tightest * kChunk; k < std::min(samples_count_, (tightest + 1) * kChunk); ++k) sample(k, reached);
-  for (std::size_t c = 0; c < chunks_; ++c) {
-    if (bound[c] > reached.value || bound[c] >= out.value) continue;
+  // The runs by their bounds, lowest first: once a bound reaches the minimum so far, no run left
+  // can hold a smaller value. offer keeps the least (value, sample, pair) whatever the order of
+  // visit, so the minimum is pose_clearance's first one.
+  std::sort(order, order + chunks_, [&](std::uint32_t a, std::uint32_t b) {
+    return bound[a] < bound[b] || (bound[a] == bound[b] && a < b);
+  });
+  for (std::size_t r = 0; r < chunks_; ++r) {
+    const std::size_t c = order[r];
+    if (!(bound[c] < out.value)) break;
     for (std::size_t k = c * kChunk; k < std::min(samples_count_, (c + 1) * kChunk); ++k) sample(k, out);
   }
 }
@@ -294,9 +388,12 @@ struct Rows {
 
 // Bounds at sample k: pos2, the square of the worst position error over the resolution box
 // (of its value: the bound is the value computed another way); ori, the orientation error
-// (likewise); dex2, a lower bound of the squared dexterity, tightened by `newton` steps.
+// (likewise); dex2, a lower bound of the squared dexterity, tightened by kNewton steps; top and
+// bottom, the upper bound of the largest eigenvalue of J_h^T J_h and the lower of the smallest
+// those steps reach.
 template <int kNewton>
-[[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2) {
+[[gnu::always_inline]] inline void bound_sample(const Rows& r, std::size_t k, double& pos2, double& ori, double& dex2,
+                                               double& top, double& bottom, double& inverse) {
   const double x1 = r.x1[k], y1 = r.y1[k], z1 = r.z1[k], x2 = r.x2[k], y2 = r.y2[k], z2 = r.z2[k];
   const double x3 = r.x3[k], y3 = r.y3[k], z3 = r.z3[k];
   // J_p^-1 = [r2 x r3, r3 x r1, r1 x r2] / det: column i is leg i's direction in dp.
@@ -305,6 +402,8 @@ template <int kNewton>
   const double c3x = y1 * z2 - z1 * y2, c3y = z1 * x2 - x1 * z2, c3z = x1 * y2 - y1 * x2;
   const double det = x1 * c1x + y1 * c1y + z1 * c1z;
   const double inv = 1.0 / std::abs(det);
+  inverse = std::sqrt(c1x * c1x + c1y * c1y + c1z * c1z + c2x * c2x + c2y * c2y + c2z * c2z + c3x * c3x +
+                      c3y * c3y + c3z * c3z) * inv;  // ||J_p^-1||_F
   // The box's worst vertex: |a_i| = w_i (the leg's motor and carriage steps add along one
   // column), the signs of legs 2 and 3 free, the first fixed.
   const double w1 = r.w1[k], w2 = r.w2[k], w3 = r.w3[k];
@@ -346,16 +445,158 @@ template <int kNewton>
   // A step gone astray (an overflow in the shared division) leaves the trivial bound 0.
   if (!(lo >= 0.0 && lo <= hi)) lo = 0.0;
   dex2 = lo / hi;
+  top = hi;
+  bottom = lo;
 }
 
-// Newton steps of the bounds at every sample, and where those cannot rule a sample out.
-constexpr int kNewtonSteps = 3, kNewtonRefine = 4;
+// Newton steps of the bounds (enough for top to be close to the eigenvalue, which mark's
+// dexterity test needs).
+constexpr int kNewtonSteps = 7;
+// The pass compares cross-multiplied quantities (no division): they differ from the divided
+// bound by a few roundings, far below kRelativeSlack; the thresholds are widened by this too.
+constexpr double kCrossSlack = 1e-12;
 
-// bound_sample at samples [0, n): a loop of lanes (compiled for the widest vectors the machine
+// The rows at samples index[0, m), copied into buffer (15 m doubles): Rows over [0, m), so that
+// bound_samples runs over contiguous lanes (a sample at a time, its Newton steps are one chain
+// of divisions: latency-bound).
+Rows pack(const Rows& r, const std::uint32_t* __restrict index, std::size_t m, double* __restrict buffer) {
+  const std::array<const double*, 15> from{r.x1, r.y1, r.z1, r.x2, r.y2, r.z2, r.x3, r.y3,
+                                           r.z3, r.w1, r.w2, r.w3, r.q1, r.q2, r.q3};
+  for (std::size_t f = 0; f < from.size(); ++f)
+    for (std::size_t j = 0; j < m; ++j) buffer[f * m + j] = from[f][index[j]];
+  const double* b = buffer;
+  return Rows{b,          b + m,      b + 2 * m,  b + 3 * m,  b + 4 * m,  b + 5 * m,  b + 6 * m, b + 7 * m,
+              b + 8 * m,  b + 9 * m,  b + 10 * m, b + 11 * m, b + 12 * m, b + 13 * m, b + 14 * m, r.inv_l};
+}
+
+// bound_sample at samples [0, n) of contiguous rows (compiled for the widest vectors the machine
 // has, chosen at load time).
 __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void bound_samples(
-    const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2) {
-  for (std::size_t k = 0; k < n; ++k) bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k]);
+    const Rows& r, std::size_t n, double* __restrict pos2, double* __restrict ori, double* __restrict dex2,
+    double* __restrict top, double* __restrict bottom, double* __restrict inverse) {
+  for (std::size_t k = 0; k < n; ++k)
+    bound_sample<kNewtonSteps>(r, k, pos2[k], ori[k], dex2[k], top[k], bottom[k], inverse[k]);
+}
+
+// The pass over every sample, division-free: bit 0 where the position error can reach v_pos
+// (its square), bit 1 the orientation error v_ori, bit 2 where the dexterity (squared) cannot be
+// shown above v_dex. The error tests are bound_sample's with both sides multiplied by the
+// positive divisor (det^2, |det|). The dexterity's: with p(l) = l^3 - t l^2 + c l - g, the
+// characteristic cubic of A = J_h^T J_h (eigenvalues l1 <= l2 <= l3, three real roots), p' > 0
+// outside the roots r1 <= r2 of p' (r1 + r2 = 2 t / 3, l1 <= r1 <= l2 <= r2 <= l3), so
+//   3 x < t, p'(x) > 0, p(x) < 0 give x < r1 with p increasing up to r1: x < l1;
+//   3 y > t, p'(y) > 0, p(y) > 0 give y > r2 with p increasing from r2: y > l3;
+// then l1 / l3 > x / y. y (ytop, per sample: a load, not a gather): the larger of the strided
+// samples' upper bounds of l3 around the sample, a little above; x = v_dex y. Each sign is
+// required by more than a bound of its evaluation's rounding (the sums of the terms' magnitudes
+// times kSignSlack), so a sample is ruled out only where the tests hold for the computed t, c, g
+// (whose own rounding the slack constants cover, as for bound_sample). NaN anywhere flags the
+// sample.
+constexpr double kSignSlack = 1e-13;
+constexpr double kTopMargin = 1e-7;  // how far above the strided bounds y is taken
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
+    const Rows& r, std::size_t k0, std::size_t k1, const double* __restrict ytop, double v_pos, double v_ori,
+    double v_dex, std::uint64_t* __restrict flags) {
+  const double vp = v_pos * (1.0 - kCrossSlack), vo = v_ori * (1.0 - kCrossSlack), vd = v_dex * (1.0 + kCrossSlack);
+  const double inv_l = r.inv_l;
+  const double *__restrict rx1 = r.x1, *__restrict ry1 = r.y1, *__restrict rz1 = r.z1, *__restrict rx2 = r.x2,
+               *__restrict ry2 = r.y2, *__restrict rz2 = r.z2, *__restrict rx3 = r.x3, *__restrict ry3 = r.y3,
+               *__restrict rz3 = r.z3, *__restrict rw1 = r.w1, *__restrict rw2 = r.w2, *__restrict rw3 = r.w3,
+               *__restrict rq1 = r.q1, *__restrict rq2 = r.q2, *__restrict rq3 = r.q3;
+  for (std::size_t k = k0; k < k1; ++k) {
+    const double y = ytop[k], x = vd * y;
+    const double x1 = rx1[k], y1 = ry1[k], z1 = rz1[k], x2 = rx2[k], y2 = ry2[k], z2 = rz2[k];
+    const double x3 = rx3[k], y3 = ry3[k], z3 = rz3[k];
+    const double c1x = y2 * z3 - z2 * y3, c1y = z2 * x3 - x2 * z3, c1z = x2 * y3 - y2 * x3;
+    const double c2x = y3 * z1 - z3 * y1, c2y = z3 * x1 - x3 * z1, c2z = x3 * y1 - y3 * x1;
+    const double c3x = y1 * z2 - z1 * y2, c3y = z1 * x2 - x1 * z2, c3z = x1 * y2 - y1 * x2;
+    const double det = x1 * c1x + y1 * c1y + z1 * c1z;
+    const double w1 = rw1[k], w2 = rw2[k], w3 = rw3[k];
+    const double ax = w1 * c1x, ay = w1 * c1y, bx = w2 * c2x, by = w2 * c2y, cx = w3 * c3x, cy = w3 * c3y;
+    const double pp = (ax + bx + cx) * (ax + bx + cx) + (ay + by + cy) * (ay + by + cy);
+    const double pm = (ax + bx - cx) * (ax + bx - cx) + (ay + by - cy) * (ay + by - cy);
+    const double mp = (ax - bx + cx) * (ax - bx + cx) + (ay - by + cy) * (ay - by + cy);
+    const double mm = (ax - bx - cx) * (ax - bx - cx) + (ay - by - cy) * (ay - by - cy);
+    const double vertex = std::max(std::max(pp, pm), std::max(mp, mm));
+    const double o = w1 * std::abs(c1z) + w2 * std::abs(c2z) + w3 * std::abs(c3z);
+    const bool pos_out = vertex < vp * (det * det), ori_out = o < vo * std::abs(det);
+    // t, c, g of A = H^T H, H = diag(q) J_p diag(1, 1, 1 / L) (rows h_i = q_i r_i'), from
+    // the cofactors already at hand, without forming A: t = sum |h_i|^2, c = sum over pairs
+    // |h_j x h_k|^2 (Cauchy-Binet), h_j x h_k = q_j q_k (c_ix / L, c_iy / L, c_iz), and
+    // g = det(H)^2. Sums of squares: no cancellation.
+    const double q1 = rq1[k], q2 = rq2[k], q3 = rq3[k];
+    const double il2 = inv_l * inv_l;
+    const double t = q1 * q1 * (x1 * x1 + y1 * y1 + z1 * z1 * il2) + q2 * q2 * (x2 * x2 + y2 * y2 + z2 * z2 * il2) +
+                     q3 * q3 * (x3 * x3 + y3 * y3 + z3 * z3 * il2);
+    const double q23 = q2 * q3, q31 = q3 * q1, q12 = q1 * q2;
+    const double c = q23 * q23 * ((c1x * c1x + c1y * c1y) * il2 + c1z * c1z) +
+                     q31 * q31 * ((c2x * c2x + c2y * c2y) * il2 + c2z * c2z) +
+                     q12 * q12 * ((c3x * c3x + c3y * c3y) * il2 + c3z * c3z);
+    const double dh = det * q1 * q23 * inv_l;
+    const double g = dh * dh;
+    // p and p' at x and y, with the sums of their terms' magnitudes (t, c, g, x, y >= 0).
+    const double px = ((x - t) * x + c) * x - g, px_abs = ((x + t) * x + c) * x + g;
+    const double dx = (3.0 * x - 2.0 * t) * x + c, dx_abs = (3.0 * x + 2.0 * t) * x + c;
+    const double py = ((y - t) * y + c) * y - g, py_abs = ((y + t) * y + c) * y + g;
+    const double dy = (3.0 * y - 2.0 * t) * y + c, dy_abs = (3.0 * y + 2.0 * t) * y + c;
+    const bool below = (3.0 * x < t) & (dx > kSignSlack * dx_abs) & (px < -kSignSlack * px_abs);
+    const bool above = (3.0 * y > t) & (dy > kSignSlack * dy_abs) & (py > kSignSlack * py_abs);
+    const bool dex_out = below & above;  // & not &&: no branch, so that the loop vectorises
+    // 64-bit flags: lanes as wide as the doubles', so that the vectors stay 8 lanes wide.
+    flags[k] = static_cast<std::uint64_t>((pos_out ? 0 : 1) | (ori_out ? 0 : 2) | (dex_out ? 0 : 4));
+  }
+}
+
+// Per strided sample (contiguous; sr: their packed rows): the values the perturbation bounds
+// start from: sqrt(pos2), s1 >= sigma_min(J_h), s3 >= sigma_max(J_h) and mu >= ||J_p^-1||, the
+// smaller of ||J_p^-1||_F and max(1, 1 / L) max |q_i| / s1 (J_p^-1 = diag(1, 1, 1 / L) J_h^-1
+// diag(q)).
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void references(
+    const Rows& sr, std::size_t m, const double* __restrict pos2, const double* __restrict top,
+    const double* __restrict bottom, const double* __restrict inverse, double* __restrict sp, double* __restrict s1,
+    double* __restrict s3, double* __restrict mu) {
+  const double scale = std::max(1.0, sr.inv_l);
+  const double *__restrict q1 = sr.q1, *__restrict q2 = sr.q2, *__restrict q3 = sr.q3;
+  for (std::size_t j = 0; j < m; ++j) {
+    sp[j] = std::sqrt(pos2[j]);
+    s1[j] = std::sqrt(std::max(bottom[j], 0.0));
+    s3[j] = std::sqrt(top[j]);
+    const double q = std::max(std::max(std::abs(q1[j]), std::abs(q2[j])), std::abs(q3[j]));
+    mu[j] = std::min(scale * q / s1[j], inverse[j] * (1.0 + kIntervalSlack));
+  }
+}
+
+// 1 for each half run of samples that the perturbation bounds from its strided sample j rule out
+// for all three measures. With J_p = J_f + E (||E|| <= ||E||_F <= eps, from the legs' row
+// drifts), M = J_p^-1, ||M_f|| <= mu and mu eps < 1: ||M|| <= mu / (1 - mu eps) and
+// M - M_f = -M E M_f, so for each error (the worst |P M D sigma| over the signs, D = diag(w), P
+// the rows of x, y or of phi), with |M_f D sigma| <= |M_f D_f sigma| + mu |w - w_f| and
+// |M_f D_f sigma| <= hypot(position, orientation error at f): it is at most its value at f plus
+// mu |w - w_f| + mu eps / (1 - mu eps) (hypot(...) + mu |w - w_f|). J_h's singular
+// values move by ||J_h - J_h,f||_F <= delta at most (Weyl), so l1 / l3 >= ((s1 - delta) /
+// (s3 + delta))^2. drift: per leg, its kDriftFields rows over the halves.
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void rule_out(
+    const std::array<const double*, 3>& drift, std::size_t halves, std::size_t last, const double* __restrict sp,
+    const double* __restrict ori, const double* __restrict s1, const double* __restrict s3,
+    const double* __restrict mu, double il2, double v_pos, double v_ori, double v_dex, std::uint64_t* __restrict out) {
+  const double *__restrict a = drift[0], *__restrict b = drift[1], *__restrict c = drift[2];
+  const std::size_t h = halves;
+  for (std::size_t u = 0; u < halves; ++u) {
+    const std::size_t j = std::min((u + 1) / 2, last);
+    const double eps = std::sqrt(a[u] + b[u] + c[u]);
+    const double dw = std::sqrt(a[h + u] + b[h + u] + c[h + u]);
+    const double delta =
+        std::sqrt(a[2 * h + u] + b[2 * h + u] + c[2 * h + u] + (a[3 * h + u] + b[3 * h + u] + c[3 * h + u]) * il2);
+    const double m = mu[j], me = m * eps;
+    const double at_f = std::sqrt(sp[j] * sp[j] + ori[j] * ori[j]);  // hypot (no libm call: lanes)
+    const double drift_error = (m * dw + m * eps / (1.0 - me) * (at_f + m * dw)) * (1.0 + kIntervalSlack);
+    const double p = (sp[j] + drift_error) * (1.0 + kIntervalSlack);
+    const double r = (s1[j] - delta) / (s3[j] + delta);
+    const bool ruled = (me < 1.0) & (s1[j] > delta) & (p * p < v_pos) &
+                       ((ori[j] + drift_error) * (1.0 + kIntervalSlack) < v_ori) &
+                       (r * r * (1.0 - kIntervalSlack) > v_dex);  // & not &&: lanes
+    out[u] = ruled ? 1 : 0;
+  }
 }
 
 // The first sample of the largest pos2, of the largest ori and of the smallest dex2 over
@@ -400,27 +641,13 @@ __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) vo
   kd = first(md, id, false);
 }
 
-// Bit 0: the position error's bound reaches v_pos (squared), bit 1 the orientation's v_ori,
-// bit 2 the dexterity's bound (squared) is at most v_dex; NaN bounds reach everything.
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"))) void mark(
-    const double* __restrict pos2, const double* __restrict ori, const double* __restrict dex2, std::size_t n,
-    double v_pos, double v_ori, double v_dex, std::uint8_t* __restrict flags) {
-  for (std::size_t k = 0; k < n; ++k) {
-    flags[k] = static_cast<std::uint8_t>((pos2[k] < v_pos ? 0 : 1) | (ori[k] < v_ori ? 0 : 2) |
-                                         (dex2[k] > v_dex ? 0 : 4));
-  }
-}
-
-// The first sample at or after k with a flag in `mask` (n if none), eight flags at a time.
-std::size_t next_flagged(const std::uint8_t* flags, std::size_t k, std::size_t n, std::uint8_t mask) {
-  const std::uint64_t wide = 0x0101010101010101ULL * mask;
-  while (k + 8 <= n) {
-    std::uint64_t w;
-    std::memcpy(&w, flags + k, 8);
-    if (w & wide) break;
+// The first sample at or after k with a flag (n if none), eight flags at a time.
+std::size_t next_flagged(const std::uint64_t* flags, std::size_t k, std::size_t n) {
+  while (k + 8 <= n && (flags[k] | flags[k + 1] | flags[k + 2] | flags[k + 3] | flags[k + 4] | flags[k + 5] |
+                        flags[k + 6] | flags[k + 7]) == 0) {
     k += 8;
   }
-  while (k < n && !(flags[k] & mask)) ++k;
+  while (k < n && flags[k] == 0) ++k;
   return k;
 }
 
@@ -488,37 +715,79 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
   out.footprint_height = box.height();
   out.footprint_area = box.area();
 
-  // Resolution error and dexterity: bounds per sample (branch-free, over contiguous rows), then
-  // the scalar route at the samples they leave.
-  scratch.position.resize(K);
-  scratch.orientation.resize(K);
-  scratch.dexterity.resize(K);
+  // Resolution error and dexterity: values kept from a stride of samples, a division-free pass
+  // over every sample against them, bounds at the samples it leaves, then the scalar route at
+  // the samples those leave.
+  const std::size_t strided = (K + kStride - 1) / kStride + 1;
+  scratch.position.resize(std::max(K, strided));
+  scratch.orientation.resize(std::max(K, strided));
+  scratch.dexterity.resize(std::max(K, strided));
   double* pos2 = scratch.position.data();
   double* ori = scratch.orientation.data();
   double* dex2 = scratch.dexterity.data();
   const Rows rows{row(e[0], kRx), row(e[0], kRy), row(e[0], kRz), row(e[1], kRx), row(e[1], kRy), row(e[1], kRz),
                   row(e[2], kRx), row(e[2], kRy), row(e[2], kRz), row(e[0], kW),  row(e[1], kW),  row(e[2], kW),
                   row(e[0], kQ),  row(e[1], kQ),  row(e[2], kQ),  1.0 / design.characteristic_length};
-  bound_samples(rows, K, pos2, ori, dex2);
   std::size_t kp = 0, ko = 0, kd = 0;
-  extrema(pos2, ori, dex2, K, kp, ko, kd);
+  // The strided samples' upper bounds of l3, lower of l1 and ||J_p^-1||_F, mark's y per sample,
+  // the packed samples' bounds (their lower bounds of l1 over mark's y, dead by then).
+  scratch.top.resize(3 * strided + 3 * K);
+  double* top = scratch.top.data();
+  double* bottom = top + strided;
+  double* inverse = top + 2 * strided;
+  scratch.index.resize(K);
+  scratch.packed.resize(15 * K);
+  std::uint32_t* index = scratch.index.data();
+  const std::size_t m = strided_count_;
+  auto srow = [&](std::size_t leg_entry, std::size_t f) { return strided_rows_.get() + (leg_entry * 5 + f) * m; };
+  const Rows strided_rows{srow(e[0], 0), srow(e[0], 1), srow(e[0], 2), srow(e[1], 0), srow(e[1], 1), srow(e[1], 2),
+                          srow(e[2], 0), srow(e[2], 1), srow(e[2], 2), srow(e[0], 3), srow(e[1], 3), srow(e[2], 3),
+                          srow(e[0], 4), srow(e[1], 4), srow(e[2], 4), rows.inv_l};
+  bound_samples(strided_rows, m, pos2, ori, dex2, top, bottom, inverse);
+  extrema(pos2, ori, dex2, m, kp, ko, kd);
+  kp = strided_at(kp, K);
+  ko = strided_at(ko, K);
+  kd = strided_at(kd, K);
   struct Exact {
     PoseError err;
     double dex = 0.0;
-    bool ok = false;
+    bool ok = false, has_err = false, has_dex = false;
   };
-  // The scalar route at sample k: the resolution error and (or) the dexterity.
-  auto exact = [&](std::size_t k, bool error = true, bool dex = true) {
-    ++scratch.exact;
+  // The scalar route at sample k: the resolution error and (or) the dexterity. The samples
+  // evaluated before the last pass are kept, so that it does not evaluate them again.
+  struct Kept {
+    std::size_t k;
     Exact x;
+  };
+  std::array<Kept, 6> kept{};
+  std::size_t n_kept = 0;
+  auto exact = [&](std::size_t k, bool error, bool dex) {
+    Kept* slot = nullptr;
+    for (std::size_t j = 0; j < n_kept; ++j) {
+      if (kept[j].k != k) continue;
+      const Exact& x = kept[j].x;
+      if (!x.ok || ((!error || x.has_err) && (!dex || x.has_dex))) return x;
+      slot = &kept[j];
+    }
+    ++scratch.exact;
+    Exact x = slot ? slot->x : Exact{};
     const Pose& p = traj_->p[k];
     const IkResult ik = inverse_kinematics(design, p, mode);
-    if (!ik.reachable) return x;
-    const Jacobians jac = jacobians(design, p, ik);
-    if (!(jac.type1_margin > 0.0) || jac.det_Jp == 0.0) return x;
-    if (error) x.err = resolution_error(design, ik, jac, moving_);
-    if (dex) x.dex = dexterity(design, jac);
-    x.ok = true;
+    if (ik.reachable) {
+      const Jacobians jac = jacobians(design, p, ik);
+      if (jac.type1_margin > 0.0 && jac.det_Jp != 0.0) {
+        if (error && !x.has_err) x.err = resolution_error(design, ik, jac, moving_);
+        if (dex && !x.has_dex) x.dex = dexterity(design, jac);
+        x.has_err |= error;
+        x.has_dex |= dex;
+        x.ok = true;
+      }
+    }
+    if (slot) {
+      slot->x = x;
+    } else if (n_kept < kept.size()) {
+      kept[n_kept++] = {k, x};
+    }
     return x;
   };
   const bool any_resolution = [&] {
@@ -526,41 +795,85 @@ BuildMetrics BuildTables::evaluate(const Design& design, const std::array<std::u
       if (design.build[i].crank_resolution > 0.0 || (moving_[i] && design.build[i].carriage_resolution > 0.0)) return true;
     return false;
   }();
-  const Exact xp = exact(kp, true, false), xo = ko == kp ? xp : exact(ko, true, false), xd = exact(kd, false, true);
+  const Exact xp = exact(kp, true, false), xo = exact(ko, true, false), xd = exact(kd, false, true);
   if (!xp.ok || !xo.ok || !xd.ok) return evaluate_build(design, *traj_, mode, moving_);
   // A sample can matter only where its bound, widened by the slack, reaches a value reached.
-  const double u_pos = (xp.err.position - kPositionSlack) / (1.0 + kRelativeSlack);
-  const double v_pos = u_pos > 0.0 ? u_pos * u_pos : -1.0;
-  const double v_ori = (xo.err.orientation - kPositionSlack) / (1.0 + kRelativeSlack);
-  // The dexterity's cheap bound (no Newton step) is loose where the Jacobian is near isotropic:
-  // where it reaches the kept value, Newton steps tighten it, and the tightest sample so found
-  // gives a better kept value.
+  auto pos_threshold = [](double value) {
+    const double u = (value - kPositionSlack) / (1.0 + kRelativeSlack);
+    return u > 0.0 ? u * u : -1.0;
+  };
+  auto ori_threshold = [](double value) { return (value - kPositionSlack) / (1.0 + kRelativeSlack); };
   auto dex_threshold = [](double u) {
     const double v = (u + kDexteritySlack) / (1.0 - kRelativeSlack);
     return v * v;
   };
+  double v_pos = any_resolution ? pos_threshold(xp.err.position) : kInf;
+  double v_ori = any_resolution ? ori_threshold(xo.err.orientation) : kInf;
   double v_dex = dex_threshold(xd.dex);
-  const double v_pos_mark = any_resolution ? v_pos : kInf, v_ori_mark = any_resolution ? v_ori : kInf;
   scratch.candidate.resize(K);
-  std::uint8_t* flags = scratch.candidate.data();
-  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
-  std::size_t kd2 = K;
-  for (std::size_t k = next_flagged(flags, 0, K, 4); k < K; k = next_flagged(flags, k + 1, K, 4)) {
-    double p_unused = 0.0, o_unused = 0.0;
-    bound_sample<kNewtonSteps + kNewtonRefine>(rows, k, p_unused, o_unused, dex2[k]);
-    if (kd2 == K || dex2[k] < dex2[kd2]) kd2 = k;
+  std::uint64_t* flags = scratch.candidate.data();
+  // y for mark per sample: the larger of its run's ends' upper bounds of l3, widened.
+  double* ytop = top + 3 * strided;
+  const std::size_t last = (K - 1) / kStride + ((K - 1) % kStride != 0 ? 1 : 0);
+  for (std::size_t j = 0; j <= last; ++j) {
+    const double y = std::max(top[j], top[std::min(j + 1, last)]) * (1.0 + kTopMargin);
+    for (std::size_t k = j * kStride; k < std::min(K, (j + 1) * kStride); ++k) ytop[k] = y;
   }
-  if (kd2 < K && kd2 != kd) {
-    const Exact x = exact(kd2, false, true);
+  // Half runs of samples ruled out whole by perturbation bounds from their strided sample
+  // (rule_out); in the others, the division-free pass over each sample. Then bound_sample's
+  // bounds at the samples the pass leaves, packed.
+  scratch.reference.resize(4 * strided);
+  scratch.ruled_out.resize(halves_);
+  double* sp = scratch.reference.data();
+  references(strided_rows, m, pos2, top, bottom, inverse, sp, sp + strided, sp + 2 * strided, sp + 3 * strided);
+  const std::size_t drift_entry = kDriftFields * halves_;
+  rule_out({drift_.data() + e[0] * drift_entry, drift_.data() + e[1] * drift_entry, drift_.data() + e[2] * drift_entry},
+           halves_, m - 1, sp, ori, sp + strided, sp + 2 * strided, sp + 3 * strided, rows.inv_l * rows.inv_l, v_pos,
+           v_ori, v_dex, scratch.ruled_out.data());
+  std::size_t n = 0;
+  for (std::size_t u = 0; u < halves_; ++u) {
+    if (scratch.ruled_out[u]) continue;
+    // Consecutive half runs left in one call: the pass's vectors stay full.
+    const std::size_t k0 = u * kHalf;
+    while (u + 1 < halves_ && !scratch.ruled_out[u + 1]) ++u;
+    const std::size_t k1 = std::min(K, (u + 1) * kHalf);
+    mark(rows, k0, k1, ytop, v_pos, v_ori, v_dex, flags);
+    for (std::size_t k = next_flagged(flags, k0, k1); k < k1; k = next_flagged(flags, k + 1, k1)) {
+      index[n++] = static_cast<std::uint32_t>(k);
+    }
+  }
+  bound_samples(pack(rows, index, n, scratch.packed.data()), n, pos2, ori, dex2, ytop + K, ytop, ytop + 2 * K);
+  // The tightest of those bounds, where it is not a seed's, gives a better kept value.
+  std::size_t jp = n, jo = n, jd = n;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (jp == n || pos2[j] > pos2[jp]) jp = j;
+    if (jo == n || ori[j] > ori[jo]) jo = j;
+    if (jd == n || dex2[j] < dex2[jd]) jd = j;
+  }
+  if (any_resolution && jp < n && index[jp] != kp && pos2[jp] >= v_pos) {
+    const Exact x = exact(index[jp], true, false);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    v_pos = std::max(v_pos, pos_threshold(x.err.position));
+  }
+  if (any_resolution && jo < n && index[jo] != ko && ori[jo] >= v_ori) {
+    const Exact x = exact(index[jo], true, false);
+    if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
+    v_ori = std::max(v_ori, ori_threshold(x.err.orientation));
+  }
+  if (jd < n && index[jd] != kd && dex2[jd] <= v_dex) {
+    const Exact x = exact(index[jd], false, true);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     v_dex = std::min(v_dex, dex_threshold(x.dex));
   }
-  mark(pos2, ori, dex2, K, v_pos_mark, v_ori_mark, v_dex, flags);
   // evaluate_build's updates: the first sample counts whatever its value, then strictly better.
+  // Samples whose bounds miss the kept values (NaN bounds miss nothing) cannot be the first
+  // extreme; the others are evaluated in sample order.
   double position = 0.0, orientation = 0.0, dexterity_min = kInf;
   out.position_error_sample = out.orientation_error_sample = 0;
-  for (std::size_t k = next_flagged(flags, 0, K, 7); k < K; k = next_flagged(flags, k + 1, K, 7)) {
-    const bool need_pos = flags[k] & 1, need_ori = flags[k] & 2, need_dex = flags[k] & 4;
+  for (std::size_t j = 0; j < n; ++j) {
+    const bool need_pos = !(pos2[j] < v_pos), need_ori = !(ori[j] < v_ori), need_dex = !(dex2[j] > v_dex);
+    if (!need_pos && !need_ori && !need_dex) continue;
+    const std::size_t k = index[j];
     const Exact x = exact(k, need_pos || need_ori, need_dex);
     if (!x.ok) return evaluate_build(design, *traj_, mode, moving_);
     const auto ks = static_cast<std::int32_t>(k);
