@@ -340,22 +340,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
     for (const opt::RestartSummary& r : global.restarts) {
       Group g;
       g.restart = r.restart;
-      opt::Trace rows(coarse_single.info());
-      {
-        opt::Trace one(coarse_single.info());
-        const std::size_t first = r.first_row, n = r.evaluations;
-        one.grow(n);
-        const std::size_t d = coarse_single.info().dimension(), no = coarse_single.info().objective_count(),
-                          ne = coarse_single.info().extra_count();
-        std::copy_n(global.trace.x.begin() + static_cast<std::ptrdiff_t>(first * d), n * d, one.x.begin());
-        std::copy_n(global.trace.f.begin() + static_cast<std::ptrdiff_t>(first * no), n * no, one.f.begin());
-        std::copy_n(global.trace.extra.begin() + static_cast<std::ptrdiff_t>(first * ne), n * ne, one.extra.begin());
-        std::copy_n(global.trace.violation.begin() + static_cast<std::ptrdiff_t>(first), n, one.violation.begin());
-        std::copy_n(global.trace.status.begin() + static_cast<std::ptrdiff_t>(first), n, one.status.begin());
-        std::copy_n(global.trace.generation.begin() + static_cast<std::ptrdiff_t>(first), n, one.generation.begin());
-        std::copy_n(global.trace.restart.begin() + static_cast<std::ptrdiff_t>(first), n, one.restart.begin());
-        rows = std::move(one);
-      }
+      opt::Trace rows = global.trace.slice(r.first_row, r.evaluations);
       std::vector<std::vector<double>> starts;
       if (r.restart == 0) starts.push_back(coarse.start());
       for (const std::size_t row : opt::best_rows(coarse_single.info(), rows, static_cast<std::size_t>(spec.starts)))

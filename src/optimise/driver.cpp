@@ -56,7 +56,7 @@ class Recorder final : public pagmo_bridge::Fitness {
       trace_.status[r] = replay_->status[r];
     }
     if (replay_ && r >= replay_->size()) replay_ = nullptr;  // the log is used up: evaluate from here on
-    recorded_ = std::max(recorded_, r);
+    if (r > first) replayed_ = r;  // the replayed rows are a prefix of the restart's: already logged
     for (std::size_t k = first; k < first + n; ++k) {
       trace_.generation[k] = generation_;
       trace_.restart[k] = restart_;
@@ -67,7 +67,8 @@ class Recorder final : public pagmo_bridge::Fitness {
 
   // The rows not logged (nor replayed) yet go to the checkpoint.
   void record() {
-    if (settings_.record && trace_.size() > recorded_) settings_.record(restart_, trace_, recorded_, trace_.size() - recorded_);
+    const std::size_t from = std::max(recorded_, replayed_);
+    if (settings_.record && trace_.size() > from) settings_.record(restart_, trace_, from, trace_.size() - from);
     recorded_ = trace_.size();
   }
 
@@ -99,7 +100,8 @@ class Recorder final : public pagmo_bridge::Fitness {
   int generation_ = 0;
   const DriverSettings& settings_;
   const Trace* replay_ = nullptr;
-  std::size_t recorded_ = 0;  // rows [0, recorded_) are in the checkpoint
+  std::size_t recorded_ = 0;  // rows [0, recorded_) went to record()
+  std::size_t replayed_ = 0;  // rows [0, replayed_) came from the log
 };
 
 std::uint64_t splitmix64(std::uint64_t z) {

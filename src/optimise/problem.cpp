@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <type_traits>
 
 namespace pkmx::opt {
 
@@ -18,6 +19,25 @@ std::size_t Trace::grow(std::size_t n) {
   generation.resize(first + n, 0);
   restart.resize(first + n, 0);
   return first;
+}
+
+Trace Trace::slice(std::size_t first, std::size_t n) const {
+  Trace out;
+  out.dimension = dimension;
+  out.objectives = objectives;
+  out.extras = extras;
+  auto part = [&](const auto& v, std::size_t width) {
+    using V = std::decay_t<decltype(v)>;
+    return V(v.begin() + static_cast<std::ptrdiff_t>(first * width), v.begin() + static_cast<std::ptrdiff_t>((first + n) * width));
+  };
+  out.x = part(x, dimension);
+  out.f = part(f, objectives);
+  out.extra = part(extra, extras);
+  out.violation = part(violation, 1);
+  out.status = part(status, 1);
+  out.generation = part(generation, 1);
+  out.restart = part(restart, 1);
+  return out;
 }
 
 void Trace::append(const Trace& other) {

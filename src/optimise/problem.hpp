@@ -75,6 +75,8 @@ struct Trace {
   std::size_t grow(std::size_t n);
   /// Appends another trace's rows.
   void append(const Trace& other);
+  /// Rows [first, first + n) as a trace of the same shape.
+  Trace slice(std::size_t first, std::size_t n) const;
 };
 
 /// Evaluates the rows [first, first + n) of `trace` from their x (already written there), in

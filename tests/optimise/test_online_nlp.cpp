@@ -156,13 +156,17 @@ TEST(OnlineNlp, ReturnsAFeasiblePointNoWorseThanItsStart) {
       for (std::size_t row = 0; row < trace.size(); row += std::max<std::size_t>(1, trace.size() / 5)) {
         const Outcome o = p.evaluate(trace.x_row(row), f, e);
         EXPECT_EQ(o.violation, trace.violation[row]);
-        if (!std::isnan(f[0])) EXPECT_EQ(f[0], trace.f_row(row)[0]);
+        if (!std::isnan(f[0])) {
+          EXPECT_EQ(f[0], trace.f_row(row)[0]);
+        }
         EXPECT_EQ(trace.restart[row], 3);
       }
       if (std::getenv("PKMX_DEBUG_NLP")) std::printf("seed %d %s: %g -> %g, %d evals, %d rounds, %s\n", int(seed), to_string(cost), cost_value(m0, cost), r.cost, r.evaluations, r.rounds, r.message.c_str());
       if (cost == OnlineCost::peak_torque) {
         EXPECT_TRUE(r.improved) << "seed " << seed;
-        if (sc.active.size() > 1) EXPECT_LT(r.cost, 0.95 * cost_value(m0, cost)) << "seed " << seed;
+        if (sc.active.size() > 1) {
+          EXPECT_LT(r.cost, 0.95 * cost_value(m0, cost)) << "seed " << seed;
+        }
       }
     }
   }

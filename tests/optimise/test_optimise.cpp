@@ -3,8 +3,11 @@
 #include <oneapi/tbb/global_control.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <mutex>
 #include <numeric>
 
 #include "engine/explore.hpp"
@@ -105,6 +108,62 @@ TEST(OptimiseDriver, InitialIndividualsAreEvaluatedFirstAndTheResultIsNeverWorse
   EXPECT_EQ(r.trace.x_row(1)[1], -1.0);
   ASSERT_NE(r.best, npos);
   EXPECT_LE(r.trace.f_row(r.best)[0], r.trace.f_row(0)[0]);
+}
+
+TEST(OptimiseDriver, ReplayedRowsRetraceTheRunWithoutEvaluating) {
+  // A run's recorded rows (DriverSettings::record), a prefix of them replayed into a second run
+  // (DriverSettings::replay, what --resume does): the same trace bit for bit, and the problem
+  // evaluated only for the rows beyond the prefix.
+  struct Counting : Sphere {
+    Counting() : Sphere(true) {}
+    mutable std::atomic<int> calls{0};
+    Outcome evaluate(std::span<const double> x, std::span<double> f, std::span<double> extra) const override {
+      ++calls;
+      return Sphere::evaluate(x, f, extra);
+    }
+  };
+  for (const OptimiseAlgorithm a : {OptimiseAlgorithm::cmaes, OptimiseAlgorithm::nelder_mead}) {
+    Counting p;
+    DriverSettings s;
+    s.algorithm = a;
+    s.population = 8;
+    s.generations = 12;
+    s.restarts = 2;
+    s.ftol = s.xtol = 0.0;
+    std::mutex m;
+    std::map<int, Trace> logged;
+    s.record = [&](int restart, const Trace& t, std::size_t first, std::size_t n) {
+      std::lock_guard lock(m);
+      auto [it, fresh] = logged.try_emplace(restart, Trace(p.info()));
+      (void)fresh;
+      it->second.append(t.slice(first, n));
+    };
+    const RunResult full = optimise(p, s);
+    const int all = p.calls.load();
+    ASSERT_EQ(static_cast<std::size_t>(all), full.trace.size());
+    ASSERT_EQ(logged.size(), 2U);
+    for (const auto& [restart, t] : logged) {
+      const RestartSummary& rs = full.restarts[static_cast<std::size_t>(restart)];
+      EXPECT_TRUE(same_trace(t, full.trace.slice(rs.first_row, rs.evaluations))) << restart;
+    }
+    // Replay the first 30 rows of each restart.
+    std::map<int, Trace> prefix;
+    for (const auto& [restart, t] : logged) prefix.emplace(restart, t.slice(0, 30));
+    DriverSettings r = s;
+    r.record = nullptr;
+    r.replay = [&](int restart, const ProblemInfo&) -> const Trace* { return &prefix.at(restart); };
+    p.calls = 0;
+    const RunResult again = optimise(p, r);
+    EXPECT_TRUE(same_trace(again.trace, full.trace)) << to_string(a);
+    EXPECT_EQ(again.best, full.best);
+    EXPECT_EQ(p.calls.load(), all - 60) << to_string(a);
+    // A logged row whose point differs ends the replay there: evaluated, the result unchanged.
+    prefix.at(0).x[5 * 2] += 1e-3;
+    p.calls = 0;
+    const RunResult third = optimise(p, r);
+    EXPECT_TRUE(same_trace(third.trace, full.trace));
+    EXPECT_EQ(p.calls.load(), all - 30 - 5);
+  }
 }
 
 TEST(OptimiseDriver, NoFeasiblePointMeansNoOptimum) {
