@@ -65,6 +65,13 @@ class OnlineProgram : public SmoothProblem {
     data_.resize(n_samples);
     needed_.assign(n_samples, 0);
     n_c_ = problem.info().dimension();
+    // The far rows' grid: a row every 0.6 knot spans of a family (the basis has knots + 4
+    // functions over the samples; each control value's support spans about six), so every
+    // control value is watched, and no denser than every fourth sample. Measured on
+    // jobs/cobem2013-online.toml (same optima to 1e-6): a grid of 16 samples, 13 s; 33 (this
+    // rule at 12 knots), 6.3 s; 64, 10 s; at 24 knots 19 samples (this rule), 44 s against 61 s.
+    const std::size_t knots = static_cast<std::size_t>(std::max(problem.settings().knots, 1));
+    sparse_ = std::max<std::size_t>(4, 3 * n_samples / (5 * (knots + 4)));
     epigraph_ = cost != OnlineCost::energy;
     for (const int a : problem.active()) moving_ |= 1U << a;
     all_rows_ = build_rows(x0);
@@ -144,7 +151,7 @@ class OnlineProgram : public SmoothProblem {
   /// are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP small.
   /// The set only grows within a solve.
   void screen(const std::vector<double>& values, bool violated_only = false) {
-    constexpr std::size_t kWindow = 8, kStride = 4, kSparse = 16;
+    constexpr std::size_t kWindow = 8, kStride = 4;
     for (const std::vector<std::uint32_t>& family : families_) {
       const std::size_t n = family.size();
       for (std::size_t p = 0; p < n; ++p) {
@@ -158,7 +165,7 @@ class OnlineProgram : public SmoothProblem {
           // Far from active: a sparse grid still, so that no control value is left free to
           // move a part of the motion no kept row watches (with fine paths each value moves
           // only the samples under its short support).
-          if (p % kSparse == 0) kept_[family[p]] = 1;
+          if (p % sparse_ == 0) kept_[family[p]] = 1;
           continue;
         }
         if (v >= -0.1 * settings_.screen || p % kStride == 0) {  // near active, or on the coarse grid
@@ -490,6 +497,7 @@ class OnlineProgram : public SmoothProblem {
   std::vector<std::vector<std::uint32_t>> families_;
   std::vector<char> kept_;
   mutable std::vector<SampleData> data_;
+  std::size_t sparse_ = 16;  ///< far rows: every sparse_-th sample
   mutable std::vector<char> needed_;
   mutable std::vector<double> scratch_;
   std::function<void(std::span<const double>)> on_point_;
