@@ -11,6 +11,8 @@
 #include <iterator>
 #include <stdexcept>
 
+#include "storage/byte_io.hpp"
+
 namespace pkmx {
 namespace {
 
@@ -28,49 +30,6 @@ std::uint32_t crc_of(const unsigned char* data, std::size_t size) {
   return static_cast<std::uint32_t>(::crc32(0L, data, static_cast<uInt>(size)));
 }
 
-template <class T>
-void put(std::vector<unsigned char>& b, const T& v) {
-  const auto* p = reinterpret_cast<const unsigned char*>(&v);
-  b.insert(b.end(), p, p + sizeof(T));
-}
-template <class T>
-void put_array(std::vector<unsigned char>& b, const T* v, std::size_t n) {
-  const auto* p = reinterpret_cast<const unsigned char*>(v);
-  b.insert(b.end(), p, p + n * sizeof(T));
-}
-void put_string(std::vector<unsigned char>& b, const std::string& s) {
-  put(b, static_cast<std::uint32_t>(s.size()));
-  b.insert(b.end(), s.begin(), s.end());
-}
-
-// Reads from [pos, end); false once the data runs out.
-struct Cursor {
-  const unsigned char* p;
-  std::size_t pos, end;
-  template <class T>
-  bool get(T& v) {
-    if (end - pos < sizeof(T)) return false;
-    std::memcpy(&v, p + pos, sizeof(T));
-    pos += sizeof(T);
-    return true;
-  }
-  template <class T>
-  bool get_array(std::vector<T>& v, std::size_t n) {
-    if (n > (end - pos) / sizeof(T)) return false;
-    v.resize(n);
-    std::memcpy(v.data(), p + pos, n * sizeof(T));
-    pos += n * sizeof(T);
-    return true;
-  }
-  bool get_string(std::string& s) {
-    std::uint32_t n = 0;
-    if (!get(n) || n > end - pos) return false;
-    s.assign(reinterpret_cast<const char*>(p + pos), n);
-    pos += n;
-    return true;
-  }
-};
-
 void write_all(int fd, const std::vector<unsigned char>& b, const std::filesystem::path& path) {
   std::size_t done = 0;
   while (done < b.size()) {
@@ -82,14 +41,15 @@ void write_all(int fd, const std::vector<unsigned char>& b, const std::filesyste
 }
 
 std::vector<unsigned char> header_bytes(const std::string& job_hash, const std::string& shard) {
-  std::vector<unsigned char> body;
-  put_string(body, job_hash);
-  put_string(body, shard);
-  std::vector<unsigned char> b(kMagic, kMagic + sizeof kMagic);
-  put(b, static_cast<std::uint32_t>(body.size()));
-  b.insert(b.end(), body.begin(), body.end());
-  put(b, crc_of(body.data(), body.size()));
-  return b;
+  ByteWriter body;
+  body.put_string(job_hash);
+  body.put_string(shard);
+  ByteWriter b;
+  b.put_array(kMagic, sizeof kMagic);
+  b.put(static_cast<std::uint32_t>(body.data.size()));
+  b.put_array(body.data.data(), body.data.size());
+  b.put(crc_of(body.data.data(), body.data.size()));
+  return std::move(b.data);
 }
 
 }  // namespace
@@ -122,7 +82,7 @@ OptimiseCheckpoint::~OptimiseCheckpoint() {
 void OptimiseCheckpoint::read(const std::string& job_hash, const std::string& shard) {
   std::ifstream in(path_, std::ios::binary);
   const std::vector<unsigned char> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  Cursor c{data.data(), 0, data.size()};
+  ByteReader c{data.data(), 0, data.size()};
   // An empty or torn header (a kill before the first sync): nothing to replay, start afresh.
   if (data.size() < sizeof kMagic || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) {
     if (data.size() >= sizeof kMagic)
@@ -133,7 +93,7 @@ void OptimiseCheckpoint::read(const std::string& job_hash, const std::string& sh
   std::uint32_t len = 0, crc = 0;
   if (!c.get(len) || len > c.end - c.pos) return;
   const std::size_t body = c.pos;
-  Cursor h{data.data(), body, body + len};
+  ByteReader h{data.data(), body, body + len};
   std::string hash, sh;
   c.pos += len;
   if (!c.get(crc) || crc != crc_of(data.data() + body, len) || !h.get_string(hash) || !h.get_string(sh)) return;
@@ -149,7 +109,7 @@ void OptimiseCheckpoint::read(const std::string& job_hash, const std::string& sh
     if (c.end - start < std::size_t{len} + sizeof crc) break;
     std::memcpy(&crc, data.data() + start + len, sizeof crc);
     if (crc != crc_of(data.data() + start, len)) break;
-    Cursor r{data.data(), start, start + len};
+    ByteReader r{data.data(), start, start + len};
     std::string stage;
     std::int32_t restart = 0;
     std::uint32_t dim = 0, nobj = 0, nextra = 0;
@@ -214,33 +174,33 @@ void OptimiseCheckpoint::append(const std::string& stage, int restart, const opt
                                 std::size_t n) {
   if (n == 0) return;
   const std::size_t d = trace.dimension, no = trace.objectives, ne = trace.extras;
-  std::vector<unsigned char> payload;
-  put_string(payload, stage);
-  put(payload, static_cast<std::int32_t>(restart));
-  put(payload, static_cast<std::uint32_t>(d));
-  put(payload, static_cast<std::uint32_t>(no));
-  put(payload, static_cast<std::uint32_t>(ne));
-  put(payload, static_cast<std::uint64_t>(n));
-  put_array(payload, trace.x.data() + first * d, n * d);
-  put_array(payload, trace.f.data() + first * no, n * no);
-  put_array(payload, trace.extra.data() + first * ne, n * ne);
-  put_array(payload, trace.violation.data() + first, n);
-  put_array(payload, trace.status.data() + first, n);
-  put_array(payload, trace.generation.data() + first, n);
-  put_array(payload, trace.restart.data() + first, n);
-  write_record(payload);
+  ByteWriter payload;
+  payload.put_string(stage);
+  payload.put(static_cast<std::int32_t>(restart));
+  payload.put(static_cast<std::uint32_t>(d));
+  payload.put(static_cast<std::uint32_t>(no));
+  payload.put(static_cast<std::uint32_t>(ne));
+  payload.put(static_cast<std::uint64_t>(n));
+  payload.put_array(trace.x.data() + first * d, n * d);
+  payload.put_array(trace.f.data() + first * no, n * no);
+  payload.put_array(trace.extra.data() + first * ne, n * ne);
+  payload.put_array(trace.violation.data() + first, n);
+  payload.put_array(trace.status.data() + first, n);
+  payload.put_array(trace.generation.data() + first, n);
+  payload.put_array(trace.restart.data() + first, n);
+  write_record(payload.data);
 }
 
 void OptimiseCheckpoint::append_blob(const std::string& stage, int id, const std::vector<unsigned char>& bytes) {
-  std::vector<unsigned char> payload;
-  put_string(payload, stage);
-  put(payload, static_cast<std::int32_t>(id));
-  put(payload, kBlob);
-  put(payload, std::uint32_t{0});
-  put(payload, std::uint32_t{0});
-  put(payload, static_cast<std::uint64_t>(bytes.size()));
-  payload.insert(payload.end(), bytes.begin(), bytes.end());
-  write_record(payload);
+  ByteWriter payload;
+  payload.put_string(stage);
+  payload.put(static_cast<std::int32_t>(id));
+  payload.put(kBlob);
+  payload.put(std::uint32_t{0});
+  payload.put(std::uint32_t{0});
+  payload.put(static_cast<std::uint64_t>(bytes.size()));
+  payload.put_array(bytes.data(), bytes.size());
+  write_record(payload.data);
 }
 
 const std::vector<unsigned char>* OptimiseCheckpoint::blob(const std::string& stage, int id) const {
@@ -249,12 +209,12 @@ const std::vector<unsigned char>* OptimiseCheckpoint::blob(const std::string& st
 }
 
 void OptimiseCheckpoint::write_record(const std::vector<unsigned char>& payload) {
-  std::vector<unsigned char> b;
-  put(b, static_cast<std::uint32_t>(payload.size()));
-  b.insert(b.end(), payload.begin(), payload.end());
-  put(b, crc_of(payload.data(), payload.size()));
+  ByteWriter b;
+  b.put(static_cast<std::uint32_t>(payload.size()));
+  b.put_array(payload.data(), payload.size());
+  b.put(crc_of(payload.data(), payload.size()));
   std::lock_guard lock(mutex_);
-  write_all(fd_, b, path_);
+  write_all(fd_, b.data, path_);
   const double t = now_seconds();
   if (t - last_sync_ >= 1.0) {
     (void)::fdatasync(fd_);

@@ -22,6 +22,7 @@
 #include "optimise/codesign.hpp"
 #include "optimise/online_nlp.hpp"
 #include "optimise/online_problem.hpp"
+#include "storage/byte_io.hpp"
 #include "storage/optimise_checkpoint.hpp"
 
 namespace pkmx::app {
@@ -167,53 +168,11 @@ struct StartRecord {
   opt::Trace trace;
 };
 
-class Bytes {
- public:
-  std::vector<unsigned char> data;
-  template <class T>
-  void put(const T& v) {
-    const auto* p = reinterpret_cast<const unsigned char*>(&v);
-    data.insert(data.end(), p, p + sizeof(T));
-  }
-  template <class T>
-  void put_vector(const std::vector<T>& v) {
-    put(static_cast<std::uint64_t>(v.size()));
-    const auto* p = reinterpret_cast<const unsigned char*>(v.data());
-    data.insert(data.end(), p, p + v.size() * sizeof(T));
-  }
-};
-
-class Reader {
- public:
-  explicit Reader(const std::vector<unsigned char>& d) : d_(d) {}
-  template <class T>
-  bool get(T& v) {
-    if (d_.size() - pos_ < sizeof(T)) return false;
-    std::memcpy(&v, d_.data() + pos_, sizeof(T));
-    pos_ += sizeof(T);
-    return true;
-  }
-  template <class T>
-  bool get_vector(std::vector<T>& v) {
-    std::uint64_t n = 0;
-    if (!get(n) || n > (d_.size() - pos_) / sizeof(T)) return false;
-    v.resize(n);
-    std::memcpy(v.data(), d_.data() + pos_, n * sizeof(T));
-    pos_ += n * sizeof(T);
-    return true;
-  }
-  bool done() const { return pos_ == d_.size(); }
-
- private:
-  const std::vector<unsigned char>& d_;
-  std::size_t pos_ = 0;
-};
-
 std::vector<unsigned char> encode(const StartRecord& r) {
-  Bytes b;
+  ByteWriter b;
   b.put(static_cast<std::uint64_t>(r.stages.size()));
   for (const auto& st : r.stages) {
-    b.put_vector(std::vector<char>(st.kind.begin(), st.kind.end()));
+    b.put_string(st.kind);
     b.put(st.knots);
     b.put(st.start);
     b.put(st.evaluations);
@@ -233,16 +192,14 @@ std::vector<unsigned char> encode(const StartRecord& r) {
 
 // False for bytes of another shape (the start is then solved again).
 bool decode(const std::vector<unsigned char>& bytes, const opt::ProblemInfo& info, StartRecord& r) {
-  Reader in(bytes);
+  ByteReader in{bytes.data(), 0, bytes.size()};
   std::uint64_t n = 0;
   if (!in.get(n) || n > 1000) return false;
   r.stages.resize(n);
   for (auto& st : r.stages) {
-    std::vector<char> kind;
-    if (!in.get_vector(kind) || !in.get(st.knots) || !in.get(st.start) || !in.get(st.evaluations) ||
+    if (!in.get_string(st.kind) || !in.get(st.knots) || !in.get(st.start) || !in.get(st.evaluations) ||
         !in.get(st.gradient_evaluations) || !in.get(st.cost))
       return false;
-    st.kind.assign(kind.begin(), kind.end());
   }
   std::int64_t evals = 0;
   if (!in.get(evals)) return false;
