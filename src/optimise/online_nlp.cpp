@@ -572,11 +572,12 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   int stalled = 0;
   constexpr int kLinearRetries = 3;
   int linear_retries = 0;
+  std::vector<double> from = z;  // SLSQP's start: the round's, or a retry's last result
   for (int round = 0; round < settings.rounds; ++round) {
     out.rounds = round + 1;
     const auto t0 = std::chrono::steady_clock::now();
     program.trust(std::span<const double>(z).first(program.controls()), fraction);
-    const NlpResult r = solve_nlp(program, z, settings.nlp);
+    const NlpResult r = solve_nlp(program, from, settings.nlp);
     out.evaluations += r.evaluations;
     out.message = r.message;
     if (debug) {
@@ -603,6 +604,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     if (program.epigraph()) trial.back() = program.objective_level(x);
     if (!program.all_values(x, program.epigraph() ? trial.back() : 0.0, values)) {
       fraction *= 0.5;
+      from = z;
       continue;
     }
     bool violated = false;
@@ -610,14 +612,18 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     program.screen(values, violated);
     if (violated) {
       // Only linear rows broken: they join and the round is solved again in the same region
-      // (a few times at most); a nonlinear row broken: the region halves.
+      // (a few times at most), from this result (it is off by those rows alone, so SLSQP's
+      // restart costs a few evaluations, not the round's again); a nonlinear row broken: the
+      // region halves and the round starts again from its start.
       if (!program.nonlinear_violation(values, kTolerance) && linear_retries < kLinearRetries) {
         ++linear_retries;
         --round;
+        from = trial;
         continue;
       }
       fraction *= 0.5;
       if (fraction < 1e-4) break;
+      from = z;
       continue;
     }
     linear_retries = 0;
@@ -636,6 +642,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     }
     const double new_level = program.epigraph() ? trial.back() : cost_value(problem.metrics(std::span<const double>(trial).first(program.controls())), cost) / scale;
     z = trial;
+    from = z;
     const bool small = !(new_level < level * (1.0 - settings.round_gain));
     level = new_level;
     stalled = small ? stalled + 1 : 0;
