@@ -3,6 +3,7 @@
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
@@ -747,10 +748,24 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
   };
   const auto t0 = std::chrono::steady_clock::now();
   std::mutex progress_mutex;
-  for (const int index : chosen) {
+  // The studies are independent (each seeded, each with its own stages in the checkpoint): they
+  // run side by side, each in its own task arena isolation so that a thread waiting in one
+  // study's parallel loop takes only that study's work, and are gathered in job order.
+  struct StudyRun {
+    OptimiseStudyResult study;
+    std::vector<std::string> lines;
+    std::uint64_t evaluations = 0, grid_evaluations = 0, online_evaluations = 0;
+    bool stopped = false;
+  };
+  auto halted = [](StudyRun r) {
+    r.stopped = true;
+    return r;
+  };
+  auto run_study = [&](const int index) -> StudyRun {
+    StudyRun done;
+    OptimiseStudyResult& s = done.study;
     const StudySpec& spec = job.studies[static_cast<std::size_t>(index)];
     const opt::DesignProblem problem(job, index, trajectories, &workspace);
-    OptimiseStudyResult s;
     s.name = spec.name;
     s.order = index;
     s.trajectory = job.trajectories[static_cast<std::size_t>(problem.trajectory_index())].name;
@@ -788,7 +803,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       const std::vector<double> points = problem.grid_points(&grid_index);
       const opt::Trace grid = opt::evaluate_points(problem, points);
       s.grid_count = grid.size();
-      report.grid_evaluations += grid.size();
+      done.grid_evaluations += grid.size();
       for (std::size_t r = 0; r < grid.size(); ++r) s.grid_feasible += opt::usable(grid, r) ? 1 : 0;
       const std::size_t k = s.spec.start_designs > 0 ? static_cast<std::size_t>(s.spec.start_designs)
                                                      : static_cast<std::size_t>(std::max(1, s.spec.population / 4));
@@ -799,10 +814,10 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
       }
     }
     opt::RunResult run = opt::optimise(problem, staged(settings, spec.name + "/offline"));
-    if (run.stopped) return stopped();
-    report.evaluations += run.trace.size();
+    if (run.stopped) return halted(std::move(done));
+    done.evaluations += run.trace.size();
     finish(problem, run, s);
-    report.lines.push_back(describe_result(s));
+    done.lines.push_back(describe_result(s));
     s.strategy = spec.strategy;
     if (online) {
       OnlineStudyResult rec = online_header(problem, s);
@@ -820,8 +835,8 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
         }
         OnlineSearch search = run_online_search(problem, s, staged(settings, spec.name + "/online"), rec.first_restart,
                                                 rec.restart_count, progress, ckpt.get());
-        if (search.stopped) return stopped();
-        for (const auto& st : search.stages) report.online_evaluations += static_cast<std::size_t>(st.evaluations);
+        if (search.stopped) return halted(std::move(done));
+        for (const auto& st : search.stages) done.online_evaluations += static_cast<std::size_t>(st.evaluations);
         rec.stages = std::move(search.stages);
         finish_online(online_search, s, search.run, rec);
         if (spec.online->codesign && rec.optimum && (!sharded || o.shard_k == 1)) {
@@ -833,7 +848,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
             };
           }
           rec.codesign = run_codesign(problem, s, rec, staged(settings, spec.name + "/codesign"), cprogress);
-          if (!rec.codesign) return stopped();
+          if (!rec.codesign) return halted(std::move(done));
           codesign_text = codesign_line(problem, spec.name, *rec.codesign);
         }
       } else {
@@ -844,10 +859,22 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
         rec.trace = opt::Trace(rec.info);
       }
       s.online = std::move(rec);
-      report.lines.push_back(online_line(s));
-      if (!codesign_text.empty()) report.lines.push_back(codesign_text);
+      done.lines.push_back(online_line(s));
+      if (!codesign_text.empty()) done.lines.push_back(codesign_text);
     }
-    file.studies.push_back(std::move(s));
+    return done;
+  };
+  std::vector<StudyRun> runs(chosen.size());
+  oneapi::tbb::parallel_for(std::size_t{0}, chosen.size(), [&](std::size_t i) {
+    oneapi::tbb::this_task_arena::isolate([&] { runs[i] = run_study(chosen[i]); });
+  }, oneapi::tbb::simple_partitioner{});
+  for (StudyRun& r : runs) {
+    if (r.stopped) return stopped();
+    report.evaluations += r.evaluations;
+    report.grid_evaluations += r.grid_evaluations;
+    report.online_evaluations += r.online_evaluations;
+    for (std::string& line : r.lines) report.lines.push_back(std::move(line));
+    file.studies.push_back(std::move(r.study));
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   write_optimise_file(out, file);
