@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <optional>
 #include <random>
 
 #include "core/buildable.hpp"
@@ -57,6 +58,46 @@ void expect_same(const BuildMetrics& a, const BuildMetrics& b, const std::string
   EXPECT_EQ(a.motor_acceleration_sample, b.motor_acceleration_sample) << where;
 }
 
+// The batch route against the scalar one on every mode and design of an offset grid (each
+// axis -0.1, 0, 0.1 unless given): tables built serially, and with `both` in parallel too.
+struct GridComparison {
+  std::size_t designs = 0, exact = 0, samples = 0;
+};
+GridComparison compare_grid(const Design& d, const SampledTrajectory& traj, const std::array<bool, 3>& moving,
+                            const std::string& what, const std::array<Grid, 3>& offsets = {Grid{-0.1, 0.0, 0.1},
+                                                                                         Grid{-0.1, 0.0, 0.1},
+                                                                                         Grid{-0.1, 0.0, 0.1}},
+                            bool both = false) {
+  std::vector<WorkingMode> modes;
+  for (std::uint8_t m = 0; m < 8; ++m) modes.push_back(WorkingMode{m});
+  const BuildTables tables(d, offsets, traj, modes, moving, false);
+  std::optional<BuildTables> parallel;
+  if (both) parallel.emplace(d, offsets, traj, modes, moving, true);
+  BuildScratch scratch, scratch_parallel;
+  GridComparison out;
+  for (std::uint32_t a = 0; a < offsets[0].size(); ++a)
+    for (std::uint32_t b = 0; b < offsets[1].size(); ++b)
+      for (std::uint32_t c = 0; c < offsets[2].size(); ++c) {
+        Design x = d;
+        x.legs[0].offset = offsets[0][a];
+        x.legs[1].offset = offsets[1][b];
+        x.legs[2].offset = offsets[2][c];
+        for (const WorkingMode m : modes) {
+          const BuildMetrics ref = evaluate_build(x, traj, m, moving);
+          if (!ref.evaluated) continue;
+          const std::string where = what + " offsets " + std::to_string(a) + std::to_string(b) + std::to_string(c) +
+                                    " mode " + std::to_string(m.bits);
+          const std::size_t before = scratch.exact;
+          expect_same(tables.evaluate(x, {a, b, c}, m, scratch), ref, where);
+          if (parallel) expect_same(parallel->evaluate(x, {a, b, c}, m, scratch_parallel), ref, where + " (parallel tables)");
+          out.exact += scratch.exact - before;
+          out.samples += traj.size();
+          ++out.designs;
+        }
+      }
+  return out;
+}
+
 TEST(BuildTables, MatchTheScalarRouteOnRandomDesigns) {
   std::mt19937 rng(20);
   std::uniform_real_distribution<double> width(0.0, 0.06), res(1e-5, 1e-3), unit(0.0, 1.0);
@@ -81,31 +122,10 @@ TEST(BuildTables, MatchTheScalarRouteOnRandomDesigns) {
     std::array<Grid, 3> offsets;
     for (auto& g : offsets)
       for (int o = 0; o < 5; ++o) g.push_back(-0.3 + 0.15 * o);
-    std::vector<WorkingMode> modes;
-    for (std::uint8_t m = 0; m < 8; ++m) modes.push_back(WorkingMode{m});
-    const BuildTables tables(d, offsets, traj, modes, moving, true);
-    const BuildTables serial(d, offsets, traj, modes, moving, false);
-    BuildScratch scratch, scratch_serial;
-    for (std::uint32_t a = 0; a < 5; ++a)
-      for (std::uint32_t b = 0; b < 5; ++b)
-        for (std::uint32_t c = 0; c < 5; ++c) {
-          Design x = d;
-          x.legs[0].offset = offsets[0][a];
-          x.legs[1].offset = offsets[1][b];
-          x.legs[2].offset = offsets[2][c];
-          for (const WorkingMode m : modes) {
-            const BuildMetrics ref = evaluate_build(x, traj, m, moving);
-            if (!ref.evaluated) continue;
-            const std::string where = "trial " + std::to_string(trial) + " offsets " + std::to_string(a) +
-                                      std::to_string(b) + std::to_string(c) + " mode " + std::to_string(m.bits);
-            const std::size_t before = scratch.exact;
-            expect_same(tables.evaluate(x, {a, b, c}, m, scratch), ref, where);
-            expect_same(serial.evaluate(x, {a, b, c}, m, scratch_serial), ref, where + " (serial tables)");
-            exact += scratch.exact - before;
-            samples += traj.size();
-            ++designs;
-          }
-        }
+    const GridComparison c = compare_grid(d, traj, moving, "trial " + std::to_string(trial), offsets, true);
+    designs += c.designs;
+    exact += c.exact;
+    samples += c.samples;
   }
   ASSERT_GT(designs, 200U);
   std::printf("%zu designs: %.2f %% of their samples evaluated by the scalar route\n", designs,
@@ -146,34 +166,6 @@ Design symmetric_design() {
   return d;
 }
 
-// The batch route against the scalar one on every mode and offset of a small grid.
-std::size_t compare_grid(const Design& d, const SampledTrajectory& traj, const std::array<bool, 3>& moving,
-                         const std::string& what) {
-  std::array<Grid, 3> offsets;
-  for (auto& g : offsets) g = {-0.1, 0.0, 0.1};
-  std::vector<WorkingMode> modes;
-  for (std::uint8_t m = 0; m < 8; ++m) modes.push_back(WorkingMode{m});
-  const BuildTables tables(d, offsets, traj, modes, moving, false);
-  BuildScratch scratch;
-  std::size_t compared = 0;
-  for (std::uint32_t a = 0; a < 3; ++a)
-    for (std::uint32_t b = 0; b < 3; ++b)
-      for (std::uint32_t c = 0; c < 3; ++c) {
-        Design x = d;
-        x.legs[0].offset = offsets[0][a];
-        x.legs[1].offset = offsets[1][b];
-        x.legs[2].offset = offsets[2][c];
-        for (const WorkingMode m : modes) {
-          const BuildMetrics ref = evaluate_build(x, traj, m, moving);
-          if (!ref.evaluated) continue;
-          expect_same(tables.evaluate(x, {a, b, c}, m, scratch), ref,
-                      what + " offsets " + std::to_string(a) + std::to_string(b) + std::to_string(c) + " mode " +
-                          std::to_string(m.bits));
-          ++compared;
-        }
-      }
-  return compared;
-}
 
 TEST(BuildTables, MatchTheScalarRouteWhereTheExtremesAreInsideARun) {
   Design d = test::paper_like_design();
@@ -183,8 +175,8 @@ TEST(BuildTables, MatchTheScalarRouteWhereTheExtremesAreInsideARun) {
   }
   std::size_t compared = 0;
   // 211 samples: runs of the stride and a shorter last one.
-  compared += compare_grid(d, loop(Pose(0.02, -0.01, 0.05), 0.12, 0.25, 211, 0.9), {true, true, true}, "loop");
-  compared += compare_grid(d, loop(Pose(-0.03, 0.02, -0.1), 0.07, 0.4, 97, 0.5), {false, true, false}, "small loop");
+  compared += compare_grid(d, loop(Pose(0.02, -0.01, 0.05), 0.12, 0.25, 211, 0.9), {true, true, true}, "loop").designs;
+  compared += compare_grid(d, loop(Pose(-0.03, 0.02, -0.1), 0.07, 0.4, 97, 0.5), {false, true, false}, "small loop").designs;
   EXPECT_GT(compared, 100U);
 }
 
@@ -195,9 +187,9 @@ TEST(BuildTables, MatchTheScalarRouteNearIsotropicJacobians) {
     d.build[i].carriage_resolution = 1e-5;
   }
   std::size_t compared = 0;
-  compared += compare_grid(d, loop(Pose(0.0, 0.0, 0.0), 0.01, 0.02, 129, 0.4), {true, true, true}, "isotropic loop");
+  compared += compare_grid(d, loop(Pose(0.0, 0.0, 0.0), 0.01, 0.02, 129, 0.4), {true, true, true}, "isotropic loop").designs;
   compared += compare_grid(d, line(Pose(-0.02, 0.0, -0.05), Pose(0.02, 0.01, 0.05), 101, 0.3), {true, true, true},
-                           "isotropic line");
+                           "isotropic line").designs;
   EXPECT_GT(compared, 50U);
 }
 
@@ -213,7 +205,7 @@ TEST(BuildTables, MatchTheScalarRouteOnTies) {
     still.pdot.push_back(Pose::Zero());
     still.pddot.push_back(Pose::Zero());
   }
-  std::size_t compared = compare_grid(d, still, {true, true, true}, "still");
+  std::size_t compared = compare_grid(d, still, {true, true, true}, "still").designs;
   // There and back: the samples of the way back repeat the way out's (mirrored) poses.
   SampledTrajectory back = line(Pose(-0.1, -0.05, 0.0), Pose(0.1, 0.08, 0.3), 65, 0.5);
   for (int k = 63; k >= 0; --k) {
@@ -222,7 +214,7 @@ TEST(BuildTables, MatchTheScalarRouteOnTies) {
     back.pdot.push_back(-back.pdot[static_cast<std::size_t>(k)]);
     back.pddot.push_back(back.pddot[static_cast<std::size_t>(k)]);
   }
-  compared += compare_grid(d, back, {true, false, true}, "there and back");
+  compared += compare_grid(d, back, {true, false, true}, "there and back").designs;
   EXPECT_GT(compared, 50U);
 }
 

@@ -32,6 +32,16 @@ SampledTrajectory line() {
                      SegmentTiming{0.5, std::nullopt, std::nullopt}, 400.0);
 }
 
+/// The tests' moving case: line(), axes 1 and 3 on five control values each, axis 2 at rest.
+struct MovingLine {
+  SampledTrajectory traj = line();
+  AxisPathBasis basis{5, traj.duration()};
+  AxisPathTable table{basis, traj.t};
+  std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
+  std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
+  AxisPaths paths() const { return {&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}}; }
+};
+
 Design design() {
   Design d = test::paper_like_design();
   d.gravity = Vec2(0.0, -9.81);
@@ -94,12 +104,9 @@ TEST(Online, ConstantPathsReproduceTheOfflineEvaluationExactly) {
 
 TEST(Online, MovingPathsMatchTheCoreSampleBySample) {
   const Design d = design();
-  const SampledTrajectory traj = line();
-  const AxisPathBasis basis(5, traj.duration());
-  const AxisPathTable table(basis, traj.t);
-  const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
-  const std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
-  const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
+  const MovingLine f;
+  const SampledTrajectory& traj = f.traj;
+  const AxisPaths paths = f.paths();
   const WorkingMode mode = roomy_mode(d, traj);
   OnlineSeries series;
   const OnlineMetrics on = evaluate_online(d, traj, mode, paths, limits(), AxisLimits{}, &series);
@@ -108,7 +115,7 @@ TEST(Online, MovingPathsMatchTheCoreSampleBySample) {
   double peak = 0.0, peak_force = 0.0, peak_speed = 0.0;
   for (std::size_t k = 0; k < traj.size(); ++k) {
     Design dk = d;
-    const AxisState a0 = basis.evaluate(v0, traj.t[k]), a2 = basis.evaluate(v2, traj.t[k]);
+    const AxisState a0 = f.basis.evaluate(f.v0, traj.t[k]), a2 = f.basis.evaluate(f.v2, traj.t[k]);
     dk.legs[0].offset = a0.s;
     dk.legs[2].offset = a2.s;
     const AxisMotion ax{Vec3(a0.s_dot, 0.0, a2.s_dot), Vec3(a0.s_ddot, 0.0, a2.s_ddot)};
@@ -291,12 +298,10 @@ TEST(Online, LanesGiveTheScalarRouteBits) {
 // trapezoid weights on t, recomputed here from the series; NaN once a sample fails.
 TEST(Online, EnergyIsTheTrapezoidSumOfThePower) {
   const Design d = design();
-  const SampledTrajectory traj = line();
-  const AxisPathBasis basis(5, traj.duration());
-  const AxisPathTable table(basis, traj.t);
-  const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
-  const std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
-  const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
+  const MovingLine f;
+  const SampledTrajectory& traj = f.traj;
+  const AxisPathTable& table = f.table;
+  const AxisPaths paths = f.paths();
   const WorkingMode mode = roomy_mode(d, traj);
   for (const bool scalar : {false, true}) {
     OnlineSeries series;
@@ -403,12 +408,10 @@ TEST(OnlineBuildable, AxesAtRestGiveTheOfflineMeasuresBitForBit) {
 
 TEST(OnlineBuildable, MeasuresFollowTheMovingAxes) {
   const Design d = build_design();
-  const SampledTrajectory traj = line();
-  const AxisPathBasis basis(5, traj.duration());
-  const AxisPathTable table(basis, traj.t);
-  const std::vector<double> v0 = {-0.05, 0.0, -0.08, 0.0, -0.05};
-  const std::vector<double> v2 = {0.05, 0.0, 0.08, 0.02, 0.05};
-  const AxisPaths paths{&table, {std::span<const double>(v0), {}, std::span<const double>(v2)}};
+  const MovingLine f;
+  const SampledTrajectory& traj = f.traj;
+  const AxisPathTable& table = f.table;
+  const AxisPaths paths = f.paths();
   const std::array<bool, 3> moving{true, false, true};
   const WorkingMode mode = roomy_mode(d, traj);
   const BuildMetrics b = evaluate_build(d, traj, mode, moving, &table, paths.values);
@@ -425,8 +428,8 @@ TEST(OnlineBuildable, MeasuresFollowTheMovingAxes) {
   add_rail_footprint(box, d, moving);
   for (std::size_t k = 0; k < traj.size(); ++k) {
     Design dk = d;
-    dk.legs[0].offset = basis.evaluate(v0, traj.t[k]).s;
-    dk.legs[2].offset = basis.evaluate(v2, traj.t[k]).s;
+    dk.legs[0].offset = f.basis.evaluate(f.v0, traj.t[k]).s;
+    dk.legs[2].offset = f.basis.evaluate(f.v2, traj.t[k]).s;
     const IkResult ik = inverse_kinematics(dk, traj.p[k], mode);
     ASSERT_TRUE(ik.reachable);
     const Jacobians jac = jacobians(dk, traj.p[k], ik);
