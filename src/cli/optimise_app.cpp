@@ -864,10 +864,30 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     }
     return done;
   };
+  // Longest first (each thread takes the next study when it is free): online studies before
+  // offline ones, more control values (active axes x knots) first, then the larger evaluation
+  // budget. The order only schedules; the results are gathered in job order.
+  auto weight = [&](int index) {
+    const StudySpec& spec = job.studies[static_cast<std::size_t>(index)];
+    const OptimiseSpec& os = *spec.optimise;
+    const double offline = static_cast<double>(os.population) * os.generations * std::max(os.restarts, 1);
+    const double online = spec.strategy == StudyStrategy::online && spec.online
+                              ? static_cast<double>(spec.active.size()) * spec.online->knots
+                              : 0.0;
+    return std::pair{online, offline};
+  };
+  std::vector<std::size_t> order(chosen.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t x, std::size_t y) { return weight(chosen[x]) > weight(chosen[y]); });
   std::vector<StudyRun> runs(chosen.size());
-  oneapi::tbb::parallel_for(std::size_t{0}, chosen.size(), [&](std::size_t i) {
-    oneapi::tbb::this_task_arena::isolate([&] { runs[i] = run_study(chosen[i]); });
-  }, oneapi::tbb::simple_partitioner{});
+  oneapi::tbb::parallel_for(
+      std::size_t{0}, order.size(),
+      [&](std::size_t k) {
+        const std::size_t i = order[k];
+        oneapi::tbb::this_task_arena::isolate([&] { runs[i] = run_study(chosen[i]); });
+      },
+      oneapi::tbb::simple_partitioner{});
   for (StudyRun& r : runs) {
     if (r.stopped) return stopped();
     report.evaluations += r.evaluations;
