@@ -6,6 +6,7 @@
 #include <oneapi/tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -881,10 +882,11 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t x, std::size_t y) { return weight(chosen[x]) > weight(chosen[y]); });
   std::vector<StudyRun> runs(chosen.size());
+  std::atomic<std::size_t> next{0};  // each task takes the next study in that order
   oneapi::tbb::parallel_for(
       std::size_t{0}, order.size(),
-      [&](std::size_t k) {
-        const std::size_t i = order[k];
+      [&](std::size_t) {
+        const std::size_t i = order[next.fetch_add(1)];
         oneapi::tbb::this_task_arena::isolate([&] { runs[i] = run_study(chosen[i]); });
       },
       oneapi::tbb::simple_partitioner{});
