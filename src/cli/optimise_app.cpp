@@ -163,11 +163,15 @@ struct OnlineSearch {
 };
 
 // One finished SLSQP start of the online search as a checkpoint blob (OptimiseCheckpoint::
-// append_blob): its stage rows, its SLSQP evaluations and its trace rows at the finest level.
+// append_blob): its stage rows, its SLSQP evaluations and its trace rows at the finest level;
+// for a solve of the front's sweep also its result (the next solve's start).
 struct StartRecord {
   std::vector<OnlineStudyResult::Stage> stages;
   int slsqp_evaluations = 0;
   opt::Trace trace;
+  std::vector<double> x;
+  double cost = 0.0;
+  bool feasible = false;
 };
 
 std::vector<unsigned char> encode(const StartRecord& r) {
@@ -189,6 +193,9 @@ std::vector<unsigned char> encode(const StartRecord& r) {
   b.put_vector(r.trace.status);
   b.put_vector(r.trace.generation);
   b.put_vector(r.trace.restart);
+  b.put_vector(r.x);
+  b.put(r.cost);
+  b.put(static_cast<std::int64_t>(r.feasible ? 1 : 0));
   return std::move(b.data);
 }
 
@@ -209,8 +216,11 @@ bool decode(const std::vector<unsigned char>& bytes, const opt::ProblemInfo& inf
   r.trace = opt::Trace(info);
   opt::Trace& t = r.trace;
   if (!in.get_vector(t.x) || !in.get_vector(t.f) || !in.get_vector(t.extra) || !in.get_vector(t.violation) ||
-      !in.get_vector(t.status) || !in.get_vector(t.generation) || !in.get_vector(t.restart) || !in.done())
+      !in.get_vector(t.status) || !in.get_vector(t.generation) || !in.get_vector(t.restart))
     return false;
+  std::int64_t feasible = 0;
+  if (!in.get_vector(r.x) || !in.get(r.cost) || !in.get(feasible) || !in.done()) return false;
+  r.feasible = feasible != 0;
   const std::size_t rows = t.violation.size();
   return t.x.size() == rows * t.dimension && t.f.size() == rows * t.objectives && t.extra.size() == rows * t.extras &&
          t.status.size() == rows && t.generation.size() == rows && t.restart.size() == rows;
@@ -455,24 +465,44 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
     const std::size_t a = best_in(0);
     if (a != opt::npos) {
       int id = kNlpRestart + 9900;
+      // Each solve of the sweep is logged whole like the starts (--resume takes it, and its
+      // result starts the next solve).
+      const std::string front_key = study.name + "/online-front";
       auto solve = [&](std::span<const double> x0, std::size_t objective, std::optional<std::pair<opt::OnlineCost, double>> bound) {
-        opt::OnlineNlpSettings ns;
-        ns.nlp.max_evaluations = spec.nlp_evaluations;
-        ns.objective = objective;
-        ns.bound = bound;
-        if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
         opt::RestartSummary rs;
         rs.restart = id;
         rs.seed = 0;
         rs.first_row = out.run.trace.size();
-        const opt::OnlineNlpResult r = opt::solve_online_nlp(fine, x0, ns, &out.run.trace, id++);
-        rs.evaluations = out.run.trace.size() - rs.first_row;
-        rs.generations = r.evaluations;
         rs.converged = true;
+        StartRecord rec;
+        const std::vector<unsigned char>* logged = ckpt ? ckpt->blob(front_key, id) : nullptr;
+        if (logged && decode(*logged, fine.info(), rec)) {
+          out.run.trace.append(rec.trace);
+        } else {
+          opt::OnlineNlpSettings ns;
+          ns.nlp.max_evaluations = spec.nlp_evaluations;
+          ns.objective = objective;
+          ns.bound = bound;
+          if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+          const opt::OnlineNlpResult r = opt::solve_online_nlp(fine, x0, ns, &out.run.trace, id);
+          rec.slsqp_evaluations = r.evaluations;
+          rec.x = r.x;
+          rec.cost = r.cost;
+          rec.feasible = r.feasible;
+          rec.stages.push_back({"front", fine.settings().knots, id - kNlpRestart - 9900,
+                                static_cast<std::int64_t>(out.run.trace.size() - rs.first_row), r.evaluations,
+                                r.feasible ? r.cost : nan});
+          if (ckpt && !(base.stop && base.stop->load())) {
+            rec.trace = out.run.trace.slice(rs.first_row, out.run.trace.size() - rs.first_row);
+            ckpt->append_blob(front_key, id, encode(rec));
+          }
+        }
+        ++id;
+        rs.evaluations = out.run.trace.size() - rs.first_row;
+        rs.generations = rec.slsqp_evaluations;
         out.run.restarts.push_back(rs);
-        out.stages.push_back({"front", fine.settings().knots, id - kNlpRestart - 9901, static_cast<std::int64_t>(rs.evaluations),
-                              r.evaluations, r.feasible ? r.cost : nan});
-        return r;
+        for (const auto& st : rec.stages) out.stages.push_back(st);
+        return rec;
       };
       const std::vector<double> xa(out.run.trace.x_row(a).begin(), out.run.trace.x_row(a).end());
       const double hi = out.run.trace.f_row(a)[1];
@@ -483,7 +513,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       const opt::OnlineCost second = fine.settings().costs[1];
       for (int j = 1; j <= spec.front_points && hi > lo; ++j) {
         const double eps = hi - (hi - lo) * static_cast<double>(j) / static_cast<double>(spec.front_points + 1);
-        const opt::OnlineNlpResult r = solve(x, 0, std::make_pair(second, eps));
+        const StartRecord r = solve(x, 0, std::make_pair(second, eps));
         if (r.feasible) x = r.x;
       }
     }

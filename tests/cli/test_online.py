@@ -444,6 +444,7 @@ class Front(unittest.TestCase):
         with open(job, "w") as f:
             f.write(text.replace(old, 'variables = ["offsets"]\nobjectives = ["peak_torque", "peak_axis_acceleration"]\n'
                                       'algorithm = "cmaes"\npopulation = 8\ngenerations = 20', 1))
+        cls.job = job
         cls.files = []
         for threads in ("1", "2"):
             out = os.path.join(cls.tmp.name, "front-%s.h5" % threads)
@@ -477,6 +478,30 @@ class Front(unittest.TestCase):
 
     def test_front_reproducible_at_any_thread_count(self):
         common.assert_same_contents(self, self.files[0], self.files[1], "studies/3(P)RRR/online")
+
+    def test_killed_in_the_sweep_then_resumed_equals_uninterrupted(self):
+        # Killed once the checkpoint holds a logged solve of the sweep: --resume takes the logged
+        # solves whole (their results start the next ones) and gives the uninterrupted file.
+        out = os.path.join(self.tmp.name, "killed.h5")
+        p = subprocess.Popen([PKMX, "optimise", self.job, "--study", "3(P)RRR", "-o", out, "-q", "--threads", "2"],
+                             stderr=subprocess.DEVNULL)
+        start, seen = time.monotonic(), False
+        while p.poll() is None and time.monotonic() - start < 120 and not seen:
+            try:
+                with open(out + ".ckpt", "rb") as f:
+                    seen = b"/online-front" in f.read()
+            except FileNotFoundError:
+                pass
+            time.sleep(0.005)
+        self.assertTrue(seen, "no solve of the sweep was logged")
+        self.assertIsNone(p.poll(), "the run ended before it could be killed")
+        p.kill()
+        p.wait(timeout=60)
+        self.assertFalse(os.path.exists(out))
+        r = run("optimise", self.job, "--study", "3(P)RRR", "-o", out, "--resume", "--threads", "2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("pkmx: resumed from the checkpoint (", r.stderr)
+        common.assert_same_contents(self, self.files[1], out)
 
     def test_summary_reports_the_front(self):
         r = run("summary", self.files[0], "--json")
