@@ -212,22 +212,9 @@ bool leg_generic(const Leg& leg, const Vec2& B_, const Vec2& v_B_, const Vec2& a
 }
 
 using D3 = Dual<3>;
-using D9 = Dual<9>;
 
-/// Leg i's dual with 3 directions embedded in the 9 of the whole sample.
-D9 embed(const D3& a, int leg) {
-  D9 r(a.v);
-  for (int k = 0; k < 3; ++k) r.d[static_cast<std::size_t>(3 * leg + k)] = a.d[static_cast<std::size_t>(k)];
-  return r;
-}
-
-void write(const D9& a, double& v, auto row) {
-  v = a.v;
-  for (int k = 0; k < 9; ++k) row(k) = a.d[static_cast<std::size_t>(k)];
-}
-
-D9 dot3(const std::array<D9, 3>& a, const std::array<D9, 3>& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-std::array<D9, 3> cross3(const std::array<D9, 3>& a, const std::array<D9, 3>& b) {
+double dot3(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vec3 cross3(const Vec3& a, const Vec3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
@@ -277,44 +264,66 @@ bool sample_sensitivity(const Design& design, const Pose& p, const Vec3& pdot, c
     if (!(std::abs(legs[ui].sin_gap.v) > kSingularMargin)) return false;
   }
   // The task wrench: platform plus legs; J_p^T y = F by cofactors (dynamics.hxx cofactor_solve).
-  std::array<D9, 3> F{D9(design.platform.mass * (pddot.x() - design.gravity.x())),
-                      D9(design.platform.mass * (pddot.y() - design.gravity.y())), D9(design.platform.inertia * pddot.z())};
-  std::array<std::array<D9, 3>, 3> J, N;
+  // The partials by the implicit rule: a direction of leg i moves only leg i's row J_i and force
+  // F_i, so J_p^T dy = dF_i - y_i dJ_i, solved with the same cofactors (nine right-hand sides
+  // of three values, not the solve carried through in nine-direction duals).
+  Vec3 F(design.platform.mass * (pddot.x() - design.gravity.x()), design.platform.mass * (pddot.y() - design.gravity.y()),
+         design.platform.inertia * pddot.z());
+  std::array<Vec3, 3> J, N;
+  std::array<double, 3> norms{};
   double row_norms = 1.0;
-  std::array<D9, 3> norms;
-  for (int i = 0; i < 3; ++i) {
-    const auto ui = static_cast<std::size_t>(i);
+  for (std::size_t i = 0; i < 3; ++i) {
     for (std::size_t j = 0; j < 3; ++j) {
-      F[j] = F[j] + embed(legs[ui].force[j], i);
-      J[ui][j] = embed(legs[ui].jp_row[j], i);
-      N[ui][j] = embed(legs[ui].n_row[j], i);
+      F[static_cast<Eigen::Index>(j)] = F[static_cast<Eigen::Index>(j)] + legs[i].force[j].v;
+      J[i][static_cast<Eigen::Index>(j)] = legs[i].jp_row[j].v;
+      N[i][static_cast<Eigen::Index>(j)] = legs[i].n_row[j].v;
     }
-    norms[ui] = sqrt(dot3(N[ui], N[ui]));
-    row_norms *= norms[ui].v;
+    norms[i] = std::sqrt(dot3(N[i], N[i]));
+    row_norms *= norms[i];
   }
-  const std::array<D9, 3> c1 = cross3(J[1], J[2]), c2 = cross3(J[2], J[0]), c3 = cross3(J[0], J[1]);
-  const D9 det = dot3(J[0], c1);
-  if (!(std::abs(det.v) > 0.0)) return false;
-  const D9 detN = dot3(N[0], cross3(N[1], N[2]));
-  const D9 type2 = detN / (norms[0] * norms[1] * norms[2]);
-  if (!(std::abs(type2.v) > kSingularMargin) || !(row_norms > 0.0)) return false;
-  const D9 inv_det = inverse(det);
-  const std::array<D9, 3> y{dot3(c1, F) * inv_det, dot3(c2, F) * inv_det, dot3(c3, F) * inv_det};
-  for (int i = 0; i < 3; ++i) {
-    const auto ui = static_cast<std::size_t>(i);
-    const D9 tau = embed(legs[ui].j_theta, i) * y[ui];
-    const D9 force = embed(legs[ui].axis_load, i) + y[ui] * embed(legs[ui].along, i);
-    write(tau, out.tau(i), out.dtau.row(i));
-    write(force, out.force(i), out.dforce.row(i));
-    out.theta_dot(i) = legs[ui].theta_dot.v;
-    out.sin_gap(i) = legs[ui].sin_gap.v;
-    for (int k = 0; k < 3; ++k) {
-      out.dtheta_dot(i, k) = legs[ui].theta_dot.d[static_cast<std::size_t>(k)];
-      out.dsin_gap(i, k) = legs[ui].sin_gap.d[static_cast<std::size_t>(k)];
+  const std::array<Vec3, 3> cof{cross3(J[1], J[2]), cross3(J[2], J[0]), cross3(J[0], J[1])};
+  const double det = dot3(J[0], cof[0]);
+  if (!(std::abs(det) > 0.0)) return false;
+  const std::array<Vec3, 3> cN{cross3(N[1], N[2]), cross3(N[2], N[0]), cross3(N[0], N[1])};
+  const double detN = dot3(N[0], cN[0]);
+  const double norm_product = norms[0] * norms[1] * norms[2];
+  const double type2 = detN / norm_product;
+  if (!(std::abs(type2) > kSingularMargin) || !(row_norms > 0.0)) return false;
+  const double inv_det = 1.0 / det;
+  const Vec3 y(dot3(cof[0], F) * inv_det, dot3(cof[1], F) * inv_det, dot3(cof[2], F) * inv_det);
+  out.dtau.setZero();
+  out.dforce.setZero();
+  out.dtype2.setZero();
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto ii = static_cast<Eigen::Index>(i);
+    const LegOut<D3>& leg = legs[i];
+    out.tau(ii) = leg.j_theta.v * y(ii);
+    out.force(ii) = leg.axis_load.v + y(ii) * leg.along.v;
+    out.theta_dot(ii) = leg.theta_dot.v;
+    out.sin_gap(ii) = leg.sin_gap.v;
+    if (!(moving & (1U << i))) continue;  // its partials are zero
+    for (std::size_t d = 0; d < 3; ++d) {
+      const Vec3 dJ(leg.jp_row[0].d[d], leg.jp_row[1].d[d], leg.jp_row[2].d[d]);
+      const Vec3 dF(leg.force[0].d[d], leg.force[1].d[d], leg.force[2].d[d]);
+      const Vec3 dN(leg.n_row[0].d[d], leg.n_row[1].d[d], leg.n_row[2].d[d]);
+      const Vec3 rhs = dF - y(ii) * dJ;
+      const Vec3 dy(dot3(cof[0], rhs) * inv_det, dot3(cof[1], rhs) * inv_det, dot3(cof[2], rhs) * inv_det);
+      const auto col = static_cast<Eigen::Index>(3 * i + d);
+      for (std::size_t k = 0; k < 3; ++k) {
+        const auto kk = static_cast<Eigen::Index>(k);
+        out.dtau(kk, col) = legs[k].j_theta.v * dy(kk);
+        out.dforce(kk, col) = dy(kk) * legs[k].along.v;
+      }
+      out.dtau(ii, col) += leg.j_theta.d[d] * y(ii);
+      out.dforce(ii, col) += leg.axis_load.d[d] + y(ii) * leg.along.d[d];
+      // type2 = det N / prod |N_k|: d det N = (N_{i+1} x N_{i+2}) . dN_i, d|N_i| = N_i . dN_i / |N_i|.
+      out.dtype2(0, col) = dot3(cN[i], dN) / norm_product - type2 * dot3(N[i], dN) / (norms[i] * norms[i]);
+      out.dtheta_dot(ii, static_cast<Eigen::Index>(d)) = leg.theta_dot.d[d];
+      out.dsin_gap(ii, static_cast<Eigen::Index>(d)) = leg.sin_gap.d[d];
     }
   }
-  write(type2, out.type2, out.dtype2.row(0));
-  out.det_Jp = det.v;
+  out.type2 = type2;
+  out.det_Jp = det;
   return true;
 }
 
