@@ -401,7 +401,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       ns.nlp.max_evaluations = spec.nlp_evaluations;
       // From the coarser level's optimum (refine): the finer path moves little from it, and
       // SLSQP's first steps (its Hessian model still the identity) stay where its model holds.
-      // Measured on the 3(P)RRR study, 7 -> 13 -> 25 values per axis: 40 s against 106 s with
+      // Measured on the 3(P)RRR study, 7 -> 13 -> 25 values per axis: 46 s against 106 s with
       // the first level's region, the same optimum (2.0649 N m).
       if (l > 0) ns.trust *= 0.1;
       if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
