@@ -317,7 +317,7 @@ class OnlineProgram : public SmoothProblem {
       const Row& row = rows[r];
       const std::uint64_t key = static_cast<std::uint64_t>(row.quantity) | (static_cast<std::uint64_t>(row.index) << 8) |
                                 (static_cast<std::uint64_t>(row.sign + 1) << 16) | (static_cast<std::uint64_t>(row.role) << 24);
-      auto [it, fresh] = family_index.emplace(key, families_.size());
+      auto [it, fresh] = family_index.try_emplace(key, families_.size());
       if (fresh) families_.emplace_back();
       families_[it->second].push_back(static_cast<std::uint32_t>(r));
     }
