@@ -9,6 +9,7 @@
 #include <limits>
 #include <new>
 #include <optional>
+#include <type_traits>
 
 #include <sys/mman.h>
 
@@ -42,13 +43,16 @@ const char* to_string(DesignStatus status) {
 
 namespace {
 
+/// evaluate(mode) or evaluate(mode, some_feasible): whether an earlier mode was feasible.
 template <class EvaluateMode>
 DesignMetrics best_of_modes(const std::vector<WorkingMode>& modes, EvaluateMode&& evaluate) {
   DesignMetrics best;
   std::uint8_t feasible = 0, mask = 0;
   bool first = true;
   for (const WorkingMode mode : modes) {
-    const DesignMetrics m = evaluate(mode);
+    DesignMetrics m;
+    if constexpr (std::is_invocable_v<EvaluateMode&, WorkingMode, bool>) m = evaluate(mode, feasible > 0);
+    else m = evaluate(mode);
     if (m.feasible()) {
       ++feasible;
       mask = static_cast<std::uint8_t>(mask | (1U << mode.bits));
@@ -125,25 +129,13 @@ DesignMetrics evaluate_mode_direct(const Design& design, const SampledTrajectory
 
 DesignMetrics evaluate_design_direct(const Design& design, const SampledTrajectory& traj,
                                      const std::vector<WorkingMode>& modes, const StudyLimits& limits) {
-  // As best_of_modes, except that once some mode is feasible a later mode stops at its first
-  // infeasible sample: it cannot be kept, and it is not feasible, so nothing stored changes.
+  // Once some mode is feasible a later mode stops at its first infeasible sample: it cannot be
+  // kept, and it is not feasible, so nothing stored changes.
   const PoseEvaluator evaluator(design);
   const OrientationTrig trig(traj);
-  DesignMetrics best;
-  std::uint8_t feasible = 0, mask = 0;
-  bool first = true;
-  for (const WorkingMode mode : modes) {
-    const DesignMetrics m = mode_direct(evaluator, traj, trig, mode, limits, nullptr, feasible > 0);
-    if (m.feasible()) {
-      ++feasible;
-      mask = static_cast<std::uint8_t>(mask | (1U << mode.bits));
-    }
-    if (first || better_candidate(m, best)) best = m;
-    first = false;
-  }
-  best.feasible_modes = feasible;
-  best.feasible_mask = mask;
-  return best;
+  return best_of_modes(modes, [&](WorkingMode mode, bool some_feasible) {
+    return mode_direct(evaluator, traj, trig, mode, limits, nullptr, some_feasible);
+  });
 }
 
 DesignMetrics evaluate_design_direct_full(const Design& design, const SampledTrajectory& traj,
