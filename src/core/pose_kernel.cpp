@@ -51,8 +51,8 @@ struct BaseMotion {
 };
 
 template <bool kMoving, class D, class V = hn::Vec<D>>
-HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length,
-                                  const BaseMotion<V>& base) {
+HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, V leg_ax, V leg_ay, const PoseIn<V>& p, V gx, V gy,
+                                  V inv_length, const BaseMotion<V>& base) {
   const V zero = hn::Zero(d), one = hn::Set(d, 1.0), minus_one = hn::Set(d, -1.0), two = hn::Set(d, 2.0);
   const V l1 = leg.l1, l2 = leg.l2;
   LegOut<V> o;
@@ -62,7 +62,7 @@ HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, const PoseIn<V>& p, 
   const V bx = o.bx, by = o.by;
 
   // solve_leg: d = B - A, dist = |d|, the reach test with its tolerance.
-  const V dx = hn::Sub(bx, leg.ax), dy = hn::Sub(by, leg.ay);
+  const V dx = hn::Sub(bx, leg_ax), dy = hn::Sub(by, leg_ay);
   const V dist = hn::Sqrt(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)));
   const auto reach = hn::And(hn::Le(dist, leg.reach_max), hn::Ge(dist, leg.reach_min));
   // cos_delta = clamp((l1 l1 + dist dist - l2 l2) / (2 l1 dist), -1, 1).
@@ -79,7 +79,7 @@ HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, const PoseIn<V>& p, 
   const V utx = hn::Sub(hn::Mul(cos_delta, ugx), hn::Mul(ss, hn::Neg(ugy)));
   const V uty = hn::Sub(hn::Mul(cos_delta, ugy), hn::Mul(ss, ugx));
   // M = A + l1 u_theta; n = B - M; u_alpha = n / |n|; sin_gap = u_theta x u_alpha.
-  const V mx = hn::Add(leg.ax, hn::Mul(l1, utx)), my = hn::Add(leg.ay, hn::Mul(l1, uty));
+  const V mx = hn::Add(leg_ax, hn::Mul(l1, utx)), my = hn::Add(leg_ay, hn::Mul(l1, uty));
   const V nx = hn::Sub(bx, mx), ny = hn::Sub(by, my);
   const V n_norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Mul(ny, ny)));
   const V uax = hn::Div(nx, n_norm), uay = hn::Div(ny, n_norm);
@@ -161,7 +161,8 @@ HWY_INLINE LegOut<V> SolveLegImpl(D d, const LegIn<V>& leg, const PoseIn<V>& p, 
 // The axes at rest: leg_rates(leg, s, v_B, a_B) and leg_terms<false, true>.
 template <class D, class V = hn::Vec<D>>
 HWY_INLINE LegOut<V> SolveLeg(D d, const LegIn<V>& leg, const PoseIn<V>& p, V gx, V gy, V inv_length) {
-  return SolveLegImpl<false>(d, leg, p, gx, gy, inv_length, BaseMotion<V>{leg.ax, leg.ay, leg.ax, leg.ay});
+  return SolveLegImpl<false>(d, leg, leg.ax, leg.ay, p, gx, gy, inv_length,
+                             BaseMotion<V>{leg.ax, leg.ay, leg.ax, leg.ay});
 }
 
 template <class D, class V = hn::Vec<D>>
@@ -479,6 +480,31 @@ PoseEvaluation EvaluatePose(const Design& design, const LegLanes* packed, const 
   return ev;
 }
 
+// Leg i of the poses in lanes g .. g + N - 1 of a block; with the axes (kMoving), its base
+// A_i = base0_i + s_i u_i per pose, and its crank rate and u(theta) stored at once.
+template <bool kMoving, class D, class V = hn::Vec<D>>
+HWY_INLINE LegOut<V> SolvePoseLeg(D d, const LegLanes& legs, const LegIn<V>& leg, std::size_t i, const PoseIn<V>& p,
+                                  V gx, V gy, V inv_length, const AxisBlock* axes, MovingSummary* moving,
+                                  std::size_t g) {
+  if constexpr (kMoving) {
+    // Leg::base() = base0 + offset rail with offset = s; v_A = sdot rail, a_A = sddot rail.
+    const V s = hn::Load(d, axes->s[i] + g), s_dot = hn::Load(d, axes->s_dot[i] + g);
+    const V s_ddot = hn::Load(d, axes->s_ddot[i] + g);
+    const V ax = hn::Add(hn::Set(d, legs.base0_x[i]), hn::Mul(s, leg.ux));
+    const V ay = hn::Add(hn::Set(d, legs.base0_y[i]), hn::Mul(s, leg.uy));
+    const BaseMotion<V> base{hn::Mul(s_dot, leg.ux), hn::Mul(s_dot, leg.uy), hn::Mul(s_ddot, leg.ux),
+                             hn::Mul(s_ddot, leg.uy)};
+    LegOut<V> o = SolveLegImpl<true>(d, leg, ax, ay, p, gx, gy, inv_length, base);
+    hn::Store(o.td, d, moving->theta_dot[i] + g);
+    hn::Store(o.utx, d, moving->u_theta_x[i] + g);
+    hn::Store(o.uty, d, moving->u_theta_y[i] + g);
+    return o;
+  } else {
+    (void)legs, (void)i, (void)axes, (void)moving, (void)g;
+    return SolveLeg(d, leg, p, gx, gy, inv_length);
+  }
+}
+
 // evaluate_poses, and with axes (kMoving) evaluate_moving_poses: the bases A_i = base0_i + s_i u_i
 // per pose, their rates, and the axis forces, crank rates and u(theta) of every pose.
 template <bool kMoving>
@@ -504,34 +530,33 @@ HWY_INLINE void EvaluatePosesImpl(const LegLanes& legs, const double* sigma, con
     const auto load = [&](const double* lanes) { return hn::Load(d, lanes + g); };
     const PoseIn<V> p{load(in.x),  load(in.y),  load(in.cos_phi), load(in.sin_phi), load(in.xd),
                       load(in.yd), load(in.phid), load(in.xdd),   load(in.ydd),     load(in.phidd)};
-    LegOut<V> o[3];
-    for (std::size_t i = 0; i < 3; ++i) {
-      if constexpr (kMoving) {
-        // Leg::base() = base0 + offset rail with offset = s; v_A = sdot rail, a_A = sddot rail.
-        LegIn<V> li = leg[i];
-        const V s = load(axes->s[i]), s_dot = load(axes->s_dot[i]), s_ddot = load(axes->s_ddot[i]);
-        li.ax = hn::Add(hn::Set(d, legs.base0_x[i]), hn::Mul(s, li.ux));
-        li.ay = hn::Add(hn::Set(d, legs.base0_y[i]), hn::Mul(s, li.uy));
-        const BaseMotion<V> base{hn::Mul(s_dot, li.ux), hn::Mul(s_dot, li.uy), hn::Mul(s_ddot, li.ux),
-                                 hn::Mul(s_ddot, li.uy)};
-        o[i] = SolveLegImpl<true>(d, li, p, gx, gy, inv_length, base);
-      } else {
-        o[i] = SolveLeg(d, leg[i], p, gx, gy, inv_length);
-      }
-    }
-    const LegOut<V>&a = o[0], &b = o[1], &c = o[2];
-    // jacobians: type1 = min_i |sin_gap_i| from 1; det J_p; type2 = min(1, |det N| / prod |N_i|).
-    const V type1 = StdMin(StdMin(StdMin(one, hn::Abs(a.sin_gap)), hn::Abs(b.sin_gap)), hn::Abs(c.sin_gap));
-    const V det_Jp = Det3(a.nx, a.ny, a.jp_phi, b.nx, b.ny, b.jp_phi, c.nx, c.ny, c.jp_phi);
-    const V det_N = Det3(a.uax, a.uay, a.type2_phi, b.uax, b.uay, b.type2_phi, c.uax, c.uay, c.type2_phi);
-    const V type2 = StdMin(one, hn::Div(hn::Abs(det_N), hn::Mul(hn::Mul(a.row_norm, b.row_norm), c.row_norm)));
-    // F = platform_task_force + F_1 + F_2 + F_3.
+    // The legs one after the other (named, not in an array: each one's vectors stay values the
+    // compiler can keep in registers or drop, no copy of the whole LegOut), and what the pose
+    // only stores, multiplies, takes the minimum of or sums in leg order (regular, crank rates,
+    // type1, the row norms' product, F) folded in as soon as the leg is solved, in the scalar
+    // route's order, so that fewer vectors stay live across the next legs.
+    // jacobians: type1 = min_i |sin_gap_i| from 1; type2 = min(1, |det N| / prod |N_i|), the
+    // product (|N_1| |N_2|) |N_3|. F = platform_task_force + F_1 + F_2 + F_3.
     V fx = hn::Mul(platform_mass, hn::Sub(p.xdd, gx));
     V fy = hn::Mul(platform_mass, hn::Sub(p.ydd, gy));
     V fz = hn::Mul(platform_inertia, p.phidd);
-    fx = hn::Add(hn::Add(hn::Add(fx, a.fx), b.fx), c.fx);
-    fy = hn::Add(hn::Add(hn::Add(fy, a.fy), b.fy), c.fy);
-    fz = hn::Add(hn::Add(hn::Add(fz, a.f_phi), b.f_phi), c.f_phi);
+    const LegOut<V> a = SolvePoseLeg<kMoving>(d, legs, leg[0], 0, p, gx, gy, inv_length, axes, moving, g);
+    V regular = a.regular, type1 = StdMin(one, hn::Abs(a.sin_gap)), row_norms = a.row_norm;
+    fx = hn::Add(fx, a.fx), fy = hn::Add(fy, a.fy), fz = hn::Add(fz, a.f_phi);
+    const LegOut<V> b = SolvePoseLeg<kMoving>(d, legs, leg[1], 1, p, gx, gy, inv_length, axes, moving, g);
+    regular = hn::Mul(regular, b.regular), type1 = StdMin(type1, hn::Abs(b.sin_gap));
+    row_norms = hn::Mul(row_norms, b.row_norm);
+    fx = hn::Add(fx, b.fx), fy = hn::Add(fy, b.fy), fz = hn::Add(fz, b.f_phi);
+    const LegOut<V> c = SolvePoseLeg<kMoving>(d, legs, leg[2], 2, p, gx, gy, inv_length, axes, moving, g);
+    regular = hn::Mul(regular, c.regular), type1 = StdMin(type1, hn::Abs(c.sin_gap));
+    row_norms = hn::Mul(row_norms, c.row_norm);
+    fx = hn::Add(fx, c.fx), fy = hn::Add(fy, c.fy), fz = hn::Add(fz, c.f_phi);
+    hn::Store(regular, d, out.regular + g);
+    hn::Store(type1, d, out.type1_margin + g);
+    // det J_p; det N.
+    hn::Store(Det3(a.nx, a.ny, a.jp_phi, b.nx, b.ny, b.jp_phi, c.nx, c.ny, c.jp_phi), d, out.det_Jp + g);
+    const V det_N = Det3(a.uax, a.uay, a.type2_phi, b.uax, b.uay, b.type2_phi, c.uax, c.uay, c.type2_phi);
+    hn::Store(StdMin(one, hn::Div(hn::Abs(det_N), row_norms)), d, out.type2_margin + g);
     // cofactor_solve with rows r1 = a, r2 = b, r3 = c: c1 = r2 x r3, det = r1 . c1,
     // cf = (c1 . F, (r3 x r1) . F, (r1 x r2) . F); tau_i = (J_theta_i cf_i) / det as
     // (J_theta_i cf_i) inv_det, force_i = load_i + (cf_i inv_det) along_i (torques_and_axis_forces);
@@ -551,22 +576,16 @@ HWY_INLINE void EvaluatePosesImpl(const LegLanes& legs, const double* sigma, con
     const V cf0 = Dot3(c1x, c1y, c1z, fx, fy, fz);
     const V cf1 = Dot3(c2x, c2y, c2z, fx, fy, fz);
     const V cf2 = Dot3(c3x, c3y, c3z, fx, fy, fz);
-    hn::Store(hn::Mul(hn::Mul(a.regular, b.regular), c.regular), d, out.regular + g);
-    hn::Store(type1, d, out.type1_margin + g);
-    hn::Store(type2, d, out.type2_margin + g);
-    hn::Store(det_Jp, d, out.det_Jp + g);
     hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(a.j_theta, cf0), inv_det)), d, out.tau0 + g);
     hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(b.j_theta, cf1), inv_det)), d, out.tau1 + g);
     hn::Store(hn::IfThenElseZero(solvable, hn::Mul(hn::Mul(c.j_theta, cf2), inv_det)), d, out.tau2 + g);
     if constexpr (kMoving) {
-      const V cf[3] = {cf0, cf1, cf2};
-      for (std::size_t i = 0; i < 3; ++i) {
-        const V force = hn::Add(o[i].axis_load, hn::Mul(hn::Mul(cf[i], inv_det), o[i].along));
-        hn::Store(hn::IfThenElseZero(solvable, force), d, moving->force[i] + g);
-        hn::Store(o[i].td, d, moving->theta_dot[i] + g);
-        hn::Store(o[i].utx, d, moving->u_theta_x[i] + g);
-        hn::Store(o[i].uty, d, moving->u_theta_y[i] + g);
-      }
+      const auto force = [&](const LegOut<V>& o, V cf) {
+        return hn::IfThenElseZero(solvable, hn::Add(o.axis_load, hn::Mul(hn::Mul(cf, inv_det), o.along)));
+      };
+      hn::Store(force(a, cf0), d, moving->force[0] + g);
+      hn::Store(force(b, cf1), d, moving->force[1] + g);
+      hn::Store(force(c, cf2), d, moving->force[2] + g);
     }
   }
 }
