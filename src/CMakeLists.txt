@@ -42,14 +42,16 @@ add_library(pkmx_engine
   engine/explore.cpp
   engine/evaluate_kernel.cpp
   engine/online.cpp
+  engine/online_kernel.cpp
   engine/buildable.cpp
   engine/online_gradient.cpp
   engine/buildable_tables.cpp
 )
 target_include_directories(pkmx_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)
-# The SIMD kernel must give the scalar route's bits on every target: no contraction into FMA.
-set_source_files_properties(engine/evaluate_kernel.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The SIMD kernels must give the scalar route's bits on every target: no contraction into FMA.
+set_source_files_properties(engine/evaluate_kernel.cpp engine/online_kernel.cpp PROPERTIES COMPILE_OPTIONS
+                            "-ffp-contract=off")
 # The buildable tables' bound loop is vectorised only when sqrt need not set errno (the result of
 # sqrt is the same either way).
 set_source_files_properties(engine/buildable_tables.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")

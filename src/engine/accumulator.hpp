@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -132,21 +133,45 @@ class MetricsAccumulator {
       }
     }
     for (std::size_t i = 0; i < 3; ++i) sum_sq_[i] = sum[i], peak_motor_[i] = peak[i];
-    // sample()'s `a > peak_` in (sample, motor) order keeps the first place of the largest value
-    // when it exceeds the peak so far: found here only then.
-    const double top = std::max(std::max(block_peak[0], block_peak[1]), block_peak[2]);
-    if (top > peak_) {
-      for (std::size_t j = 0; j < n && top > peak_; ++j) {
-        for (std::size_t i = 0; i < 3; ++i) {
-          if (std::abs(tau[i][j]) == top) {
-            peak_ = top;
-            m_.peak_sample = k0 + static_cast<std::int32_t>(j);
-            m_.peak_motor = static_cast<std::int8_t>(i);
-            break;
-          }
-        }
-      }
+    locate_peak(k0, n, std::max(std::max(block_peak[0], block_peak[1]), block_peak[2]), tau);
+    count_ += static_cast<std::int64_t>(n);
+  }
+
+  /// sample_block's order-independent part of a block, computed elsewhere (in SIMD lanes,
+  /// online_kernel::reduce_poses): the minima of the margins, max |tau_i| (from -inf), the
+  /// first sample of each condition as an offset from k0 (-1: none), and bit j set where
+  /// det J_p > 0 at sample k0 + j.
+  struct BlockExtremes {
+    double min_type1, min_type2;
+    double peak_motor[3];
+    std::int32_t first_type1, first_type2, first_torque;
+    std::uint64_t positive;
+  };
+  /// sample_block with its order-independent part given (n <= 64): the same state. The sums of
+  /// squares here, in sample order; the peak's place as sample_block finds it.
+  void sample_block(std::int32_t k0, std::size_t n, const BlockExtremes& e, const double* const (&tau)[3]) {
+    if (n == 0) return;
+    m_.min_type1_margin = std::isnan(m_.min_type1_margin) ? e.min_type1 : std::min(m_.min_type1_margin, e.min_type1);
+    min_type2_ = std::min(min_type2_, e.min_type2);
+    if (e.first_type1 >= 0) flag(DesignStatus::type1, k0 + e.first_type1);
+    if (e.first_type2 >= 0) flag(DesignStatus::type2, k0 + e.first_type2);
+    if (e.first_torque >= 0) flag(DesignStatus::torque_limit, k0 + e.first_torque);
+    // sample()'s sign test: bit j of `changed` where the sign at k0 + j differs from the one
+    // before (last_positive_ for j = 0), not at sample 0.
+    const std::uint64_t all = n < 64 ? (std::uint64_t{1} << n) - 1 : ~std::uint64_t{0};
+    std::uint64_t changed = (e.positive ^ ((e.positive << 1) | (last_positive_ ? 1U : 0U))) & all;
+    if (k0 == 0) changed &= ~std::uint64_t{1};
+    if (changed != 0) flag(DesignStatus::type2_crossed, k0 + static_cast<std::int32_t>(std::countr_zero(changed)));
+    last_positive_ = ((e.positive >> (n - 1)) & 1U) != 0;
+    double sum[3] = {sum_sq_[0], sum_sq_[1], sum_sq_[2]};
+    for (std::size_t j = 0; j < n; ++j) {
+      for (std::size_t i = 0; i < 3; ++i) sum[i] += tau[i][j] * tau[i][j];
     }
+    for (std::size_t i = 0; i < 3; ++i) {
+      sum_sq_[i] = sum[i];
+      peak_motor_[i] = std::max(peak_motor_[i], e.peak_motor[i]);
+    }
+    locate_peak(k0, n, std::max(std::max(e.peak_motor[0], e.peak_motor[1]), e.peak_motor[2]), tau);
     count_ += static_cast<std::int64_t>(n);
   }
 
@@ -175,6 +200,23 @@ class MetricsAccumulator {
   }
 
  private:
+  /// sample()'s `a > peak_` in (sample, motor) order keeps the first place of the largest value
+  /// when it exceeds the peak so far: found here only then (top: the block's largest |tau_i|).
+  void locate_peak(std::int32_t k0, std::size_t n, double top, const double* const (&tau)[3]) {
+    if (top > peak_) {
+      for (std::size_t j = 0; j < n && top > peak_; ++j) {
+        for (std::size_t i = 0; i < 3; ++i) {
+          if (std::abs(tau[i][j]) == top) {
+            peak_ = top;
+            m_.peak_sample = k0 + static_cast<std::int32_t>(j);
+            m_.peak_motor = static_cast<std::int8_t>(i);
+            break;
+          }
+        }
+      }
+    }
+  }
+
   const StudyLimits& limits_;
   DesignMetrics m_;
   std::array<std::int32_t, kDesignStatusCount> first_{};

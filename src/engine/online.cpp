@@ -6,6 +6,7 @@
 #include "core/evaluate.hpp"
 #include "core/pose_kernel.hpp"
 #include "engine/accumulator.hpp"
+#include "engine/online_kernel.hpp"
 
 namespace pkmx {
 
@@ -83,7 +84,11 @@ class OnlineReducer {
       moving_[i] = !paths.values[i].empty();
       if (moving_[i]) moving_axes_[moving_count_++] = i;
       half_stroke_[i] = 0.5 * design.legs[i].stroke;
+      bounds_.half_stroke[i] = half_stroke_[i];
     }
+    pose_limits_ = {limits.min_type1_margin, limits.min_type2_margin, limits.max_torque, axis_limits.max_force};
+    bounds_.max_speed = axis_limits.max_speed;
+    bounds_.max_acceleration = axis_limits.max_acceleration;
     first_axis_.fill(-1);
     if (series_) *series_ = OnlineSeries{};
   }
@@ -119,6 +124,23 @@ class OnlineReducer {
       out_.peak_axis_speed = std::max(out_.peak_axis_speed, speed_max[i]);
       out_.peak_axis_acceleration = std::max(out_.peak_axis_acceleration, accel_max[i]);
     }
+  }
+
+  /// axes() for samples k0 .. k0 + n - 1 of a kernel block, the maxima and first samples in
+  /// lanes (online_kernel::reduce_axes): the same state.
+  void axes(std::int32_t k0, std::size_t n, const pose_kernel::AxisBlock& ax) {
+    if (moving_count_ == 0 || n == 0) return;
+    online_kernel::AxesReduction r;
+    online_kernel::reduce_axes(ax, moving_, n, bounds_, r);
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (!moving_[i]) continue;
+      if (r.excess_max[i] > out_.stroke_excess) out_.stroke_excess = r.excess_max[i];
+      out_.peak_axis_speed = std::max(out_.peak_axis_speed, r.speed_max[i]);
+      out_.peak_axis_acceleration = std::max(out_.peak_axis_acceleration, r.accel_max[i]);
+    }
+    if (r.first_stroke >= 0) flag(AxisStatus::stroke, k0 + r.first_stroke);
+    if (r.first_speed >= 0) flag(AxisStatus::speed, k0 + r.first_speed);
+    if (r.first_accel >= 0) flag(AxisStatus::acceleration, k0 + r.first_accel);
   }
 
   /// The pose of sample k (after or before axes() for it) with the axes in a. False when the
@@ -164,29 +186,29 @@ class OnlineReducer {
   }
 
   /// pose() for the samples k0 .. k0 + n - 1 of a kernel block, from lane j0 on, all of them
-  /// regular with both margins above kSingularMargin (so ok) and no series kept: the same state
-  /// (MetricsAccumulator::sample_block; the forces' maxima and first samples in any order, the
-  /// energy in sample order).
+  /// regular with both margins above kSingularMargin (so ok) and no series kept (weight[j]: the
+  /// trapezoid weight of lane j's sample): the same state. The minima, maxima, first samples,
+  /// signs and powers in lanes (online_kernel::reduce_poses); the sums of squares and the
+  /// energy here, in sample order (MetricsAccumulator::sample_block).
   void poses_block(std::int32_t k0, std::size_t n, const pose_kernel::PoseSummary& ps,
-                   const pose_kernel::MovingSummary& ms, const pose_kernel::AxisBlock& ax, std::size_t j0) {
+                   const pose_kernel::MovingSummary& ms, const pose_kernel::AxisBlock& ax, const double* weight,
+                   std::size_t j0) {
+    if (n == 0) return;
+    online_kernel::PosesReduction& r = reduction_;
+    online_kernel::reduce_poses(ps, ms, ax, weight, moving_, j0, n, pose_limits_, r);
     const double* const tau[3] = {ps.tau0 + j0, ps.tau1 + j0, ps.tau2 + j0};
-    acc_.sample_block(k0, n, ps.type1_margin + j0, ps.type2_margin + j0, ps.det_Jp + j0, tau);
-    // One loop for the forces' maxima and first samples (in any order) and the energy (in
-    // sample order).
-    double peak[3] = {peak_force_[0], peak_force_[1], peak_force_[2]};
+    const MetricsAccumulator::BlockExtremes e{r.min_type1,
+                                              r.min_type2,
+                                              {r.peak_motor[0], r.peak_motor[1], r.peak_motor[2]},
+                                              r.first_type1,
+                                              r.first_type2,
+                                              r.first_torque,
+                                              r.positive};
+    acc_.sample_block(k0, n, e, tau);
+    for (std::size_t i = 0; i < 3; ++i) peak_force_[i] = std::max(peak_force_[i], r.peak_force[i]);
+    if (r.first_force >= 0) flag(AxisStatus::force, k0 + r.first_force);
     double energy = energy_;
-    for (std::size_t j = j0; j < j0 + n; ++j) {
-      double power = 0.0;
-      for (std::size_t i = 0; i < 3; ++i) power += std::abs(tau[i][j - j0] * ms.theta_dot[i][j]);
-      for (std::size_t i = 0; i < 3; ++i) {
-        const double f = std::abs(ms.force[i][j]);
-        peak[i] = std::max(peak[i], f);
-        if (f > axis_limits_.max_force) flag(AxisStatus::force, k0 + static_cast<std::int32_t>(j - j0));
-        if (moving_[i]) power += std::abs(ms.force[i][j] * ax.s_dot[i][j]);
-      }
-      energy += trapezoid_weight(traj_.t, static_cast<std::size_t>(k0) + (j - j0)) * power;
-    }
-    for (std::size_t i = 0; i < 3; ++i) peak_force_[i] = peak[i];
+    for (std::size_t j = j0; j < j0 + n; ++j) energy += r.weighted_power[j];
     energy_ = energy;
   }
 
@@ -222,13 +244,16 @@ class OnlineReducer {
   OnlineSeries* series_;
   MetricsAccumulator acc_;
   OnlineMetrics out_;
-  std::array<bool, 3> moving_{};
+  bool moving_[3] = {};
   std::array<std::size_t, 3> moving_axes_{};  ///< the axes that follow a path, in order
   std::size_t moving_count_ = 0;
   std::array<double, 3> half_stroke_{};
   std::array<std::int32_t, 5> first_axis_{};
   std::array<double, 3> peak_force_{0.0, 0.0, 0.0};
   double energy_ = 0.0;
+  online_kernel::PoseLimits pose_limits_;
+  online_kernel::AxisBounds bounds_;
+  online_kernel::PosesReduction reduction_;
 };
 
 /// evaluate_pose_scalar at sample k with the axes in a (positions as the legs' offsets of d).
@@ -272,6 +297,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
   AxisBlock axes;
   PoseSummary summary;
   MovingSummary moving;
+  alignas(64) double weight[kBlock];  // the block's trapezoid weights
   // The paths' states a block at a time (AxisPathTable::at_block, at()'s bits for finite values).
   bool by_block = true;
   for (std::size_t i = 0; i < 3; ++i)
@@ -330,6 +356,9 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
       }
     }
     evaluate_moving_poses(lanes, sigma, block, axes, summary, moving);
+    if (!series) {
+      for (std::size_t j = 0; j < padded; ++j) weight[j] = j < count ? trapezoid_weight(traj.t, first + j) : 0.0;
+    }
     for (std::size_t j = 0; j < count; ++j) {
       if (!series) {
         // The run of samples from j on that the kernel solved, both margins above
@@ -339,7 +368,7 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
                summary.type2_margin[e] > kSingularMargin) {
           ++e;
         }
-        reducer.poses_block(static_cast<std::int32_t>(first + j), e - j, summary, moving, axes, j);
+        reducer.poses_block(static_cast<std::int32_t>(first + j), e - j, summary, moving, axes, weight, j);
         if (e == count) break;
         j = e;
       }
@@ -372,11 +401,11 @@ OnlineMetrics evaluate_online(const Design& design, const SampledTrajectory& tra
         }
       }
       if (!reducer.pose(static_cast<std::int32_t>(k), a, r)) {
-        reducer.axes(static_cast<std::int32_t>(first), j + 1, axes.s, axes.s_dot, axes.s_ddot);
+        reducer.axes(static_cast<std::int32_t>(first), j + 1, axes);
         return reducer.finish();
       }
     }
-    reducer.axes(static_cast<std::int32_t>(first), count, axes.s, axes.s_dot, axes.s_ddot);
+    reducer.axes(static_cast<std::int32_t>(first), count, axes);
   }
   return reducer.finish();
 }
