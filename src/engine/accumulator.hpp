@@ -97,47 +97,7 @@ class MetricsAccumulator {
     ++count_;
   }
 
-  /// type1_sample then sample() for the samples k0 .. k0 + n - 1, all evaluated, with margins
-  /// that are not NaN (both above kSingularMargin), from arrays (tau_i of sample k0 + j in
-  /// tau[i][j]): the same state as the calls one by one. Each quantity in a tight loop of its own:
-  /// the sums of squares in sample order, the peak in (sample, motor) order, the minima, maxima
-  /// and first samples in any order (they do not depend on it).
-  void sample_block(std::int32_t k0, std::size_t n, const double* type1, const double* type2, const double* det,
-                    const double* const (&tau)[3]) {
-    if (n == 0) return;
-    double min1 = std::isnan(m_.min_type1_margin) ? type1[0] : m_.min_type1_margin, min2 = min_type2_;
-    for (std::size_t j = 0; j < n; ++j) {
-      const auto k = k0 + static_cast<std::int32_t>(j);
-      min1 = std::min(min1, type1[j]);
-      if (type1[j] < limits_.min_type1_margin) flag(DesignStatus::type1, k);
-      min2 = std::min(min2, type2[j]);
-      if (type2[j] < limits_.min_type2_margin) flag(DesignStatus::type2, k);
-      const bool positive = det[j] > 0.0;
-      if (k > 0 && positive != last_positive_) flag(DesignStatus::type2_crossed, k);
-      last_positive_ = positive;
-    }
-    m_.min_type1_margin = min1;
-    min_type2_ = min2;
-    // One loop for the three motors (their chains side by side): the sums in sample order, the
-    // maxima (also over the block alone, for the peak) in any.
-    double sum[3] = {sum_sq_[0], sum_sq_[1], sum_sq_[2]};
-    double peak[3] = {peak_motor_[0], peak_motor_[1], peak_motor_[2]};
-    double block_peak[3] = {-1.0, -1.0, -1.0};
-    for (std::size_t j = 0; j < n; ++j) {
-      for (std::size_t i = 0; i < 3; ++i) {
-        const double t = tau[i][j], a = std::abs(t);
-        sum[i] += t * t;
-        peak[i] = std::max(peak[i], a);
-        block_peak[i] = std::max(block_peak[i], a);
-        if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k0 + static_cast<std::int32_t>(j));
-      }
-    }
-    for (std::size_t i = 0; i < 3; ++i) sum_sq_[i] = sum[i], peak_motor_[i] = peak[i];
-    locate_peak(k0, n, std::max(std::max(block_peak[0], block_peak[1]), block_peak[2]), tau);
-    count_ += static_cast<std::int64_t>(n);
-  }
-
-  /// sample_block's order-independent part of a block, computed elsewhere (in SIMD lanes,
+  /// The order-independent part of a block of samples, computed elsewhere (in SIMD lanes,
   /// online_kernel::reduce_poses): the minima of the margins, max |tau_i| (from -inf), the
   /// first sample of each condition as an offset from k0 (-1: none), and bit j set where
   /// det J_p > 0 at sample k0 + j.
@@ -147,8 +107,10 @@ class MetricsAccumulator {
     std::int32_t first_type1, first_type2, first_torque;
     std::uint64_t positive;
   };
-  /// sample_block with its order-independent part given (n <= 64): the same state. The sums of
-  /// squares here, in sample order; the peak's place as sample_block finds it.
+  /// type1_sample then sample() for the samples k0 .. k0 + n - 1 (n <= 64), all evaluated, with
+  /// margins that are not NaN (both above kSingularMargin), tau_i of sample k0 + j in tau[i][j],
+  /// the block's order-independent part given: the same state as the calls one by one. The
+  /// sums of squares here, in sample order; the peak's place in (sample, motor) order.
   void sample_block(std::int32_t k0, std::size_t n, const BlockExtremes& e, const double* const (&tau)[3]) {
     if (n == 0) return;
     m_.min_type1_margin = std::isnan(m_.min_type1_margin) ? e.min_type1 : std::min(m_.min_type1_margin, e.min_type1);
