@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -96,57 +97,43 @@ class MetricsAccumulator {
     ++count_;
   }
 
-  /// type1_sample then sample() for the samples k0 .. k0 + n - 1, all evaluated, with margins
-  /// that are not NaN (both above kSingularMargin), from arrays (tau_i of sample k0 + j in
-  /// tau[i][j]): the same state as the calls one by one. Each quantity in a tight loop of its own:
-  /// the sums of squares in sample order, the peak in (sample, motor) order, the minima, maxima
-  /// and first samples in any order (they do not depend on it).
-  void sample_block(std::int32_t k0, std::size_t n, const double* type1, const double* type2, const double* det,
-                    const double* const (&tau)[3]) {
+  /// The order-independent part of a block of samples, computed elsewhere (in SIMD lanes,
+  /// online_kernel::reduce_poses): the minima of the margins, max |tau_i| (from -inf), the
+  /// first sample of each condition as an offset from k0 (-1: none), and bit j set where
+  /// det J_p > 0 at sample k0 + j.
+  struct BlockExtremes {
+    double min_type1, min_type2;
+    double peak_motor[3];
+    std::int32_t first_type1, first_type2, first_torque;
+    std::uint64_t positive;
+  };
+  /// type1_sample then sample() for the samples k0 .. k0 + n - 1 (n <= 64), all evaluated, with
+  /// margins that are not NaN (both above kSingularMargin), tau_i of sample k0 + j in tau[i][j],
+  /// the block's order-independent part given: the same state as the calls one by one. The
+  /// sums of squares here, in sample order; the peak's place in (sample, motor) order.
+  void sample_block(std::int32_t k0, std::size_t n, const BlockExtremes& e, const double* const (&tau)[3]) {
     if (n == 0) return;
-    double min1 = std::isnan(m_.min_type1_margin) ? type1[0] : m_.min_type1_margin, min2 = min_type2_;
-    for (std::size_t j = 0; j < n; ++j) {
-      const auto k = k0 + static_cast<std::int32_t>(j);
-      min1 = std::min(min1, type1[j]);
-      if (type1[j] < limits_.min_type1_margin) flag(DesignStatus::type1, k);
-      min2 = std::min(min2, type2[j]);
-      if (type2[j] < limits_.min_type2_margin) flag(DesignStatus::type2, k);
-      const bool positive = det[j] > 0.0;
-      if (k > 0 && positive != last_positive_) flag(DesignStatus::type2_crossed, k);
-      last_positive_ = positive;
-    }
-    m_.min_type1_margin = min1;
-    min_type2_ = min2;
-    // One loop for the three motors (their chains side by side): the sums in sample order, the
-    // maxima (also over the block alone, for the peak) in any.
+    m_.min_type1_margin = std::isnan(m_.min_type1_margin) ? e.min_type1 : std::min(m_.min_type1_margin, e.min_type1);
+    min_type2_ = std::min(min_type2_, e.min_type2);
+    if (e.first_type1 >= 0) flag(DesignStatus::type1, k0 + e.first_type1);
+    if (e.first_type2 >= 0) flag(DesignStatus::type2, k0 + e.first_type2);
+    if (e.first_torque >= 0) flag(DesignStatus::torque_limit, k0 + e.first_torque);
+    // sample()'s sign test: bit j of `changed` where the sign at k0 + j differs from the one
+    // before (last_positive_ for j = 0), not at sample 0.
+    const std::uint64_t all = n < 64 ? (std::uint64_t{1} << n) - 1 : ~std::uint64_t{0};
+    std::uint64_t changed = (e.positive ^ ((e.positive << 1) | (last_positive_ ? 1U : 0U))) & all;
+    if (k0 == 0) changed &= ~std::uint64_t{1};
+    if (changed != 0) flag(DesignStatus::type2_crossed, k0 + static_cast<std::int32_t>(std::countr_zero(changed)));
+    last_positive_ = ((e.positive >> (n - 1)) & 1U) != 0;
     double sum[3] = {sum_sq_[0], sum_sq_[1], sum_sq_[2]};
-    double peak[3] = {peak_motor_[0], peak_motor_[1], peak_motor_[2]};
-    double block_peak[3] = {-1.0, -1.0, -1.0};
     for (std::size_t j = 0; j < n; ++j) {
-      for (std::size_t i = 0; i < 3; ++i) {
-        const double t = tau[i][j], a = std::abs(t);
-        sum[i] += t * t;
-        peak[i] = std::max(peak[i], a);
-        block_peak[i] = std::max(block_peak[i], a);
-        if (a > limits_.max_torque) flag(DesignStatus::torque_limit, k0 + static_cast<std::int32_t>(j));
-      }
+      for (std::size_t i = 0; i < 3; ++i) sum[i] += tau[i][j] * tau[i][j];
     }
-    for (std::size_t i = 0; i < 3; ++i) sum_sq_[i] = sum[i], peak_motor_[i] = peak[i];
-    // sample()'s `a > peak_` in (sample, motor) order keeps the first place of the largest value
-    // when it exceeds the peak so far: found here only then.
-    const double top = std::max(std::max(block_peak[0], block_peak[1]), block_peak[2]);
-    if (top > peak_) {
-      for (std::size_t j = 0; j < n && top > peak_; ++j) {
-        for (std::size_t i = 0; i < 3; ++i) {
-          if (std::abs(tau[i][j]) == top) {
-            peak_ = top;
-            m_.peak_sample = k0 + static_cast<std::int32_t>(j);
-            m_.peak_motor = static_cast<std::int8_t>(i);
-            break;
-          }
-        }
-      }
+    for (std::size_t i = 0; i < 3; ++i) {
+      sum_sq_[i] = sum[i];
+      peak_motor_[i] = std::max(peak_motor_[i], e.peak_motor[i]);
     }
+    locate_peak(k0, n, std::max(std::max(e.peak_motor[0], e.peak_motor[1]), e.peak_motor[2]), tau);
     count_ += static_cast<std::int64_t>(n);
   }
 
@@ -175,6 +162,23 @@ class MetricsAccumulator {
   }
 
  private:
+  /// sample()'s `a > peak_` in (sample, motor) order keeps the first place of the largest value
+  /// when it exceeds the peak so far: found here only then (top: the block's largest |tau_i|).
+  void locate_peak(std::int32_t k0, std::size_t n, double top, const double* const (&tau)[3]) {
+    if (top > peak_) {
+      for (std::size_t j = 0; j < n && top > peak_; ++j) {
+        for (std::size_t i = 0; i < 3; ++i) {
+          if (std::abs(tau[i][j]) == top) {
+            peak_ = top;
+            m_.peak_sample = k0 + static_cast<std::int32_t>(j);
+            m_.peak_motor = static_cast<std::int8_t>(i);
+            break;
+          }
+        }
+      }
+    }
+  }
+
   const StudyLimits& limits_;
   DesignMetrics m_;
   std::array<std::int32_t, kDesignStatusCount> first_{};
