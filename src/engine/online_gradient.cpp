@@ -294,6 +294,8 @@ bool sample_sensitivity(const Design& design, const Pose& p, const Vec3& pdot, c
   out.dtau.setZero();
   out.dforce.setZero();
   out.dtype2.setZero();
+  out.dtheta_dot.setZero();
+  out.dsin_gap.setZero();
   for (std::size_t i = 0; i < 3; ++i) {
     const auto ii = static_cast<Eigen::Index>(i);
     const LegOut<D3>& leg = legs[i];
