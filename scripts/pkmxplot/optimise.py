@@ -186,7 +186,38 @@ def online_front(study):
     return fig
 
 
+def online_gains(studies):
+    """Per online study with an online optimum: its parked (offline) optimum's peak torque beside
+    the online optimum's, the change in % above each pair; None when there is none. The bars are
+    the stored attributes `offline_max_torque` and `max_torque` of /studies/<name>/online."""
+    rows = []
+    for study in studies:
+        g = study.g.get("online")
+        if g is not None and int(g.attrs.get("has_optimum", 0)) == 1:
+            rows.append((study.name, float(g.attrs["offline_max_torque"]), float(g.attrs["max_torque"])))
+    if not rows:
+        return None
+    fig = style.figure(max(7.0, 1.3 * len(rows) + 2.0), 4.2)
+    ax = fig.add_subplot(1, 1, 1)
+    x = np.arange(len(rows))
+    off = [r[1] for r in rows]
+    on = [r[2] for r in rows]
+    ax.bar(x - 0.2, off, 0.4, color="0.7", label="offline optimum (axes parked)")
+    ax.bar(x + 0.2, on, 0.4, color="C3", label="online optimum (axes moving)")
+    for xi, a, b in zip(x, off, on):
+        ax.annotate(f"{100.0 * (b - a) / a:+.1f} %", (xi + 0.2, b), textcoords="offset points", xytext=(0, 3),
+                    ha="center", fontsize=8)
+    ax.set_xticks(x, [r[0] for r in rows], rotation=20 if len(rows) > 4 else 0)
+    ax.set_ylabel("peak motor torque (N m)")
+    ax.set_ylim(0.0, 1.25 * max(off + on))
+    ax.set_title("Offline vs online optimum per study")
+    ax.legend(loc="upper center", ncol=2, fontsize=8)
+    return fig
+
+
 ONLINE_CAPTIONS = {
+    "online_gains": "Peak motor torque of each online study: its offline optimum with the axes parked (grey) "
+                    "beside its online optimum with the axes moving (red), the change above.",
     "online_convergence": "The online search: best feasible objective against the evaluations of each restart, "
                           "from the offline optimum's constant axis paths (dashed).",
     "online_front": "The online trade-off: every feasible online evaluation (grey), the non-dominated axis paths "
@@ -260,7 +291,8 @@ def _summary_row(study, sims):
 def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48, exports=()):
     """Writes out_dir/index.html: the summary table (per study the optimum, its peak torque, the
     online optimum's and its gain, and the tracking error of the simulated exports in `exports`),
-    then convergence.png / front.png per study (and, for online studies, the online figures and
+    the online studies' offline vs online bars (online_gains.png), then convergence.png /
+    front.png per study (and, for online studies, the online figures and
     motion.gif with gif_frames frames; 0: no GIF) and the simulations' figures; returns its path."""
     log = log or (lambda m: None)
     sims = [simulation.Simulation(e) for e in exports]
@@ -274,8 +306,13 @@ def build(h5_path, out_dir, dpi=style.DPI, log=None, gif_frames=48, exports=()):
             job_name = Path(_text(f.attrs["job_file"])).name
             geometry = BaseGeometry.from_job(job)
             modes = [_text(m) for m in f.attrs["mode_names"]]
-            for name in f["studies"].attrs["names"]:
-                study = OptimiseStudy(f["studies"][_text(name)], job, modes)
+            studies = [OptimiseStudy(f["studies"][_text(name)], job, modes) for name in f["studies"].attrs["names"]]
+            gains = online_gains(studies)
+            if gains is not None:
+                style.save(gains, tmp / "online_gains.png", dpi)
+                images.append({"file": "online_gains.png", "kind": "online_gains", "study": "all online studies"})
+                log("report: online_gains.png")
+            for study in studies:
                 rows.append(_summary_row(study, sims))
                 safe = "".join(c if c.isalnum() else "_" for c in study.name)
                 figs = [("convergence", convergence(study))]

@@ -81,11 +81,11 @@ class OnlineReport(unittest.TestCase):
     def test_pngs_valid_and_not_blank(self):
         import test_report
         kinds = {i["kind"]: i["file"] for i in self.manifest["images"]}
-        self.assertEqual(sorted(kinds), ["axis_paths", "convergence", "motion", "online_convergence", "snapshots",
-                                         "torque_online"])
+        self.assertEqual(sorted(kinds), ["axis_paths", "convergence", "motion", "online_convergence", "online_gains",
+                                         "snapshots", "torque_online"])
         html = (self.out / "index.html").read_text()
         self.assertIn("online peak torque", html)
-        for kind in ("online_convergence", "axis_paths", "torque_online", "snapshots"):
+        for kind in ("online_gains", "online_convergence", "axis_paths", "torque_online", "snapshots"):
             path = self.out / kinds[kind]
             width, height, _ = test_report.png_info(path)
             self.assertGreater(width * height, 100_000, kind)
@@ -94,6 +94,24 @@ class OnlineReport(unittest.TestCase):
             self.assertGreater(colours, 20, kind)
             self.assertIn(f'src="{kinds[kind]}"', html)
             self.assertIn("<figcaption>", html)
+
+    def test_online_gains_are_the_stored_peaks(self):
+        # The bars: each online study's offline_max_torque and max_torque, in the file's order;
+        # none for an offline-only file.
+        from pkmxplot import optimise as optimise_plots
+        with h5py.File(self.h5, "r") as f:
+            names = [n.decode() if isinstance(n, bytes) else n for n in f["studies"].attrs["names"]]
+            studies = [optimise_plots.OptimiseStudy(f["studies"][n], {}, []) for n in names]
+            fig = optimise_plots.online_gains(studies)
+            bars = fig.axes[0].patches
+            online = [s for s in studies if int(s.g["online"].attrs["has_optimum"]) == 1]
+            self.assertEqual(len(bars), 2 * len(online))
+            off = [b.get_height() for b in bars[:len(online)]]
+            on = [b.get_height() for b in bars[len(online):]]
+            self.assertEqual(off, [float(s.g["online"].attrs["offline_max_torque"]) for s in online])
+            self.assertEqual(on, [float(s.g["online"].attrs["max_torque"]) for s in online])
+            self.assertTrue(all(b < a for a, b in zip(off, on)))
+            self.assertIsNone(optimise_plots.online_gains([]))
 
     def test_gif_has_the_frames(self):
         from PIL import Image, ImageChops
