@@ -58,8 +58,10 @@ struct SampleData {
 /// the current screening round.
 class OnlineProgram : public SmoothProblem {
  public:
+  /// With rows = false, no constraint rows (torque_jacobian needs none: the program's 20,000
+  /// row descriptions took a sixth of its time).
   OnlineProgram(const OnlineProblem& problem, OnlineCost cost, const OnlineNlpSettings& settings, double scale,
-                std::span<const double> x0)
+                std::span<const double> x0, bool rows = true)
       : problem_(problem), cost_(cost), settings_(settings), scale_(scale) {
     const std::size_t n_samples = problem.trajectory().size();
     data_.resize(n_samples);
@@ -74,7 +76,7 @@ class OnlineProgram : public SmoothProblem {
     sparse_ = std::max<std::size_t>(4, 3 * n_samples / (5 * (knots + 4)));
     epigraph_ = cost != OnlineCost::energy;
     for (const int a : problem.active()) moving_ |= 1U << a;
-    all_rows_ = build_rows(x0);
+    if (rows) all_rows_ = build_rows(x0);
   }
 
   std::size_t dimension() const override { return n_c_ + (epigraph_ ? 1 : 0); }
@@ -665,7 +667,7 @@ bool online_cost_gradient(const OnlineProblem& problem, OnlineCost cost, std::sp
 bool online_torque_jacobian(const OnlineProblem& problem, std::span<const double> x, std::vector<double>& tau,
                             std::vector<double>& jacobian) {
   OnlineNlpSettings settings;
-  const OnlineProgram program(problem, OnlineCost::peak_torque, settings, 1.0, x);
+  const OnlineProgram program(problem, OnlineCost::peak_torque, settings, 1.0, x, false);
   return program.torque_jacobian(x, tau, jacobian);
 }
 
