@@ -50,7 +50,8 @@ add_library(pkmx_engine
 target_include_directories(pkmx_engine PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(pkmx_engine PUBLIC pkmx_core pkmx_job TBB::tbb pkmx_hwy PRIVATE pkmx_warnings pkmx_arch)
 # The SIMD kernels must give the scalar route's bits on every target: no contraction into FMA.
-set_source_files_properties(engine/evaluate_kernel.cpp engine/online_kernel.cpp PROPERTIES COMPILE_OPTIONS
+set_source_files_properties(engine/evaluate_kernel.cpp engine/online_kernel.cpp engine/online_gradient.cpp
+                            PROPERTIES COMPILE_OPTIONS
                             "-ffp-contract=off")
 # The buildable tables' bound loop is vectorised only when sqrt need not set errno (the result of
 # sqrt is the same either way).

@@ -1,6 +1,7 @@
 #include "optimise/online_nlp.hpp"
 
 #include <algorithm>
+#include <stdexcept>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -47,12 +48,22 @@ bool is_peak(OnlineCost c) {
   return c == OnlineCost::peak_torque || c == OnlineCost::peak_force || c == OnlineCost::peak_axis_acceleration;
 }
 
-/// One sample's states and partials.
-struct SampleData {
-  bool ok = false;
-  std::array<AxisState, 3> state{};
-  SampleSensitivity s;
+/// One sample's values and partials in the program's table.
+struct SampleView {
+  const SensitivityTable& t;
+  std::size_t k;
+  double tau(int i) const { return t.tau(k, i); }
+  double force(int i) const { return t.force(k, i); }
+  double theta_dot(int i) const { return t.theta_dot(k, i); }
+  double sin_gap(int i) const { return t.sin_gap(k, i); }
+  double type2() const { return t.type2(k); }
+  double dtau(int i, int c) const { return t.dtau(k, i, c); }
+  double dforce(int i, int c) const { return t.dforce(k, i, c); }
+  double dtheta_dot(int i, int d) const { return t.dtheta_dot(k, i, d); }
+  double dsin_gap(int i, int d) const { return t.dsin_gap(k, i, d); }
+  double dtype2(int c) const { return t.dtype2(k, c); }
 };
+
 
 /// The epigraph program of one online problem (SmoothProblem for solve_nlp), with the rows of
 /// the current screening round.
@@ -64,7 +75,15 @@ class OnlineProgram : public SmoothProblem {
                 std::span<const double> x0, bool rows = true)
       : problem_(problem), cost_(cost), settings_(settings), scale_(scale) {
     const std::size_t n_samples = problem.trajectory().size();
-    data_.resize(n_samples);
+    n_samples_ = n_samples;
+    sens_ = SensitivityTable(n_samples);
+    ok_.assign(n_samples, 0);
+    axes_ = AxisSeries(n_samples);
+    where_.reserve(n_samples);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const double offset = problem.design().legs[i].offset;
+      std::fill_n(axes_.column(3 * static_cast<int>(i)), n_samples, offset);
+    }
     needed_.assign(n_samples, 0);
     n_c_ = problem.info().dimension();
     // The far rows' grid: a row every 0.6 knot spans of a family (the basis has knots + 4
@@ -203,7 +222,8 @@ class OnlineProgram : public SmoothProblem {
   /// Per-sample partials of the value function of the cost (tests): see online_cost_gradient.
   bool cost_gradient(std::span<const double> x, double& value, std::span<double> gradient) const {
     std::fill(gradient.begin(), gradient.end(), 0.0);
-    if (!compute(x, all_rows_, true)) return false;
+    const bool global = cost_ == OnlineCost::energy || cost_ == OnlineCost::rms_torque;
+    if (!compute(x, all_rows_, true, global)) return false;
     if (cost_ == OnlineCost::energy) {
       value = global_value(Quantity::energy, 0, gradient);
       return true;
@@ -237,16 +257,39 @@ class OnlineProgram : public SmoothProblem {
     return true;
   }
 
-  /// tau at every sample and its Jacobian (tests).
-  bool torque_jacobian(std::span<const double> x, std::vector<double>& tau, std::vector<double>& jacobian) const {
-    std::vector<Row> rows;
-    for (std::uint32_t k = 0; k < data_.size(); ++k)
-      for (std::uint8_t i = 0; i < 3; ++i) rows.push_back({k, Quantity::tau, i, 1, Role::limit, 1.0});
-    if (!compute(x, rows, true)) return false;
-    tau.assign(rows.size(), 0.0);
-    jacobian.assign(rows.size() * n_c_, 0.0);
-    for (std::size_t r = 0; r < rows.size(); ++r)
-      tau[r] = row_value(rows[r], 0.0, std::span<double>(jacobian).subspan(r * n_c_, n_c_)) + 1.0;
+  /// tau at every sample and its Jacobian, banded.
+  bool torque_jacobian(std::span<const double> x, std::vector<double>& tau, BandedJacobian& jac) const {
+    if (!compute(x, {}, true, true)) return false;
+    const AxisPathTable& table = problem_.table();
+    const std::vector<int>& active = problem_.active();
+    const std::size_t n = n_samples_, na = active.size(), band = BandedJacobian::kBand;
+    jac.rows = 3 * n;
+    jac.columns = n_c_;
+    jac.axes = na;
+    jac.knots = static_cast<std::size_t>(table.knots());
+    tau.resize(jac.rows);
+    jac.first.resize(jac.rows);
+    jac.values.resize(jac.rows * na * band);
+    for (std::size_t k = 0; k < n; ++k) {
+      const int first = table.first(k), count = table.count(k);
+      if (count > static_cast<int>(band)) throw std::logic_error("torque_jacobian: a sample under more than kBand values");
+      const double* w0 = table.weights(k, 0) + first;
+      const double* w1 = table.weights(k, 1) + first;
+      const double* w2 = table.weights(k, 2) + first;
+      for (int i = 0; i < 3; ++i) {
+        const std::size_t r = 3 * k + static_cast<std::size_t>(i);
+        tau[r] = sens_.tau(k, i);
+        jac.first[r] = first;
+        double* row = &jac.values[r * na * band];
+        for (std::size_t v = 0; v < na; ++v, row += band) {
+          const int c = 3 * active[v];
+          const double c0 = sens_.dtau(k, i, c), c1 = sens_.dtau(k, i, c + 1), c2 = sens_.dtau(k, i, c + 2);
+          std::size_t j = 0;
+          for (; j < static_cast<std::size_t>(count); ++j) row[j] = c0 * w0[j] + c1 * w1[j] + c2 * w2[j];
+          for (; j < band; ++j) row[j] = 0.0;
+        }
+      }
+    }
     return true;
   }
 
@@ -255,7 +298,7 @@ class OnlineProgram : public SmoothProblem {
     // Limits, margins and bounds a little inside their values (kInside): SLSQP ends on active
     // rows, which must pass the ordinary evaluation's strict checks, not miss them by a rounding.
     std::vector<Row> rows;
-    const std::size_t n = data_.size();
+    const std::size_t n = n_samples_;
     const StudyLimits& lim = problem_.limits();
     const AxisLimits& ax = problem_.settings().axis_limits;
     const std::vector<int>& active = problem_.active();
@@ -265,8 +308,8 @@ class OnlineProgram : public SmoothProblem {
     {
       std::vector<Row> probe{{0, Quantity::gap, 0, 1, Role::limit, 1.0}};
       if (compute(x0, probe, false)) {
-        for (std::size_t i = 0; i < 3; ++i) gap_sign[i] = data_[0].s.sin_gap(static_cast<int>(i)) < 0.0 ? -1 : 1;
-        type2_sign = data_[0].s.type2 < 0.0 ? -1 : 1;
+        for (std::size_t i = 0; i < 3; ++i) gap_sign[i] = sens_.sin_gap(0, static_cast<int>(i)) < 0.0 ? -1 : 1;
+        type2_sign = sens_.type2(0) < 0.0 ? -1 : 1;
       }
     }
     auto both = [&](std::uint32_t k, Quantity q, std::uint8_t i, Role role, double unit) {
@@ -328,8 +371,8 @@ class OnlineProgram : public SmoothProblem {
 
   /// Evaluates the samples the rows need (every sample for rms and energy); false when one of
   /// them cannot be evaluated.
-  bool compute(std::span<const double> x, const std::vector<Row>& rows, bool /*gradients*/) const {
-    bool all = false;
+  bool compute(std::span<const double> x, std::span<const Row> rows, bool /*gradients*/, bool every = false) const {
+    bool all = every;
     std::fill(needed_.begin(), needed_.end(), 0);
     for (const Row& r : rows) {
       if (r.quantity == Quantity::rms || r.quantity == Quantity::energy) all = true;
@@ -337,27 +380,33 @@ class OnlineProgram : public SmoothProblem {
     }
     if (!epigraph_) all = true;
     const AxisPaths paths = problem_.paths(x);
-    const SampledTrajectory& traj = problem_.trajectory();
-    Design d = problem_.design();
-    const Design& base = problem_.design();
-    for (std::size_t k = 0; k < data_.size(); ++k) {
-      if (!all && !needed_[k]) continue;
-      SampleData& sd = data_[k];
-      AxisMotion axes;
-      for (std::size_t i = 0; i < 3; ++i) {
-        if (paths.values[i].empty()) {
-          d.legs[i].offset = base.legs[i].offset;
-          sd.state[i] = AxisState{base.legs[i].offset, 0.0, 0.0};
-          continue;
+    where_.clear();
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (paths.values[i].empty()) continue;  // at its offset, at rest: set once
+      const int c = 3 * static_cast<int>(i);
+      double *s = axes_.column(c), *s_dot = axes_.column(c + 1), *s_ddot = axes_.column(c + 2);
+      const std::span<const double> v = paths.values[i];
+      const bool finite = std::all_of(v.begin(), v.end(), [](double a) { return std::isfinite(a); });
+      if (all && finite) {  // blocks of samples side by side, at()'s bits
+        for (std::size_t k = 0; k < n_samples_; k += AxisPathTable::kMaxBlock) {
+          const std::size_t m = std::min(AxisPathTable::kMaxBlock, n_samples_ - k);
+          paths.table->at_block(k, m, v, s + k, s_dot + k, s_ddot + k);
         }
-        sd.state[i] = paths.table->at(k, paths.values[i]);
-        d.legs[i].offset = sd.state[i].s;
-        axes.s_dot(static_cast<int>(i)) = sd.state[i].s_dot;
-        axes.s_ddot(static_cast<int>(i)) = sd.state[i].s_ddot;
+        continue;
       }
-      sd.ok = sample_sensitivity(d, traj.p[k], traj.pdot[k], traj.pddot[k], problem_.mode(), axes, sd.s, moving_);
-      if (!sd.ok) return false;
+      for (std::size_t k = 0; k < n_samples_; ++k) {
+        if (!all && !needed_[k]) continue;
+        const AxisState st = paths.table->at(k, v);
+        s[k] = st.s, s_dot[k] = st.s_dot, s_ddot[k] = st.s_ddot;
+      }
     }
+    if (!all)
+      for (std::size_t k = 0; k < n_samples_; ++k)
+        if (needed_[k]) where_.push_back(static_cast<std::uint32_t>(k));
+    sample_sensitivities(problem_.design(), problem_.mode(), problem_.sensitivity_path(), axes_, where_, sens_, ok_,
+                         moving_);
+    for (std::size_t k = 0; k < n_samples_; ++k)
+      if ((all || needed_[k]) && !ok_[k]) return false;
     return true;
   }
 
@@ -380,28 +429,28 @@ class OnlineProgram : public SmoothProblem {
 
   /// The quantity q of a sample row and its 9 partials.
   double sample_quantity(const Row& r, std::array<double, 9>& dq) const {
-    const SampleData& sd = data_[r.sample];
+    const SampleView ss{sens_, r.sample};
     const int i = r.index;
     dq.fill(0.0);
     switch (r.quantity) {
       case Quantity::tau:
-        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dtau(i, c);
-        return sd.s.tau(i);
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = ss.dtau(i, c);
+        return ss.tau(i);
       case Quantity::force:
-        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dforce(i, c);
-        return sd.s.force(i);
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = ss.dforce(i, c);
+        return ss.force(i);
       case Quantity::accel:
         dq[static_cast<std::size_t>(3 * i + 2)] = 1.0;
-        return sd.state[static_cast<std::size_t>(i)].s_ddot;
+        return axes_.column(3 * i + 2)[r.sample];
       case Quantity::speed:
         dq[static_cast<std::size_t>(3 * i + 1)] = 1.0;
-        return sd.state[static_cast<std::size_t>(i)].s_dot;
+        return axes_.column(3 * i + 1)[r.sample];
       case Quantity::gap:
-        for (int c = 0; c < 3; ++c) dq[static_cast<std::size_t>(3 * i + c)] = sd.s.dsin_gap(i, c);
-        return sd.s.sin_gap(i);
+        for (int c = 0; c < 3; ++c) dq[static_cast<std::size_t>(3 * i + c)] = ss.dsin_gap(i, c);
+        return ss.sin_gap(i);
       case Quantity::type2:
-        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.dtype2(c);
-        return sd.s.type2;
+        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = ss.dtype2(c);
+        return ss.type2();
       case Quantity::rms:
       case Quantity::energy: break;
     }
@@ -411,17 +460,17 @@ class OnlineProgram : public SmoothProblem {
   /// rms_i or the energy over every sample, with its gradient added to g when given.
   double global_value(Quantity q, std::uint8_t index, std::span<double> g) const {
     const SampledTrajectory& traj = problem_.trajectory();
-    const std::size_t n = data_.size();
+    const std::size_t n = n_samples_;
     std::array<double, 9> dq{};
     if (q == Quantity::rms) {
       const int i = index;
       double sum = 0.0;
-      for (std::size_t k = 0; k < n; ++k) sum += data_[k].s.tau(i) * data_[k].s.tau(i);
+      for (std::size_t k = 0; k < n; ++k) sum += sens_.tau(k, i) * sens_.tau(k, i);
       const double rms = std::sqrt(sum / static_cast<double>(n));
       if (!g.empty() && rms > 0.0) {
         for (std::size_t k = 0; k < n; ++k) {
-          for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = data_[k].s.dtau(i, c);
-          chain(k, dq.data(), data_[k].s.tau(i) / (static_cast<double>(n) * rms), g);
+          for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sens_.dtau(k, i, c);
+          chain(k, dq.data(), sens_.tau(k, i) / (static_cast<double>(n) * rms), g);
         }
       }
       return rms;
@@ -431,26 +480,30 @@ class OnlineProgram : public SmoothProblem {
     for (std::size_t k = 0; k < n; ++k) {
       const double lo = traj.t[k > 0 ? k - 1 : k], hi = traj.t[k + 1 < n ? k + 1 : k];
       const double w = 0.5 * (hi - lo);
-      const SampleData& sd = data_[k];
+      const SampleView ss{sens_, k};
+      // The sample's terms' partials summed, then taken through the basis once.
+      std::array<double, 9> total{};
+      bool any = false;
       for (int i = 0; i < 3; ++i) {
-        const double p = sd.s.tau(i) * sd.s.theta_dot(i);
+        const double p = ss.tau(i) * ss.theta_dot(i);
         energy += w * std::abs(p);
         if (g.empty() || p == 0.0) continue;
         const double sg = p > 0.0 ? w : -w;
-        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sd.s.theta_dot(i) * sd.s.dtau(i, c);
-        for (int c = 0; c < 3; ++c) dq[static_cast<std::size_t>(3 * i + c)] += sd.s.tau(i) * sd.s.dtheta_dot(i, c);
-        chain(k, dq.data(), sg, g);
+        for (int c = 0; c < 9; ++c) total[static_cast<std::size_t>(c)] += sg * (ss.theta_dot(i) * ss.dtau(i, c));
+        for (int c = 0; c < 3; ++c) total[static_cast<std::size_t>(3 * i + c)] += sg * (ss.tau(i) * ss.dtheta_dot(i, c));
+        any = true;
       }
       for (const int a : active) {
-        const double sdot = sd.state[static_cast<std::size_t>(a)].s_dot;
-        const double p = sd.s.force(a) * sdot;
+        const double sdot = axes_.column(3 * a + 1)[k];
+        const double p = ss.force(a) * sdot;
         energy += w * std::abs(p);
         if (g.empty() || p == 0.0) continue;
         const double sg = p > 0.0 ? w : -w;
-        for (int c = 0; c < 9; ++c) dq[static_cast<std::size_t>(c)] = sdot * sd.s.dforce(a, c);
-        dq[static_cast<std::size_t>(3 * a + 1)] += sd.s.force(a);
-        chain(k, dq.data(), sg, g);
+        for (int c = 0; c < 9; ++c) total[static_cast<std::size_t>(c)] += sg * (sdot * ss.dforce(a, c));
+        total[static_cast<std::size_t>(3 * a + 1)] += sg * ss.force(a);
+        any = true;
       }
+      if (any) chain(k, total.data(), 1.0, g);
     }
     return energy;
   }
@@ -498,7 +551,11 @@ class OnlineProgram : public SmoothProblem {
   std::vector<double> centre_, radius_;
   std::vector<std::vector<std::uint32_t>> families_;
   std::vector<char> kept_;
-  mutable std::vector<SampleData> data_;
+  std::size_t n_samples_ = 0;
+  mutable SensitivityTable sens_;  ///< per sample: values and partials
+  mutable std::vector<std::uint8_t> ok_;         ///< per sample: regular
+  mutable AxisSeries axes_;                   ///< the axis states at the samples compute evaluates
+  mutable std::vector<std::uint32_t> where_;  ///< those samples (none: all)
   std::size_t sparse_ = 16;  ///< far rows: every sparse_-th sample
   mutable std::vector<char> needed_;
   mutable std::vector<double> scratch_;
@@ -660,12 +717,30 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
 bool online_cost_gradient(const OnlineProblem& problem, OnlineCost cost, std::span<const double> x, double& value,
                           std::span<double> gradient) {
   OnlineNlpSettings settings;
-  const OnlineProgram program(problem, cost, settings, 1.0, x);
+  // Energy and RMS are sums over every sample: no rows (the peaks find theirs among the rows).
+  const bool rows = cost != OnlineCost::energy && cost != OnlineCost::rms_torque;
+  const OnlineProgram program(problem, cost, settings, 1.0, x, rows);
   return program.cost_gradient(x, value, gradient);
 }
 
+double BandedJacobian::operator()(std::size_t r, std::size_t c) const {
+  const std::size_t v = c / knots, j = c % knots, f = static_cast<std::size_t>(first[r]);
+  return j >= f && j < f + kBand ? values[(r * axes + v) * kBand + (j - f)] : 0.0;
+}
+
+std::vector<double> BandedJacobian::dense() const {
+  std::vector<double> out(rows * columns, 0.0);
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t v = 0; v < axes; ++v)
+      for (std::size_t j = 0; j < kBand; ++j) {
+        const std::size_t c = v * knots + static_cast<std::size_t>(first[r]) + j;
+        if (c < (v + 1) * knots) out[r * columns + c] = values[(r * axes + v) * kBand + j];
+      }
+  return out;
+}
+
 bool online_torque_jacobian(const OnlineProblem& problem, std::span<const double> x, std::vector<double>& tau,
-                            std::vector<double>& jacobian) {
+                            BandedJacobian& jacobian) {
   OnlineNlpSettings settings;
   const OnlineProgram program(problem, OnlineCost::peak_torque, settings, 1.0, x, false);
   return program.torque_jacobian(x, tau, jacobian);

@@ -67,8 +67,20 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
 bool online_cost_gradient(const OnlineProblem& problem, OnlineCost cost, std::span<const double> x, double& value,
                           std::span<double> gradient);
 
-/// The Jacobian of tau (3 rows per sample, row-major samples x 3 x dimension) with respect to x.
+/// A Jacobian with respect to the control values whose row r touches, on each active axis v,
+/// only the kBand values under its sample's support: columns v knots + first[r] + j, j < kBand
+/// (entries past the axis's last value are zero).
+struct BandedJacobian {
+  static constexpr std::size_t kBand = kAxisPathDegree + 1;
+  std::size_t rows = 0, columns = 0, axes = 0, knots = 0;
+  std::vector<int> first;      ///< per row
+  std::vector<double> values;  ///< row r, axis v, entry j at (r axes + v) kBand + j
+  double operator()(std::size_t r, std::size_t c) const;
+  std::vector<double> dense() const;  ///< rows x columns, row-major
+};
+
+/// tau at every sample (3 rows per sample: tau[3 k + i]) and its Jacobian with respect to x.
 bool online_torque_jacobian(const OnlineProblem& problem, std::span<const double> x, std::vector<double>& tau,
-                            std::vector<double>& jacobian);
+                            BandedJacobian& jacobian);
 
 }  // namespace pkmx::opt

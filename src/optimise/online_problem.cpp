@@ -65,6 +65,7 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
     throw std::invalid_argument("online: expected a trajectory of positive duration");
   table_ = AxisPathTable(basis_, trajectory.t);
   trig_ = TrajectoryLanes(trajectory);
+  sensitivity_path_ = SensitivityPath(design_, trajectory);
   for (const int a : active_) {
     const Leg& leg = design_.legs[static_cast<std::size_t>(a)];
     for (int j = 0; j < settings.knots; ++j) {

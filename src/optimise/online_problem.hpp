@@ -20,6 +20,7 @@
 #include "core/axis_path.hpp"
 #include "core/trajectory.hpp"
 #include "engine/online.hpp"
+#include "engine/online_gradient.hpp"
 #include "job/job.hpp"
 #include "optimise/problem.hpp"
 
@@ -83,6 +84,8 @@ class OnlineProblem : public Problem {
   WorkingMode mode() const { return mode_; }
   const SampledTrajectory& trajectory() const { return *trajectory_; }
   const OnlineSettings& settings() const { return settings_; }
+  /// The trajectory's platform-joint motions, the partials' inputs that do not depend on x.
+  const SensitivityPath& sensitivity_path() const { return sensitivity_path_; }
 
   enum Extra : std::size_t {
     extra_peak_torque = 0, extra_peak_force, extra_peak_axis_speed, extra_peak_axis_acceleration,
@@ -102,6 +105,7 @@ class OnlineProblem : public Problem {
   AxisPathBasis basis_;
   AxisPathTable table_;
   TrajectoryLanes trig_;  ///< the trajectory in SIMD lanes, once for every evaluation
+  SensitivityPath sensitivity_path_;
   ProblemInfo info_;
 };
 

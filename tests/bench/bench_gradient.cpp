@@ -88,7 +88,8 @@ BENCHMARK(Value)->Arg(1)->Arg(3)->Unit(benchmark::kMicrosecond);
 void TorqueJacobian(benchmark::State& state) {
   const opt::OnlineProblem p = fixture().problem(axes(static_cast<int>(state.range(0))));
   const std::vector<double> x = point(p);
-  std::vector<double> tau, jac;
+  std::vector<double> tau;
+  opt::BandedJacobian jac;
   for (auto _ : state) benchmark::DoNotOptimize(opt::online_torque_jacobian(p, x, tau, jac));
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(fixture().traj.size()));
 }

@@ -6,11 +6,18 @@
 
 #include <gtest/gtest.h>
 
+#include <hwy/targets.h>
+
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
+#include <set>
+#include <string>
 
 #include "../core/test_designs.hpp"
 #include "core/evaluate.hpp"
+#include "core/pose_kernel.hpp"
 #include "engine/online_gradient.hpp"
 
 namespace pkmx {
@@ -164,6 +171,99 @@ TEST(OnlineGradient, AxesLeftOutHaveZeroColumnsAndTheSameValues) {
       if (!on) EXPECT_EQ(some.dtype2(col), 0.0);
     }
   }
+}
+
+/// The same bits (signed zeros included).
+bool same(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// sample_sensitivities (a sample per SIMD lane) against sample_sensitivity (one sample, the
+// static target) on every Highway target compiled in and supported, each forced in turn: random
+// designs, modes, moving sets and sample subsets (runs and scattered samples, partial groups),
+// some samples unreachable; every value and partial bit for bit, the same samples irregular.
+TEST(OnlineGradient, LanesGiveOneSampleAtATimeBits) {
+  std::set<std::string> targets;
+  for (const std::int64_t target : hwy::SupportedAndGeneratedTargets()) {
+    hwy::SetSupportedTargetsForTest(target);
+    targets.insert(pose_kernel::dispatch_target_name());
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    int irregular = 0, compared = 0;
+    for (int trial = 0; trial < 24; ++trial) {
+      const Case base = random_case(rng);
+      const std::size_t n = 37 + static_cast<std::size_t>(trial);
+      SampledTrajectory traj;
+      AxisSeries axes(n);
+      for (std::size_t k = 0; k < n; ++k) {
+        Case c = random_case(rng);
+        if (k % 11 == 5) c.p = Pose(2.5, 0.0, 0.0);  // out of reach
+        traj.t.push_back(static_cast<double>(k));
+        traj.p.push_back(c.p);
+        traj.pdot.push_back(c.pdot);
+        traj.pddot.push_back(c.pddot);
+        for (int i = 0; i < 3; ++i) {
+          axes.column(3 * i)[k] = 0.3 * u(rng);
+          axes.column(3 * i + 1)[k] = u(rng);
+          axes.column(3 * i + 2)[k] = 10.0 * u(rng);
+        }
+      }
+      const unsigned moving = 1U + static_cast<unsigned>(trial % 7);
+      std::vector<std::uint32_t> where;
+      if (trial % 3 == 1)
+        for (std::uint32_t k = 0; k < n; ++k)
+          if (k % 4 != 1) where.push_back(k);  // runs of three and gaps
+      if (trial % 3 == 2)
+        for (std::uint32_t k = 2; k < n; k += 3) where.push_back(k);
+      const SensitivityPath path(base.design, traj);
+      SensitivityTable table(n);
+      std::vector<std::uint8_t> ok(n, 2);
+      sample_sensitivities(base.design, base.mode, path, axes, where, table, ok, moving);
+      for (std::size_t k = 0; k < n; ++k) {
+        const bool wanted = where.empty() || std::find(where.begin(), where.end(), k) != where.end();
+        if (!wanted) {
+          EXPECT_EQ(ok[k], 2) << "sample " << k << " not asked for";
+          continue;
+        }
+        Design d = base.design;
+        AxisMotion motion;
+        for (int i = 0; i < 3; ++i) {
+          d.legs[static_cast<std::size_t>(i)].offset = axes.column(3 * i)[k];
+          motion.s_dot(i) = axes.column(3 * i + 1)[k];
+          motion.s_ddot(i) = axes.column(3 * i + 2)[k];
+        }
+        SampleSensitivity one;
+        const bool regular = sample_sensitivity(d, traj.p[k], traj.pdot[k], traj.pddot[k], base.mode, motion, one, moving);
+        const std::string at = std::string(pose_kernel::dispatch_target_name()) + " trial " + std::to_string(trial) + " sample " +
+                               std::to_string(k);
+        ASSERT_EQ(ok[k], regular ? 1 : 0) << at;
+        if (!regular) {
+          ++irregular;
+          continue;
+        }
+        ++compared;
+        for (int i = 0; i < 3; ++i) {
+          EXPECT_TRUE(same(table.tau(k, i), one.tau(i))) << at;
+          EXPECT_TRUE(same(table.force(k, i), one.force(i))) << at;
+          EXPECT_TRUE(same(table.theta_dot(k, i), one.theta_dot(i))) << at;
+          EXPECT_TRUE(same(table.sin_gap(k, i), one.sin_gap(i))) << at;
+          for (int c = 0; c < 9; ++c) {
+            EXPECT_TRUE(same(table.dtau(k, i, c), one.dtau(i, c))) << at << " dtau " << i << " " << c;
+            EXPECT_TRUE(same(table.dforce(k, i, c), one.dforce(i, c))) << at << " dforce " << i << " " << c;
+          }
+          for (int c = 0; c < 3; ++c) {
+            EXPECT_TRUE(same(table.dtheta_dot(k, i, c), one.dtheta_dot(i, c))) << at;
+            EXPECT_TRUE(same(table.dsin_gap(k, i, c), one.dsin_gap(i, c))) << at;
+          }
+        }
+        EXPECT_TRUE(same(table.type2(k), one.type2)) << at;
+        EXPECT_TRUE(same(table.det_Jp(k), one.det_Jp)) << at;
+        for (int c = 0; c < 9; ++c) EXPECT_TRUE(same(table.dtype2(k, c), one.dtype2(c))) << at;
+      }
+    }
+    EXPECT_GT(irregular, 10);
+    EXPECT_GT(compared, 500);
+  }
+  hwy::SetSupportedTargetsForTest(0);
+  EXPECT_GE(targets.size(), 2U);
 }
 
 TEST(OnlineGradient, UnreachableSampleIsReported) {

@@ -68,8 +68,10 @@ TEST(OnlineNlp, TorqueJacobianMatchesFiniteDifferences) {
     const Scenario sc(seed);
     const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, sc.settings);
     const std::vector<double> x = moving_point(p, seed, 0.01);
-    std::vector<double> tau, jac;
-    ASSERT_TRUE(online_torque_jacobian(p, x, tau, jac)) << seed;
+    std::vector<double> tau;
+    BandedJacobian banded;
+    ASSERT_TRUE(online_torque_jacobian(p, x, tau, banded)) << seed;
+    const std::vector<double> jac = banded.dense();
     const std::size_t n = x.size();
     // The value part is the ordinary evaluation's torque.
     OnlineSeries series;
