@@ -347,7 +347,9 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
     groups.push_back(std::move(g));
   }
 
-  // Local stage: every start through every level, in parallel.
+  // Local stage: every start through the levels, in parallel. With refine and SLSQP, only the
+  // refine_starts best of each global restart's starts at the first level go on (the others'
+  // optima are worse there; the finer levels cost the most): two phases.
   struct Task {
     std::size_t group, index;
   };
@@ -358,24 +360,31 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   std::vector<std::vector<OnlineStudyResult::Stage>> stage_rows(tasks.size());
   std::vector<int> slsqp_evals(tasks.size(), 0);
   const bool local = spec.method != OnlineMethod::cmaes;
-  // Each finished start is logged whole (--resume takes it instead of solving it again).
-  const std::string start_key = study.name + "/online-nlp";
-  oneapi::tbb::parallel_for(std::size_t{0}, tasks.size(), [&](std::size_t t) {
+  const bool phases = local && levels.size() > 1;
+  std::vector<std::vector<double>> results(tasks.size());  // each start's x after its levels so far
+  std::vector<double> costs(tasks.size(), std::numeric_limits<double>::infinity());
+  // Each finished start (or phase of a start) is logged whole (--resume takes it instead of
+  // solving it again).
+  const std::string start_key = study.name + "/online-nlp", refine_key = study.name + "/online-refine";
+  auto run_levels = [&](std::size_t t, std::size_t l0, std::size_t l1, const std::string& key) {
     const Group& g = groups[tasks[t].group];
     const int restart_id = kNlpRestart + 100 * g.restart + static_cast<int>(tasks[t].index);
     if (ckpt) {
-      if (const std::vector<unsigned char>* b = ckpt->blob(start_key, restart_id)) {
+      if (const std::vector<unsigned char>* b = ckpt->blob(key, restart_id)) {
         StartRecord r;
         if (decode(*b, fine.info(), r)) {
-          traces[t] = std::move(r.trace);
-          stage_rows[t] = std::move(r.stages);
-          slsqp_evals[t] = r.slsqp_evaluations;
+          if (r.trace.size() > 0) traces[t] = std::move(r.trace);
+          stage_rows[t].insert(stage_rows[t].end(), r.stages.begin(), r.stages.end());
+          slsqp_evals[t] += r.slsqp_evaluations;
+          results[t] = std::move(r.x);
+          costs[t] = r.feasible ? r.cost : std::numeric_limits<double>::infinity();
           return;
         }
       }
     }
-    std::vector<double> x = g.starts[tasks[t].index];
-    for (std::size_t l = 0; l < levels.size(); ++l) {
+    StartRecord rec;
+    std::vector<double> x = l0 == 0 ? g.starts[tasks[t].index] : results[t];
+    for (std::size_t l = l0; l < l1; ++l) {
       const opt::OnlineProblem& p = problems[l];
       if (l > 0) {
         const AxisPathBasis& from = problems[l - 1].basis();
@@ -392,8 +401,8 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       const bool last = l + 1 == levels.size();
       if (!local) {
         if (last) {
-          traces[t] = opt::evaluate_points(p, x);
-          for (auto& r : traces[t].restart) r = restart_id;
+          rec.trace = opt::evaluate_points(p, x);
+          for (auto& r : rec.trace.restart) r = restart_id;
         }
         continue;
       }
@@ -405,20 +414,41 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       // the first level's region, the same optimum (2.0649 N m).
       if (l > 0) ns.trust *= 0.1;
       if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
-      const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &traces[t] : nullptr, restart_id);
-      stage_rows[t].push_back({"nlp", p.settings().knots, static_cast<std::int64_t>(tasks[t].index), r.value_evaluations,
-                               r.evaluations, r.feasible ? r.cost : nan});
-      slsqp_evals[t] += r.evaluations;
+      opt::Trace level_trace(p.info());
+      const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &level_trace : nullptr, restart_id);
+      if (last) rec.trace = std::move(level_trace);
+      rec.stages.push_back({"nlp", p.settings().knots, static_cast<std::int64_t>(tasks[t].index), r.value_evaluations,
+                            r.evaluations, r.feasible ? r.cost : nan});
+      rec.slsqp_evaluations += r.evaluations;
+      rec.cost = r.cost;
+      rec.feasible = r.feasible;
       x = r.x;
     }
-    if (ckpt && !(base.stop && base.stop->load())) {
-      StartRecord r;
-      r.stages = stage_rows[t];
-      r.slsqp_evaluations = slsqp_evals[t];
-      r.trace = traces[t];
-      ckpt->append_blob(start_key, restart_id, encode(r));
+    rec.x = x;
+    if (ckpt && !(base.stop && base.stop->load())) ckpt->append_blob(key, restart_id, encode(rec));
+    if (rec.trace.size() > 0) traces[t] = rec.trace;
+    stage_rows[t].insert(stage_rows[t].end(), rec.stages.begin(), rec.stages.end());
+    slsqp_evals[t] += rec.slsqp_evaluations;
+    results[t] = std::move(rec.x);
+    costs[t] = rec.feasible ? rec.cost : std::numeric_limits<double>::infinity();
+  };
+  const std::size_t first_end = phases ? 1 : levels.size();
+  oneapi::tbb::parallel_for(std::size_t{0}, tasks.size(), [&](std::size_t t) { run_levels(t, 0, first_end, start_key); });
+  if (phases && !(base.stop && base.stop->load())) {
+    // Per global restart (the same choice whether a process runs every restart or a shard
+    // one), its best starts at the first level, lowest cost first, ties by start number.
+    std::vector<std::size_t> chosen;
+    for (std::size_t gi = 0; gi < groups.size(); ++gi) {
+      std::vector<std::size_t> mine;
+      for (std::size_t t = 0; t < tasks.size(); ++t)
+        if (tasks[t].group == gi && std::isfinite(costs[t])) mine.push_back(t);
+      std::stable_sort(mine.begin(), mine.end(), [&](std::size_t a, std::size_t b) { return costs[a] < costs[b]; });
+      if (mine.size() > static_cast<std::size_t>(spec.refine_starts)) mine.resize(static_cast<std::size_t>(spec.refine_starts));
+      chosen.insert(chosen.end(), mine.begin(), mine.end());
     }
-  });
+    oneapi::tbb::parallel_for(std::size_t{0}, chosen.size(),
+                              [&](std::size_t c) { run_levels(chosen[c], 1, levels.size(), refine_key); });
+  }
   if (base.stop && base.stop->load()) {
     out.stopped = true;
     return out;

@@ -172,6 +172,9 @@ struct OnlineSpec {
   OnlineMethod method = OnlineMethod::hybrid;
   bool refine = false;                  ///< solve at coarse_knots, then 2k - 1, ... up to knots
   int coarse_knots = 6;                 ///< first level with refine (<= knots)
+  /// With refine: how many of each global restart's SLSQP starts go on past the first level
+  /// (the best at it); the others stop there.
+  int refine_starts = 1;
   int starts = 4;                       ///< SLSQP starts from the global stage's best distinct points
   int nlp_evaluations = 150;            ///< SLSQP evaluations per round and start
   /// The online search's objectives ([study.optimise] objectives): one, or two for a front. The

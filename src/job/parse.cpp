@@ -1115,7 +1115,7 @@ static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKno
 OnlineSpec read_online(const Value& value) {
   const Table table = value.table("a [study.online] table",
                                   {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight",
-                                   "method", "refine", "coarse_knots", "starts", "nlp_evaluations", "front_points", "codesign",
+                                   "method", "refine", "coarse_knots", "refine_starts", "starts", "nlp_evaluations", "front_points", "codesign",
                                    "codesign_population", "codesign_generations"});
   OnlineSpec o;
   const std::string knot_range = "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
@@ -1130,7 +1130,18 @@ OnlineSpec read_online(const Value& value) {
     else method->fail(kMethods, in_quotes(name));
   }
   if (const auto refine = table.find("refine")) o.refine = refine->boolean();
+  // The first level: one from which 2k - 1 steps reach knots exactly (every level nested, the
+  // path kept at each), the largest of 4 .. 7; else min(knots, 6) (the last step then a fit).
   o.coarse_knots = std::min(o.knots, 6);
+  for (int k = 4; k <= 7 && k < o.knots; ++k) {
+    int level = k;
+    while (level < o.knots) level = 2 * level - 1;
+    if (level == o.knots) o.coarse_knots = k;
+  }
+  if (const auto rs = table.find("refine_starts")) {
+    if (!o.refine) only_with(*rs, "with refine = true", "refine = false");
+    o.refine_starts = static_cast<int>(rs->integer(1, 64, "an integer from 1 to 64"));
+  }
   if (const auto coarse = table.find("coarse_knots")) {
     if (!o.refine) only_with(*coarse, "with refine = true", "refine = false");
     o.coarse_knots = static_cast<int>(coarse->integer(kMinOnlineKnots, o.knots,

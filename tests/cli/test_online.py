@@ -298,6 +298,8 @@ class BadInput(unittest.TestCase):
         cases = [
             ('method = "dp"\n', "method", 'expected "hybrid", "cmaes" or "nlp"'),
             ("coarse_knots = 4\n", "coarse_knots", "with refine = true"),
+            ("refine_starts = 2\n", "refine_starts", "with refine = true"),
+            ("refine = true\nrefine_starts = 0\n", "refine_starts", "an integer from 1 to 64"),
             ("refine = true\ncoarse_knots = 9\n", "coarse_knots", "an integer from 4 to knots"),
             ("starts = 0\n", "starts", "an integer from 1 to 64"),
             ("refine = 1\n", "refine", ""),
@@ -641,6 +643,88 @@ class Buildable(unittest.TestCase):
             for name in ("min_clearance", "max_position_error", "footprint_area", "min_dexterity"):
                 self.assertEqual(study["buildable"][name], self.extras(o, name)[row], name)
 
+
+
+class Refine(unittest.TestCase):
+    """refine = true: the levels nested by default (knots 7 -> first level 4, then 7), every start
+    at the first level and only each global restart's refine_starts best beyond it; never worse
+    with every start carried on; identical at 1 and 2 threads; a run killed in the refine phase
+    and resumed equals the uninterrupted one."""
+
+    @classmethod
+    def setUpClass(cls):
+        with open(JOB) as f:
+            text = f.read()
+        last = text.index('[[study]]\nname = "(P)RRR+2RRR"')
+        base = text[:last].replace("knots = 4\n", "knots = 7\nrefine = true\nstarts = 3\n")
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.jobs, cls.files = {}, {}
+        for name, extra in (("one", ""), ("all", "refine_starts = 64\n")):
+            job = os.path.join(cls.tmp.name, name + ".toml")
+            with open(job, "w") as f:
+                f.write(base.replace("refine = true\n", "refine = true\n" + extra))
+            out = os.path.join(cls.tmp.name, name + ".h5")
+            r = run("optimise", job, "-o", out, "-q", "--threads", "2")
+            assert r.returncode == 0, r.stderr
+            cls.jobs[name], cls.files[name] = job, out
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def stages(self, name):
+        with h5py.File(self.files[name], "r") as f:
+            o = f["studies/3(P)RRR/online"]
+            return ([k.decode() for k in o.attrs["stage_kind"]], list(o.attrs["stage_knots"]),
+                    list(o.attrs["stage_start"]), o.attrs["max_torque"], o["restarts/restart"][()])
+
+    def test_only_the_best_start_of_each_restart_goes_on(self):
+        kinds, knots, starts, _, restarts = self.stages("one")
+        nlp = [(k, s) for kind, k, s in zip(kinds, knots, starts) if kind == "nlp"]
+        self.assertEqual(sorted({k for k, _ in nlp}), [4, 7])  # 7 = 2 x 4 - 1: nested
+        coarse = [s for k, s in nlp if k == 4]
+        fine = [s for k, s in nlp if k == 7]
+        # SLSQP starts are restarts 10000 + 100 g + i (start i of global restart g).
+        global_restarts = len({(r - 10000) // 100 for r in restarts if r >= 10000})
+        self.assertEqual(global_restarts, 2)
+        self.assertGreater(len(coarse), len(fine))
+        self.assertEqual(len(fine), global_restarts)  # one per global restart
+        kinds_all, knots_all, _, _, _ = self.stages("all")
+        self.assertEqual(sum(1 for kind, k in zip(kinds_all, knots_all) if kind == "nlp" and k == 7), len(coarse))
+
+    def test_every_start_carried_on_is_never_better_than_the_best(self):
+        # The chosen starts' chains are the same computation in both runs.
+        _, _, _, one, _ = self.stages("one")
+        _, _, _, every, _ = self.stages("all")
+        self.assertLessEqual(every, one)
+        with h5py.File(self.files["one"], "r") as f:
+            self.assertLess(one, f["studies/3(P)RRR/optimum/design/peak_torque"][0])
+
+    def test_threads_give_identical_files(self):
+        out = os.path.join(self.tmp.name, "one-1.h5")
+        r = run("optimise", self.jobs["one"], "-o", out, "-q", "--threads", "1")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        common.assert_same_contents(self, self.files["one"], out)
+
+    def test_killed_in_the_refine_phase_then_resumed_equals_uninterrupted(self):
+        out = os.path.join(self.tmp.name, "kill.h5")
+        p = subprocess.Popen([PKMX, "optimise", self.jobs["one"], "-o", out, "-q", "--threads", "2"],
+                             stderr=subprocess.DEVNULL)
+        start, seen = time.monotonic(), b""
+        while p.poll() is None and time.monotonic() - start < 120:
+            if os.path.exists(out + ".ckpt"):
+                with open(out + ".ckpt", "rb") as f:
+                    seen = f.read()
+                if b"3(P)RRR/online-refine" in seen:
+                    break
+            time.sleep(0.005)
+        self.assertIsNone(p.poll(), "the run ended before it could be killed")
+        p.kill()
+        p.wait(timeout=60)
+        self.assertIn(b"3(P)RRR/online-refine", seen)
+        r = run("optimise", self.jobs["one"], "-o", out, "--resume", "--threads", "2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        common.assert_same_contents(self, self.files["one"], out)
 
 
 class Resume(unittest.TestCase):
