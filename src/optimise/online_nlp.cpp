@@ -215,6 +215,12 @@ class OnlineProgram : public SmoothProblem {
     }
     return false;
   }
+  std::string breakdown() const {
+    std::size_t n[8] = {};
+    for (const Row& r : rows_) ++n[static_cast<int>(r.quantity)];
+    return "tau " + std::to_string(n[0]) + " force " + std::to_string(n[1]) + " accel " + std::to_string(n[2]) +
+           " speed " + std::to_string(n[3]) + " gap " + std::to_string(n[4]) + " type2 " + std::to_string(n[5]);
+  }
   bool epigraph() const { return epigraph_; }
   std::size_t controls() const { return n_c_; }
   void on_point(std::function<void(std::span<const double>)> f) { on_point_ = std::move(f); }
@@ -640,6 +646,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     out.evaluations += r.evaluations;
     out.message = r.message;
     if (debug) {
+      std::fprintf(stderr, "rows by quantity: %s\n", program.breakdown().c_str());
       const OnlineMetrics m = problem.metrics(std::span<const double>(r.x).first(program.controls()));
       std::fprintf(stderr, "nlp: knots %d round %d: %zu of %zu rows, region %.3g, %d evaluations, %.3f s, %s, f %g viol %g (last %g, %g) -> status %d/%d peak %g; best %g (start %g)\n",
                    problem.settings().knots, round, program.constraint_count(), values.size(), fraction, r.evaluations,
