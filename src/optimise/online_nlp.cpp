@@ -1,7 +1,6 @@
 #include "optimise/online_nlp.hpp"
 
 #include <algorithm>
-#include <stdexcept>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -10,6 +9,7 @@
 #include <cstdlib>
 #include <limits>
 #include <map>
+#include <stdexcept>
 
 #include "engine/online_gradient.hpp"
 
@@ -63,7 +63,6 @@ struct SampleView {
   double dsin_gap(int i, int d) const { return t.dsin_gap(k, i, d); }
   double dtype2(int c) const { return t.dtype2(k, c); }
 };
-
 
 /// The epigraph program of one online problem (SmoothProblem for solve_nlp), with the rows of
 /// the current screening round.
