@@ -38,8 +38,12 @@ inline constexpr int kType2 = Table::kType2, kDet = Table::kDet, kDtau = Table::
 inline constexpr int kDthetaDot = Table::kDthetaDot, kDsinGap = Table::kDsinGap, kDtype2 = Table::kDtype2;
 inline constexpr int kOutFields = Table::kFields;
 
-/// The platform's fields of one sample, as every route computes them (kinematics.hpp).
-inline void gather_platform(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot, double* f,
+/// The platform's fields of one sample, as every route computes them (kinematics.hpp). Not
+/// inlined: SensitivityPath (for the lanes) and the one-sample route run the same machine code.
+/// GCC's SLP vectoriser can turn platform_joint_world's pair of products into a fused
+/// multiply-add-subtract even with -ffp-contract=off, differently in different callers (seen
+/// under -march=native).
+[[gnu::noinline]] inline void gather_platform(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot, double* f,
                             std::size_t stride) {
   const double c = std::cos(p.z()), sn = std::sin(p.z());
   for (std::size_t i = 0; i < 3; ++i) {

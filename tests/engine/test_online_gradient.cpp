@@ -263,7 +263,8 @@ TEST(OnlineGradient, LanesGiveOneSampleAtATimeBits) {
     EXPECT_GT(compared, 500);
   }
   hwy::SetSupportedTargetsForTest(0);
-  EXPECT_GE(targets.size(), 2U);
+  // Each target forced was the one dispatched to (PKMX_NATIVE builds its own target alone).
+  EXPECT_EQ(targets.size(), hwy::SupportedAndGeneratedTargets().size());
 }
 
 TEST(OnlineGradient, UnreachableSampleIsReported) {
