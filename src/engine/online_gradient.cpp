@@ -43,8 +43,8 @@ inline constexpr int kOutFields = Table::kFields;
 /// GCC's SLP vectoriser can turn platform_joint_world's pair of products into a fused
 /// multiply-add-subtract even with -ffp-contract=off, differently in different callers (seen
 /// under -march=native).
-[[gnu::noinline]] inline void gather_platform(const Design& design, const Pose& p, const Vec3& pdot, const Vec3& pddot, double* f,
-                            std::size_t stride) {
+[[gnu::noinline]] inline void gather_platform(const Design& design, const Pose& p, const Vec3& pdot,
+                                              const Vec3& pddot, double* f, std::size_t stride) {
   const double c = std::cos(p.z()), sn = std::sin(p.z());
   for (std::size_t i = 0; i < 3; ++i) {
     const Leg& leg = design.legs[i];
