@@ -534,6 +534,8 @@ void sample_sensitivities(const Design& design, WorkingMode mode, const Sensitiv
                           unsigned moving) {
   if (axes.samples() != path.samples() || out.samples() != path.samples() || ok.size() < path.samples())
     throw std::invalid_argument("sample_sensitivities: the path, axes, table and flags differ in their samples");
+  if (!where.empty() && where.back() >= path.samples())
+    throw std::invalid_argument("sample_sensitivities: a sample past the trajectory's end");
   const double* columns[9];
   for (int c = 0; c < 9; ++c) columns[c] = axes.column(c);
   const std::size_t n = where.empty() ? path.samples() : where.size();
