@@ -164,12 +164,16 @@ class OnlineProgram : public SmoothProblem {
       if (row.role == Role::objective) t = std::max(t, row_value(row, 0.0, {}));
     return t;
   }
-  /// Adds to the rows kept: of those whose value at x (with t) is at least -screen, the near
-  /// active ones, every kStride-th sample's, and those that peak among their family's rows within +-kWindow samples (a
-  /// family: one quantity, index, sign and role along the samples), with their neighbours; with
-  /// violated_only, the violated rows and their neighbours. The constraints of a smooth series
-  /// are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP small.
-  /// The set only grows within a solve.
+  /// Adds to the rows kept: of those whose value at x (with t) is at least -screen, every
+  /// kStride-th sample's and those that peak among their family's rows within +-kWindow samples
+  /// (a family: one quantity, index, sign and role along the samples), with their neighbours;
+  /// with violated_only, the violated rows and their neighbours. The constraints of a smooth
+  /// series are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP
+  /// small. Rows of neighbouring samples near a flat peak are all but parallel, and SLSQP's
+  /// least-squares steps (NNLS) slow down on them: measured on jobs/cobem2013-online-fine.toml
+  /// (25 values per axis), keeping every sample within 0.1 screen of active (the ninth stop's
+  /// rule) took 3,400 rows and about 100 ms an evaluation, against 2,000-2,500 rows and 55-95 ms
+  /// now, the same optimum. The set only grows within a solve.
   void screen(const std::vector<double>& values, bool violated_only = false) {
     constexpr std::size_t kWindow = 8, kStride = 4;
     for (const std::vector<std::uint32_t>& family : families_) {
@@ -178,7 +182,7 @@ class OnlineProgram : public SmoothProblem {
         const double v = values[family[p]];
         if (violated_only) {
           if (v > 0.0)
-            for (std::size_t q = p > 2 ? p - 2 : 0; q < std::min(n, p + 3); ++q) kept_[family[q]] = 1;
+            for (std::size_t q = p > 2 ? p - 2 : 0; q < std::min(n, p + 3); ++q) kept_[family[q]] = forced_[family[q]] = 1;
           continue;
         }
         if (v < -settings_.screen) {
@@ -188,7 +192,7 @@ class OnlineProgram : public SmoothProblem {
           if (p % sparse_ == 0) kept_[family[p]] = 1;
           continue;
         }
-        if (v >= -0.1 * settings_.screen || p % kStride == 0) {  // near active, or on the coarse grid
+        if (p % kStride == 0) {  // on the coarse grid
           kept_[family[p]] = 1;
           continue;
         }
@@ -199,9 +203,49 @@ class OnlineProgram : public SmoothProblem {
         for (std::size_t q = p > 1 ? p - 1 : 0; q < std::min(n, p + 2); ++q) kept_[family[q]] = 1;
       }
     }
+    select();
+  }
+  /// Narrows the kept rows (screen) to those that can be active somewhere in the round's trust
+  /// region (set by trust()) around x, by their linearisation at x: a row's value there reaches
+  /// at most v_r + G_r, G_r = sum_j |dv_r/dx_j| w_j, w_j the farthest the region lets x_j move
+  /// (widened by `slack`, relative, against the rows' curvature). For the objective's rows
+  /// (v_r = sign q / scale - t) the round's optimum has t >= L = max_r (v_r + t - G_r), so a row
+  /// whose v_r + t + G_r stays below L is not one the optimum rests on; a limit, bound or margin
+  /// row whose v_r + G_r stays below 0 cannot be reached. A row broken at a round's result joins
+  /// whatever its reach (screen, violated_only). Measured on jobs/cobem2013-online-fine.toml
+  /// (7 -> 13 -> 25 values per axis): a fifth of the rows at 25 values, the same optimum.
+  /// False when x cannot be evaluated (every kept row is then in the rounds).
+  bool focus(std::span<const double> x, double slack) {
+    focus_.clear();
+    if (!compute(x, all_rows_, true)) {
+      select();
+      return false;
+    }
+    const std::vector<double> lo = lower(), hi = upper();
+    std::vector<double> reach(n_c_), g(n_c_);
+    for (std::size_t j = 0; j < n_c_; ++j) reach[j] = (1.0 + slack) * std::max(x[j] - lo[j], hi[j] - x[j]);
+    std::vector<double> top(all_rows_.size(), 0.0);
+    double floor_level = -std::numeric_limits<double>::infinity();
+    for (std::size_t r = 0; r < all_rows_.size(); ++r) {
+      if (!kept_[r]) continue;
+      std::fill(g.begin(), g.end(), 0.0);
+      const double v = row_value(all_rows_[r], 0.0, g);  // with t = 0: v + t for the objective's rows
+      double reach_r = 0.0;
+      for (std::size_t j = 0; j < n_c_; ++j) reach_r += std::abs(g[j]) * reach[j];
+      top[r] = v + reach_r;
+      if (all_rows_[r].role == Role::objective) floor_level = std::max(floor_level, v - reach_r);
+    }
+    focus_.assign(all_rows_.size(), 0);
+    for (std::size_t r = 0; r < all_rows_.size(); ++r)
+      if (kept_[r]) focus_[r] = top[r] >= (all_rows_[r].role == Role::objective ? floor_level : 0.0);
+    select();
+    return true;
+  }
+  /// The round's rows: those kept, within the focus, and every row broken at a result.
+  void select() {
     rows_.clear();
     for (std::size_t r = 0; r < all_rows_.size(); ++r)
-      if (kept_[r]) rows_.push_back(all_rows_[r]);
+      if (kept_[r] && (focus_.empty() || focus_[r] || forced_[r])) rows_.push_back(all_rows_[r]);
   }
   /// Whether a row broken in `values` (every row's) is a nonlinear one: the torques, forces,
   /// margins, RMS or energy. The axis speed and acceleration rows are linear in the control
@@ -360,6 +404,7 @@ class OnlineProgram : public SmoothProblem {
         rows.push_back({k, Quantity::type2, 0, type2_sign, Role::margin, lim.min_type2_margin * (1.0 + kInside)});
     }
     kept_.assign(rows.size(), 0);
+    forced_.assign(rows.size(), 0);
     // Families: rows of one quantity, index, sign and role, in sample order.
     std::map<std::uint64_t, std::size_t> family_index;
     families_.clear();
@@ -555,7 +600,7 @@ class OnlineProgram : public SmoothProblem {
   std::vector<Row> all_rows_, rows_;
   std::vector<double> centre_, radius_;
   std::vector<std::vector<std::uint32_t>> families_;
-  std::vector<char> kept_;
+  std::vector<char> kept_, focus_, forced_;
   std::size_t n_samples_ = 0;
   mutable SensitivityTable sens_;  ///< per sample: values and partials
   mutable std::vector<std::uint8_t> ok_;         ///< per sample: regular
@@ -641,6 +686,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     out.rounds = round + 1;
     const auto t0 = std::chrono::steady_clock::now();
     program.trust(std::span<const double>(z).first(program.controls()), fraction);
+    if (settings.focus_slack >= 0.0) program.focus(std::span<const double>(z).first(program.controls()), settings.focus_slack);
     const NlpResult r = solve_nlp(program, from, settings.nlp);
     out.evaluations += r.evaluations;
     out.message = r.message;
