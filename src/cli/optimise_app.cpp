@@ -408,6 +408,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       }
       opt::OnlineNlpSettings ns;
       ns.nlp.max_evaluations = spec.nlp_evaluations;
+      ns.nlp.ftol_rel = spec.nlp_tolerance;
       // From the coarser level's optimum (refine): the finer path moves little from it, and
       // SLSQP's first steps (its Hessian model still the identity) stay where its model holds.
       // Measured on the 3(P)RRR study, 7 -> 13 -> 25 values per axis: 46 s against 106 s with
@@ -511,6 +512,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
         } else {
           opt::OnlineNlpSettings ns;
           ns.nlp.max_evaluations = spec.nlp_evaluations;
+          ns.nlp.ftol_rel = spec.nlp_tolerance;
           ns.objective = objective;
           ns.bound = bound;
           if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
@@ -623,6 +625,7 @@ std::optional<OnlineStudyResult::CoDesign> run_codesign(const opt::DesignProblem
   const OnlineSpec& spec = *problem.study().online;
   opt::OnlineNlpSettings ns;
   ns.nlp.max_evaluations = spec.nlp_evaluations;
+  ns.nlp.ftol_rel = spec.nlp_tolerance;
   if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
   const opt::OnlineSettings settings = online_settings(problem.study(), 0, true);
   const opt::CoDesignProblem cp(problem, settings, ns);

@@ -177,6 +177,10 @@ struct OnlineSpec {
   int refine_starts = 1;
   int starts = 4;                       ///< SLSQP starts from the global stage's best distinct points
   int nlp_evaluations = 150;            ///< SLSQP evaluations per round and start
+  /// SLSQP's relative tolerance on the objective per round (NLopt's ftol_rel): a round ends
+  /// once a step gains less. The rounds themselves end on round gains below 0.1 %, so polishing
+  /// each round to 1e-10 bought nothing but evaluations (docs/performance.md).
+  double nlp_tolerance = 1e-8;
   /// The online search's objectives ([study.optimise] objectives): one, or two for a front. The
   /// offline stage before it takes the first (the parser leaves only that one in the study's
   /// OptimiseSpec).

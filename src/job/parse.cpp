@@ -137,6 +137,8 @@ const NumberRule kNonNegative{"a number >= 0", "numbers >= 0",
 const NumberRule kFraction{"a number in [0, 1]", "numbers in [0, 1]",
                            [](double x) { return x >= 0.0 && x <= 1.0; }};
 // A torque limit of inf is meaningful (no limit), so only NaN and non-positive values are out.
+const NumberRule kNlpTolerance{"a number in [1e-14, 0.01]", "numbers in [1e-14, 0.01]",
+                               [](double x) { return x >= 1e-14 && x <= 0.01; }};
 const NumberRule kPositiveOrInf{"a positive number", "positive numbers", [](double x) { return x > 0.0; }};
 
 std::string per_leg_expected(const NumberRule& rule) {
@@ -1115,7 +1117,7 @@ static_assert(kMinOnlineKnots >= kMinAxisKnots && kMaxOnlineKnots == kMaxAxisKno
 OnlineSpec read_online(const Value& value) {
   const Table table = value.table("a [study.online] table",
                                   {"knots", "max_axis_speed", "max_axis_acceleration", "max_axis_force", "force_weight",
-                                   "method", "refine", "coarse_knots", "refine_starts", "starts", "nlp_evaluations", "front_points", "codesign",
+                                   "method", "refine", "coarse_knots", "refine_starts", "starts", "nlp_evaluations", "nlp_tolerance", "front_points", "codesign",
                                    "codesign_population", "codesign_generations"});
   OnlineSpec o;
   const std::string knot_range = "an integer from " + std::to_string(kMinOnlineKnots) + " to " +
@@ -1162,6 +1164,7 @@ OnlineSpec read_online(const Value& value) {
     o.front_points = static_cast<int>(points->integer(1, 256, "an integer from 1 to 256"));
   if (const auto evals = table.find("nlp_evaluations"))
     o.nlp_evaluations = static_cast<int>(evals->integer(1, 100000, "an integer from 1 to 100000"));
+  if (const auto tol = table.find("nlp_tolerance")) o.nlp_tolerance = tol->number(kNlpTolerance);
   o.max_axis_speed = table.require("max_axis_speed", "a positive number (m/s)").number(kPositive);
   o.max_axis_acceleration = table.require("max_axis_acceleration", "a positive number (m/s^2)").number(kPositive);
   if (const auto force = table.find("max_axis_force")) o.max_axis_force = force->number(kPositive);

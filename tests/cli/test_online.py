@@ -303,6 +303,9 @@ class BadInput(unittest.TestCase):
             ("refine = true\ncoarse_knots = 9\n", "coarse_knots", "an integer from 4 to knots"),
             ("starts = 0\n", "starts", "an integer from 1 to 64"),
             ("refine = 1\n", "refine", ""),
+            ("nlp_tolerance = 0.0\n", "nlp_tolerance", "a number in [1e-14, 0.01]"),
+            ("nlp_tolerance = 0.5\n", "nlp_tolerance", "a number in [1e-14, 0.01]"),
+            ('nlp_tolerance = "tight"\n', "nlp_tolerance", "a number in [1e-14, 0.01]"),
         ]
         for extra, key, expected in cases:
             bad = text.replace(old, old + extra, 1)
@@ -643,6 +646,36 @@ class Buildable(unittest.TestCase):
             for name in ("min_clearance", "max_position_error", "footprint_area", "min_dexterity"):
                 self.assertEqual(study["buildable"][name], self.extras(o, name)[row], name)
 
+
+
+class NlpTolerance(unittest.TestCase):
+    """[study.online] nlp_tolerance is SLSQP's ftol_rel per round: a looser one ends the rounds'
+    solves sooner (fewer gradient evaluations, the same seeded global stage), and whatever it
+    returns is still the ordinary evaluation of the stored control values, never worse than the
+    offline optimum."""
+
+    def run_with(self, tmp, tolerance):
+        with open(JOB) as f:
+            text = f.read()
+        last = text.index('[[study]]\nname = "(P)RRR+2RRR"')
+        job = os.path.join(tmp, "tol.toml")
+        with open(job, "w") as f:
+            f.write(text[:last].replace("knots = 4\n", "knots = 7\nnlp_tolerance = %g\n" % tolerance))
+        out = os.path.join(tmp, "tol-%g.h5" % tolerance)
+        r = run("optimise", job, "-o", out, "-q", "--threads", "2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with h5py.File(out, "r") as f:
+            o = f["studies/3(P)RRR/online"]
+            return (int(sum(o.attrs["stage_gradient_evaluations"])), o.attrs["max_torque"],
+                    o.attrs["offline_max_torque"], o["optimum/tau"][()])
+
+    def test_looser_tolerance_fewer_gradient_evaluations_and_still_judged(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            tight, loose = self.run_with(tmp, 1e-12), self.run_with(tmp, 1e-4)
+        self.assertLess(loose[0], tight[0])
+        for evaluations, peak, offline, tau in (tight, loose):
+            self.assertLessEqual(peak, offline)
+            self.assertEqual(peak, abs(tau).max())  # the stored optimum's own torques
 
 
 class Refine(unittest.TestCase):
