@@ -136,9 +136,9 @@ const NumberRule kNonNegative{"a number >= 0", "numbers >= 0",
                               [](double x) { return std::isfinite(x) && x >= 0.0; }};
 const NumberRule kFraction{"a number in [0, 1]", "numbers in [0, 1]",
                            [](double x) { return x >= 0.0 && x <= 1.0; }};
-// A torque limit of inf is meaningful (no limit), so only NaN and non-positive values are out.
 const NumberRule kNlpTolerance{"a number in [1e-14, 0.01]", "numbers in [1e-14, 0.01]",
                                [](double x) { return x >= 1e-14 && x <= 0.01; }};
+// A torque limit of inf is meaningful (no limit), so only NaN and non-positive values are out.
 const NumberRule kPositiveOrInf{"a positive number", "positive numbers", [](double x) { return x > 0.0; }};
 
 std::string per_leg_expected(const NumberRule& rule) {

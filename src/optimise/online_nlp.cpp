@@ -171,9 +171,9 @@ class OnlineProgram : public SmoothProblem {
   /// series are its local peaks: a few rows per peak, not one per sample, keep SLSQP's dense QP
   /// small. Rows of neighbouring samples near a flat peak are all but parallel, and SLSQP's
   /// least-squares steps (NNLS) slow down on them: measured on jobs/cobem2013-online-fine.toml
-  /// (25 values per axis), keeping every sample within 0.1 screen of active (the ninth stop's
+  /// (25 values per axis), keeping every sample within 0.1 screen of active (the tenth stop's
   /// rule) took 3,400 rows and about 100 ms an evaluation, against 2,000-2,500 rows and 55-95 ms
-  /// now, the same optimum. The set only grows within a solve.
+  /// without, the same optimum (docs/performance.md). The set only grows within a solve.
   void screen(const std::vector<double>& values, bool violated_only = false) {
     constexpr std::size_t kWindow = 8, kStride = 4;
     for (const std::vector<std::uint32_t>& family : families_) {
@@ -213,7 +213,7 @@ class OnlineProgram : public SmoothProblem {
   /// whose v_r + t + G_r stays below L is not one the optimum rests on; a limit, bound or margin
   /// row whose v_r + G_r stays below 0 cannot be reached. A row broken at a round's result joins
   /// whatever its reach (screen, violated_only). Measured on jobs/cobem2013-online-fine.toml
-  /// (7 -> 13 -> 25 values per axis): a fifth of the rows at 25 values, the same optimum.
+  /// (7 -> 13 -> 25 values per axis): 25-30 % fewer rows at 25 values, the same optimum.
   /// False when x cannot be evaluated (every kept row is then in the rounds).
   bool focus(std::span<const double> x, double slack) {
     focus_.clear();
