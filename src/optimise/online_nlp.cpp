@@ -686,7 +686,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     out.rounds = round + 1;
     const auto t0 = std::chrono::steady_clock::now();
     program.trust(std::span<const double>(z).first(program.controls()), fraction);
-    if (settings.focus_slack >= 0.0) program.focus(std::span<const double>(z).first(program.controls()), settings.focus_slack);
+    if (settings.focus_slack) program.focus(std::span<const double>(z).first(program.controls()), *settings.focus_slack);
     const NlpResult r = solve_nlp(program, from, settings.nlp);
     out.evaluations += r.evaluations;
     out.message = r.message;

@@ -39,9 +39,9 @@ struct OnlineNlpSettings {
   double screen = 0.5;   ///< rows with a value >= -screen (normalised) take part in a round
   double round_gain = 1e-3;  ///< two rounds in a row gaining less (relative) end the solve
   double trust = 0.2;    ///< largest trust region per round, as a fraction of each bound width
-  /// A round's rows: those whose linearisation can reach active within the trust region widened
-  /// by this fraction (OnlineProgram::focus); negative: every screened row.
-  double focus_slack = 0.25;
+  /// A round's rows: those whose linearisation can reach active within the trust region, its
+  /// reach widened by this fraction (OnlineProgram::focus; > -1); none: every screened row.
+  std::optional<double> focus_slack = 0.25;
   /// Objective index into the problem's costs (the cost minimised).
   std::size_t objective = 0;
   /// Epsilon constraint: cost bound.first <= bound.second.

@@ -174,6 +174,35 @@ TEST(OnlineNlp, ReturnsAFeasiblePointNoWorseThanItsStart) {
   }
 }
 
+// The focus (each round's rows narrowed to those whose linearisation can reach active in its
+// trust region) is a saving, not a judge: narrowed far too much (the reach a twentieth of the
+// region's), the rounds' results break rows left out, those rows join, and what the solve
+// returns is still feasible by the ordinary evaluation and no worse than its start; with no
+// focus at all (every screened row) likewise.
+TEST(OnlineNlp, ARoundsFocusNarrowedTooFarIsCaughtByTheFullCheck) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const Scenario sc(seed);
+    OnlineSettings settings = sc.settings;
+    settings.costs = {OnlineCost::peak_torque};
+    const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings);
+    const std::vector<double> x0 = p.start();
+    const double start = cost_value(p.metrics(x0), OnlineCost::peak_torque);
+    for (const std::optional<double> slack : {std::optional<double>(-0.95), std::optional<double>() /* no focus */,
+                                              std::optional<double>(0.25) /* the default */}) {
+      OnlineNlpSettings ns;
+      ns.nlp.max_evaluations = 60;
+      ns.focus_slack = slack;
+      const OnlineNlpResult r = solve_online_nlp(p, x0, ns);
+      ASSERT_TRUE(r.feasible) << "seed " << seed << " slack " << slack.value_or(-1.0);
+      const OnlineMetrics m = p.metrics(r.x);
+      EXPECT_TRUE(m.feasible()) << "seed " << seed << " slack " << slack.value_or(-1.0);
+      EXPECT_EQ(cost_value(m, OnlineCost::peak_torque), r.cost);
+      EXPECT_LE(r.cost, start);
+      EXPECT_TRUE(r.improved) << "seed " << seed << " slack " << slack.value_or(-1.0);
+    }
+  }
+}
+
 // Fine paths (many control values, each moving only the samples under its short support) gain
 // about what coarse ones gain from the same start: the rows far from active are still watched on a sparse grid,
 // so no control value is free to wreck a part of the motion the round does not see (with 24
