@@ -13,7 +13,7 @@ add_library(pkmx_results
   merge.cpp
 )
 target_include_directories(pkmx_results PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> PRIVATE ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(pkmx_results PUBLIC pkmx_engine pkmx_storage PRIVATE pkmx_warnings)
+target_link_libraries(pkmx_results PUBLIC pkmx_engine pkmx_storage PRIVATE pkmx_zlib pkmx_warnings)
 
 # pkmx_optimise_results: the optimise output layout (docs/hdf5-layout.md) on top of the HDF5 layer.
 add_library(pkmx_optimise_results

@@ -2,8 +2,8 @@
 
 #include <fcntl.h>
 #include <unistd.h>
+#include <zlib.h>
 
-#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -62,18 +62,9 @@ std::vector<unsigned char> header_bytes(const CheckpointHeader& h) {
 }  // namespace
 
 std::uint32_t crc32(const unsigned char* data, std::size_t size, std::uint32_t crc) {
-  static const std::array<std::uint32_t, 256> table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1U) ? 0xEDB88320U ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  crc = ~crc;
-  for (std::size_t i = 0; i < size; ++i) crc = table[(crc ^ data[i]) & 0xFFU] ^ (crc >> 8);
-  return ~crc;
+  // zlib's: the same CRC (and the one optimise checkpoints use), several bytes a step where a
+  // table a byte at a time took one (3.5 % of an explore run with every buildable field on).
+  return static_cast<std::uint32_t>(::crc32_z(crc, data, size));
 }
 
 CheckpointWriter::CheckpointWriter(std::filesystem::path path, const CheckpointHeader& header,

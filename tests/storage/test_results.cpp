@@ -13,6 +13,7 @@
 #include "engine/explore.hpp"
 #include "engine/sweep.hpp"
 #include "job/job.hpp"
+#include "storage/checkpoint.hpp"
 #include "storage/h5.hpp"
 #include "storage/results.hpp"
 
@@ -128,6 +129,16 @@ TEST(ResultsWriter, StudyEndAfterTheNextStudysBlocksGivesTheSameFile) {
   EXPECT_TRUE(sa.open_group(studies[1]).open_group("selected").exists("det_Jp"));
   EXPECT_GT(datasets, 60);
   fs::remove_all(dir);
+}
+
+// The checkpoints' CRC is CRC-32 (IEEE 802.3, zlib's): the standard check value, and pieces
+// chained give the whole's.
+TEST(Checkpoint, Crc32IsTheStandardOneAndChains) {
+  const std::string s = "123456789";
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  EXPECT_EQ(crc32(p, s.size()), 0xCBF43926U);
+  EXPECT_EQ(crc32(p + 4, s.size() - 4, crc32(p, 4)), 0xCBF43926U);
+  EXPECT_EQ(crc32(p, 0), 0U);
 }
 
 }  // namespace
