@@ -13,6 +13,8 @@
 #include <memory>
 #include <stdexcept>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "pkmx/version.hpp"
 #include "engine/buildable.hpp"
@@ -83,6 +85,26 @@ std::size_t element_size(Kind k) {
   return 1;
 }
 
+// Bytes whose resize leaves them uninitialised: a chunk's raw bytes are all written (fill rows,
+// then the rows delivered), so zeroing them first was a pass over every chunk for nothing.
+template <class T>
+struct DefaultInit : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInit<U>;
+  };
+  using std::allocator<T>::allocator;
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+using RawBytes = std::vector<unsigned char, DefaultInit<unsigned char>>;
+
 // One chunk of every per-design dataset of a study, assembled here from the blocks that cover
 // it, then encoded column by column (shuffle + deflate, as the datasets' filters would) off the
 // serial writer and stored with H5Dwrite_chunk. Whoever encodes a column first claims it
@@ -94,7 +116,7 @@ struct StagedChunk {
   hsize_t filled = 0;  // rows delivered so far
   int level = 0;       // deflate level
   std::vector<std::size_t> element_size;            // per column
-  std::vector<std::vector<unsigned char>> raw;      // per column, the whole chunk, fill-padded
+  std::vector<RawBytes> raw;                        // per column, the whole chunk, fill-padded
   std::vector<std::vector<unsigned char>> encoded;  // per column, the stored bytes
   std::vector<std::exception_ptr> error;            // per column, a failed encoding
   std::unique_ptr<std::atomic<bool>[]> done;        // per column: encoded (or failed)
@@ -109,7 +131,7 @@ struct StagedChunk {
     if (c >= columns()) return false;
     try {
       h5::encode_shuffle_deflate(raw[c].data(), raw[c].size(), element_size[c], level, encoded[c]);
-      std::vector<unsigned char>().swap(raw[c]);
+      RawBytes().swap(raw[c]);
     } catch (...) {
       error[c] = std::current_exception();
     }
@@ -243,9 +265,17 @@ struct ResultsWriter::Impl {
     k->done = std::make_unique<std::atomic<bool>[]>(staged.size());
     for (std::size_t c = 0; c < staged.size(); ++c) {
       k->element_size.push_back(staged[c].element_size);
-      k->raw[c].resize(chunk_len * staged[c].row_bytes);
-      for (hsize_t r = 0; r < chunk_len; ++r)
-        std::memcpy(k->raw[c].data() + r * staged[c].row_bytes, staged[c].fill_row.data(), staged[c].row_bytes);
+      // The fill row, then the filled part copied onto the rest (doubling): a few large copies
+      // where a copy a row (1 to 24 bytes) took a call each.
+      const std::size_t row_bytes = staged[c].row_bytes, total = chunk_len * row_bytes;
+      k->raw[c].resize(total);
+      unsigned char* raw = k->raw[c].data();
+      if (total > 0) std::memcpy(raw, staged[c].fill_row.data(), row_bytes);
+      for (std::size_t done = row_bytes; done < total;) {
+        const std::size_t n = std::min(done, total - done);
+        std::memcpy(raw + done, raw, n);
+        done += n;
+      }
     }
     return *open.emplace(index, std::move(k)).first->second;
   }
