@@ -246,6 +246,16 @@ std::vector<std::vector<double>> distinct_starts(std::vector<std::vector<double>
   return out;
 }
 
+// SLSQP's settings for an online study's local stage: its [study.online] budget and tolerance,
+// stopped with the run.
+opt::OnlineNlpSettings nlp_settings(const OnlineSpec& spec, const opt::DriverSettings& base) {
+  opt::OnlineNlpSettings ns;
+  ns.nlp.max_evaluations = spec.nlp_evaluations;
+  ns.nlp.ftol_rel = spec.nlp_tolerance;
+  if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+  return ns;
+}
+
 // The online search of study s from its offline optimum: the global stage (CMA-ES, unless
 // method = "nlp") at the first level, then SLSQP from the global stage's best distinct points of
 // each restart (restart 0 also from the offline optimum's constant paths), each carried through
@@ -406,15 +416,12 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
         }
         continue;
       }
-      opt::OnlineNlpSettings ns;
-      ns.nlp.max_evaluations = spec.nlp_evaluations;
-      ns.nlp.ftol_rel = spec.nlp_tolerance;
+      opt::OnlineNlpSettings ns = nlp_settings(spec, base);
       // From the coarser level's optimum (refine): the finer path moves little from it, and
       // SLSQP's first steps (its Hessian model still the identity) stay where its model holds.
       // Measured on the 3(P)RRR study, 7 -> 13 -> 25 values per axis: 46 s against 106 s with
       // the first level's region, the same optimum (2.0649 N m).
       if (l > 0) ns.trust *= 0.1;
-      if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
       opt::Trace level_trace(p.info());
       const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &level_trace : nullptr, restart_id);
       if (last) rec.trace = std::move(level_trace);
@@ -510,12 +517,9 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
         if (logged && decode(*logged, fine.info(), rec)) {
           out.run.trace.append(rec.trace);
         } else {
-          opt::OnlineNlpSettings ns;
-          ns.nlp.max_evaluations = spec.nlp_evaluations;
-          ns.nlp.ftol_rel = spec.nlp_tolerance;
+          opt::OnlineNlpSettings ns = nlp_settings(spec, base);
           ns.objective = objective;
           ns.bound = bound;
-          if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
           const opt::OnlineNlpResult r = opt::solve_online_nlp(fine, x0, ns, &out.run.trace, id);
           rec.slsqp_evaluations = r.evaluations;
           rec.x = r.x;
@@ -623,10 +627,7 @@ std::optional<OnlineStudyResult::CoDesign> run_codesign(const opt::DesignProblem
                                                         const OnlineStudyResult& rec, const opt::DriverSettings& base,
                                                         const std::function<void(const opt::Progress&)>& progress) {
   const OnlineSpec& spec = *problem.study().online;
-  opt::OnlineNlpSettings ns;
-  ns.nlp.max_evaluations = spec.nlp_evaluations;
-  ns.nlp.ftol_rel = spec.nlp_tolerance;
-  if (base.stop) ns.nlp.stop = [flag = base.stop] { return flag->load(); };
+  const opt::OnlineNlpSettings ns = nlp_settings(spec, base);
   const opt::OnlineSettings settings = online_settings(problem.study(), 0, true);
   const opt::CoDesignProblem cp(problem, settings, ns);
   opt::DriverSettings ds = base;

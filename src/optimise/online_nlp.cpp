@@ -214,12 +214,12 @@ class OnlineProgram : public SmoothProblem {
   /// row whose v_r + G_r stays below 0 cannot be reached. A row broken at a round's result joins
   /// whatever its reach (screen, violated_only). Measured on jobs/cobem2013-online-fine.toml
   /// (7 -> 13 -> 25 values per axis): 25-30 % fewer rows at 25 values, the same optimum.
-  /// False when x cannot be evaluated (every kept row is then in the rounds).
-  bool focus(std::span<const double> x, double slack) {
+  /// Where x cannot be evaluated, every kept row is in the round.
+  void focus(std::span<const double> x, double slack) {
     focus_.clear();
     if (!compute(x, all_rows_, true)) {
       select();
-      return false;
+      return;
     }
     const std::vector<double> lo = lower(), hi = upper();
     std::vector<double> reach(n_c_), g(n_c_);
@@ -239,7 +239,6 @@ class OnlineProgram : public SmoothProblem {
     for (std::size_t r = 0; r < all_rows_.size(); ++r)
       if (kept_[r]) focus_[r] = top[r] >= (all_rows_[r].role == Role::objective ? floor_level : 0.0);
     select();
-    return true;
   }
   /// The round's rows: those kept, within the focus, and every row broken at a result.
   void select() {
