@@ -31,6 +31,13 @@ def run(*args, **kw):
     return common.run(PKMX, *args, **kw)
 
 
+def three_axis_job_text():
+    """tests/cli/online.toml up to its first study, 3(P)RRR, alone."""
+    with open(JOB) as f:
+        text = f.read()
+    return text[:text.index('[[study]]\nname = "(P)RRR+2RRR"')]
+
+
 class Online(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
@@ -655,12 +662,9 @@ class NlpTolerance(unittest.TestCase):
     offline optimum."""
 
     def run_with(self, tmp, tolerance):
-        with open(JOB) as f:
-            text = f.read()
-        last = text.index('[[study]]\nname = "(P)RRR+2RRR"')
         job = os.path.join(tmp, "tol.toml")
         with open(job, "w") as f:
-            f.write(text[:last].replace("knots = 4\n", "knots = 7\nnlp_tolerance = %g\n" % tolerance))
+            f.write(three_axis_job_text().replace("knots = 4\n", "knots = 7\nnlp_tolerance = %g\n" % tolerance))
         out = os.path.join(tmp, "tol-%g.h5" % tolerance)
         r = run("optimise", job, "-o", out, "-q", "--threads", "2")
         self.assertEqual(r.returncode, 0, r.stderr)
@@ -686,10 +690,7 @@ class Refine(unittest.TestCase):
 
     @classmethod
     def setUpClass(cls):
-        with open(JOB) as f:
-            text = f.read()
-        last = text.index('[[study]]\nname = "(P)RRR+2RRR"')
-        base = text[:last].replace("knots = 4\n", "knots = 7\nrefine = true\nstarts = 3\n")
+        base = three_axis_job_text().replace("knots = 4\n", "knots = 7\nrefine = true\nstarts = 3\n")
         cls.tmp = tempfile.TemporaryDirectory()
         cls.jobs, cls.files = {}, {}
         for name, extra in (("one", ""), ("all", "refine_starts = 64\n")):
