@@ -55,9 +55,14 @@ int run(const OptimiseCliOptions& o) {
       last = now;
       char best[32] = "none feasible";
       if (p.best < opt::kInfeasiblePenalty) std::snprintf(best, sizeof best, "%.6g", p.best);
-      std::fprintf(stderr, "\r%s: restart %d generation %d  best %s  %llu evaluations  %.4g/s   ", study.c_str(),
-                   p.restart + 1, p.generation, best, static_cast<unsigned long long>(p.evaluations),
-                   p.seconds > 0 ? static_cast<double>(p.evaluations) / p.seconds : 0.0);
+      const double rate = p.seconds > 0 ? static_cast<double>(p.evaluations) / p.seconds : 0.0;
+      // \x1b[K: the rest of the line cleared (a shorter line after a longer one).
+      if (p.stage.empty())
+        std::fprintf(stderr, "\r%s: restart %d generation %d  best %s  %llu evaluations  %.4g/s\x1b[K", study.c_str(),
+                     p.restart + 1, p.generation, best, static_cast<unsigned long long>(p.evaluations), rate);
+      else
+        std::fprintf(stderr, "\r%s: %s  best %s  %llu evaluations  %.4g/s\x1b[K", study.c_str(), p.stage.c_str(), best,
+                     static_cast<unsigned long long>(p.evaluations), rate);
       std::fflush(stderr);
     };
   }

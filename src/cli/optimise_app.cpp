@@ -288,6 +288,28 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
   const double nan = DesignMetrics::nan();
   OnlineSearch out;
   out.run.trace = opt::Trace(fine.info());
+  // The local stage's progress line: every start's ordinary evaluations so far and the best
+  // feasible cost of all of them (the starts run in parallel; the line is all they share).
+  const auto began = std::chrono::steady_clock::now();
+  std::atomic<std::uint64_t> local_visits{0};
+  std::atomic<double> local_best{std::numeric_limits<double>::infinity()};
+  auto local_progress = [&](int restart, std::string stage) -> std::function<void(double)> {
+    if (!progress) return {};
+    return [&, restart, stage = std::move(stage)](double best) {
+      const std::uint64_t n = local_visits.fetch_add(1, std::memory_order_relaxed) + 1;
+      double b = local_best.load(std::memory_order_relaxed);
+      while (best < b && !local_best.compare_exchange_weak(b, best, std::memory_order_relaxed)) {
+      }
+      b = std::min(b, best);
+      opt::Progress p;
+      p.restart = restart;
+      p.evaluations = n;
+      p.best = std::isfinite(b) ? b : opt::kInfeasiblePenalty;
+      p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
+      p.stage = stage;
+      progress(p);
+    };
+  };
 
   // Global stage, and the starts of each of its restarts.
   struct Group {
@@ -422,6 +444,9 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
       // Measured on the 3(P)RRR study, 7 -> 13 -> 25 values per axis: 46 s against 106 s with
       // the first level's region, the same optimum (2.0649 N m).
       if (l > 0) ns.trust *= 0.1;
+      ns.progress = local_progress(g.restart, "SLSQP at " + std::to_string(p.settings().knots) + " values per axis, start " +
+                                                  std::to_string(tasks[t].index + 1) + " of restart " +
+                                                  std::to_string(g.restart + 1));
       opt::Trace level_trace(p.info());
       const opt::OnlineNlpResult r = opt::solve_online_nlp(p, x, ns, last ? &level_trace : nullptr, restart_id);
       if (last) rec.trace = std::move(level_trace);
@@ -520,6 +545,7 @@ OnlineSearch run_online_search(const opt::DesignProblem& problem, const Optimise
           opt::OnlineNlpSettings ns = nlp_settings(spec, base);
           ns.objective = objective;
           ns.bound = bound;
+          ns.progress = local_progress(0, "SLSQP for the front, solve " + std::to_string(id - kNlpRestart - 9900 + 1));
           const opt::OnlineNlpResult r = opt::solve_online_nlp(fine, x0, ns, &out.run.trace, id);
           rec.slsqp_evaluations = r.evaluations;
           rec.x = r.x;

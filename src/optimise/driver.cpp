@@ -136,8 +136,9 @@ struct RunState {
     std::lock_guard lock(mutex);
     evaluations += new_evaluations;
     best = std::min(best, restart_best);
-    if (settings.progress) settings.progress(Progress{restart, generation, evaluations, best,
-                                                     std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()});
+    if (settings.progress)
+      settings.progress(Progress{restart, generation, evaluations, best,
+                                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), {}});
   }
 };
 

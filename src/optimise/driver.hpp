@@ -32,6 +32,9 @@ struct Progress {
   std::uint64_t evaluations = 0;   ///< over every restart of this run so far
   double best = 0.0;               ///< best penalised objective 0 so far (>= kInfeasiblePenalty: none feasible)
   double seconds = 0.0;            ///< wall time since this run (optimise() call) began, s
+  /// What runs when it is not a generation of the global stage (e.g. the local stage: "SLSQP at
+  /// 49 values per axis, start 1"); empty: restart and generation say it.
+  std::string stage;
 };
 
 struct DriverSettings {

@@ -21,10 +21,11 @@ struct Cache {
   bool ok = false, valid = false, with_gradients = false;
   int evaluations = 0;
 
-  void at(const double* xp, bool gradients) {
+  /// poll: a stop requested ends the solve here (inside NLopt's callbacks only).
+  void at(const double* xp, bool gradients, bool poll = true) {
     const std::size_t n = problem->dimension();
     if (valid && (with_gradients || !gradients) && std::memcmp(x.data(), xp, n * sizeof(double)) == 0) return;
-    if (settings->stop && settings->stop()) throw nlopt::forced_stop();
+    if (poll && settings->stop && settings->stop()) throw nlopt::forced_stop();
     x.assign(xp, xp + n);
     ++evaluations;
     ok = problem->evaluate(x, f, c, gradients, grad, jac);
@@ -105,12 +106,13 @@ NlpResult solve_nlp(const SmoothProblem& problem, std::span<const double> x0, co
   } catch (const std::runtime_error&) {
     r = nlopt::FAILURE;  // NLopt's generic failure (e.g. a singular QP)
   }
+  // The result's values, after the solve: a stop requested meanwhile does not interrupt these.
   out.last = cache.x.empty() ? x : cache.x;
-  cache.at(out.last.data(), false);
+  cache.at(out.last.data(), false, false);
   out.last_f = cache.f;
   for (const double v : cache.c) out.last_violation = std::max(out.last_violation, v);
   out.x = x;
-  cache.at(x.data(), false);
+  cache.at(x.data(), false, false);
   out.f = cache.f;
   for (const double v : cache.c) out.max_violation = std::max(out.max_violation, v);
   out.evaluations = cache.evaluations;

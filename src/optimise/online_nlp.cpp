@@ -645,7 +645,9 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     const double v = cost_value(m, cost);
     bool ok = o.violation == 0.0 && std::isfinite(v);
     if (ok && settings.bound) ok = cost_value(m, settings.bound->first) <= settings.bound->second;
-    return ok ? v : std::numeric_limits<double>::infinity();
+    const double judged = ok ? v : std::numeric_limits<double>::infinity();
+    if (settings.progress) settings.progress(std::min(best, judged));
+    return judged;
   };
   best = judge(x0);
   const double start = best;

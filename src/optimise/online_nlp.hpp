@@ -22,6 +22,7 @@
 /// point feasible there, or the start when none is better, so the stage never returns a point
 /// worse than its start.
 
+#include <functional>
 #include <optional>
 #include <span>
 #include <string>
@@ -46,6 +47,9 @@ struct OnlineNlpSettings {
   std::size_t objective = 0;
   /// Epsilon constraint: cost bound.first <= bound.second.
   std::optional<std::pair<OnlineCost, double>> bound;
+  /// Called after each ordinary evaluation with the best feasible cost so far (infinity: none),
+  /// from the solving thread (progress reports; nothing in the result depends on it).
+  std::function<void(double best)> progress;
 };
 
 struct OnlineNlpResult {

@@ -795,6 +795,36 @@ class Resume(unittest.TestCase):
                 common.assert_same_contents(self, ref, out)
 
 
+def sigterm_when_seen(test, job, marker):
+    """Runs `pkmx optimise job` with stderr on a terminal until `marker` shows on its progress
+    line, then SIGTERM: the output is asserted absent (exit 143, nothing written). Returns what
+    the terminal showed."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "out.h5")
+        master, slave = pty.openpty()
+        p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "--threads", "2"], stderr=slave,
+                             stdout=subprocess.DEVNULL)
+        os.close(slave)
+        seen, start = b"", time.monotonic()
+        while marker not in seen and time.monotonic() - start < 120 and p.poll() is None:
+            if select.select([master], [], [], 0.5)[0]:
+                seen += os.read(master, 4096)
+        test.assertIn(marker, seen)
+        p.send_signal(signal.SIGTERM)
+        try:
+            while p.poll() is None or select.select([master], [], [], 0.2)[0]:
+                if select.select([master], [], [], 0.2)[0]:
+                    seen += os.read(master, 4096)
+        except OSError:  # the terminal closed with the process
+            pass
+        os.close(master)
+        test.assertEqual(p.wait(timeout=60), 143)
+        test.assertIn(b"nothing written", seen)
+        test.assertFalse(os.path.exists(out))
+        test.assertFalse(os.path.exists(out + ".partial"))
+        return seen
+
+
 class Interrupted(unittest.TestCase):
     def test_sigterm_during_the_online_stage_leaves_nothing(self):
         # One single-axis study: its offline search converges within seconds, the online one
@@ -810,28 +840,21 @@ class Interrupted(unittest.TestCase):
             job = os.path.join(tmp, "long.toml")
             with open(job, "w") as f:
                 f.write(job_text)
-            out = os.path.join(tmp, "out.h5")
-            master, slave = pty.openpty()
-            p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "--threads", "2"], stderr=slave,
-                                 stdout=subprocess.DEVNULL)
-            os.close(slave)
-            seen, start = b"", time.monotonic()
-            while b"(online)" not in seen and time.monotonic() - start < 60 and p.poll() is None:
-                if select.select([master], [], [], 0.5)[0]:
-                    seen += os.read(master, 4096)
-            self.assertIn(b"(P)RRR+2RRR (online): restart 1", seen)
-            p.send_signal(signal.SIGTERM)
-            try:
-                while p.poll() is None or select.select([master], [], [], 0.2)[0]:
-                    if select.select([master], [], [], 0.2)[0]:
-                        seen += os.read(master, 4096)
-            except OSError:  # the terminal closed with the process
-                pass
-            os.close(master)
-            self.assertEqual(p.wait(timeout=60), 143)
-            self.assertIn(b"nothing written", seen)
-            self.assertFalse(os.path.exists(out))
-            self.assertFalse(os.path.exists(out + ".partial"))
+            sigterm_when_seen(self, job, b"(P)RRR+2RRR (online): restart 1")
+
+    def test_the_local_stage_shows_its_progress_and_stops_on_sigterm(self):
+        # 3(P)RRR alone, local stage only (method = "nlp"), 25 values per axis at 1 kHz: seconds
+        # of SLSQP. Its progress line names the level and the start; SIGTERM during it: exit
+        # 143, nothing written.
+        job_text = three_axis_job_text().replace("rate = 100", "rate = 1000")
+        job_text = job_text.replace("[study.online]\nknots = 4\n", '[study.online]\nknots = 25\nmethod = "nlp"\n', 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "local.toml")
+            with open(job, "w") as f:
+                f.write(job_text)
+            seen = sigterm_when_seen(self, job, b"3(P)RRR (online): SLSQP at 25 values per axis, start ")
+            line = seen.split(b"SLSQP at 25 values per axis, start ")[1].split(b"\x1b[K")[0]
+            self.assertRegex(line.decode(), r"^\d+ of restart 1  best \d[\d.]*  \d+ evaluations  [\d.e+]+/s$")
 
 
 if __name__ == "__main__":

@@ -174,6 +174,33 @@ TEST(OnlineNlp, ReturnsAFeasiblePointNoWorseThanItsStart) {
   }
 }
 
+// A stop requested during SLSQP (a signal) ends the solve where it is, without an exception
+// out of solve_nlp (it used to escape from the result's final evaluation: exit 1 instead of
+// 143), and the best point judged so far comes back; the progress callback sees every ordinary
+// evaluation with the best feasible cost so far, never rising.
+TEST(OnlineNlp, AStopEndsTheSolveWithoutAnErrorAndProgressSeesEveryEvaluation) {
+  const Scenario sc(1);
+  const OnlineProblem p(sc.design, sc.mode, sc.traj, sc.active, sc.limits, sc.settings);
+  const std::vector<double> x0 = p.start();
+  const double start = cost_value(p.metrics(x0), OnlineCost::peak_torque);
+  for (const int stop_after : {1, 5, 20}) {
+    OnlineNlpSettings ns;
+    int polled = 0;
+    ns.nlp.stop = [&] { return ++polled > stop_after; };
+    std::vector<double> seen;
+    ns.progress = [&](double best) { seen.push_back(best); };
+    OnlineNlpResult r;
+    ASSERT_NO_THROW(r = solve_online_nlp(p, x0, ns)) << stop_after;
+    EXPECT_EQ(r.message, "forced_stop") << stop_after;
+    EXPECT_LE(r.cost, start);
+    EXPECT_EQ(cost_value(p.metrics(r.x), OnlineCost::peak_torque), r.cost);
+    ASSERT_EQ(static_cast<int>(seen.size()), r.value_evaluations);
+    EXPECT_EQ(seen.front(), start);
+    for (std::size_t i = 1; i < seen.size(); ++i) EXPECT_LE(seen[i], seen[i - 1]);
+    EXPECT_EQ(seen.back(), r.cost);
+  }
+}
+
 // The focus (each round's rows narrowed to those whose linearisation can reach active in its
 // trust region) is a saving, not a judge: narrowed far too much (the reach a twentieth of the
 // region's), the rounds' results break rows left out, those rows join, and what the solve
