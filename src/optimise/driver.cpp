@@ -65,8 +65,12 @@ class Recorder final : public pagmo_bridge::Fitness {
     return first;
   }
 
-  // The rows not logged (nor replayed) yet go to the checkpoint.
+  // The rows not logged (nor replayed) yet go to the checkpoint; none once a stop is requested:
+  // an evaluation that is itself a search (the online co-design's inner SLSQP) ends early on a
+  // stop, so the generation's rows may not be what an uninterrupted run computes; --resume
+  // evaluates them again.
   void record() {
+    if (settings_.stop && settings_.stop->load()) return;
     const std::size_t from = std::max(recorded_, replayed_);
     if (settings_.record && trace_.size() > from) settings_.record(restart_, trace_, from, trace_.size() - from);
     recorded_ = trace_.size();

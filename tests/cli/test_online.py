@@ -576,6 +576,25 @@ class CoDesign(unittest.TestCase):
     def test_reproducible_at_any_thread_count(self):
         common.assert_same_contents(self, self.files[0], self.files[1], "studies/3(P)RRR/online")
 
+    def test_sigterm_during_the_codesign_then_resume_equals_uninterrupted(self):
+        # SIGTERM while the outer search runs, most likely inside an inner SLSQP solve (which a
+        # stop ends early): nothing written; --resume then gives the uninterrupted run's file.
+        # The rows of a generation a stop cut short must not be logged as if whole.
+        text = self.text.replace("[study.online]\nknots = 4\n",
+                                 "[study.online]\nknots = 4\ncodesign = true\ncodesign_generations = 30\n", 1)
+        with tempfile.TemporaryDirectory() as tmp:
+            job = os.path.join(tmp, "long-codesign.toml")
+            with open(job, "w") as f:
+                f.write(text)
+            ref, out = os.path.join(tmp, "ref.h5"), os.path.join(tmp, "out.h5")
+            r = run("optimise", job, "--study", "3(P)RRR", "-o", ref, "--threads", "2", "-q")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            sigterm_when_seen(self, job, b"3(P)RRR (codesign): restart 1", out, ("--study", "3(P)RRR"))
+            self.assertTrue(os.path.exists(out + ".ckpt"))
+            r = run("optimise", job, "--study", "3(P)RRR", "-o", out, "--threads", "2", "--resume", "-q")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            common.assert_same_contents(self, ref, out)
+
     def test_codesign_needs_dimension_variables(self):
         with tempfile.TemporaryDirectory() as tmp:
             with open(JOB) as f:
@@ -795,14 +814,14 @@ class Resume(unittest.TestCase):
                 common.assert_same_contents(self, ref, out)
 
 
-def sigterm_when_seen(test, job, marker):
-    """Runs `pkmx optimise job` with stderr on a terminal until `marker` shows on its progress
-    line, then SIGTERM: the output is asserted absent (exit 143, nothing written). Returns what
-    the terminal showed."""
+def sigterm_when_seen(test, job, marker, out=None, args=()):
+    """Runs `pkmx optimise job -o out` (default: in a temporary folder) with stderr on a terminal
+    until `marker` shows on its progress line, then SIGTERM: the output is asserted absent (exit
+    143, nothing written; out.ckpt stays). Returns what the terminal showed."""
     with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, "out.h5")
+        out = out or os.path.join(tmp, "out.h5")
         master, slave = pty.openpty()
-        p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "--threads", "2"], stderr=slave,
+        p = subprocess.Popen([PKMX, "optimise", job, "-o", out, "--threads", "2", *args], stderr=slave,
                              stdout=subprocess.DEVNULL)
         os.close(slave)
         seen, start = b"", time.monotonic()
