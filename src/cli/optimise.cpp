@@ -61,8 +61,9 @@ int run(const OptimiseCliOptions& o) {
         std::fprintf(stderr, "\r%s: restart %d generation %d  best %s  %llu evaluations  %.4g/s\x1b[K", study.c_str(),
                      p.restart + 1, p.generation, best, static_cast<unsigned long long>(p.evaluations), rate);
       else
-        std::fprintf(stderr, "\r%s: %s  best %s  %llu evaluations  %.4g/s\x1b[K", study.c_str(), p.stage.c_str(), best,
-                     static_cast<unsigned long long>(p.evaluations), rate);
+        std::fprintf(stderr, "\r%s: %.*s  best %s  %llu evaluations  %.4g/s\x1b[K", study.c_str(),
+                     static_cast<int>(p.stage.size()), p.stage.data(), best, static_cast<unsigned long long>(p.evaluations),
+                     rate);
       std::fflush(stderr);
     };
   }

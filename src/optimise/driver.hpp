@@ -18,7 +18,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
-#include <string>
+#include <string_view>
 #include <vector>
 
 #include "job/job.hpp"
@@ -33,8 +33,9 @@ struct Progress {
   double best = 0.0;               ///< best penalised objective 0 so far (>= kInfeasiblePenalty: none feasible)
   double seconds = 0.0;            ///< wall time since this run (optimise() call) began, s
   /// What runs when it is not a generation of the global stage (e.g. the local stage: "SLSQP at
-  /// 49 values per axis, start 1"); empty: restart and generation say it.
-  std::string stage;
+  /// 49 values per axis, start 1"); empty: restart and generation say it. Valid during the
+  /// progress call only.
+  std::string_view stage;
 };
 
 struct DriverSettings {
