@@ -682,6 +682,8 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   int stalled = 0;
   constexpr int kLinearRetries = 3;
   int linear_retries = 0;
+  constexpr int kRestoreRetries = 3;  // per solve (FinePathsGainAtLeastWhatCoarseOnesGain: without, no gain)
+  int restore_retries = 0;
   std::vector<double> from = z;  // SLSQP's start: the round's, or a retry's last result
   for (int round = 0; round < settings.rounds; ++round) {
     out.rounds = round + 1;
@@ -707,6 +709,15 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
       const auto xl = std::span<const double>(r.last).first(program.controls());
       if (program.all_values(xl, program.epigraph() ? program.objective_level(xl) : 0.0, at_last))
         program.screen(at_last, true);
+    }
+    // A last iterate better than SLSQP's result but off by more than kTolerance (SLSQP ended on its
+    // step tolerance before it was feasible): the round is solved again from it, in the same
+    // region, a few times at most per solve (SLSQP restores feasibility from there first).
+    if (r.last_f < r.f && r.last_violation > kTolerance && restore_retries < kRestoreRetries) {
+      ++restore_retries;
+      --round;
+      from = r.last;
+      continue;
     }
     // SLSQP reports its best point within its constraint tolerance (1e-9), else its start; its
     // last iterate may be better and off by a rounding's worth (with fine paths, ~1e-6): within

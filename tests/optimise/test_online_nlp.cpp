@@ -239,7 +239,7 @@ TEST(OnlineNlp, FinePathsGainAtLeastWhatCoarseOnesGain) {
     Scenario sc(seed);
     ASSERT_EQ(sc.active.size(), 3U);
     sc.traj = sample_line(sc.traj.p.front(), sc.traj.p.back(), TimeScaling(Profile::quintic),
-                          SegmentTiming{0.5, std::nullopt, std::nullopt}, 200.0);
+                          SegmentTiming{0.5, std::nullopt, std::nullopt}, 400.0);  // 201 samples: 8 per knot span at 24 values
     double coarse = 0.0;
     for (const int knots : {8, 24}) {
       OnlineSettings settings = sc.settings;
