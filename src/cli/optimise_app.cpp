@@ -770,6 +770,36 @@ std::string describe_result(const OptimiseStudyResult& s) {
   return line + ", mode " + WorkingMode{s.optimum->metrics.mode}.to_string() + ", " + evals;
 }
 
+namespace {
+
+// An online study's axis paths are judged at the trajectory's samples only: with fewer samples
+// on a knot span than the degree + 1 coefficients of its polynomial, control values move the
+// path between the samples where no limit and no torque is checked, and the search finds
+// optima there that the motion does not have (at 5 Hz, 12 values per axis reported -47 %).
+void check_online_sampling(const Job& job, const std::vector<SampledTrajectory>& trajectories) {
+  constexpr std::size_t kPerSpan = kAxisPathDegree + 1;
+  for (std::size_t i = 0; i < job.studies.size(); ++i) {
+    const StudySpec& study = job.studies[i];
+    if (study.strategy != StudyStrategy::online || !study.online || study.trajectories.empty()) continue;
+    const SampledTrajectory& traj = trajectories.at(static_cast<std::size_t>(study.trajectories.front()));
+    const std::size_t n = traj.size();
+    const std::size_t most = n < 2 ? 0 : 1 + (n - 1) / kPerSpan;  // (knots - 1) spans of kPerSpan samples
+    if (static_cast<std::size_t>(study.online->knots) <= most) continue;
+    const std::string on = "trajectory '" + traj.name + "' of " + std::to_string(n) + " samples, at least " +
+                           std::to_string(kPerSpan) + " per knot span";
+    const std::string expected =
+        most >= static_cast<std::size_t>(kMinOnlineKnots)
+            ? "at most " + std::to_string(most) + " control values per axis path on " + on +
+                  " (raise the trajectory's rate or lower knots)"
+            : "a finer trajectory: " + on + " (raise its rate; " + std::to_string(kMinOnlineKnots) +
+                  " control values per axis need " + std::to_string((kMinOnlineKnots - 1) * kPerSpan + 1) + " samples)";
+    throw JobError(job.file.string(), "study[" + std::to_string(i) + "].online.knots", expected,
+                   std::to_string(study.online->knots));
+  }
+}
+
+}  // namespace
+
 OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
   const Job job = load_job(o.job);
   if (o.threads < 0) throw OptimiseUsageError("--threads: expected a number >= 1 (0 = all cores), got " + std::to_string(o.threads));
@@ -811,6 +841,7 @@ OptimiseRunReport run_optimise(const OptimiseRunOptions& o) {
     return report;
   }
   const auto trajectories = sample_trajectories(job);
+  check_online_sampling(job, trajectories);
   const cli::WorkspaceExtension workspace;
   OptimiseFile file;
   file.job_file = job.file.string();

@@ -327,6 +327,22 @@ class BadInput(unittest.TestCase):
                 self.assertIn("online." + key, lines[0])
                 self.assertIn(expected, lines[0])
                 self.assertFalse(os.path.exists(out))
+        # Too few samples per knot span: the path would be free between the samples.
+        for rate, knots, expected in [("100", "17", "expected at most 16 control values per axis path on trajectory"),
+                                      ("10", "4", "expected a finer trajectory: trajectory")]:
+            bad = text.replace("rate = 100\n", "rate = %s\n" % rate, 1).replace(old, "[study.online]\nknots = %s\n" % knots, 1)
+            self.assertNotEqual(bad, text)
+            with tempfile.TemporaryDirectory() as tmp:
+                job, out = os.path.join(tmp, "bad.toml"), os.path.join(tmp, "out.h5")
+                with open(job, "w") as f:
+                    f.write(bad)
+                r = run("optimise", job, "-o", out)
+                self.assertEqual(r.returncode, 2, (rate, knots, r.stderr))
+                lines = r.stderr.strip().split("\n")
+                self.assertEqual(len(lines), 1, r.stderr)
+                self.assertIn("bad.toml: key 'study[0].online.knots': " + expected, lines[0])
+                self.assertIn("at least 6 per knot span", lines[0])
+                self.assertFalse(os.path.exists(out) or os.path.exists(out + ".ckpt"))
         # An objective an online search cannot minimise.
         bad = text.replace('variables = ["offsets"]\nalgorithm = "cmaes"', 'variables = ["offsets"]\nobjectives = ["min_type2_margin"]\nalgorithm = "cmaes"', 1)
         with tempfile.TemporaryDirectory() as tmp:
