@@ -773,26 +773,22 @@ std::string describe_result(const OptimiseStudyResult& s) {
 namespace {
 
 // An online study's axis paths are judged at the trajectory's samples only: with fewer samples
-// on a knot span than the degree + 1 coefficients of its polynomial, control values move the
-// path between the samples where no limit and no torque is checked, and the search finds
+// on a knot interval than the degree + 1 coefficients of its polynomial, control values move
+// the path between the samples where no limit and no torque is checked, and the search finds
 // optima there that the motion does not have (at 5 Hz, 12 values per axis reported -47 %).
 void check_online_sampling(const Job& job, const std::vector<SampledTrajectory>& trajectories) {
-  constexpr std::size_t kPerSpan = kAxisPathDegree + 1;
   for (std::size_t i = 0; i < job.studies.size(); ++i) {
     const StudySpec& study = job.studies[i];
     if (study.strategy != StudyStrategy::online || !study.online || study.trajectories.empty()) continue;
     const SampledTrajectory& traj = trajectories.at(static_cast<std::size_t>(study.trajectories.front()));
-    const std::size_t n = traj.size();
-    const std::size_t most = n < 2 ? 0 : 1 + (n - 1) / kPerSpan;  // (knots - 1) spans of kPerSpan samples
-    if (static_cast<std::size_t>(study.online->knots) <= most) continue;
-    const std::string on = "trajectory '" + traj.name + "' of " + std::to_string(n) + " samples, at least " +
-                           std::to_string(kPerSpan) + " per knot span";
+    if (fewest_samples_per_knot_span(study.online->knots, traj.t) >= kMinSamplesPerKnotSpan) continue;
+    const int most = most_axis_knots(traj.t);
+    const std::string on = "trajectory '" + traj.name + "' of " + std::to_string(traj.size()) + " samples, at least " +
+                           std::to_string(kMinSamplesPerKnotSpan) + " samples on every knot interval";
     const std::string expected =
-        most >= static_cast<std::size_t>(kMinOnlineKnots)
-            ? "at most " + std::to_string(most) + " control values per axis path on " + on +
-                  " (raise the trajectory's rate or lower knots)"
-            : "a finer trajectory: " + on + " (raise its rate; " + std::to_string(kMinOnlineKnots) +
-                  " control values per axis need " + std::to_string((kMinOnlineKnots - 1) * kPerSpan + 1) + " samples)";
+        most >= kMinOnlineKnots ? "at most " + std::to_string(most) + " control values per axis path on " + on +
+                                      " (raise the trajectory's rate or lower knots)"
+                                : "a finer trajectory: " + on + " (raise its rate)";
     throw JobError(job.file.string(), "study[" + std::to_string(i) + "].online.knots", expected,
                    std::to_string(study.online->knots));
   }

@@ -178,6 +178,26 @@ void AxisPathTable::at_block(std::size_t m0, std::size_t count, std::span<const 
   }
 }
 
+std::size_t fewest_samples_per_knot_span(int knots, std::span<const double> t) {
+  if (knots < 2 || t.empty()) return 0;
+  const double duration = t.back();
+  const double tol = 1e-9 * std::abs(duration);  // a sample on a knot counts on both of its intervals
+  std::size_t fewest = t.size();
+  for (int j = 0; j + 1 < knots; ++j) {
+    const double a = duration * j / (knots - 1), b = duration * (j + 1) / (knots - 1);
+    const auto lo = std::lower_bound(t.begin(), t.end(), a - tol);
+    const auto hi = std::upper_bound(t.begin(), t.end(), b + tol);
+    fewest = std::min(fewest, static_cast<std::size_t>(hi - lo));
+  }
+  return fewest;
+}
+
+int most_axis_knots(std::span<const double> t) {
+  for (int k = kMaxAxisKnots; k >= kMinAxisKnots; --k)
+    if (fewest_samples_per_knot_span(k, t) >= kMinSamplesPerKnotSpan) return k;
+  return kMinAxisKnots - 1;
+}
+
 bool nested_axis_bases(int from_knots, int to_knots) {
   return from_knots >= 2 && to_knots >= from_knots && (to_knots - 1) % (from_knots - 1) == 0;
 }

@@ -113,6 +113,16 @@ class AxisPathTable {
   std::vector<int> first_, count_;
 };
 
+/// The fewest trajectory samples (times `t`, sorted, on [0, t.back()] like the basis) on one
+/// closed knot interval of the paths with `knots` control values. The paths are judged at the
+/// samples only: an interval with fewer than kMinSamplesPerKnotSpan (the degree + 1 that fix
+/// its polynomial) leaves a path that moves between its samples unseen.
+std::size_t fewest_samples_per_knot_span(int knots, std::span<const double> t);
+inline constexpr std::size_t kMinSamplesPerKnotSpan = kAxisPathDegree + 1;
+/// The most control values (kMinAxisKnots..kMaxAxisKnots) whose knot intervals each hold
+/// kMinSamplesPerKnotSpan samples of `t`; kMinAxisKnots - 1 when none do.
+int most_axis_knots(std::span<const double> t);
+
 /// True when every path on `from`'s basis is a path on `to`'s (the same duration): `to`'s
 /// uniform interior knots include `from`'s, i.e. (to - 1) is a multiple of (from - 1). Refining k
 /// to 2k - 1 values halves every knot interval and is always nested.

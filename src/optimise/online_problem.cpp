@@ -63,13 +63,14 @@ OnlineProblem::OnlineProblem(const Design& design, WorkingMode mode, const Sampl
   if (active_.empty()) throw std::invalid_argument("online: expected at least one active axis");
   if (trajectory.size() < 2 || !(trajectory.duration() > 0.0))
     throw std::invalid_argument("online: expected a trajectory of positive duration");
-  // The paths are judged at the samples only: fewer than degree + 1 on a knot span leave the
-  // path free between them (the command line names the key: cli/optimise_app.cpp).
-  if (trajectory.size() - 1 < static_cast<std::size_t>(kAxisPathDegree + 1) * static_cast<std::size_t>(settings.knots - 1))
-    throw std::invalid_argument("online: expected at least " + std::to_string(kAxisPathDegree + 1) +
-                                " samples per knot span (" + std::to_string(settings.knots) + " control values need " +
-                                std::to_string((kAxisPathDegree + 1) * (settings.knots - 1) + 1) + "), got " +
-                                std::to_string(trajectory.size()) + " samples");
+  // The paths are judged at the samples only: with fewer on a knot interval than its
+  // polynomial's coefficients the path is free between them (the command line names the key:
+  // cli/optimise_app.cpp).
+  if (const std::size_t on = fewest_samples_per_knot_span(settings.knots, trajectory.t); on < kMinSamplesPerKnotSpan)
+    throw std::invalid_argument("online: expected at least " + std::to_string(kMinSamplesPerKnotSpan) +
+                                " samples on every knot interval of " + std::to_string(settings.knots) +
+                                " control values, got " + std::to_string(on) + " (" +
+                                std::to_string(trajectory.size()) + " samples)");
   table_ = AxisPathTable(basis_, trajectory.t);
   trig_ = TrajectoryLanes(trajectory);
   sensitivity_path_ = SensitivityPath(design_, trajectory);

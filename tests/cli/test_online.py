@@ -341,7 +341,7 @@ class BadInput(unittest.TestCase):
                 lines = r.stderr.strip().split("\n")
                 self.assertEqual(len(lines), 1, r.stderr)
                 self.assertIn("bad.toml: key 'study[0].online.knots': " + expected, lines[0])
-                self.assertIn("at least 6 per knot span", lines[0])
+                self.assertIn("at least 6 samples on every knot interval", lines[0])
                 self.assertFalse(os.path.exists(out) or os.path.exists(out + ".ckpt"))
         # An objective an online search cannot minimise.
         bad = text.replace('variables = ["offsets"]\nalgorithm = "cmaes"', 'variables = ["offsets"]\nobjectives = ["min_type2_margin"]\nalgorithm = "cmaes"', 1)

@@ -218,5 +218,38 @@ TEST(AxisPath, RejectsBadArguments) {
   EXPECT_THROW(AxisPathBasis(6, 0.0), std::invalid_argument);
 }
 
+// The samples a knot interval holds, against counts by hand: a uniform line of N samples gives
+// each of the k - 1 intervals (N - 1) / (k - 1) steps, so 6 samples on every interval from
+// 5 steps on; a gap in the samples empties the intervals it spans whatever N.
+TEST(AxisPath, SamplesPerKnotIntervalCountTheSamplesTheIntervalsHold) {
+  auto uniform = [](std::size_t n, double duration) {
+    std::vector<double> t(n);
+    for (std::size_t k = 0; k < n; ++k) t[k] = duration * static_cast<double>(k) / static_cast<double>(n - 1);
+    return t;
+  };
+  // 61 samples, 10 intervals of 6 steps: 7 samples on each closed interval (its two knots).
+  EXPECT_EQ(fewest_samples_per_knot_span(11, uniform(61, 0.85)), 7U);
+  // 51 samples, 10 intervals of 5 steps: 6 on each.
+  EXPECT_EQ(fewest_samples_per_knot_span(11, uniform(51, 0.85)), 6U);
+  // 50 samples, 10 intervals of 4.9 steps: some hold 5 only.
+  EXPECT_EQ(fewest_samples_per_knot_span(11, uniform(50, 0.85)), 5U);
+  // The most control values: the largest k whose intervals keep 6 samples.
+  for (const std::size_t n : {20UL, 51UL, 92UL, 851UL, 2001UL}) {
+    const std::vector<double> t = uniform(n, 1.3);
+    const int most = most_axis_knots(t);
+    if (most >= kMinAxisKnots) EXPECT_GE(fewest_samples_per_knot_span(most, t), kMinSamplesPerKnotSpan) << n;
+    if (most < kMaxAxisKnots) EXPECT_LT(fewest_samples_per_knot_span(most + 1, t), kMinSamplesPerKnotSpan) << n;
+  }
+  EXPECT_EQ(most_axis_knots(uniform(92, 0.9)), 16);   // 91 steps: 15 intervals of 6.07
+  EXPECT_EQ(most_axis_knots(uniform(851, 0.85)), 64);  // the paper's line at 1 kHz: every count
+  EXPECT_EQ(most_axis_knots(uniform(5, 0.85)), kMinAxisKnots - 1);
+  // A gap: a dense trajectory with nothing in [0.4, 0.6] of 1 s.
+  std::vector<double> gap;
+  for (const double x : uniform(1001, 1.0))
+    if (x < 0.4 || x > 0.6) gap.push_back(x);
+  EXPECT_GE(fewest_samples_per_knot_span(4, gap), 6U);   // intervals of 1/3 s: each still holds samples
+  EXPECT_EQ(fewest_samples_per_knot_span(12, gap), 0U);  // 1/11 s intervals inside the gap hold none
+}
+
 }  // namespace
 }  // namespace pkmx

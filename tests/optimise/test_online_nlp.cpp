@@ -264,6 +264,18 @@ TEST(OnlineNlp, FinePathsGainAtLeastWhatCoarseOnesGain) {
   }
 }
 
+// A problem whose knot intervals hold fewer than 6 samples is refused (its path would be free
+// between them): 24 values on the scenario's 101 samples (4.3 steps an interval), not 12 (9).
+TEST(OnlineNlp, AProblemWithTooFewSamplesPerKnotIntervalIsRefused) {
+  const Scenario sc(4);
+  ASSERT_EQ(sc.traj.size(), 101U);
+  OnlineSettings settings = sc.settings;
+  settings.knots = 24;
+  EXPECT_THROW(OnlineProblem(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings), std::invalid_argument);
+  settings.knots = 12;
+  EXPECT_NO_THROW(OnlineProblem(sc.design, sc.mode, sc.traj, sc.active, sc.limits, settings));
+}
+
 TEST(OnlineNlp, AnEpsilonBoundHolds) {
   const Scenario sc(1);
   OnlineSettings settings = sc.settings;
