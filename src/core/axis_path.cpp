@@ -147,6 +147,21 @@ AxisPathTable::AxisPathTable(const AxisPathBasis& basis, std::span<const double>
       }
     }
   }
+  // The states at the knots (continuous_extremes).
+  interval_ = basis.duration() / static_cast<double>(knots_ - 1);
+  knot_weights_.assign(k * 3 * k, 0.0);
+  knot_first_.resize(k);
+  knot_count_.resize(k);
+  for (std::size_t j = 0; j < k; ++j) {
+    int count = 0;
+    const double tj = j + 1 == k ? basis.duration() : interval_ * static_cast<double>(j);
+    const int first = basis.weights(tj, w, count);
+    knot_first_[j] = first;
+    knot_count_[j] = count;
+    for (std::size_t d = 0; d < 3; ++d)
+      for (int c = first; c < first + count; ++c)
+        knot_weights_[(j * 3 + d) * k + static_cast<std::size_t>(c)] = w[d][static_cast<std::size_t>(c)];
+  }
   // Rows of samples_ + kMaxBlock (zeros past the end): a block's lanes never read past its row.
   const std::size_t stride = samples_ + kMaxBlock;
   weights_by_sample_.assign(stride * 3 * k, 0.0);
@@ -176,6 +191,172 @@ void AxisPathTable::at_block(std::size_t m0, std::size_t count, std::span<const 
     s_dot[j] = v1[j];
     s_ddot[j] = v2[j];
   }
+}
+
+namespace {
+
+// A polynomial's value at u (coefficients c[0] + c[1] u + ...), Horner.
+template <std::size_t N>
+double horner(const std::array<double, N>& c, double u) {
+  double v = c[N - 1];
+  for (std::size_t i = N - 1; i-- > 0;) v = v * u + c[i];
+  return v;
+}
+
+// The largest of the Bernstein coefficients' magnitudes on [0, 1] of the polynomial with power
+// coefficients c: a bound of |p| there (the convex hull of the Bernstein polygon).
+template <std::size_t N>
+double bernstein_bound(const std::array<double, N>& c) {
+  constexpr std::size_t n = N - 1;
+  double bound = 0.0;
+  for (std::size_t i = 0; i <= n; ++i) {
+    // b_i = sum_{j <= i} C(i, j) / C(n, j) c_j
+    double b = 0.0, ratio = 1.0;  // C(i, j) / C(n, j) at j = 0
+    for (std::size_t j = 0; j <= i; ++j) {
+      b += ratio * c[j];
+      ratio *= static_cast<double>(i - j) / static_cast<double>(n - j);
+    }
+    bound = std::max(bound, std::abs(b));
+  }
+  return bound;
+}
+
+// The roots in (0, 1) of a + b u + c u^2 (at most 2, ascending, written to r; returns how many).
+int quadratic_roots(double a, double b, double c, std::array<double, 2>& r) {
+  int n = 0;
+  auto keep = [&](double u) {
+    if (u > 0.0 && u < 1.0) r[static_cast<std::size_t>(n++)] = u;
+  };
+  if (c == 0.0) {
+    if (b != 0.0) keep(-a / b);
+    return n;
+  }
+  const double disc = b * b - 4.0 * a * c;
+  if (disc < 0.0) return 0;
+  const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  if (q != 0.0) keep(a / q);
+  keep(q / c);
+  if (n == 2 && r[0] > r[1]) std::swap(r[0], r[1]);
+  return n;
+}
+
+}  // namespace
+
+namespace {
+
+// The extremes of |sdot| and |sddot| on one knot interval of length h from the states at its
+// knots (p, v h, a h^2 at u = 0 and u = 1), where they can exceed the floors (Bernstein bounds
+// first): the values above the floors and their u, or the floors and u = -1.
+struct IntervalExtremes {
+  double speed, accel, speed_u = -1.0, accel_u = -1.0;
+};
+IntervalExtremes interval_extremes_of(double p0, double v0, double a0, double p1, double v1, double a1, double h,
+                                      double speed_floor, double accel_floor) {
+  IntervalExtremes out{speed_floor, accel_floor};
+  // The quintic Hermite polynomial of (p, v, a) at u = 0 and u = 1.
+  const double dp = p1 - p0;
+  const double c3 = 10.0 * dp - 6.0 * v0 - 4.0 * v1 - 1.5 * a0 + 0.5 * a1;
+  const double c4 = -15.0 * dp + 8.0 * v0 + 7.0 * v1 + 1.5 * a0 - a1;
+  const double c5 = 6.0 * dp - 3.0 * v0 - 3.0 * v1 - 0.5 * a0 + 0.5 * a1;
+  const std::array<double, 5> speed{v0, a0, 3.0 * c3, 4.0 * c4, 5.0 * c5};  // h sdot(u)
+  const std::array<double, 4> accel{a0, 6.0 * c3, 12.0 * c4, 20.0 * c5};    // h^2 sddot(u)
+  const std::array<double, 3> jerk{6.0 * c3, 24.0 * c4, 60.0 * c5};         // h^3 d3s/dt3(u)
+  std::array<double, 2> r{};
+  const int n_jerk = quadratic_roots(jerk[0], jerk[1], jerk[2], r);
+  // |sddot|: its extremes at the ends or where the jerk vanishes.
+  if (bernstein_bound(accel) / (h * h) > out.accel) {
+    std::array<double, 4> u{0.0, 1.0, 0.0, 0.0};
+    for (int i = 0; i < n_jerk; ++i) u[static_cast<std::size_t>(2 + i)] = r[static_cast<std::size_t>(i)];
+    for (int i = 0; i < 2 + n_jerk; ++i) {
+      const double x = std::abs(horner(accel, u[static_cast<std::size_t>(i)])) / (h * h);
+      if (x > out.accel) {
+        out.accel = x;
+        out.accel_u = u[static_cast<std::size_t>(i)];
+      }
+    }
+  }
+  // |sdot|: at the ends or where sddot vanishes, a root on each monotone piece of the cubic
+  // (split where the jerk vanishes), by bisection.
+  if (bernstein_bound(speed) / h > out.speed) {
+    std::array<double, 4> edge{0.0, 1.0, 1.0, 1.0};
+    for (int i = 0; i < n_jerk; ++i) edge[static_cast<std::size_t>(1 + i)] = r[static_cast<std::size_t>(i)];
+    edge[static_cast<std::size_t>(1 + n_jerk)] = 1.0;
+    std::array<double, 5> u{0.0, 1.0, 0.0, 0.0, 0.0};
+    int m = 2;
+    for (int piece = 0; piece <= n_jerk; ++piece) {
+      double lo = edge[static_cast<std::size_t>(piece)], hi = edge[static_cast<std::size_t>(piece + 1)];
+      double flo = horner(accel, lo);
+      const double fhi = horner(accel, hi);
+      if (!(flo * fhi < 0.0)) continue;
+      for (int it = 0; it < 60 && hi - lo > 1e-15; ++it) {
+        const double mid = 0.5 * (lo + hi), fm = horner(accel, mid);
+        if ((fm < 0.0) == (flo < 0.0)) {
+          lo = mid;
+          flo = fm;
+        } else {
+          hi = mid;
+        }
+      }
+      u[static_cast<std::size_t>(m++)] = 0.5 * (lo + hi);
+    }
+    for (int i = 0; i < m; ++i) {
+      const double x = std::abs(horner(speed, u[static_cast<std::size_t>(i)])) / h;
+      if (x > out.speed) {
+        out.speed = x;
+        out.speed_u = u[static_cast<std::size_t>(i)];
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void AxisPathTable::knot_state(std::size_t j, std::span<const double> values, double& p, double& v, double& a) const {
+  const std::size_t k = static_cast<std::size_t>(knots_);
+  const double* w = &knot_weights_[j * 3 * k];
+  const int first = knot_first_[j], last = first + knot_count_[j];
+  // Relative to the first value, as at(): equal values give exactly that value and zero rates.
+  const double ref = values[static_cast<std::size_t>(first)];
+  p = v = a = 0.0;
+  for (int c = first + 1; c < last; ++c) {
+    const auto ci = static_cast<std::size_t>(c);
+    const double x = values[ci] - ref;
+    p += w[ci] * x;
+    v += w[k + ci] * x;
+    a += w[2 * k + ci] * x;
+  }
+  p += ref;
+  v *= interval_;
+  a *= interval_ * interval_;
+}
+
+AxisPathTable::Extremes AxisPathTable::continuous_extremes(std::span<const double> values, double speed_floor,
+                                                           double accel_floor) const {
+  Extremes out;
+  out.speed = speed_floor;
+  out.accel = accel_floor;
+  const std::size_t k = static_cast<std::size_t>(knots_);
+  if (k < 2 || values.size() != k) return out;
+  const double h = interval_;
+  double p0 = 0.0, v0 = 0.0, a0 = 0.0;
+  knot_state(0, values, p0, v0, a0);
+  for (std::size_t j = 0; j + 1 < k; ++j) {
+    double p1 = 0.0, v1 = 0.0, a1 = 0.0;
+    knot_state(j + 1, values, p1, v1, a1);
+    const IntervalExtremes e = interval_extremes_of(p0, v0, a0, p1, v1, a1, h, out.speed, out.accel);
+    const double t0 = h * static_cast<double>(j);
+    if (e.speed_u >= 0.0) {
+      out.speed = e.speed;
+      out.speed_t = t0 + h * e.speed_u;
+    }
+    if (e.accel_u >= 0.0) {
+      out.accel = e.accel;
+      out.accel_t = t0 + h * e.accel_u;
+    }
+    p0 = p1, v0 = v1, a0 = a1;
+  }
+  return out;
 }
 
 std::size_t fewest_samples_per_knot_span(int knots, std::span<const double> t) {

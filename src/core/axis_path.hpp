@@ -105,9 +105,27 @@ class AxisPathTable {
                 double* s_ddot) const;
   static constexpr std::size_t kMaxBlock = 64;
 
+  /// The largest |sdot| and |sddot| of a path over the whole motion, between the samples too,
+  /// and the times where they are reached.
+  struct Extremes {
+    double speed = 0.0, accel = 0.0;
+    double speed_t = -1.0, accel_t = -1.0;  ///< -1: no time beats the floor given
+  };
+  /// Extremes of the path with `values` in continuous time: on each knot interval the path is
+  /// the quintic fixed by its states at the two knots (Hermite form); an interval whose
+  /// Bernstein bound of |sdot| or |sddot| stays at or below the floor (the samples' maxima) is
+  /// passed over, the others searched exactly (the roots of the next derivative: closed form
+  /// for the cubic's, bisection on the quartic's monotone pieces). Allocation-free.
+  Extremes continuous_extremes(std::span<const double> values, double speed_floor, double accel_floor) const;
+
  private:
   std::size_t samples_ = 0;
   int knots_ = 0;
+  double interval_ = 0.0;  ///< the knot interval, s
+  /// s, h sdot, h^2 sddot at knot j (h the knot interval) of the path with `values`.
+  void knot_state(std::size_t j, std::span<const double> values, double& p, double& v, double& a) const;
+  std::vector<double> knot_weights_;  ///< [knot][derivative][value]: the states at the knots
+  std::vector<int> knot_first_, knot_count_;
   std::vector<double> weights_;  ///< [sample][derivative][knot]
   std::vector<double> weights_by_sample_;  ///< the same as [derivative][knot][sample], for at_block
   std::vector<int> first_, count_;

@@ -79,7 +79,7 @@ class OnlineReducer {
  public:
   OnlineReducer(const Design& design, const SampledTrajectory& traj, WorkingMode mode, const AxisPaths& paths,
                 const StudyLimits& limits, const AxisLimits& axis_limits, OnlineSeries* series)
-      : design_(design), traj_(traj), axis_limits_(axis_limits), series_(series), acc_(limits, mode) {
+      : design_(design), traj_(traj), paths_(paths), axis_limits_(axis_limits), series_(series), acc_(limits, mode) {
     for (std::size_t i = 0; i < 3; ++i) {
       moving_[i] = !paths.values[i].empty();
       if (moving_[i]) moving_axes_[moving_count_++] = i;
@@ -213,6 +213,7 @@ class OnlineReducer {
   }
 
   OnlineMetrics finish() {
+    between_samples();
     out_.design = acc_.finish();
     out_.evaluated = static_cast<std::int32_t>(acc_.count());
     if (!acc_.undefined() && acc_.count() > 0) {
@@ -232,6 +233,30 @@ class OnlineReducer {
   }
 
  private:
+  /// The axes' speed and acceleration between the samples (the motion is the continuous path,
+  /// whatever rate it is commanded at): peaks above the samples' are the peaks, and a limit
+  /// broken only there fails at the sample before the largest excess.
+  void between_samples() {
+    if (moving_count_ == 0 || paths_.table == nullptr) return;
+    for (std::size_t n = 0; n < moving_count_; ++n) {
+      const std::size_t i = moving_axes_[n];
+      const AxisPathTable::Extremes e =
+          paths_.table->continuous_extremes(paths_.values[i], out_.peak_axis_speed, out_.peak_axis_acceleration);
+      auto sample_before = [&](double t) {
+        const auto it = std::upper_bound(traj_.t.begin(), traj_.t.end(), t);
+        return static_cast<std::int32_t>(it == traj_.t.begin() ? 0 : (it - traj_.t.begin()) - 1);
+      };
+      if (e.speed_t >= 0.0) {
+        out_.peak_axis_speed = e.speed;
+        if (e.speed > axis_limits_.max_speed) flag(AxisStatus::speed, sample_before(e.speed_t));
+      }
+      if (e.accel_t >= 0.0) {
+        out_.peak_axis_acceleration = e.accel;
+        if (e.accel > axis_limits_.max_acceleration) flag(AxisStatus::acceleration, sample_before(e.accel_t));
+      }
+    }
+  }
+
   /// The earliest sample of each condition (axes() visits a block axis by axis).
   void flag(AxisStatus s, std::int32_t k) {
     std::int32_t& f = first_axis_[static_cast<std::size_t>(s)];
@@ -240,6 +265,7 @@ class OnlineReducer {
 
   const Design& design_;
   const SampledTrajectory& traj_;
+  AxisPaths paths_;
   const AxisLimits& axis_limits_;
   OnlineSeries* series_;
   MetricsAccumulator acc_;

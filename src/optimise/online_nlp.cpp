@@ -118,6 +118,15 @@ class OnlineProgram : public SmoothProblem {
     for (std::size_t j = 0; j < n_c_; ++j) radius_[j] = fraction * (problem_.info().upper[j] - problem_.info().lower[j]);
   }
 
+  /// The axis rows of quantity q (speed or accel) twice as far inside their limits.
+  void widen_axis_margins(Quantity q) {
+    const AxisLimits& ax = problem_.settings().axis_limits;
+    const double limit = q == Quantity::speed ? ax.max_speed : ax.max_acceleration;
+    for (Row& r : all_rows_)
+      if (r.role == Role::limit && r.quantity == q) r.unit = limit - 2.0 * (limit - r.unit);
+    select();
+  }
+
   bool evaluate(std::span<const double> z, double& f, std::span<double> c, bool gradients, std::span<double> grad,
                 std::span<double> jac) const override {
     const std::span<const double> x = z.first(n_c_);
@@ -385,12 +394,25 @@ class OnlineProgram : public SmoothProblem {
         for (std::uint8_t i = 0; i < 3; ++i) rows.push_back({0, Quantity::rms, i, 1, Role::bound, unit});
       if (c == OnlineCost::energy) rows.push_back({0, Quantity::energy, 0, 1, Role::bound, unit});
     }
+    // The axis rows hold at the samples, the ordinary evaluation also between them
+    // (AxisPathTable::continuous_extremes). A path at its limit overshoots the samples by about
+    // 1 / (2 q^2) of the limit, q sample steps per knot interval (a peak's curvature over an
+    // interval; 0.3-0.7 / q^2 measured at q = 18 and 77): the rows start 1 / (4 q^2) inside,
+    // and move further in where a round's result still overshoots (widen_axis_margins).
+    // Measured on jobs/cobem2013-online*.toml, one thread for the fine job: 1 / (4 q^2) with
+    // the retries, the online job's optima in 1.35 s (2 threads), the fine job 2.0420 N m in
+    // 14.5 s; 1 / q^2, 1.54 s and 2.0426 N m in 13.7 s; fixed 2 / q^2 (no retries), 2.0434 N m
+    // in 16 s; per-interval margins of twice the round start's own overshoot, 2.0441 N m in 17 s.
+    // Before (rows at the samples only): 2.0418 N m in 11.6 s, over the limits between the
+    // samples by up to 0.13 %.
+    const double q = static_cast<double>(n - 1) / std::max(1.0, static_cast<double>(problem_.settings().knots - 1));
+    const double axis_inside = std::min(0.05, std::max(kInside, 0.25 / (q * q)));
     for (std::uint32_t k = 0; k < n; ++k) {
       for (const int a : active) {
         const auto ua = static_cast<std::uint8_t>(a);
-        if (std::isfinite(ax.max_speed)) both(k, Quantity::speed, ua, Role::limit, ax.max_speed * (1.0 - kInside));
+        if (std::isfinite(ax.max_speed)) both(k, Quantity::speed, ua, Role::limit, ax.max_speed * (1.0 - axis_inside));
         if (std::isfinite(ax.max_acceleration))
-          both(k, Quantity::accel, ua, Role::limit, ax.max_acceleration * (1.0 - kInside));
+          both(k, Quantity::accel, ua, Role::limit, ax.max_acceleration * (1.0 - axis_inside));
       }
       if (std::isfinite(ax.max_force))
         for (std::uint8_t i = 0; i < 3; ++i) both(k, Quantity::force, i, Role::limit, ax.max_force * (1.0 - kInside));
@@ -682,6 +704,8 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
   int stalled = 0;
   constexpr int kLinearRetries = 3;
   int linear_retries = 0;
+  constexpr int kMarginRetries = 4;
+  int margin_retries = 0;
   constexpr int kRestoreRetries = 3;  // per solve (FinePathsGainAtLeastWhatCoarseOnesGain: without, no gain)
   int restore_retries = 0;
   std::vector<double> from = z;  // SLSQP's start: the round's, or a retry's last result
@@ -750,6 +774,20 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
       continue;
     }
     linear_retries = 0;
+    // Every row holds at the samples, but the path overshoots an axis speed or acceleration
+    // limit between them (the ordinary evaluation's status; a sample over it would have broken
+    // its row): those rows move twice as far inside and the round is solved again from this
+    // result (a few times at most per solve).
+    if (margin_retries < kMarginRetries) {
+      const AxisStatus st = problem.metrics(x).axis_status;
+      if (st == AxisStatus::speed || st == AxisStatus::acceleration) {
+        ++margin_retries;
+        program.widen_axis_margins(st == AxisStatus::speed ? Quantity::speed : Quantity::accel);
+        --round;
+        from = trial;
+        continue;
+      }
+    }
     // The best point the ordinary evaluation judged feasible may beat SLSQP's own (whose
     // feasibility test is stricter by the rows' margins): the next round starts from it.
     if (out.feasible && best < std::numeric_limits<double>::infinity()) {

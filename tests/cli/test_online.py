@@ -116,9 +116,13 @@ class Online(unittest.TestCase):
                 self.assertTrue(np.all(m["type2_margin"][()] >= MIN_MARGIN))
                 det = m["det_Jp"][()]
                 self.assertTrue(np.all(det > 0) or np.all(det < 0))
-                # Reached peaks as recorded.
-                self.assertEqual(np.abs(sd).max(), o.attrs["peak_axis_speed"])
-                self.assertEqual(np.abs(sdd).max(), o.attrs["peak_axis_acceleration"])
+                # Reached peaks as recorded: the axes' over the whole motion (between the samples
+                # too), so at least the samples' and within the limits.
+                for series, peak, limit in [(sd, "peak_axis_speed", "max_axis_speed"),
+                                            (sdd, "peak_axis_acceleration", "max_axis_acceleration")]:
+                    self.assertGreaterEqual(o.attrs[peak], np.abs(series).max())
+                    self.assertLessEqual(o.attrs[peak], o.attrs[limit])
+                    self.assertLess(o.attrs[peak] - np.abs(series).max(), 0.01 * o.attrs[limit])
                 self.assertEqual(np.abs(force).max(), o.attrs["peak_force"])
                 # At rest at both ends; s(0) is the design row's offsets; the control rows.
                 np.testing.assert_array_equal(sd[0], 0.0)
@@ -862,15 +866,17 @@ def sigterm_when_seen(test, job, marker, out=None, args=()):
 
 class Interrupted(unittest.TestCase):
     def test_sigterm_during_the_online_stage_leaves_nothing(self):
-        # One single-axis study: its offline search converges within seconds, the online one
-        # (1,000,000 generations, 1 kHz) does not. The progress line (stderr on a terminal) says
-        # when the online stage runs; SIGTERM then: exit 143, nothing written.
+        # One single-axis study whose online stage runs long enough to be stopped: 3 restarts at
+        # 5 kHz, about 1.6 s (its CMA-ES converges before its 1,000,000 generations; at 1 kHz and
+        # one restart the whole run took 0.24 s, and the run could end before the terminal was
+        # read). The progress line (stderr on a terminal) says when the online stage runs;
+        # SIGTERM then: exit 143, nothing written.
         with open(JOB) as f:
             text = f.read()
         first, one = text.index("[[study]]"), text.index('[[study]]\nname = "(P)RRR+2RRR"')
         last = text.index('[[study]]\nname = "impossible"')
-        job_text = (text[:first] + text[one:last]).replace("generations = 10", "generations = 1000000")
-        job_text = job_text.replace("rate = 100", "rate = 1000")
+        job_text = (text[:first] + text[one:last]).replace("generations = 10", "generations = 1000000\nrestarts = 3")
+        job_text = job_text.replace("rate = 100", "rate = 5000")
         with tempfile.TemporaryDirectory() as tmp:
             job = os.path.join(tmp, "long.toml")
             with open(job, "w") as f:

@@ -251,5 +251,61 @@ TEST(AxisPath, SamplesPerKnotIntervalCountTheSamplesTheIntervalsHold) {
   EXPECT_EQ(fewest_samples_per_knot_span(12, gap), 0U);  // 1/11 s intervals inside the gap hold none
 }
 
+// The extremes between the samples, against a dense evaluation by the basis (200,001 times):
+// the value found is the densest sample's maximum to within its spacing's error, never below
+// it, and the time found gives it back; with the samples' maxima as floors it finds what lies
+// above them, and nothing when a floor is above every value.
+TEST(AxisPath, ContinuousExtremesMatchADenseEvaluation) {
+  std::mt19937_64 rng(20261225);
+  std::uniform_real_distribution<double> value(-0.5, 0.5);
+  for (const int knots : {4, 7, 12, 25, 49, 64}) {
+    const double duration = 0.85;
+    const AxisPathBasis basis(knots, duration);
+    std::vector<double> coarse(86);
+    for (std::size_t m = 0; m < coarse.size(); ++m) coarse[m] = duration * static_cast<double>(m) / 85.0;
+    const AxisPathTable table(basis, coarse);
+    for (int trial = 0; trial < 5; ++trial) {
+      std::vector<double> v(static_cast<std::size_t>(knots));
+      for (double& x : v) x = value(rng);
+      double speed = 0.0, accel = 0.0;
+      constexpr int kDense = 200000;
+      for (int i = 0; i <= kDense; ++i) {
+        const AxisState a = basis.evaluate(v, duration * i / kDense);
+        speed = std::max(speed, std::abs(a.s_dot));
+        accel = std::max(accel, std::abs(a.s_ddot));
+      }
+      const AxisPathTable::Extremes e = table.continuous_extremes(v, 0.0, 0.0);
+      EXPECT_GE(e.speed, speed * (1.0 - 1e-12)) << knots;
+      EXPECT_LE(e.speed, speed * (1.0 + 1e-6)) << knots;
+      EXPECT_GE(e.accel, accel * (1.0 - 1e-12)) << knots;
+      EXPECT_LE(e.accel, accel * (1.0 + 1e-6)) << knots;
+      ASSERT_GE(e.speed_t, 0.0);
+      ASSERT_GE(e.accel_t, 0.0);
+      EXPECT_NEAR(std::abs(basis.evaluate(v, e.speed_t).s_dot), e.speed, 1e-9 * e.speed);
+      EXPECT_NEAR(std::abs(basis.evaluate(v, e.accel_t).s_ddot), e.accel, 1e-9 * e.accel);
+      // The samples' maxima as floors: the coarse samples miss the peak, the search finds it.
+      double s_speed = 0.0, s_accel = 0.0;
+      for (std::size_t m = 0; m < coarse.size(); ++m) {
+        const AxisState a = table.at(m, v);
+        s_speed = std::max(s_speed, std::abs(a.s_dot));
+        s_accel = std::max(s_accel, std::abs(a.s_ddot));
+      }
+      const AxisPathTable::Extremes f = table.continuous_extremes(v, s_speed, s_accel);
+      EXPECT_DOUBLE_EQ(f.speed, std::max(e.speed, s_speed));
+      EXPECT_DOUBLE_EQ(f.accel, std::max(e.accel, s_accel));
+      const AxisPathTable::Extremes none = table.continuous_extremes(v, 2.0 * speed, 2.0 * accel);
+      EXPECT_EQ(none.speed_t, -1.0);
+      EXPECT_EQ(none.accel_t, -1.0);
+      EXPECT_EQ(none.speed, 2.0 * speed);
+    }
+  }
+  // A constant path: no motion anywhere.
+  const AxisPathBasis basis(12, 1.0);
+  const AxisPathTable table(basis, std::vector<double>{0.0, 0.5, 1.0});
+  const AxisPathTable::Extremes c = table.continuous_extremes(std::vector<double>(12, 0.3), 0.0, 0.0);
+  EXPECT_LE(c.speed, 1e-12);
+  EXPECT_LE(c.accel, 1e-12);
+}
+
 }  // namespace
 }  // namespace pkmx

@@ -130,7 +130,15 @@ TEST(Online, MovingPathsMatchTheCoreSampleBySample) {
   }
   EXPECT_NEAR(on.design.peak_torque, peak, 1e-9 * peak);
   EXPECT_NEAR(on.peak_force, peak_force, 1e-9 * peak_force);
-  EXPECT_NEAR(on.peak_axis_speed, peak_speed, 1e-12);
+  // The peak speed is the paths' over the whole motion: at least the samples', and what a dense
+  // evaluation by the basis finds.
+  double dense_speed = 0.0;
+  for (int i = 0; i <= 20000; ++i) {
+    const double t = traj.duration() * i / 20000.0;
+    dense_speed = std::max({dense_speed, std::abs(f.basis.evaluate(f.v0, t).s_dot), std::abs(f.basis.evaluate(f.v2, t).s_dot)});
+  }
+  EXPECT_GE(on.peak_axis_speed, peak_speed);
+  EXPECT_NEAR(on.peak_axis_speed, dense_speed, 1e-7 * dense_speed);
   EXPECT_GT(on.peak_axis_speed, 0.1);
   // The moving axes change the torques.
   const DesignMetrics off = evaluate_mode_direct(d, traj, mode, limits());
@@ -171,6 +179,60 @@ TEST(Online, AxisLimitsAndStrokeAreFlagged) {
   EXPECT_GT(s.axis_fail_sample, 0);
 }
 
+
+// The axes' speed and acceleration between the samples: on a 40 Hz line the samples miss the
+// path's peaks; the evaluation reports the continuous ones (a dense evaluation by the basis
+// agrees), and a limit between the samples' peak and the path's fails at the sample before
+// the path's peak, on both routes.
+TEST(Online, AxisLimitsHoldBetweenTheSamples) {
+  const Design d = design();
+  const SampledTrajectory traj = sample_line(Pose(-0.12, -0.08, 0.0), Pose(0.12, 0.1, 0.3), TimeScaling(Profile::quintic),
+                                             SegmentTiming{0.5, std::nullopt, std::nullopt}, 40.0);
+  ASSERT_EQ(traj.size(), 21U);
+  const AxisPathBasis basis(6, traj.duration());
+  const AxisPathTable table(basis, traj.t);
+  const std::vector<double> v = {0.0, 0.05, -0.05, 0.05, -0.03, 0.0};
+  const AxisPaths paths{&table, {std::span<const double>(v), {}, {}}};
+  const WorkingMode mode = roomy_mode(d, line());
+  OnlineSeries series;
+  const OnlineMetrics free = evaluate_online(d, traj, mode, paths, limits(), AxisLimits{}, &series);
+  ASSERT_TRUE(free.feasible());
+  double sampled_speed = 0.0, sampled_accel = 0.0;
+  for (std::size_t k = 0; k < series.s_dot.size(); ++k) {
+    sampled_speed = std::max(sampled_speed, std::abs(series.s_dot[k].x()));
+    sampled_accel = std::max(sampled_accel, std::abs(series.s_ddot[k].x()));
+  }
+  double dense_speed = 0.0, dense_accel = 0.0;
+  for (int i = 0; i <= 100000; ++i) {
+    const AxisState a = basis.evaluate(v, traj.duration() * i / 100000.0);
+    dense_speed = std::max(dense_speed, std::abs(a.s_dot));
+    dense_accel = std::max(dense_accel, std::abs(a.s_ddot));
+  }
+  EXPECT_NEAR(free.peak_axis_speed, dense_speed, 1e-7 * dense_speed);
+  EXPECT_NEAR(free.peak_axis_acceleration, dense_accel, 1e-7 * dense_accel);
+  EXPECT_GT(free.peak_axis_speed, sampled_speed * (1.0 + 1e-4));  // the samples miss the peaks
+  EXPECT_GT(free.peak_axis_acceleration, sampled_accel * (1.0 + 1e-4));
+  AxisLimits l;
+  l.max_acceleration = 0.5 * (sampled_accel + free.peak_axis_acceleration);
+  for (const bool lanes : {true, false}) {
+    const OnlineMetrics m = lanes ? evaluate_online(d, traj, mode, paths, limits(), l)
+                                  : evaluate_online_scalar(d, traj, mode, paths, limits(), l);
+    EXPECT_EQ(m.axis_status, AxisStatus::acceleration) << lanes;
+    EXPECT_FALSE(m.feasible()) << lanes;
+    ASSERT_GE(m.axis_fail_sample, 0);
+    // The sample before the path's peak: the peak lies between it and the next.
+    const AxisPathTable::Extremes e = table.continuous_extremes(v, 0.0, 0.0);
+    EXPECT_LE(traj.t[static_cast<std::size_t>(m.axis_fail_sample)], e.accel_t);
+    EXPECT_GT(traj.t[static_cast<std::size_t>(m.axis_fail_sample) + 1], e.accel_t);
+    EXPECT_EQ(m.peak_axis_acceleration, free.peak_axis_acceleration) << lanes;
+  }
+  l = AxisLimits{};
+  l.max_speed = 0.5 * (sampled_speed + free.peak_axis_speed);
+  EXPECT_EQ(evaluate_online(d, traj, mode, paths, limits(), l).axis_status, AxisStatus::speed);
+  l.max_speed = free.peak_axis_speed * (1.0 + 1e-9);
+  l.max_acceleration = free.peak_axis_acceleration * (1.0 + 1e-9);
+  EXPECT_TRUE(evaluate_online(d, traj, mode, paths, limits(), l).feasible());
+}
 
 /// A random machine around the paper's: rails in any direction, gravity in the plane or none,
 /// carriages of random mass on some legs, strokes that the random paths sometimes leave.
