@@ -240,6 +240,19 @@ class Online(unittest.TestCase):
         self.assertIn("online study", text.stdout)
         self.assertIn("not run: no feasible offline design", text.stdout)
 
+    def test_optimum_exports_at_finer_controller_rates(self):
+        # The axis limits hold between the samples too: the 3(P)RRR optimum (at its axis speed
+        # limit) exported at 4 and 10 times the study's 100 Hz is accepted (it was refused,
+        # exit 3, for a speed 2.00033 m/s against 2 between two samples).
+        for rate in ["400", "1000"]:
+            with tempfile.TemporaryDirectory() as tmp:
+                out = os.path.join(tmp, "export")
+                r = run("export", self.one, "--best", "3(P)RRR", "-o", out, "--rate", rate, "--format", "neutral")
+                self.assertEqual(r.returncode, 0, (rate, r.stderr))
+                with open(os.path.join(out, "machine.json")) as f:
+                    machine = json.load(f)
+                self.assertTrue(machine, rate)
+
     def test_damaged_online_group_is_bad_input(self):
         import shutil
         for damage in ["del trace/axis_status", "control", "trace"]:
