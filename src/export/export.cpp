@@ -467,6 +467,21 @@ void check_online_metrics(const ChosenOnline& online, const ChosenDesign& c, con
   limits.max_force = spec.online->max_axis_force.value_or(HUGE_VAL);
   const OnlineMetrics m = evaluate_online(c.design, c.native, c.mode, paths, spec.limits, limits);
   auto close = [](double a, double b, double scale) { return std::abs(a - b) <= 1e-9 * std::max(scale, std::abs(b)); };
+  // A file whose axis peaks are its samples' alone (written before the axis limits held between
+  // the samples): everything else reproduced, the peaks now at least as large. Said as such.
+  const bool older = m.design.feasible() && close(m.design.peak_torque, o.max_torque, 1.0) &&
+                     close(m.peak_force, o.peak_force, 1.0) &&
+                     m.peak_axis_speed >= o.peak_axis_speed * (1.0 - 1e-9) &&
+                     m.peak_axis_acceleration >= o.peak_axis_acceleration * (1.0 - 1e-9) &&
+                     !(close(m.peak_axis_speed, o.peak_axis_speed, 1.0) && close(m.peak_axis_acceleration, o.peak_axis_acceleration, 1.0));
+  if (older) {
+    throw ExportRefused("unknown design: '" + spec.name + "':online optimum's axis peaks in the file (" +
+                        num(o.peak_axis_speed) + " m/s, " + num(o.peak_axis_acceleration) +
+                        " m/s^2) are its samples' only; between the samples its paths reach " + num(m.peak_axis_speed) +
+                        " m/s and " + num(m.peak_axis_acceleration) + " m/s^2" +
+                        (m.feasible() ? std::string() : std::string(", over the study's limits (") + to_string(m.axis_status) + ")") +
+                        ": the file is from a pkmx that checked the axis limits at the samples only; run pkmx optimise again");
+  }
   if (!m.feasible() || !close(m.design.peak_torque, o.max_torque, 1.0) || !close(m.peak_force, o.peak_force, 1.0) ||
       !close(m.peak_axis_speed, o.peak_axis_speed, 1.0) || !close(m.peak_axis_acceleration, o.peak_axis_acceleration, 1.0)) {
     throw ExportRefused("unknown design: recomputing '" + spec.name + "':online optimum gives status " +

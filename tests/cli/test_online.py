@@ -8,6 +8,7 @@ import json
 import os
 import pty
 import select
+import shutil
 import signal
 import subprocess
 import sys
@@ -252,6 +253,25 @@ class Online(unittest.TestCase):
                 with open(os.path.join(out, "machine.json")) as f:
                     machine = json.load(f)
                 self.assertTrue(machine, rate)
+
+    def test_a_file_with_the_samples_axis_peaks_only_is_refused_and_says_why(self):
+        # A file written when the axis limits were checked at the samples only stores the
+        # samples' peaks: the export recomputes larger ones between the samples, refuses (exit 3)
+        # and says to run pkmx optimise again.
+        with tempfile.TemporaryDirectory() as tmp:
+            old = os.path.join(tmp, "old.h5")
+            shutil.copyfile(self.one, old)
+            with h5py.File(old, "r+") as f:
+                o = f["studies"]["3(P)RRR"]["online"]
+                sd, sdd = o["optimum/s_dot"][()], o["optimum/s_ddot"][()]
+                self.assertGreater(o.attrs["peak_axis_speed"], np.abs(sd).max())
+                o.attrs["peak_axis_speed"] = np.abs(sd).max()
+                o.attrs["peak_axis_acceleration"] = np.abs(sdd).max()
+            r = run("export", old, "--best", "3(P)RRR", "-o", os.path.join(tmp, "export"), "--format", "neutral")
+            self.assertEqual(r.returncode, 3, r.stderr)
+            self.assertIn("are its samples' only; between the samples its paths reach", r.stderr)
+            self.assertIn("run pkmx optimise again", r.stderr)
+            self.assertFalse(os.path.exists(os.path.join(tmp, "export")))
 
     def test_damaged_online_group_is_bad_input(self):
         import shutil
