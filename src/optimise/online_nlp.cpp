@@ -778,8 +778,9 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     // limit between them (the ordinary evaluation's status; a sample over it would have broken
     // its row): those rows move twice as far inside and the round is solved again from this
     // result (a few times at most per solve).
+    const OnlineMetrics at_trial = problem.metrics(x);
     if (margin_retries < kMarginRetries) {
-      const AxisStatus st = problem.metrics(x).axis_status;
+      const AxisStatus st = at_trial.axis_status;
       if (st == AxisStatus::speed || st == AxisStatus::acceleration) {
         ++margin_retries;
         program.widen_axis_margins(st == AxisStatus::speed ? Quantity::speed : Quantity::accel);
@@ -791,8 +792,7 @@ OnlineNlpResult solve_online_nlp(const OnlineProblem& problem, std::span<const d
     // The best point the ordinary evaluation judged feasible may beat SLSQP's own (whose
     // feasibility test is stricter by the rows' margins): the next round starts from it.
     if (out.feasible && best < std::numeric_limits<double>::infinity()) {
-      const OnlineMetrics mr = problem.metrics(x);
-      const double vr = cost_value(mr, cost);
+      const double vr = cost_value(at_trial, cost);
       if (!(vr <= best)) {
         std::copy(out.x.begin(), out.x.end(), trial.begin());
         if (program.epigraph()) trial.back() = program.objective_level(std::span<const double>(trial).first(program.controls()));
